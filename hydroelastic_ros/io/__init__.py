@@ -1,0 +1,1 @@
+"""File formats: body YAML, basis files, reports, parameters, MCAP."""

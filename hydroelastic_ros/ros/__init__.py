@@ -1,0 +1,1 @@
+"""ROS 2 wiring: the node and the launch-free testing helpers."""

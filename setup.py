@@ -1,0 +1,45 @@
+"""ament_python package definition for hydroelastic_ros.
+
+A plain ``pip install .`` pulls only numerical PyPI packages; the ROS wheels are the
+``ros`` extra, so that ``colcon build`` inside a real ROS install never pulls ROS from PyPI.
+"""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'hydroelastic_ros'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'bench', 'scripts']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', sorted(glob('config/*'))),
+    ],
+    package_data={package_name: ['data/*.npz']},
+    include_package_data=True,
+    install_requires=['setuptools', 'numpy>=1.24', 'scipy>=1.10', 'pyyaml>=6'],
+    extras_require={
+        'mcap': ['mcap>=1.1', 'mcap-ros2-support>=0.5'],
+        'plots': ['matplotlib>=3.6'],
+        'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
+        'test': ['pytest>=7', 'mcap>=1.1', 'mcap-ros2-support>=0.5', 'matplotlib>=3.6',
+                 'colcon-core', 'colcon-ros'],
+        'bench': ['capytaine'],
+    },
+    zip_safe=True,
+    maintainer='hydroelastic_ros maintainers',
+    maintainer_email='maintainers@hydroelastic-ros.invalid',
+    description='Wet modal bases and real-time hydroelastic state for slender underwater bodies',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'hydroelastic_modes = hydroelastic_ros.cli.modes:main',
+            'hydroelastic_node = hydroelastic_ros.ros.node:main',
+            'hydroelastic_replay = hydroelastic_ros.cli.replay:main',
+        ],
+    },
+)
