@@ -1,0 +1,207 @@
+"""The coupled rigid–elastic stepper (DESIGN.md §4): a pure function of basis, config, inputs.
+
+Coordinates: rigid pose (p in ``world`` ENU, unit quaternion q = [x, y, z, w], body→world)
+and body velocity ν = [v, ω] of ``base_link`` (FLU, origin at the structural cg); wet
+elastic modal coordinates η, η̇.
+
+* Rigid body — Fossen's form with the rigid added mass inside the mass matrix:
+  (M_RB + A_rr) ν̇ + C_RB(ν)ν + C_A(ν)ν + D(ν)ν + g(q) = τ, integrated by RK4 with τ held
+  over the step (:mod:`.rigid`). τ is the commanded wrench moved from the thrust point
+  (x_t, 0, 0) to the origin: M_o = M + r_t × F.
+* Elastic modes — because the wet modes are (M + A)-orthogonal to the rigid shapes, the body
+  frame is a mean axis and the modal equations decouple from the rigid accelerations:
+  η̈_k + 2ζ_kω_k η̇_k + ω_k² η_k = ψ_kᵀ f, advanced by their exact zero-order-hold transition
+  (:mod:`.zoh`). The nodal load f in the body frame is the commanded wrench as consistent
+  nodal loads at the thrust point, gravity of the structural mass (M·T·g_b) and buoyancy of
+  the wetted volume (−M_ρ·T·g_b, M_ρ the consistent mass matrix of the displaced line
+  density), with g_b = Rᵀ(0, 0, −g) at the start of the step.
+
+Inputs are held over each step, so the state after k steps is a deterministic function of the
+basis, the configuration and the sequence of held commands; numpy reductions are evaluated
+in a fixed order, so the same inputs give bit-identical outputs.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .beam import distributed_mass_matrix, interpolate, point_load_matrix
+from .config import RunConfig
+from .dofs import NDOF_NODE, U, V, W, rigid_shapes
+from .rigid import RigidBodyModel, rk4_step
+from .zoh import ModalZOH
+
+
+@dataclass(frozen=True)
+class State:
+    """Full state after ``step`` integration steps (time t = t0 + step·dt)."""
+
+    step: int
+    p: np.ndarray        # (3,) world
+    q: np.ndarray        # (4,) [x, y, z, w]
+    nu: np.ndarray       # (6,) body velocity [u, v, w, p, q, r]
+    eta: np.ndarray      # (k,)
+    eta_dot: np.ndarray  # (k,)
+
+
+@dataclass(frozen=True)
+class Outputs:
+    """What one state exposes to the outside world."""
+
+    p: np.ndarray
+    q: np.ndarray
+    nu: np.ndarray
+    eta: np.ndarray
+    eta_dot: np.ndarray
+    generalized_force: np.ndarray
+    tip_deflection: np.ndarray   # (3,) body frame, m: (u, v, w) at the tip station
+
+
+def quaternion_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """[x, y, z, w] of the intrinsic Z-Y-X (yaw, pitch, roll) rotation."""
+    cr, sr = np.cos(roll / 2), np.sin(roll / 2)
+    cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
+    cy, sy = np.cos(yaw / 2), np.sin(yaw / 2)
+    return np.array([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+                     cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy])
+
+
+def rotation_matrix(q: np.ndarray) -> np.ndarray:
+    """Body→world rotation matrix of q = [x, y, z, w]."""
+    x, y, z, w = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def select_modes(freq_hz: np.ndarray, *, max_modes: int = 0,
+                 max_frequency_hz: float = 0.0) -> np.ndarray:
+    """Indices of the retained wet modes: lowest frequencies first, truncated by count
+    and/or frequency, returned in ascending basis order."""
+    order = np.argsort(freq_hz, kind='stable')
+    if max_frequency_hz > 0:
+        order = order[freq_hz[order] <= max_frequency_hz]
+    if max_modes > 0:
+        order = order[:max_modes]
+    return np.sort(order)
+
+
+class Stepper:
+    """Precomputed coupled stepper for one basis and configuration.
+
+    Parameters
+    ----------
+    basis : hydroelastic_ros.io.basis.Basis (duck-typed: core does not import io)
+    config : RunConfig
+    """
+
+    def __init__(self, basis, config: RunConfig):
+        self.basis = basis
+        self.config = config
+        self.dt = config.dt
+        x = np.asarray(basis.nodes_x, dtype=float)
+        self.thrust_x = float(basis.x_tail_m if config.thrust_point_x is None
+                              else config.thrust_point_x)
+        self.tip_x = float(basis.x_nose_m if config.tip_station_x is None
+                           else config.tip_station_x)
+        for name, v in (('thrust_point_x', self.thrust_x), ('tip_station_x', self.tip_x)):
+            if not x[0] - 1e-9 <= v <= x[-1] + 1e-9:
+                raise ValueError(f'{name}: {v:g} m is outside the body '
+                                 f'[{x[0]:g}, {x[-1]:g}] m (body frame)')
+        self.thrust_x = float(np.clip(self.thrust_x, x[0], x[-1]))
+        self.tip_x = float(np.clip(self.tip_x, x[0], x[-1]))
+        keep = select_modes(basis.wet_freq_hz, max_modes=config.max_modes,
+                            max_frequency_hz=config.max_mode_frequency_hz)
+        self.mode_index = keep
+        self.mode_names = tuple(str(n) for n in np.asarray(basis.wet_names)[keep])
+        psi = np.asarray(basis.wet_shapes, dtype=float)[:, keep]
+        self.psi = psi
+        self.omega = 2 * np.pi * np.asarray(basis.wet_freq_hz, dtype=float)[keep]
+        if config.modal_damping_ratios:
+            if len(config.modal_damping_ratios) != keep.size:
+                raise ValueError(f'modal_damping_ratios: expected {keep.size} values (retained '
+                                 f'modes), got {len(config.modal_damping_ratios)}')
+            zeta = np.array(config.modal_damping_ratios, dtype=float)
+        else:
+            zeta = np.full(keep.size, config.modal_damping_ratio)
+        self.zeta = zeta
+        self.zoh = ModalZOH(self.omega, zeta, self.dt)
+        # loads projected on the retained modes
+        P = point_load_matrix(x, self.thrust_x, basis.beam_model, basis.props)   # (6n, 6)
+        self.psi_thrust = psi.T @ P                                               # (k, 6)
+        T = rigid_shapes(x, 0.0)[:, :3]                                           # translations
+        g = config.gravity_mps2
+        Mrho = distributed_mass_matrix(x, basis.displaced_line_density, basis.beam_model,
+                                       basis.props)
+        # generalized force per unit body-frame acceleration vector of gravity
+        self.psi_weight = psi.T @ (basis.mass_matrix @ T) if g > 0 else np.zeros((keep.size, 3))
+        self.psi_buoy = -(psi.T @ (Mrho @ T)) if g > 0 else np.zeros((keep.size, 3))
+        self.psi_gravity = self.psi_weight + self.psi_buoy                        # (k, 3)
+        f = interpolate(x, np.array([self.tip_x]), basis.beam_model, basis.props)
+        self.tip_rows = np.vstack([f['u'][0], f['v'][0], f['w'][0]]) @ psi       # (3, k)
+        self.station_x = x
+        self.station_rows = None
+        self.rigid = RigidBodyModel(
+            mass=basis.mass_kg, inertia=np.asarray(basis.inertia_kgm2, dtype=float),
+            added_mass=np.asarray(basis.rigid_added_mass, dtype=float),
+            linear_damping=np.diag(np.asarray(config.linear_damping, dtype=float)),
+            quadratic_damping=np.asarray(config.quadratic_damping, dtype=float),
+            gravity=g, displaced_mass=basis.displaced_mass_kg if g > 0 else 0.0,
+            r_b=np.asarray(basis.centre_of_buoyancy_m, dtype=float))
+        self._rt = np.array([self.thrust_x, 0.0, 0.0])
+
+    # ------------------------------------------------------------------ state
+    @property
+    def n_modes(self) -> int:
+        return int(self.omega.size)
+
+    def initial_state(self) -> State:
+        c = self.config
+        rpy = np.radians(np.asarray(c.initial_rpy_deg, dtype=float))
+        return State(step=0, p=np.array(c.initial_position, dtype=float),
+                     q=quaternion_from_rpy(*rpy), nu=np.zeros(6), eta=np.zeros(self.n_modes),
+                     eta_dot=np.zeros(self.n_modes))
+
+    def body_wrench(self, wrench: np.ndarray) -> np.ndarray:
+        """Generalised force about the origin of a wrench [F, M] applied at the thrust point."""
+        F = wrench[:3]
+        return np.concatenate([F, wrench[3:] + np.cross(self._rt, F)])
+
+    def generalized_force(self, q: np.ndarray, wrench: np.ndarray) -> np.ndarray:
+        """ψᵀ f: modal loads of the commanded wrench, gravity and buoyancy at attitude q."""
+        gen = self.psi_thrust @ wrench
+        if self.config.gravity_mps2 > 0:
+            g_body = rotation_matrix(q)[2, :] * (-self.config.gravity_mps2)   # Rᵀ (0,0,−g)
+            gen = gen + self.psi_gravity @ g_body
+        return gen
+
+    def step(self, state: State, wrench: np.ndarray) -> State:
+        """Advance one step of ``self.dt`` with ``wrench`` held (body frame, thrust point)."""
+        wrench = np.asarray(wrench, dtype=float)
+        gen = self.generalized_force(state.q, wrench)
+        eta, eta_dot = self.zoh.step(state.eta, state.eta_dot, gen)
+        p, q, nu = rk4_step(self.rigid, state.p, state.q, state.nu, self.body_wrench(wrench),
+                            self.dt)
+        return State(step=state.step + 1, p=p, q=q, nu=nu, eta=eta, eta_dot=eta_dot)
+
+    def outputs(self, state: State, wrench: np.ndarray) -> Outputs:
+        """Outputs of ``state``; ``wrench`` is the command held over the next step (its
+        generalized force is reported with the state, as the input that acts on it)."""
+        wrench = np.asarray(wrench, dtype=float)
+        return Outputs(p=state.p, q=state.q, nu=state.nu, eta=state.eta,
+                       eta_dot=state.eta_dot,
+                       generalized_force=self.generalized_force(state.q, wrench),
+                       tip_deflection=self.tip_rows @ state.eta)
+
+    def deflection_field(self, state: State, x_query: np.ndarray | None = None) -> np.ndarray:
+        """w(x) = Σ ψ_k(x) η_k as (nq, 3) [u, v, w] in the body frame (default: the nodes)."""
+        if x_query is None:
+            n = self.station_x.size
+            d = self.psi @ state.eta
+            return np.column_stack([d[U::NDOF_NODE], d[V::NDOF_NODE], d[W::NDOF_NODE]])[:n]
+        f = interpolate(self.station_x, np.asarray(x_query, dtype=float),
+                        self.basis.beam_model, self.basis.props)
+        d = self.psi @ state.eta
+        return np.column_stack([f['u'] @ d, f['v'] @ d, f['w'] @ d])

@@ -1,0 +1,271 @@
+"""Wet modal basis files: ``.npz`` without pickled objects (DESIGN.md §5).
+
+Schema ``hydroelastic_basis/1``. All arrays are numeric or fixed-width unicode; the
+provenance is a JSON string. Loading refuses pickles (``allow_pickle=False``), checks every
+key, dtype, shape and finiteness, and raises :class:`BasisError` with one line.
+
+Frames: stations and shapes are in the body frame ``base_link`` (origin at the structural
+centre of mass, x toward the nose); ``x_origin_in_body_file_m`` maps back to the body file.
+Mode shapes are full 6-DOF-per-node vectors (:mod:`..core.dofs`), wet ones normalised
+ψᵀ(M + A)ψ = 1, dry ones φᵀMφ = 1.
+"""
+from __future__ import annotations
+
+import json
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..core.beam import BeamProperties
+from .errors import BasisError
+
+SCHEMA = 'hydroelastic_basis/1'
+PROP_FIELDS = ('EA', 'EIy', 'EIz', 'GAy', 'GAz', 'GJ', 'mass', 'rot_y', 'rot_z', 'polar')
+DEFAULT_DAMPING_RATIO = 0.02
+
+
+@dataclass(frozen=True)
+class Basis:
+    """A loaded, validated wet modal basis."""
+
+    nodes_x: np.ndarray               # (n,) body frame
+    beam_model: str
+    props: BeamProperties
+    mass_matrix: np.ndarray           # (6n, 6n) structural
+    added_mass_matrix: np.ndarray     # (6n, 6n)
+    wet_shapes: np.ndarray            # (6n, k)
+    wet_freq_hz: np.ndarray           # (k,)
+    wet_kind: np.ndarray              # (k,) str
+    wet_names: np.ndarray             # (k,) str
+    dry_shapes: np.ndarray            # (6n, kd)
+    dry_freq_hz: np.ndarray
+    dry_names: np.ndarray
+    damping_ratio: np.ndarray         # (k,) default modal damping
+    rigid_added_mass: np.ndarray      # (6, 6) about the origin
+    mass_kg: float
+    inertia_kgm2: np.ndarray          # (3, 3) about the origin
+    displaced_mass_kg: float          # wetted volume × ρ
+    centre_of_buoyancy_m: np.ndarray  # (3,) body frame
+    displaced_line_density: np.ndarray  # (n-1,) kg/m, wetted ρπr² per element
+    density_kg_m3: float
+    x_tail_m: float
+    x_nose_m: float
+    x_origin_in_body_file_m: float
+    wetted_fraction: float
+    free_surface: str
+    provenance: dict
+    sha256: str = ''
+
+    @property
+    def n_modes(self) -> int:
+        return int(self.wet_freq_hz.size)
+
+    @property
+    def length_m(self) -> float:
+        return self.x_nose_m - self.x_tail_m
+
+    @property
+    def identity(self) -> str:
+        """Short identity for diagnostics: body name, immersion and content hash."""
+        name = self.provenance.get('body_name', 'body')
+        return f'{name} f={self.wetted_fraction:g} {self.free_surface} #{self.sha256[:12]}'
+
+
+def save_basis(path: str | Path, basis: Basis) -> None:
+    """Write ``basis`` to ``path`` (compressed npz, no object arrays)."""
+    arrays = {
+        'schema': np.array(SCHEMA),
+        'provenance': np.array(json.dumps(basis.provenance, sort_keys=True)),
+        'nodes_x': basis.nodes_x,
+        'beam_model': np.array(basis.beam_model),
+        'beam_props': np.vstack([getattr(basis.props, f) for f in PROP_FIELDS]),
+        'mass_matrix': basis.mass_matrix,
+        'added_mass_matrix': basis.added_mass_matrix,
+        'wet_shapes': basis.wet_shapes,
+        'wet_freq_hz': basis.wet_freq_hz,
+        'wet_kind': np.asarray(basis.wet_kind, dtype='U16'),
+        'wet_names': np.asarray(basis.wet_names, dtype='U32'),
+        'dry_shapes': basis.dry_shapes,
+        'dry_freq_hz': basis.dry_freq_hz,
+        'dry_names': np.asarray(basis.dry_names, dtype='U32'),
+        'damping_ratio': basis.damping_ratio,
+        'rigid_added_mass': basis.rigid_added_mass,
+        'mass_kg': np.array(basis.mass_kg),
+        'inertia_kgm2': basis.inertia_kgm2,
+        'displaced_mass_kg': np.array(basis.displaced_mass_kg),
+        'centre_of_buoyancy_m': basis.centre_of_buoyancy_m,
+        'displaced_line_density': basis.displaced_line_density,
+        'density_kg_m3': np.array(basis.density_kg_m3),
+        'x_tail_m': np.array(basis.x_tail_m),
+        'x_nose_m': np.array(basis.x_nose_m),
+        'x_origin_in_body_file_m': np.array(basis.x_origin_in_body_file_m),
+        'wetted_fraction': np.array(basis.wetted_fraction),
+        'free_surface': np.array(basis.free_surface),
+    }
+    p = Path(path)
+    if p.parent and not p.parent.exists():
+        p.parent.mkdir(parents=True, exist_ok=True)
+    with open(p, 'wb') as fh:
+        np.savez_compressed(fh, **arrays)
+
+
+def _get(data, key: str, path: str):
+    if key not in data.files:
+        raise BasisError(f'{path}: missing array {key!r} (not a {SCHEMA} file?)')
+    arr = data[key]
+    if arr.dtype.kind == 'O':
+        raise BasisError(f'{path}: array {key!r} holds objects; refusing')
+    return arr
+
+
+def _num(data, key, path, shape=None, *, positive=False):
+    arr = _get(data, key, path)
+    if arr.dtype.kind not in 'fiu':
+        raise BasisError(f'{path}: array {key!r} must be numeric, got dtype {arr.dtype}')
+    arr = np.asarray(arr, dtype=float)
+    if shape is not None and arr.shape != shape:
+        raise BasisError(f'{path}: array {key!r} has shape {arr.shape}, expected {shape}')
+    if not np.all(np.isfinite(arr)):
+        raise BasisError(f'{path}: array {key!r} has non-finite values')
+    if positive and not np.all(arr > 0):
+        raise BasisError(f'{path}: array {key!r} must be > 0')
+    return arr
+
+
+def _str(data, key, path, shape=()):
+    arr = _get(data, key, path)
+    if arr.dtype.kind != 'U' or arr.shape != shape:
+        raise BasisError(f'{path}: array {key!r} must be text of shape {shape}, '
+                         f'got {arr.dtype} {arr.shape}')
+    return arr if shape else str(arr)
+
+
+def load_basis(path: str | Path) -> Basis:
+    """Load and validate a basis file; any problem is a one-line :class:`BasisError`."""
+    p = Path(path)
+    import hashlib
+    try:
+        raw = p.read_bytes()
+    except FileNotFoundError:
+        raise BasisError(f'{p}: no such basis file') from None
+    except OSError as exc:
+        raise BasisError(f'{p}: cannot read basis file: {exc.strerror or exc}') from None
+    import io as _io
+    try:
+        data = np.load(_io.BytesIO(raw), allow_pickle=False)
+    except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
+        raise BasisError(f'{p}: not a readable .npz basis file ({type(exc).__name__})') from None
+    if not hasattr(data, 'files'):
+        raise BasisError(f'{p}: not an .npz archive')
+    try:
+        return _validate(data, str(p), hashlib.sha256(raw).hexdigest())
+    except BasisError:
+        raise
+    except (ValueError, KeyError, zipfile.BadZipFile, EOFError, OSError) as exc:
+        raise BasisError(f'{p}: corrupt basis file ({type(exc).__name__}: {exc})'[:300]) from None
+
+
+def _validate(data, p: str, sha: str) -> Basis:
+    schema = _str(data, 'schema', p)
+    if schema != SCHEMA:
+        raise BasisError(f'{p}: schema {schema!r}, expected {SCHEMA!r}')
+    try:
+        prov = json.loads(_str(data, 'provenance', p))
+    except json.JSONDecodeError:
+        raise BasisError(f'{p}: provenance is not valid JSON') from None
+    if not isinstance(prov, dict):
+        raise BasisError(f'{p}: provenance must be a JSON object')
+    nodes = _num(data, 'nodes_x', p)
+    if nodes.ndim != 1 or nodes.size < 2 or np.any(np.diff(nodes) <= 0):
+        raise BasisError(f'{p}: nodes_x must be a strictly increasing 1-D array')
+    n, ne = nodes.size, nodes.size - 1
+    nd = 6 * n
+    model = _str(data, 'beam_model', p)
+    if model not in ('euler', 'timoshenko'):
+        raise BasisError(f'{p}: beam_model {model!r}, expected euler|timoshenko')
+    pa = _num(data, 'beam_props', p, (len(PROP_FIELDS), ne))
+    props = BeamProperties(**{f: pa[i].copy() for i, f in enumerate(PROP_FIELDS)})
+    wet_f = _num(data, 'wet_freq_hz', p, positive=True)
+    if wet_f.ndim != 1:
+        raise BasisError(f'{p}: wet_freq_hz must be 1-D')
+    k = wet_f.size
+    dry_f = _num(data, 'dry_freq_hz', p, positive=True)
+    kd = dry_f.size
+    damping = _num(data, 'damping_ratio', p, (k,))
+    if np.any(damping < 0) or np.any(damping >= 10):
+        raise BasisError(f'{p}: damping_ratio must lie in [0, 10)')
+    fs = _str(data, 'free_surface', p)
+    if fs not in ('none', 'phi_zero'):
+        raise BasisError(f'{p}: free_surface {fs!r}, expected none|phi_zero')
+    mass = float(_num(data, 'mass_kg', p, (), positive=True))
+    inertia = _num(data, 'inertia_kgm2', p, (3, 3))
+    ra = _num(data, 'rigid_added_mass', p, (6, 6))
+    if not np.allclose(ra, ra.T, rtol=1e-8, atol=1e-9 * max(np.abs(ra).max(), 1.0)):
+        raise BasisError(f'{p}: rigid_added_mass is not symmetric')
+    basis = Basis(
+        nodes_x=nodes, beam_model=model, props=props,
+        mass_matrix=_num(data, 'mass_matrix', p, (nd, nd)),
+        added_mass_matrix=_num(data, 'added_mass_matrix', p, (nd, nd)),
+        wet_shapes=_num(data, 'wet_shapes', p, (nd, k)), wet_freq_hz=wet_f,
+        wet_kind=_str(data, 'wet_kind', p, (k,)), wet_names=_str(data, 'wet_names', p, (k,)),
+        dry_shapes=_num(data, 'dry_shapes', p, (nd, kd)), dry_freq_hz=dry_f,
+        dry_names=_str(data, 'dry_names', p, (kd,)), damping_ratio=damping,
+        rigid_added_mass=ra, mass_kg=mass, inertia_kgm2=inertia,
+        displaced_mass_kg=float(_num(data, 'displaced_mass_kg', p, ())),
+        centre_of_buoyancy_m=_num(data, 'centre_of_buoyancy_m', p, (3,)),
+        displaced_line_density=_num(data, 'displaced_line_density', p, (ne,)),
+        density_kg_m3=float(_num(data, 'density_kg_m3', p, (), positive=True)),
+        x_tail_m=float(_num(data, 'x_tail_m', p, ())),
+        x_nose_m=float(_num(data, 'x_nose_m', p, ())),
+        x_origin_in_body_file_m=float(_num(data, 'x_origin_in_body_file_m', p, ())),
+        wetted_fraction=float(_num(data, 'wetted_fraction', p, (), positive=True)),
+        free_surface=fs, provenance=prov, sha256=sha)
+    if not basis.x_tail_m < basis.x_nose_m:
+        raise BasisError(f'{p}: x_tail_m must be below x_nose_m')
+    if basis.displaced_mass_kg < 0:
+        raise BasisError(f'{p}: displaced_mass_kg must be >= 0')
+    # the wet modes must be mass-normalised: a cheap consistency check of the whole file
+    B = basis.mass_matrix + basis.added_mass_matrix
+    gm = np.einsum('ij,ij->j', basis.wet_shapes, B @ basis.wet_shapes)
+    if k and not np.allclose(gm, 1.0, rtol=1e-6):
+        raise BasisError(f'{p}: wet_shapes are not mass-normalised (max |ψᵀ(M+A)ψ − 1| = '
+                         f'{np.max(np.abs(gm - 1)):.2e})')
+    return basis
+
+
+def basis_from_result(result, *, body, damping_ratio: float = DEFAULT_DAMPING_RATIO) -> Basis:
+    """Assemble a :class:`Basis` from a :class:`~..core.wet_modes.ModalResult` of ``body``."""
+    from .build import fluid_problem
+    prob = fluid_problem(body)
+    x0 = result.x_origin
+    wet, dry = result.wet, result.dry
+    prov = {
+        'schema': SCHEMA,
+        'package_version': __version__,
+        'body_name': body.name,
+        'body_yaml': body.source_text,
+        'body_sha256': body.source_sha256,
+        'panels': result.added.n_panels,
+        'elements': int(result.nodes_x.size - 1),
+        'added_mass_convergence': result.added_mass_convergence,
+    }
+    return Basis(
+        nodes_x=result.nodes_x, beam_model=result.model, props=result.props,
+        mass_matrix=result.M, added_mass_matrix=result.added.beam,
+        wet_shapes=np.column_stack([m.shape for m in wet]),
+        wet_freq_hz=np.array([m.freq_hz for m in wet]),
+        wet_kind=np.array([m.kind for m in wet]), wet_names=np.array([m.name for m in wet]),
+        dry_shapes=np.column_stack([m.shape for m in dry]),
+        dry_freq_hz=np.array([m.freq_hz for m in dry]),
+        dry_names=np.array([m.name for m in dry]),
+        damping_ratio=np.full(len(wet), float(damping_ratio)),
+        rigid_added_mass=result.added.rigid, mass_kg=result.mass, inertia_kgm2=result.inertia,
+        displaced_mass_kg=prob.rho * prob.wetted_volume,
+        centre_of_buoyancy_m=np.array([prob.wetted_centroid_x - x0, 0.0, 0.0]),
+        displaced_line_density=result.displaced_line_density,
+        density_kg_m3=prob.rho, x_tail_m=body.meridian.x_tail - x0,
+        x_nose_m=body.meridian.x_nose - x0, x_origin_in_body_file_m=x0,
+        wetted_fraction=body.wetted_fraction, free_surface=body.free_surface, provenance=prov)

@@ -1,0 +1,138 @@
+"""JSON report (``hydroelastic_report/1``) and the console tables in the paper's form."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..core.added_mass import FluidProblem
+from ..core.dofs import RIGID_DOFS
+
+SCHEMA = 'hydroelastic_report/1'
+# paper's Table 1 order numbers count the x–z elastic modes plus the axial modes
+ORDERED_KINDS = ('bending_z', 'axial')
+
+
+def displaced_pitch_inertia(problem: FluidProblem, origin_x: float, n: int = 4000) -> float:
+    """Pitch moment of inertia of the wetted displaced fluid about (origin_x, 0, 0):
+    ∫ ρπr² [(x − x0)² + r²/4] dx (a stack of solid discs)."""
+    mer = problem.wetted
+    x = np.linspace(mer.x_tail, mer.x_nose, n + 1)
+    xm = 0.5 * (x[1:] + x[:-1])
+    r = mer.radius(xm)
+    dx = np.diff(x)
+    return float(problem.rho * np.pi * np.sum(r ** 2 * ((xm - origin_x) ** 2 + r ** 2 / 4) * dx))
+
+
+def order_numbers(modes) -> dict[str, int]:
+    """Order number of each mode among the x–z bending and axial modes, by frequency."""
+    sel = sorted((m for m in modes if m.kind in ORDERED_KINDS), key=lambda m: m.freq_hz)
+    return {m.name: i + 1 for i, m in enumerate(sel)}
+
+
+def build_report(body, problem: FluidProblem, *, rigid: np.ndarray, origin: str,
+                 origin_x: float, result=None) -> dict:
+    """The report dictionary; ``result`` is the ModalResult (None without a structure)."""
+    rho = problem.rho
+    vol = float(problem.meridian.volume())
+    wvol = problem.wetted_volume
+    disp = rho * wvol
+    ipitch = displaced_pitch_inertia(problem, origin_x)
+    report = {
+        'schema': SCHEMA,
+        'body': {
+            'name': body.name,
+            'length_m': float(problem.meridian.length),
+            'volume_m3': vol,
+            'displaced_mass_kg': rho * vol,
+            'wetted_volume_m3': wvol,
+            'wetted_displaced_mass_kg': disp,
+            'structural_mass_kg': None if result is None else float(result.mass),
+            'wetted_fraction': body.wetted_fraction,
+            'free_surface': body.free_surface,
+        },
+        'added_mass': {
+            'origin': origin,
+            'origin_x_m': origin_x,
+            'dofs': list(RIGID_DOFS),
+            'matrix': np.round(rigid, 9).tolist(),
+            'Ca_axial': float(rigid[0, 0] / disp),
+            'Ca_transverse': float(rigid[1, 1] / disp),
+            'Ca_pitch': float(rigid[4, 4] / ipitch),
+            'displaced_pitch_inertia_kgm2': ipitch,
+        },
+        'modes': [],
+    }
+    if result is None:
+        return report
+    report['added_mass']['panels'] = result.added.n_panels
+    report['added_mass']['relative_change_from_half_panels'] = result.added_mass_convergence
+    report['beam'] = {'model': result.model, 'elements': int(result.nodes_x.size - 1)}
+    mrb = float(result.mass)
+    iyy = float(result.inertia[1, 1])
+    rigid_rows = [('rigid_surge', 0, mrb, disp), ('rigid_sway', 1, mrb, disp),
+                  ('rigid_heave', 2, mrb, disp), ('rigid_roll', 3, float(result.inertia[0, 0]),
+                                                  None),
+                  ('rigid_pitch', 4, iyy, ipitch), ('rigid_yaw', 5, iyy, ipitch)]
+    for name, j, mdry, ref in rigid_rows:
+        report['modes'].append({
+            'name': name, 'kind': 'rigid', 'number': j + 1, 'f_dry_hz': 0.0, 'f_wet_hz': 0.0,
+            'ratio': 1.0, 'order_dry': None, 'order_wet': None,
+            'generalized_mass_dry_kg': mdry, 'generalized_mass_wet_kg': mdry + float(rigid[j, j]),
+            'generalized_added_mass_kg': float(rigid[j, j]),
+            'Ca': None if ref is None else float(rigid[j, j] / ref)})
+    od, ow = order_numbers(result.dry), order_numbers(result.wet)
+    for iw, idry, mac in result.pairs:
+        w, d = result.wet[iw], result.dry[idry]
+        entry = {
+            'name': w.name, 'kind': w.kind, 'number': w.number,
+            'f_dry_hz': d.freq_hz, 'f_wet_hz': w.freq_hz, 'ratio': w.freq_hz / d.freq_hz,
+            'order_dry': od.get(d.name), 'order_wet': ow.get(w.name),
+            'dry_mode': d.name, 'mac_dry_wet': mac,
+            'generalized_mass_dry_kg': d.gen_mass, 'generalized_mass_wet_kg': w.gen_mass
+            + w.gen_added_mass, 'generalized_added_mass_kg': w.gen_added_mass, 'Ca': w.ca,
+        }
+        if w.name in result.ca_distribution:
+            xb, ca = result.ca_distribution[w.name]
+            entry['Ca_distribution'] = {'x_m': np.round(xb, 6).tolist(),
+                                        'Ca': [None if not np.isfinite(c) else round(float(c), 6)
+                                               for c in ca]}
+        report['modes'].append(entry)
+    report['modes'].sort(key=lambda e: (e['kind'] != 'rigid', e['kind'], e['number']))
+    return report
+
+
+def write_report(path: str | Path, report: dict) -> None:
+    Path(path).write_text(json.dumps(report, indent=1, allow_nan=False) + '\n')
+
+
+def table1(report: dict) -> str:
+    """The paper's Table 1 form: dry/wet frequency, order number and ratio."""
+    rows = [m for m in report['modes'] if m['kind'] in ('bending_z', 'axial', 'torsion')]
+    rows.sort(key=lambda m: (m['kind'] != 'bending_z', m['kind'], m['number']))
+    out = [f"{'mode':<12}{'f_dry Hz':>10}{'order':>7}{'f_wet Hz':>10}{'order':>7}{'ratio':>8}"]
+    for m in rows:
+        o_d = '' if m['order_dry'] is None else str(m['order_dry'])
+        o_w = '' if m['order_wet'] is None else str(m['order_wet'])
+        out.append(f"{m['name']:<12}{m['f_dry_hz']:>10.1f}{o_d:>7}{m['f_wet_hz']:>10.1f}"
+                   f"{o_w:>7}{m['ratio']:>8.2f}")
+    return '\n'.join(out)
+
+
+def table2(report: dict) -> str:
+    """The paper's Table 2 form: generalized masses and added-mass coefficients."""
+    out = [f"{'mode':<13}{'M_dry kg':>11}{'M_wet kg':>11}{'M_a kg':>10}{'C_a':>7}"]
+    for m in report['modes']:
+        if m['kind'] == 'torsion' or m['name'] == 'rigid_roll':
+            continue
+        if m['kind'] not in ('rigid', 'bending_z', 'axial'):
+            continue
+        ca = '' if m['Ca'] is None else f"{m['Ca']:.3f}"
+        out.append(f"{m['name']:<13}{m['generalized_mass_dry_kg']:>11.1f}"
+                   f"{m['generalized_mass_wet_kg']:>11.1f}"
+                   f"{m['generalized_added_mass_kg']:>10.1f}{ca:>7}")
+    am = report['added_mass']
+    out.append(f"rigid added mass about the {am['origin']}: C_a axial {am['Ca_axial']:.3f}, "
+               f"transverse {am['Ca_transverse']:.3f}, pitch {am['Ca_pitch']:.3f}")
+    return '\n'.join(out)
