@@ -17,7 +17,7 @@ right-hand sides; it must equal Tᵀ A T with T the rigid nodal shapes (a test c
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -136,6 +136,9 @@ class AddedMass:
     origin_x: float
     n_panels: int
     asymmetry: float          # relative asymmetry of the raw BEM matrices (before symmetrising)
+    solver: AxisymmetricBEM | None = field(default=None, repr=False, compare=False)
+    panels: Panels | None = field(default=None, repr=False, compare=False)
+    motion: SurfaceMotion | None = field(default=None, repr=False, compare=False)
 
 
 def beam_added_mass(problem: FluidProblem, nodes_x: np.ndarray, model: str,
@@ -159,7 +162,8 @@ def beam_added_mass(problem: FluidProblem, nodes_x: np.ndarray, model: str,
     A[np.ix_(g['axial'], g['axial'])] = a0[:nu, :nu]
     rigid = assemble_rigid(a0[nu, nu], a1[nz:, nz:])
     asym = max(_asymmetry(res1), _asymmetry(res0))
-    return AddedMass(beam=A, rigid=rigid, origin_x=origin_x, n_panels=n_panels, asymmetry=asym)
+    return AddedMass(beam=A, rigid=rigid, origin_x=origin_x, n_panels=n_panels, asymmetry=asym,
+                     solver=bem, panels=panels, motion=sm)
 
 
 def _matrix(res) -> np.ndarray:

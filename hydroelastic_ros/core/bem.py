@@ -43,7 +43,7 @@ mid-points; the boundary condition
 
 holds at each collocation point; the last term restores the self-induced normal velocity
 of the true (curved) surface that a flat panel misses (kappa the meridian curvature, ell the
-panel length).  Panel integrals: 3-point Gauss-Legendre for far panels, 8 points at
+panel length).  Panel integrals: 2-point Gauss-Legendre for far panels, 6 points at
 intermediate distance, and a geometrically graded composite Gauss rule centred on the
 nearest point for near panels.  On the self panel the logarithmic singularity of both
 kernels is removed analytically: r' I_m = -2 ln|s| + regular (the exact constant follows,
@@ -78,13 +78,13 @@ C_M = {0: 2.0 * np.pi, 1: np.pi}     # int_0^{2pi} cos^2(m theta) d theta
 
 _K2_AXIS = 0.1          # below this k^2 use psi-quadrature instead of elliptic forms
 _N_PSI = 10             # midpoints on [0, pi] (a 20-point periodic trapezoidal rule)
-_N_FAR = 3              # Gauss points per panel, far field
-_N_MID = 8              # Gauss points per panel, intermediate
-_R_MID = 8.0            # distance / panel length below which _N_MID is used
+_N_FAR = 2              # Gauss points per panel, far field
+_N_MID = 6              # Gauss points per panel, intermediate
+_R_MID = 6.0            # distance / panel length below which _N_MID is used
 _R_NEAR = 2.0           # distance / panel length below which the graded rule is used
 _GRADE_Q = 0.2          # geometric ratio of the graded rule
-_GRADE_L = 6            # levels of the graded rule (smallest interval 0.2^6 = 6.4e-5)
-_GRADE_N = 6            # Gauss points per interval of the graded rule
+_GRADE_L = 5            # levels of the graded rule (smallest interval 0.2^5 = 3.2e-4)
+_GRADE_N = 5            # Gauss points per interval of the graded rule
 
 
 # --------------------------------------------------------------------------------------------

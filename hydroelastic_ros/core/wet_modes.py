@@ -89,7 +89,7 @@ class ModalResult:
         return float(np.max(np.abs(d1[sel] - d0[sel]) / np.abs(d1[sel])))
 
 
-def _group_modes(K, B, idx, rig, kind, n_keep, *, Mgen, A, line_density, nodes_x):
+def _group_modes(K, B, idx, rig, kind, n_keep, *, Mgen, A, Md):
     """Elastic modes of one DOF group, mass-normalised to B, rigid part projected out."""
     Kg, Bg = K[np.ix_(idx, idx)], B[np.ix_(idx, idx)]
     lam, vec = sla.eigh(Kg, Bg)
@@ -107,7 +107,7 @@ def _group_modes(K, B, idx, rig, kind, n_keep, *, Mgen, A, line_density, nodes_x
         modes.append(Mode(kind=kind, number=k + 1, freq_hz=float(np.sqrt(max(lam[k], 0.0))
                                                                  / (2 * np.pi)), shape=full))
     for m in modes:
-        _generalized(m, Mgen, A, line_density, nodes_x)
+        _generalized(m, Mgen, A, Md)
     return modes
 
 
@@ -115,7 +115,7 @@ def _disp_component(kind: str) -> int:
     return {'bending_z': 2, 'bending_y': 1, 'axial': 0, 'torsion': 3}[kind]
 
 
-def _generalized(mode: Mode, M, A, line_density, nodes_x):
+def _generalized(mode: Mode, M, A, Md):
     """Displacement-normalised generalized masses and C_a of one mode (in place)."""
     c = _disp_component(mode.kind)
     disp = mode.shape[c::NDOF_NODE]
@@ -127,8 +127,7 @@ def _generalized(mode: Mode, M, A, line_density, nodes_x):
         mode.ca = 0.0
         return
     # ∫ρπr² q² dx with q the displacement field, consistent (exact for the FE field)
-    Md = distributed_mass_matrix(nodes_x, line_density)
-    gd = plane_dofs(len(nodes_x))[mode.kind]
+    gd = plane_dofs(M.shape[0] // NDOF_NODE)[mode.kind]
     denom = float(phi[gd] @ Md[np.ix_(gd, gd)] @ phi[gd])
     mode.ca = mode.gen_added_mass / denom if denom > 0 else None
 
@@ -151,7 +150,7 @@ def displaced_line_density(problem: FluidProblem, nodes_x: np.ndarray) -> np.nda
     return problem.rho * np.pi * (r ** 2 * wet) @ (0.5 * wts)
 
 
-def ca_distribution(problem: FluidProblem, beam: BeamModel, mode: Mode, *, n_panels: int,
+def ca_distribution(problem: FluidProblem, added: AddedMass, mode: Mode, *,
                     n_bins: int = 40) -> tuple[np.ndarray, np.ndarray]:
     """Sectional added-mass coefficient C_a(x) of a bending mode (the paper's Fig. 8).
 
@@ -160,14 +159,14 @@ def ca_distribution(problem: FluidProblem, beam: BeamModel, mode: Mode, *, n_pan
     the ratio is finite through nodes of w and equals 1 in the strip (2-D) limit.
     Returns bin centres in body-file x and C_a (NaN where the bin carries no motion).
     """
-    bem, panels = problem.solver(n_panels)
-    sm = surface_motion(panels, beam.nodes_x, beam.model, beam.props)
-    gz = plane_dofs(len(beam.nodes_x))['bending_z']
+    bem, panels, sm = added.solver, added.panels, added.motion
+    n_nodes = mode.shape.size // NDOF_NODE
+    gz = plane_dofs(n_nodes)['bending_z']
     shape = mode.shape
     if mode.kind == 'bending_y':     # same surface field by axisymmetry
-        gy = plane_dofs(len(beam.nodes_x))['bending_y']
+        gy = plane_dofs(n_nodes)['bending_y']
         shape = np.zeros_like(mode.shape)
-        shape[gz] = mode.shape[gy] * np.tile([1.0, -1.0], len(beam.nodes_x))
+        shape[gz] = mode.shape[gy] * np.tile([1.0, -1.0], n_nodes)
     q = shape[gz]
     b = sm.bz @ q
     phi = bem.potentials(1, b[:, None])[:, 0]
@@ -206,16 +205,15 @@ def solve_modes(beam: BeamModel, problem: FluidProblem, *, n_panels: int, n_keep
                              n_panels=max(n_panels // 2, 16), origin_x=x_cg)
     A = added.beam
     line = displaced_line_density(problem, beam.nodes_x)
+    Md = distributed_mass_matrix(nodes, line)
     say('eigen solutions')
     groups = plane_dofs(len(nodes))
     dry, wet, pairs = [], [], []
     for kind in KINDS:
         idx = groups[kind]
         rig = T[:, list(RIGID_OF[kind])]
-        d = _group_modes(K, M, idx, rig, kind, n_keep, Mgen=M, A=A, line_density=line,
-                         nodes_x=nodes)
-        w = _group_modes(K, M + A, idx, rig, kind, n_keep, Mgen=M, A=A, line_density=line,
-                         nodes_x=nodes)
+        d = _group_modes(K, M, idx, rig, kind, n_keep, Mgen=M, A=A, Md=Md)
+        w = _group_modes(K, M + A, idx, rig, kind, n_keep, Mgen=M, A=A, Md=Md)
         if d and w:
             mac = mac_matrix(np.column_stack([m.shape[idx] for m in w]),
                              np.column_stack([m.shape[idx] for m in d]),
@@ -231,7 +229,7 @@ def solve_modes(beam: BeamModel, problem: FluidProblem, *, n_panels: int, n_keep
                          displaced_line_density=line)
     for m in wet:
         if m.kind == 'bending_z' and m.number <= 3:
-            xb, ca = ca_distribution(problem, beam, m, n_panels=n_panels)
+            xb, ca = ca_distribution(problem, added, m)
             result.ca_distribution[m.name] = (xb - x_cg, ca)
     return result
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import importlib.util
 import json
-import math
 import os
 import signal
 import struct
@@ -432,8 +431,10 @@ _CHILD = textwrap.dedent('''
 
 
 def test_crash_safety_sigkill(tmp_path):
-    from mcap.stream_reader import StreamReader
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
     from mcap.records import Message
+    from mcap.stream_reader import StreamReader
 
     path = tmp_path / 'crash.mcap'
     env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get('PYTHONPATH', ''))
@@ -449,6 +450,7 @@ def test_crash_safety_sigkill(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+        proc.stdout.close()
     assert proc.returncode == -signal.SIGKILL
 
     warned = []
@@ -465,11 +467,15 @@ def test_crash_safety_sigkill(tmp_path):
     # a standard streaming reader gets the same messages, then fails on the cut record
     std = []
     with open(path, 'rb') as f:
-        with pytest.raises(Exception):   # noqa: B017 - whatever the library raises at the cut
+        with pytest.raises((struct.error, McapError)):   # mcap 1.6: struct.error at the cut
             for record in StreamReader(f).records:
                 if isinstance(record, Message):
                     std.append(record.log_time)
     assert std == [r.log_time_ns for r in recs]
+    # the seeking reader wants the footer first and recovers nothing from such a file
+    with open(path, 'rb') as f:
+        with pytest.raises(McapError):
+            list(make_reader(f).iter_messages())
     assert list_topics(path, on_warning=warned.append) == {'/tip_deflection': 'geometry_msgs/msg/Vector3Stamped'}
 
 
@@ -583,4 +589,4 @@ def test_flush_closes_old_chunk(tmp_path):
     w.finish()
     assert len(list(read_messages(path, topics=['/clock']))) == 1
     assert list(read_messages(path, topics=['/other'])) == []
-    assert not math.isnan(mcap_io.DEFAULT_CHUNK_SIZE)
+    assert mcap_io.DEFAULT_CHUNK_SIZE == 768 * 1024

@@ -1,0 +1,133 @@
+"""Meridian geometry: closed-form volumes and centroids, clipping, panels, validation."""
+import numpy as np
+import pytest
+
+from hydroelastic_ros.core.geometry import EllipseArc, LineSegment, Meridian, Panels
+
+PI = np.pi
+
+
+@pytest.mark.parametrize('a, b, xc', [(1.0, 1.0, 0.0), (2.0, 0.5, 1.0), (5.0, 1.0, -3.0),
+                                      (0.4, 1.0, 0.2)])
+def test_spheroid_volume_centroid(a, b, xc):
+    m = Meridian.spheroid(a, b, xc)
+    assert m.closed
+    assert m.volume() == pytest.approx(4.0 / 3.0 * PI * a * b * b, rel=1e-13)
+    assert m.centroid_x() == pytest.approx(xc, abs=1e-12 * a)
+    assert m.length == pytest.approx(2 * a, rel=1e-14)
+    # arc length of the half meridian: circle pi a, otherwise the elliptic integral
+    if a == b:
+        assert m.arc_length == pytest.approx(PI * a, rel=1e-13)
+
+
+def test_sphere_arc_length_and_points():
+    m = Meridian.sphere(2.0)
+    seg = m.segments[0]
+    s = np.linspace(0, seg.length, 7)
+    x, r = seg.point(s)
+    np.testing.assert_allclose(np.hypot(x, r), 2.0, rtol=1e-13)
+    np.testing.assert_allclose(seg.curvature(s), 0.5, rtol=1e-12)
+
+
+def test_capsule_volume_centroid():
+    R, Lc, xc = 0.5, 19.0, 2.0
+    m = Meridian.capsule(R, Lc, xc)
+    assert m.volume() == pytest.approx(PI * R * R * Lc + 4 / 3 * PI * R ** 3, rel=1e-13)
+    assert m.centroid_x() == pytest.approx(xc, abs=1e-12)
+    assert m.length == pytest.approx(Lc + 2 * R)
+
+
+def test_cone_and_paper_body():
+    R, h = 0.3, 1.2
+    cone = Meridian.from_points([[0, 0], [0, R], [h, 0]])
+    assert cone.volume() == pytest.approx(PI * R * R * h / 3, rel=1e-13)
+    assert cone.centroid_x() == pytest.approx(h / 4, rel=1e-13)
+    body = Meridian.from_points([[0, 0], [0, .25], [3.1, .25], [3.3, 0]])
+    v_cyl, v_cone = PI * .0625 * 3.1, PI * .0625 * 0.2 / 3
+    assert body.volume() == pytest.approx(v_cyl + v_cone, rel=1e-13)
+    xb = (v_cyl * 1.55 + v_cone * (3.1 + 0.05)) / (v_cyl + v_cone)
+    assert body.centroid_x() == pytest.approx(xb, rel=1e-13)
+
+
+def test_radius():
+    body = Meridian.from_points([[0, 0], [0, .25], [3.1, .25], [3.3, 0]])
+    np.testing.assert_allclose(body.radius(np.array([0.0, 1.0, 3.2, 3.3, 4.0, -1.0])),
+                               [0.25, 0.25, 0.125, 0.0, 0.0, 0.0], atol=1e-12)
+    assert isinstance(body.radius(1.0), float)
+    sph = Meridian.sphere(1.0)
+    x = np.linspace(-1, 1, 11)
+    np.testing.assert_allclose(sph.radius(x), np.sqrt(1 - x * x), atol=1e-12)
+
+
+def test_clip():
+    sph = Meridian.sphere(1.0)
+    for xcut in (-0.5, 0.0, 0.3):
+        c = sph.clip(xcut)
+        assert not c.closed
+        h = xcut + 1.0                             # cap height below the cut
+        assert c.volume() == pytest.approx(PI * h * h * (3 - h) / 3, rel=1e-12)
+        assert c.x_nose == pytest.approx(xcut)
+    body = Meridian.from_points([[0, 0], [0, .25], [3.1, .25], [3.3, 0]])
+    c = body.clip(3.2)
+    assert len(c.segments) == 3
+    assert c.segments[-1].end == pytest.approx((3.2, 0.125))
+    assert body.clip(5.0).closed
+    with pytest.raises(ValueError, match='x_cut'):
+        body.clip(0.0)
+
+
+def test_panels_basic():
+    body = Meridian.from_points([[0, 0], [0, .25], [3.1, .25], [3.3, 0]])
+    for n in (6, 31, 320):
+        p = body.panelize(n)
+        assert isinstance(p, Panels) and p.n == n
+        counts = np.bincount(p.segment)
+        assert counts.min() >= 2
+        np.testing.assert_allclose(np.hypot(p.nx, p.nr), 1.0, rtol=1e-14)
+        np.testing.assert_array_equal(p.x1[1:], p.x2[:-1])
+        assert p.r1[0] == 0.0 and p.r2[-1] == 0.0
+        # corners (0, .25) and (3.1, .25) are panel boundaries
+        ends = set(zip(np.round(p.x2, 12), np.round(p.r2, 12)))
+        assert (0.0, 0.25) in ends and (3.1, 0.25) in ends
+        # outward normals: tail disk -x, cylinder +r, cone forward/outward
+        assert np.all(p.nx[p.segment == 0] == -1.0)
+        assert np.all(p.nr[p.segment == 1] == 1.0)
+        assert np.all((p.nx[p.segment == 2] > 0) & (p.nr[p.segment == 2] > 0))
+    with pytest.raises(ValueError, match='n_panels'):
+        body.panelize(5)
+
+
+def test_panels_sphere_normals_and_curvature():
+    p = Meridian.sphere(1.0).panelize(64)
+    # the chord normal of a circle points along the mid-point radius
+    np.testing.assert_allclose(p.nx * p.rc - p.nr * p.xc, 0.0, atol=1e-14)
+    assert np.all(p.nx * p.xc + p.nr * p.rc > 0)
+    np.testing.assert_allclose(p.kappa, 1.0, rtol=1e-12)
+    assert p.ds.sum() == pytest.approx(PI, rel=1e-3)
+    # end clustering: panels at the axis are smaller than at the equator
+    assert p.ds[0] < p.ds[p.n // 4]
+
+
+def test_validation_errors():
+    with pytest.raises(ValueError, match='gap'):
+        Meridian([LineSegment(0, 0, 0, 1), LineSegment(0, 1.1, 1, 1)])
+    with pytest.raises(ValueError, match='radius'):
+        Meridian([LineSegment(0, 0, 1, -0.1), LineSegment(1, -0.1, 2, 0)])
+    with pytest.raises(ValueError, match='length'):
+        Meridian([LineSegment(0, 0, 0, 0)])
+    with pytest.raises(ValueError, match='finite'):
+        LineSegment(0, 0, float('nan'), 1)
+    with pytest.raises(ValueError, match='finite'):
+        Meridian.from_points([[0, 0], [np.nan, 1], [1, 0]])
+    with pytest.raises(ValueError, match='x extent'):
+        Meridian([LineSegment(0, 0, 0, 1)])
+    with pytest.raises(ValueError, match='tail to nose'):
+        Meridian.from_points([[1, 0], [0.5, 1], [0, 0]])
+    with pytest.raises(ValueError, match=r'EllipseArc.t1'):
+        EllipseArc(0, 1, 1, 0.5, -0.5)
+    with pytest.raises(ValueError, match=r'EllipseArc.a'):
+        EllipseArc(0, 0.0, 1, 1.0, 0.0)
+    with pytest.raises(ValueError, match='segments'):
+        Meridian([])
+    with pytest.raises(ValueError, match='cluster'):
+        Meridian.sphere(1.0).panelize(20, cluster=2.0)
