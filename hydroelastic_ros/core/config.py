@@ -166,6 +166,10 @@ def validate(values: dict[str, Any], *, allow: tuple[str, ...] = ()) -> RunConfi
             raise ValueError(f'{name}: unknown parameter (known: {known})')
         kw[name] = check_value(spec, value)
     cfg = RunConfig(**kw, extra=extra)
+    dt_ns = 1e9 / cfg.integration_rate_hz
+    if abs(dt_ns - round(dt_ns)) > 1e-6:
+        raise ValueError(f'integration_rate_hz: {cfg.integration_rate_hz:g} Hz is not a whole '
+                         f'number of nanoseconds per step (1e9/rate = {dt_ns:g})')
     ratio = cfg.integration_rate_hz / cfg.publish_rate_hz
     if cfg.publish_rate_hz > cfg.integration_rate_hz or abs(ratio - round(ratio)) > 1e-9:
         raise ValueError(f'publish_rate_hz: {cfg.publish_rate_hz:g} must divide '

@@ -527,6 +527,21 @@ class McapWriter:
         ]
         return '\n'.join(lines)
 
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        """Write a Metadata record now (closing the open chunk first, so that it survives a
+        crash); ``data`` maps strings to strings."""
+        if name == METADATA_NAME:
+            raise RecordingError(f'{self.path}: metadata name {name!r} is reserved for rosbag2')
+        items = {str(k): str(v) for k, v in data.items()}
+        with self._lock:
+            self._check_open()
+            try:
+                self._close_chunk()
+                self._w.add_metadata(name, items)
+                self._file.flush()
+            except OSError as err:
+                raise RecordingError(f'{self.path}: cannot write: {err.strerror or err}') from None
+
     def finish(self) -> None:
         """Close the open chunk, write the rosbag2 metadata record and the summary, close the
         file.  Idempotent."""

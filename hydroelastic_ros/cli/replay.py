@@ -1,0 +1,199 @@
+"""``hydroelastic_replay``: MCAP of wrench commands → MCAP of structural state, offline.
+
+    hydroelastic_replay INPUT.mcap -o OUTPUT.mcap [--basis FILE] [--params FILE.yaml]
+                        [--topic cmd_wrench] [--duration S] [--force]
+
+Timing uses **log time**, not header stamps: a command takes effect at the first step
+boundary at or after its log time (zero-order hold). The live node records each command with
+the log time of the step at which it took effect, so replaying a live recording reproduces
+it step for step. The time origin t0 and the run configuration come from the recording's
+``hydroelastic_ros`` metadata record when present (a live recording); otherwise t0 is the
+first command's log time and the configuration comes from ``--params`` (or defaults).
+The run ends at the last log time in the input (or t0 + ``--duration``).
+
+Bad commands follow :mod:`..core.commands`: NaN/Inf or a foreign frame_id are rejected (the
+previous command stays held), components beyond max_force_n / max_torque_nm are clamped;
+both are counted in the summary. Bad files print one line and exit with status 2; a
+truncated input replays everything before the damage, with a warning.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from ..io.errors import HydroelasticError, RecordingError
+
+METADATA_NAME = 'hydroelastic_ros'
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog='hydroelastic_replay', description=__doc__.split('\n')[0])
+    p.add_argument('input', help='input MCAP with geometry_msgs/msg/WrenchStamped commands')
+    p.add_argument('-o', '--output', required=True, help='output MCAP to write')
+    p.add_argument('--basis', help='basis file (default: the recording\'s, else the shipped '
+                   'Case A basis)')
+    p.add_argument('--params', help='ROS parameter YAML (hydroelastic_node: ros__parameters)')
+    p.add_argument('--topic', default='cmd_wrench', help='command topic (default cmd_wrench; '
+                   'matches with or without a namespace prefix)')
+    p.add_argument('--duration', type=float, help='replay this many seconds from t0')
+    p.add_argument('--force', action='store_true', help='overwrite OUTPUT')
+    p.add_argument('-q', '--quiet', action='store_true')
+    return p
+
+
+def _topic_matches(name: str, wanted: str) -> bool:
+    w = wanted.strip('/')
+    n = name.strip('/')
+    return n == w or (not wanted.startswith('/') and n.endswith('/' + w))
+
+
+def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -> dict:
+    """Run a replay; returns the summary dict (raises HydroelasticError on bad input)."""
+    import numpy as np
+
+    from ..core.config import validate
+    from ..core.runner import Runner
+    from ..core.stepper import Stepper
+    from ..io.basis import load_basis
+    from ..io.errors import ParameterError
+    from ..io.mcap_io import McapWriter, ReadReport, list_topics, read_messages
+    from ..io.messages import COMMAND_TYPE, OUTPUT_TYPES, output_messages, wrench_from_decoded
+    from ..io.params import load_params
+    from ..io.paths import default_basis_path
+
+    src, dst = Path(args.input), Path(args.output)
+    if dst.exists() and not args.force:
+        raise RecordingError(f'{dst}: exists; refusing to overwrite (pass --force)')
+    if dst.resolve() == src.resolve():
+        raise RecordingError(f'{dst}: output would overwrite the input')
+    topics = list_topics(src, on_warning=warn)
+    match = [t for t in topics if _topic_matches(t, args.topic)]
+    if not match:
+        raise RecordingError(f'{src}: no topic matching {args.topic!r} (topics: '
+                             f'{", ".join(sorted(topics)) or "none"})')
+    if len(match) > 1:
+        raise RecordingError(f'{src}: several topics match {args.topic!r}: {", ".join(match)}; '
+                             f'give the full name')
+    cmd_topic = match[0]
+    if topics[cmd_topic] != COMMAND_TYPE:
+        raise RecordingError(f'{src}: topic {cmd_topic} has type {topics[cmd_topic]}, '
+                             f'expected {COMMAND_TYPE}')
+    # commands first (one pass), with a report for metadata and truncation
+    report = ReadReport()
+    commands, t_last = [], None
+    prev = None
+    for rec in read_messages(src, allow_truncated=True, report=report, on_warning=warn):
+        t_last = rec.log_time_ns if t_last is None else max(t_last, rec.log_time_ns)
+        if rec.topic != cmd_topic:
+            continue
+        if prev is not None and rec.log_time_ns < prev:
+            raise RecordingError(f'{src}: time goes backwards on {cmd_topic} '
+                                 f'({rec.log_time_ns} ns after {prev} ns)')
+        prev = rec.log_time_ns
+        try:
+            frame, wrench, _ = wrench_from_decoded(rec.decode())
+        except Exception as exc:  # noqa: BLE001 - a corrupt message is a file error
+            raise RecordingError(f'{src}: cannot decode a {COMMAND_TYPE} message at '
+                                 f'{rec.log_time_ns} ns ({type(exc).__name__})') from None
+        commands.append((rec.log_time_ns, frame, wrench, rec.data, rec.publish_time_ns))
+    if not commands:
+        raise RecordingError(f'{src}: topic {cmd_topic} has no messages')
+    meta = report.metadata.get(METADATA_NAME, {})
+    recorded_params = json.loads(meta['parameters']) if 'parameters' in meta else {}
+    if args.params:
+        cfg = load_params(args.params)
+    else:
+        try:
+            cfg = validate(recorded_params) if recorded_params else load_params(None)
+        except ValueError as exc:
+            raise ParameterError(f'{src}: recorded parameters: {exc}') from None
+    basis_path = args.basis or cfg.basis_file or meta.get('basis_file') or str(default_basis_path())
+    basis = load_basis(basis_path)
+    if meta.get('basis_sha256') and meta['basis_sha256'] != basis.sha256:
+        warn(f'hydroelastic_replay: warning: basis {basis_path} differs from the one recorded '
+             f'(sha256 {meta["basis_sha256"][:12]} vs {basis.sha256[:12]})')
+    try:
+        stepper = Stepper(basis, cfg)
+    except ValueError as exc:
+        raise ParameterError(str(exc)) from None
+    t0 = int(meta['t0_ns']) if 't0_ns' in meta else commands[0][0]
+    runner = Runner(stepper, t0_ns=t0)
+    t_end = t0 + int(round(args.duration * 1e9)) if args.duration is not None else t_last
+    if args.duration is not None and not args.duration > 0:
+        raise ParameterError(f'--duration: expected > 0, got {args.duration}')
+    k_end = runner.steps_due(t_end)
+    wall0 = time.perf_counter()
+    out_topics = {name: f'/{name}' for name in OUTPUT_TYPES}
+    with McapWriter(dst, overwrite=args.force) as w:
+        w.add_topic(cmd_topic if cmd_topic.startswith('/') else '/' + cmd_topic, COMMAND_TYPE)
+        for name, typ in OUTPUT_TYPES.items():
+            w.add_topic(out_topics[name], typ)
+        w.add_metadata(METADATA_NAME, {'t0_ns': str(t0), 'source': 'hydroelastic_replay',
+                                       'basis_file': str(basis_path),
+                                       'basis_sha256': basis.sha256,
+                                       'parameters': json.dumps(_cfg_dict(cfg))})
+        names = stepper.mode_names
+        cfgw, cfgb = cfg.world_frame, cfg.body_frame
+        ctopic = cmd_topic if cmd_topic.startswith('/') else '/' + cmd_topic
+
+        def emit(k, t_ns, out):
+            for name, msg in output_messages(t_ns, out, names, world=cfgw, body=cfgb).items():
+                w.write(out_topics[name], msg, t_ns)
+
+        for t_log, frame, wrench, raw, t_pub in commands:
+            k_c = runner.step_at_or_after(t_log)
+            if k_c > k_end:
+                break
+            runner.advance_to(k_c, emit)
+            runner.submit(frame, wrench, t_log)
+            w.write_raw(ctopic, raw, t_log, t_pub)
+        runner.advance_to(k_end, emit)
+        runner.emit_current(emit)
+        steps = runner.state.step
+    wall = time.perf_counter() - wall0
+    stats = runner.policy.stats
+    duration = steps * runner.dt_ns * 1e-9
+    summary = {'duration_s': duration, 'steps': steps, 'commands': stats.received,
+               'rejected': stats.rejected, 'clamped': stats.clamped, 'timeouts': stats.timeouts,
+               'peak_tip_deflection_m': runner.peak_tip,
+               'steps_per_s': steps / wall if wall > 0 else float('inf'),
+               'real_time_factor': duration / wall if wall > 0 else float('inf'),
+               'truncated_input': bool(report.truncated)}
+    if not args.quiet:
+        print(f"replayed {duration:.3f} s: {steps} steps, {stats.received} commands "
+              f"({stats.rejected} rejected, {stats.clamped} clamped, {stats.timeouts} timeouts), "
+              f"peak tip deflection {runner.peak_tip:.4e} m, {summary['steps_per_s']:.0f} steps/s "
+              f"({summary['real_time_factor']:.0f}x real time)"
+              + (' [input truncated]' if report.truncated else ''))
+    _ = np
+    return summary
+
+
+def _cfg_dict(cfg) -> dict:
+    from ..core.config import config_fields
+    d = {}
+    for name in config_fields():
+        v = getattr(cfg, name)
+        if v is None:
+            continue
+        d[name] = list(v) if isinstance(v, tuple) else v
+    return d
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        replay(args)
+    except HydroelasticError as exc:
+        print(f'hydroelastic_replay: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

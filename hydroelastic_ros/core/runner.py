@@ -1,0 +1,134 @@
+"""Fixed-step driver shared by the live node and the offline replay.
+
+Time is integer nanoseconds. Step k starts at t_k = t0 + k·dt_ns (dt_ns = 1e9 / rate must be
+a whole number of nanoseconds). A command stamped t (receipt time live, log time in a
+recording) takes effect at the first step boundary at or after it,
+k_e = ⌈(t − t0) / dt_ns⌉, and is held from there (zero-order hold); the live node records it
+with log time t_{k_e}, so that a replay reproduces the live run step for step.
+Outputs are produced at every ``steps_per_publish``-th step, starting with step 0.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .commands import CommandPolicy
+from .stepper import Outputs, State, Stepper
+
+
+def step_ns(rate_hz: float) -> int:
+    """Whole nanoseconds per step, or ValueError."""
+    dt = 1e9 / rate_hz
+    if abs(dt - round(dt)) > 1e-6:
+        raise ValueError(f'integration_rate_hz: {rate_hz:g} Hz is not a whole number of '
+                         f'nanoseconds per step (1e9/rate = {dt:g})')
+    return int(round(dt))
+
+
+@dataclass(frozen=True)
+class Applied:
+    """A command as it took effect."""
+
+    step: int
+    t_ns: int
+    status: str
+    wrench: np.ndarray | None
+
+
+class Runner:
+    """Steps a :class:`Stepper` through time with held commands and an output cadence."""
+
+    def __init__(self, stepper: Stepper, *, t0_ns: int = 0):
+        cfg = stepper.config
+        self.stepper = stepper
+        self.dt_ns = step_ns(cfg.integration_rate_hz)
+        self.spp = cfg.steps_per_publish
+        self.t0_ns = int(t0_ns)
+        self.policy = CommandPolicy(max_force_n=cfg.max_force_n, max_torque_nm=cfg.max_torque_nm,
+                                    body_frame=cfg.body_frame,
+                                    command_timeout_s=cfg.command_timeout_s)
+        self.state: State = stepper.initial_state()
+        self._pending: deque[tuple[int, np.ndarray]] = deque()
+        self.peak_tip = 0.0
+        self._emitted = -1
+
+    # ----------------------------------------------------------------- time
+    @property
+    def step_index(self) -> int:
+        return self.state.step
+
+    def t_of(self, k: int) -> int:
+        return self.t0_ns + k * self.dt_ns
+
+    def step_at_or_after(self, t_ns: int) -> int:
+        return max(-(-(int(t_ns) - self.t0_ns) // self.dt_ns), 0)
+
+    def steps_due(self, now_ns: int) -> int:
+        """Index of the last step boundary at or before ``now_ns``."""
+        return max((int(now_ns) - self.t0_ns) // self.dt_ns, 0)
+
+    # ----------------------------------------------------------------- inputs
+    def submit(self, frame_id: str, wrench, t_ns: int) -> Applied:
+        """Validate a command received at ``t_ns`` and schedule it for its step boundary
+        (never earlier than the next step still to be computed)."""
+        status, w = self.policy.check(frame_id, wrench)
+        k = max(self.step_at_or_after(t_ns), self.state.step)
+        if w is not None:
+            self._pending.append((k, w))
+        return Applied(step=k, t_ns=self.t_of(k), status=status, wrench=w)
+
+    def _apply_pending(self, k: int) -> None:
+        t = (k * self.dt_ns) * 1e-9
+        while self._pending and self._pending[0][0] <= k:
+            _, w = self._pending.popleft()
+            self.policy.hold(w, t)
+
+    def current_wrench(self) -> np.ndarray:
+        k = self.state.step
+        self._apply_pending(k)
+        return self.policy.effective((k * self.dt_ns) * 1e-9)
+
+    # ----------------------------------------------------------------- stepping
+    def outputs(self) -> Outputs:
+        return self.stepper.outputs(self.state, self.current_wrench())
+
+    def advance_to(self, k_end: int,
+                   on_output: Callable[[int, int, Outputs], None] | None = None) -> int:
+        """Step until ``state.step == k_end``. Before leaving each publish step k, its output
+        is passed to ``on_output(k, t_ns, outputs)`` (once per step). The output of a step
+        therefore reflects every command that takes effect at or before it, provided those
+        were submitted before the step is left. Returns the number of steps taken."""
+        n = 0
+        while self.state.step < k_end:
+            if on_output is not None:
+                self.emit_current(on_output)
+            w = self.current_wrench()
+            self.state = self.stepper.step(self.state, w)
+            n += 1
+        return n
+
+    def emit_current(self, on_output: Callable[[int, int, Outputs], None]) -> bool:
+        """Emit the current step's output if it is a publish step not yet emitted."""
+        k = self.state.step
+        if k % self.spp != 0 or k == self._emitted:
+            return False
+        self._emitted = k
+        out = self.outputs()
+        tip = float(np.max(np.abs(out.tip_deflection)))
+        if tip > self.peak_tip:
+            self.peak_tip = tip
+        on_output(k, self.t_of(k), out)
+        return True
+
+    def reset(self) -> None:
+        """Back to the initial state; the time origin moves to the current step boundary so
+        that time keeps increasing (step counting restarts at 0)."""
+        self.t0_ns = self.t_of(self.state.step)
+        self.state = self.stepper.initial_state()
+        self._pending.clear()
+        self.policy.reset()
+        self.peak_tip = 0.0
+        self._emitted = -1
