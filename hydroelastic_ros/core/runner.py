@@ -105,10 +105,33 @@ class Runner:
         while self.state.step < k_end:
             if on_output is not None:
                 self.emit_current(on_output)
+            k = self.state.step
             w = self.current_wrench()
-            self.state = self.stepper.step(self.state, w)
-            n += 1
+            # the held wrench is constant up to the next event: publish step, pending
+            # command, command timeout or the end
+            stop = min(k_end, (k // self.spp + 1) * self.spp)
+            if self._pending:
+                stop = min(stop, max(self._pending[0][0], k + 1))
+            k_to = self._timeout_step()
+            if k_to is not None and k_to > k:
+                stop = min(stop, k_to)
+            self.state = self.stepper.advance(self.state, w, stop - k)
+            n += stop - k
         return n
+
+    def _timeout_step(self) -> int | None:
+        """First step whose start time is past the command timeout (None if not held)."""
+        pol = self.policy
+        if pol._held_time is None or pol._timed_out:
+            return None
+        # smallest k with k*dt - t_held > timeout (same float test as CommandPolicy.effective)
+        k = int((pol._held_time + pol.command_timeout_s) * 1e9 // self.dt_ns)
+        while (k * self.dt_ns) * 1e-9 - pol._held_time <= pol.command_timeout_s + 1e-12:
+            k += 1
+        while k > 0 and ((k - 1) * self.dt_ns) * 1e-9 - pol._held_time > \
+                pol.command_timeout_s + 1e-12:
+            k -= 1
+        return k
 
     def emit_current(self, on_output: Callable[[int, int, Outputs], None]) -> bool:
         """Emit the current step's output if it is a publish step not yet emitted."""

@@ -88,6 +88,15 @@ def select_modes(freq_hz: np.ndarray, *, max_modes: int = 0,
     return np.sort(order)
 
 
+def _fast_path(stepper):
+    """The compiled block stepper for ``stepper`` (see :mod:`.fast`), or None."""
+    try:
+        from . import fast
+    except ImportError:
+        return None
+    return fast.block_stepper(stepper)
+
+
 class Stepper:
     """Precomputed coupled stepper for one basis and configuration.
 
@@ -151,6 +160,7 @@ class Stepper:
             gravity=g, displaced_mass=basis.displaced_mass_kg if g > 0 else 0.0,
             r_b=np.asarray(basis.centre_of_buoyancy_m, dtype=float))
         self._rt = np.array([self.thrust_x, 0.0, 0.0])
+        self._fast = _fast_path(self)
 
     # ------------------------------------------------------------------ state
     @property
@@ -185,6 +195,15 @@ class Stepper:
         p, q, nu = rk4_step(self.rigid, state.p, state.q, state.nu, self.body_wrench(wrench),
                             self.dt)
         return State(step=state.step + 1, p=p, q=q, nu=nu, eta=eta, eta_dot=eta_dot)
+
+    def advance(self, state: State, wrench: np.ndarray, n: int) -> State:
+        """``n`` steps with the same held ``wrench`` (the same numbers as n calls of step)."""
+        wrench = np.asarray(wrench, dtype=float)
+        if self._fast is not None and n > 0:
+            return self._fast(state, wrench, n)
+        for _ in range(n):
+            state = self.step(state, wrench)
+        return state
 
     def outputs(self, state: State, wrench: np.ndarray) -> Outputs:
         """Outputs of ``state``; ``wrench`` is the command held over the next step (its

@@ -32,7 +32,7 @@ def lamb(a, b):
 # ------------------------------------------------------------------------------ kernels
 def _ref_kernels(x, r, nx, nr, xs, rs):
     def q(f):
-        return quad(f, 0, 2 * np.pi, epsabs=1e-13, epsrel=1e-12, limit=200, points=[np.pi])[0]
+        return quad(f, 0, 2 * np.pi, epsabs=1e-12, epsrel=1e-10, limit=200, points=[np.pi])[0]
 
     def R(p):
         return np.sqrt((x - xs) ** 2 + r * r + rs * rs - 2 * r * rs * np.cos(p))

@@ -1,0 +1,454 @@
+#!/usr/bin/env python3
+"""Reconstruct the seed paper's example structure (§3, Tables 1–2, Figs. 5, 7, 8) by a
+systematic search, and write ``config/paper_body.yaml``.
+
+    .venv/bin/python scripts/calibrate_paper_body.py [--quick] [--write] [--seed N]
+
+What is searched (everything else is fixed by the paper; see doc/paper_body.md):
+
+* geometry: R = 0.25 m cylinder, 0.2 m cone nose, L = 3.3 m, flat tail (fixed);
+* E = 9.8e9 Pa, ν = 0.3 (fixed); beam model euler | timoshenko (both searched);
+* wall thickness t(x): piecewise linear through 3 stations (tail, mid-body, nose);
+* the shell's own mass 2πr t ρ_shell with ρ_shell = 1600 kg/m³ (a chopped-glass GRP, which
+  is what E ≈ 10 GPa suggests), distributed;
+* the equipment: a distributed part (piecewise linear through 5 control values) plus three
+  lumped masses (position and mass free), all scaled so the total is the paper's 612.5 kg.
+
+The station mass of the paper's Fig. 5 is read as the mass of a 0.1 m strip of the body
+(33 strips) including any lumped mass inside it; it must not exceed 54.7 kg, and more than
+half of the mass must sit in the back half (x < L/2, x from the tail).
+
+Objective: weighted least squares of the targets, each residual divided by its acceptance
+tolerance (so |r| <= 1 is a pass): dry frequencies (10 %), wet/dry ratios of Cases A and B
+(±0.05; Case B with the paper's assumption free_surface = none), the mid-body C_a(x) plateau
+of wet bending 1 and 2 (±0.03 around 0.98 and 0.95), plus hinge penalties for the Case A order
+switch, the 54.7 kg station cap and the back-half mass. The translation C_a of Table 2 depends
+on the geometry only and is reported, not searched.
+
+Speed: the fluid enters through the panel operator G = −ρ c_m (S D⁻¹)ᵀ diag(r ds), built once
+per immersion; the beam-DOF added mass is Bᵀ G B with B the surface normal velocity of the
+beam shape functions (rebuilt per design, since the Timoshenko shape functions depend on the
+section), exactly what :func:`hydroelastic_ros.core.added_mass.beam_added_mass` computes. The
+final design is re-run through the package's own ``solve_modes`` as a check.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import scipy.linalg as sla
+from scipy.optimize import differential_evolution, minimize
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from hydroelastic_ros.core.added_mass import FluidProblem, plane_dofs  # noqa: E402
+from hydroelastic_ros.core.beam import _GAUSS_W, _GAUSS_XI, _bending_shapes, interpolate  # noqa
+from hydroelastic_ros.core.sections import tube_properties  # noqa: E402
+from hydroelastic_ros.io.body import parse_body  # noqa: E402
+
+# ------------------------------------------------------------------ fixed data of the paper
+L = 3.3
+R = 0.25
+X_CONE = 3.1
+E = 9.8e9
+NU = 0.3
+G = E / (2 * (1 + NU))
+RHO = 1000.0
+M_TOTAL = 612.5
+M_STATION_MAX = 54.7
+STATION = 0.1                 # strip length of a "station" (our reading of Fig. 5)
+RHO_SHELL = 1600.0            # assumed laminate density (kg/m³)
+
+GEOMETRY_YAML = """\
+name: paper_body
+fluid: {density_kg_m3: 1000.0}
+geometry:
+  segments:
+    - {type: flat_end, radius_m: 0.25}
+    - {type: cylinder, length_m: 3.1, radius_m: 0.25}
+    - {type: cone, length_m: 0.2, radius_end_m: 0.0}
+"""
+
+TARGETS = {
+    # name: (paper value, tolerance, kind) ; kind 'rel' = relative tolerance
+    'f_dry_bend1': (52.5, 0.10, 'rel'),
+    'f_dry_bend2': (114.6, 0.10, 'rel'),
+    'f_dry_bend3': (168.7, 0.10, 'rel'),
+    'f_dry_axial1': (98.0, 0.10, 'rel'),
+    'A_ratio_bend1': (0.67, 0.05, 'abs'),
+    'A_ratio_bend2': (0.74, 0.05, 'abs'),
+    'A_ratio_bend3': (0.74, 0.05, 'abs'),
+    'A_ratio_axial1': (1.00, 0.05, 'abs'),
+    'B_ratio_bend1': (0.90, 0.05, 'abs'),
+    'B_ratio_bend2': (0.88, 0.05, 'abs'),
+    'B_ratio_bend3': (0.96, 0.05, 'abs'),
+    'B_ratio_axial1': (1.00, 0.05, 'abs'),
+    'A_plateau_bend1': (0.98, 0.03, 'abs'),
+    'A_plateau_bend2': (0.95, 0.03, 'abs'),
+}
+WEIGHTS = {k: 1.0 for k in TARGETS}
+
+# ------------------------------------------------------------------ design vector
+# t at x = 0, L/2, L (mm); equipment weights at 5 stations; 3 × (lumped x, lumped weight)
+T_STATIONS = np.array([0.0, L / 2, L])
+EQ_STATIONS = np.array([0.0, 0.8, 1.6, 2.4, 3.3])
+N_LUMP = 3
+NAMES = (['t_tail_mm', 't_mid_mm', 't_nose_mm'] + [f'eq_w{i}' for i in range(len(EQ_STATIONS))]
+         + sum(([f'lump{k}_x', f'lump{k}_w'] for k in range(N_LUMP)), []))
+BOUNDS = ([(1.5, 20.0)] * 3 + [(0.0, 1.0)] * len(EQ_STATIONS)
+          + [(0.05, L - 0.05), (0.0, 1.0)] * N_LUMP)
+
+
+def _element_mean(f, nodes):
+    """4-point Gauss mean over each element (as hydroelastic_ros.io.build does)."""
+    g, wts = np.polynomial.legendre.leggauss(4)
+    a, b = nodes[:-1], nodes[1:]
+    xs = 0.5 * (a + b)[:, None] + 0.5 * (b - a)[:, None] * g[None, :]
+    return (f(xs.ravel()).reshape(xs.shape) @ wts) * 0.5
+
+
+class Design:
+    """A decoded design vector: beam properties on a fixed node grid.
+
+    t(x) and the distributed mass m(x) are piecewise linear through their stations (exactly
+    what the YAML tabulates); the lumped masses sit on grid nodes; everything is scaled so
+    the total structural mass is 612.5 kg.
+    """
+
+    def __init__(self, z, ev: 'Evaluator'):
+        z = np.asarray(z, dtype=float)
+        self.z = z
+        x = ev.nodes
+        h = np.diff(x)
+        ne = len(EQ_STATIONS)
+        self.t_nodes = z[0:3] * 1e-3
+        wline = z[3:3 + ne]
+        lx = z[3 + ne::2]
+        lw = z[4 + ne::2]
+        self.lump_node = np.clip(np.rint(lx / ev.h).astype(int), 1, len(x) - 2)
+        self.lump_x = np.round(x[self.lump_node], 6)
+        total_w = float(np.trapezoid(wline, EQ_STATIONS)) + float(lw.sum())
+        self.feasible = total_w > 1e-9
+        s = M_TOTAL / total_w if self.feasible else 1.0
+        self.m_nodes = s * wline                       # kg/m at EQ_STATIONS
+        self.lump_mass = s * lw
+        t_of = lambda xx: np.interp(xx, T_STATIONS, self.t_nodes)          # noqa: E731
+        m_of = lambda xx: np.interp(xx, EQ_STATIONS, self.m_nodes)         # noqa: E731
+        self.t = _element_mean(t_of, x)
+        self.r = ev.r_el
+        self.mass_line = np.maximum(_element_mean(m_of, x), 1e-6)
+        self.model = ev.model
+        self.props = tube_properties(self.r, self.t, self.mass_line, E=E, G=G)
+        # the shell's own mass must fit inside the distributed mass (plausibility)
+        xf = np.linspace(0.0, L, 331)
+        rf = ev.meridian.radius(xf)
+        tf = t_of(xf)
+        shell = RHO_SHELL * np.pi * (rf ** 2 - np.maximum(rf - tf, 0.0) ** 2)
+        self.shell_deficit = float(np.max(shell - m_of(xf)))       # kg/m, <= 0 is fine
+        self.m_shell = float(np.trapezoid(shell, xf))
+        # station masses: 0.1 m strips, distributed + lumped (a lumped mass on a strip edge
+        # is split between the two strips)
+        edges = np.linspace(0.0, L, int(round(L / STATION)) + 1)
+        xx = np.union1d(np.linspace(0.0, L, 3301), EQ_STATIONS)
+        cum = np.concatenate([[0.0], np.cumsum(0.5 * (m_of(xx[1:]) + m_of(xx[:-1]))
+                                               * np.diff(xx))])
+        st = np.diff(np.interp(edges, xx, cum))
+        for xl, ml in zip(self.lump_x, self.lump_mass):
+            on_edge = np.isclose(edges, xl, atol=1e-9)
+            if on_edge.any():
+                i = int(np.flatnonzero(on_edge)[0])
+                st[max(i - 1, 0)] += 0.5 * ml
+                st[min(i, len(st) - 1)] += 0.5 * ml
+            else:
+                st[np.searchsorted(edges, xl) - 1] += ml
+        self.station_mass = st
+        self.station_x = 0.5 * (edges[1:] + edges[:-1])
+        self.total = float(st.sum())
+        self.back_fraction = float(st[self.station_x < L / 2].sum() / self.total)
+
+
+class Evaluator:
+    """Fast dry/wet frequencies of a design, for one beam model."""
+
+    def __init__(self, model: str, n_elem: int = 66, n_panels: int = 320):
+        self.model = model
+        body = parse_body(GEOMETRY_YAML)
+        self.meridian = body.meridian
+        self.nodes = np.linspace(0.0, L, n_elem + 1)
+        self.h = L / n_elem
+        g, wts = np.polynomial.legendre.leggauss(4)
+        a, b = self.nodes[:-1], self.nodes[1:]
+        xs = 0.5 * (a + b)[:, None] + 0.5 * (b - a)[:, None] * g[None, :]
+        self.r_el = (self.meridian.radius(xs.ravel()).reshape(xs.shape) @ wts) * 0.5
+        n = len(self.nodes)
+        self.n = n
+        self.gz = plane_dofs(n)['bending_z']
+        self.gu = plane_dofs(n)['axial']
+        self.cases = {}
+        for name, xw, fs in (('A', None, 'none'), ('B_none', L / 2, 'none'),
+                             ('B_phi_zero', L / 2, 'phi_zero')):
+            prob = FluidProblem(meridian=self.meridian, rho=RHO, x_waterline=xw, free_surface=fs)
+            bem, panels = prob.solver(n_panels)
+            bem.assemble()
+            wq = panels.rc * panels.ds
+            ops = {}
+            for m, c in ((0, 2 * np.pi), (1, np.pi)):
+                S, _ = bem.influence(m)
+                P = S @ sla.lu_solve(bem._lu[m], np.eye(panels.n))   # phi = P b
+                ops[m] = (P, -RHO * c * P.T * wq[None, :])            # raw A = Bᵀ G B
+            xq = np.clip(panels.xc, self.nodes[0], self.nodes[-1])
+            fu = interpolate(self.nodes, xq, 'euler', None)['u'][:, self.gu]
+            bu = fu * panels.nx[:, None]
+            Au = bu.T @ ops[0][1] @ bu
+            self.cases[name] = dict(panels=panels, P1=ops[1][0], G1=ops[1][1],
+                                    Au=0.5 * (Au + Au.T), xq=xq)
+
+    # -------------------------------------------------------------- structure matrices
+    def beam_matrices(self, d: Design):
+        p = d.props
+        h = np.diff(self.nodes)
+        timo = self.model == 'timoshenko'
+        EI, GA = p.EIy, p.GAy
+        phi = 12.0 * EI / (GA * h ** 2) if timo else np.zeros_like(h)
+        N, dN, Mr, dMr = _bending_shapes(_GAUSS_XI, h[:, None], phi[:, None])
+        w = _GAUSS_W[None, :] * h[:, None]
+        k = EI[:, None, None] * np.einsum('eq,eqi,eqj->eij', w, dMr, dMr)
+        if timo:
+            gv = (phi / ((1 + phi) * h))[:, None] * np.stack(
+                [-np.ones_like(h), -0.5 * h, np.ones_like(h), -0.5 * h], axis=1)
+            k = k + (GA * h)[:, None, None] * gv[:, :, None] * gv[:, None, :]
+        m = p.mass[:, None, None] * np.einsum('eq,eqi,eqj->eij', w, N, N)
+        if timo:
+            m = m + p.rot_y[:, None, None] * np.einsum('eq,eqi,eqj->eij', w, Mr, Mr)
+        s = np.array([1.0, -1.0, 1.0, -1.0])
+        ss = np.outer(s, s)
+        k, m = k * ss, m * ss
+        nb = 2 * self.n
+        K = np.zeros((nb, nb))
+        M = np.zeros((nb, nb))
+        for e in range(len(h)):
+            sl = slice(2 * e, 2 * e + 4)
+            K[sl, sl] += k[e]
+            M[sl, sl] += m[e]
+        Ka = np.zeros((self.n, self.n))
+        Ma = np.zeros((self.n, self.n))
+        for e in range(len(h)):
+            sl = slice(e, e + 2)
+            Ka[sl, sl] += p.EA[e] / h[e] * np.array([[1, -1], [-1, 1]])
+            Ma[sl, sl] += p.mass[e] * h[e] / 6 * np.array([[2, 1], [1, 2]])
+        for nd, mk in zip(d.lump_node, d.lump_mass):
+            M[2 * nd, 2 * nd] += mk
+            Ma[nd, nd] += mk
+        K, M = 0.5 * (K + K.T), 0.5 * (M + M.T)
+        return K, M, Ka, Ma
+
+    def surface_bz(self, d: Design, case: str):
+        c = self.cases[case]
+        f = interpolate(self.nodes, c['xq'], self.model, d.props)
+        w = f['w'][:, self.gz]
+        ry = f['ry'][:, self.gz]
+        pn = c['panels']
+        return w * pn.nr[:, None] + (pn.rc * pn.nx)[:, None] * ry, w
+
+    # -------------------------------------------------------------- evaluation
+    @staticmethod
+    def _freqs(K, B, n_rigid, n_keep):
+        lam, vec = sla.eigh(K, B)
+        lam, vec = lam[n_rigid:n_rigid + n_keep], vec[:, n_rigid:n_rigid + n_keep]
+        return np.sqrt(np.maximum(lam, 0)) / (2 * np.pi), vec
+
+    def evaluate(self, z, *, cases=('A', 'B_none'), plateau=True):
+        d = Design(z, self)
+        K, M, Ka, Ma = self.beam_matrices(d)
+        out = {'design': d}
+        fb, vb = self._freqs(K, M, 2, 3)
+        fa, _ = self._freqs(Ka, Ma, 1, 1)
+        out['dry'] = dict(bend=fb, axial=fa[0], vec=vb)
+        for case in cases:
+            c = self.cases[case]
+            bz, wz = self.surface_bz(d, case)
+            Az = bz.T @ c['G1'] @ bz
+            Az = 0.5 * (Az + Az.T)
+            fbw, vbw = self._freqs(K, M + Az, 2, 3)
+            faw, _ = self._freqs(Ka, Ma + c['Au'], 1, 1)
+            res = dict(bend=fbw, axial=faw[0], vec=vbw, Az=Az)
+            if case == 'A' and plateau:
+                res['plateau'] = [self.plateau(case, bz, wz, vbw[:, k]) for k in range(2)]
+            out[case] = res
+        return out
+
+    def plateau(self, case, bz, wz, q, lo=0.20, hi=0.79):
+        c = self.cases[case]
+        pn = c['panels']
+        phi = c['P1'] @ (bz @ q)
+        w = wz @ q
+        dx = np.abs(pn.x2 - pn.x1)
+        num = -RHO * np.pi * phi * pn.nr * pn.rc * pn.ds * w
+        den = RHO * np.pi * pn.rc ** 2 * w ** 2 * dx
+        sel = (pn.xc >= lo * L) & (pn.xc <= hi * L)
+        return float(num[sel].sum() / den[sel].sum())
+
+
+def achieved(out) -> dict:
+    dry, A, B = out['dry'], out['A'], out['B_none']
+    a = {
+        'f_dry_bend1': dry['bend'][0], 'f_dry_bend2': dry['bend'][1],
+        'f_dry_bend3': dry['bend'][2], 'f_dry_axial1': dry['axial'],
+    }
+    for tag, c in (('A', A), ('B', B)):
+        for k in range(3):
+            a[f'{tag}_ratio_bend{k + 1}'] = c['bend'][k] / dry['bend'][k]
+        a[f'{tag}_ratio_axial1'] = c['axial'] / dry['axial']
+    if 'plateau' in A:
+        a['A_plateau_bend1'], a['A_plateau_bend2'] = A['plateau']
+    return a
+
+
+def residuals(out) -> dict:
+    a = achieved(out)
+    r = {}
+    for k, (t, tol, kind) in TARGETS.items():
+        if k not in a:
+            continue
+        r[k] = (a[k] / t - 1.0) / tol if kind == 'rel' else (a[k] - t) / tol
+    d = out['design']
+    dry, A = out['dry'], out['A']
+    # order switch: dry b1 < a1 < b2; wet A b1 < b2 < a1 (2 % margin, hinge)
+    margin = 0.02
+    r['order_dry_a1>b1'] = max(0.0, 1 + margin - dry['axial'] / dry['bend'][0]) / margin
+    r['order_dry_b2>a1'] = max(0.0, 1 + margin - dry['bend'][1] / dry['axial']) / margin
+    r['order_wetA_a1>b2'] = max(0.0, 1 + margin - A['axial'] / A['bend'][1]) / margin
+    r['station_cap'] = max(0.0, d.station_mass.max() - M_STATION_MAX) / 0.5
+    r['back_half'] = max(0.0, 0.55 - d.back_fraction) / 0.02
+    r['feasible'] = 0.0 if d.feasible else 100.0
+    r['shell_fits'] = max(0.0, d.shell_deficit) / 2.0
+    return r
+
+
+def objective(z, ev):
+    try:
+        out = ev.evaluate(z)
+    except (ValueError, np.linalg.LinAlgError):
+        return 1e6
+    r = residuals(out)
+    return float(sum(WEIGHTS.get(k, 1.0) * v * v for k, v in r.items()))
+
+
+_EV = {}
+
+
+def _obj_global(z, model):
+    if model not in _EV:
+        _EV[model] = Evaluator(model)
+    return objective(z, _EV[model])
+
+
+def search(model: str, *, seed: int, maxiter: int, popsize: int, workers: int):
+    ev = _EV.setdefault(model, Evaluator(model))
+    t0 = time.perf_counter()
+    res = differential_evolution(_obj_global, BOUNDS, args=(model,), seed=seed, maxiter=maxiter,
+                                 popsize=popsize, tol=1e-8, mutation=(0.5, 1.0),
+                                 recombination=0.8, polish=False, workers=workers,
+                                 updating='deferred' if workers != 1 else 'immediate',
+                                 init='sobol')
+    z = res.x
+    pol = minimize(objective, z, args=(ev,), method='Nelder-Mead',
+                   bounds=BOUNDS, options=dict(maxfev=3000, xatol=1e-4, fatol=1e-6))
+    if pol.fun < res.fun:
+        z = pol.x
+    return z, objective(z, ev), time.perf_counter() - t0
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--quick', action='store_true', help='small search (smoke test)')
+    ap.add_argument('--seed', type=int, default=1)
+    ap.add_argument('--models', default='euler,timoshenko')
+    ap.add_argument('--workers', type=int, default=2)
+    ap.add_argument('--write', action='store_true', help='write config/paper_body.yaml')
+    args = ap.parse_args(argv)
+    maxiter, popsize = (30, 8) if args.quick else (200, 12)
+    best = None
+    for model in args.models.split(','):
+        z, f, dt = search(model, seed=args.seed, maxiter=maxiter, popsize=popsize,
+                          workers=args.workers)
+        print(f'[{model}] objective {f:.4f} ({dt:.0f} s)')
+        print(report_design(model, z))
+        if best is None or f < best[1]:
+            best = (model, f, z)
+    print(f'best model: {best[0]}, objective {best[1]:.4f}')
+    return best
+
+
+def report_design(model, z):
+    ev = _EV.setdefault(model, Evaluator(model))
+    out = ev.evaluate(z, cases=('A', 'B_none', 'B_phi_zero'))
+    d = out['design']
+    a = achieved(out)
+    lines = ['  parameters: ' + ', '.join(f'{n}={v:.4g}' for n, v in zip(NAMES, z))]
+    lines.append(f'  shell mass {d.m_shell:.1f} kg, total {d.total:.2f} kg, max station '
+                 f'{d.station_mass.max():.2f} kg at x={d.station_x[np.argmax(d.station_mass)]:.2f}'
+                 f', back-half fraction {d.back_fraction:.3f}')
+    lines.append('  lumped: ' + ', '.join(f'{m:.1f} kg @ {x:.2f} m'
+                                          for x, m in zip(d.lump_x, d.lump_mass)))
+    for k, (t, tol, kind) in TARGETS.items():
+        v = a[k]
+        ok = abs(v / t - 1) <= tol if kind == 'rel' else abs(v - t) <= tol
+        lines.append(f'  {k:<17} {v:8.3f}  paper {t:7.3f} ± {tol if kind == "abs" else f"{tol:.0%}"}'
+                     f'  {"pass" if ok else "FAIL"}')
+    P = out['B_phi_zero']
+    lines.append('  B phi_zero ratios: ' + ', '.join(
+        f'{P["bend"][k] / out["dry"]["bend"][k]:.3f}' for k in range(3))
+        + f', axial {P["axial"] / out["dry"]["axial"]:.3f}')
+    A = out['A']
+    lines.append(f'  wet A: bend {np.round(A["bend"], 1)}, axial {A["axial"]:.1f}; dry: bend '
+                 f'{np.round(out["dry"]["bend"], 1)}, axial {out["dry"]["axial"]:.1f}')
+    return '\n'.join(lines)
+
+
+
+def structure_yaml(model: str, z, *, elements: int = 66, panels: int = 320,
+                   comments: bool = True) -> str:
+    """The body YAML of a design (geometry fixed, structure from the design)."""
+    ev = _EV.setdefault(model, Evaluator(model))
+    d = Design(z, ev)
+    t_tab = ', '.join(f'[{x:.4g}, {t:.6f}]' for x, t in zip(T_STATIONS, d.t_nodes))
+    m_tab = ', '.join(f'[{x:.4g}, {m:.4f}]' for x, m in zip(EQ_STATIONS, d.m_nodes))
+    lumps = sorted(zip(d.lump_x, d.lump_mass))
+    lump_txt = '\n'.join(f'      - {{x_m: {x:.2f}, mass_kg: {m:.4f}}}' for x, m in lumps
+                         if m > 1e-6)
+    text = GEOMETRY_YAML + f"""structure:
+  model: {model}
+  youngs_modulus_pa: 9.8e9
+  poisson_ratio: 0.3
+  wall_thickness_m: [{t_tab}]
+  mass_per_length_kg_m: [{m_tab}]
+"""
+    if lump_txt:
+        text += '  lumped_masses:\n' + lump_txt + '\n'
+    text += f"""immersion: {{wetted_fraction: 1.0, free_surface: none}}
+mesh: {{elements: {elements}, panels: {panels}}}
+"""
+    return text
+
+
+def verify(model: str, z, *, elements: int = 66, panels: int = 320):
+    """Run the package's own pipeline on the YAML of a design (all three cases)."""
+    from hydroelastic_ros.core.wet_modes import solve_modes
+    from hydroelastic_ros.io.build import beam_model, fluid_problem
+    body = parse_body(structure_yaml(model, z, elements=elements, panels=panels))
+    out = {}
+    for case, frac, fs in (('A', 1.0, 'none'), ('B_none', 0.5, 'none'),
+                           ('B_phi_zero', 0.5, 'phi_zero')):
+        b = body.with_immersion(wetted_fraction=frac, free_surface=fs)
+        t0 = time.perf_counter()
+        res = solve_modes(beam_model(b), fluid_problem(b), n_panels=panels)
+        out[case] = (res, time.perf_counter() - t0)
+    return body, out
+
+if __name__ == '__main__':
+    main()
