@@ -257,8 +257,8 @@ class Evaluator:
     # -------------------------------------------------------------- evaluation
     @staticmethod
     def _freqs(K, B, n_rigid, n_keep):
-        lam, vec = sla.eigh(K, B)
-        lam, vec = lam[n_rigid:n_rigid + n_keep], vec[:, n_rigid:n_rigid + n_keep]
+        lam, vec = sla.eigh(K, B, subset_by_index=[0, n_rigid + n_keep - 1])
+        lam, vec = lam[n_rigid:], vec[:, n_rigid:]
         return np.sqrt(np.maximum(lam, 0)) / (2 * np.pi), vec
 
     def evaluate(self, z, *, cases=('A', 'B_none'), plateau=True):

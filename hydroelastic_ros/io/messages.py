@@ -76,7 +76,9 @@ def output_arrays(decoded_by_topic: dict[str, list]) -> dict[str, np.ndarray]:
     res: dict[str, np.ndarray] = {}
     ms = decoded_by_topic.get('modal_state', [])
     if ms:
-        res['t'] = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in ms])
+        res['t_ns'] = np.array([int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec)
+                                for m in ms], dtype=np.int64)
+        res['t'] = (res['t_ns'] - res['t_ns'][0]) * 1e-9
         res['eta'] = np.array([list(m.position) for m in ms])
         res['eta_dot'] = np.array([list(m.velocity) for m in ms])
         res['generalized_force'] = np.array([list(m.effort) for m in ms])
