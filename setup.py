@@ -5,7 +5,7 @@ A plain ``pip install .`` pulls only numerical PyPI packages; the ROS wheels are
 """
 from glob import glob
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 package_name = 'hydroelastic_ros'
 
@@ -29,7 +29,13 @@ setup(
                  'colcon-core', 'colcon-ros'],
         'bench': ['capytaine'],
     },
-    zip_safe=True,
+    # plain-C block stepper loaded with ctypes by hydroelastic_ros/core/fast.py (no PyInit:
+    # never imported as a Python module); -ffp-contract=off keeps a*b+c unfused on every
+    # target (GCC fuses by default on aarch64), so the rigid part matches Python's floats
+    ext_modules=[Extension('hydroelastic_ros.core._blockstep',
+                           sources=['hydroelastic_ros/core/_blockstep.c'],
+                           extra_compile_args=['-O2', '-ffp-contract=off'])],
+    zip_safe=False,
     maintainer='hydroelastic_ros maintainers',
     maintainer_email='maintainers@hydroelastic-ros.invalid',
     description='Wet modal bases and real-time hydroelastic state for slender underwater bodies',

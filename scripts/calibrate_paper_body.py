@@ -370,14 +370,20 @@ def main(argv=None):
     ap.add_argument('--models', default='euler,timoshenko')
     ap.add_argument('--workers', type=int, default=2)
     ap.add_argument('--write', action='store_true', help='write config/paper_body.yaml')
+    ap.add_argument('--plateau-weight', type=float, default=1.0,
+                    help='weight of the two C_a(x) plateau residuals (default 1)')
+    ap.add_argument('--maxiter', type=int, default=120)
+    ap.add_argument('--popsize', type=int, default=10)
     args = ap.parse_args(argv)
-    maxiter, popsize = (30, 8) if args.quick else (200, 12)
+    WEIGHTS['A_plateau_bend1'] = WEIGHTS['A_plateau_bend2'] = args.plateau_weight
+    maxiter, popsize = (30, 8) if args.quick else (args.maxiter, args.popsize)
     best = None
     for model in args.models.split(','):
         z, f, dt = search(model, seed=args.seed, maxiter=maxiter, popsize=popsize,
                           workers=args.workers)
         print(f'[{model}] objective {f:.4f} ({dt:.0f} s)')
         print(report_design(model, z))
+        print('  z = ' + repr([round(float(v), 6) for v in z]))
         if best is None or f < best[1]:
             best = (model, f, z)
     print(f'best model: {best[0]}, objective {best[1]:.4f}')

@@ -1,0 +1,190 @@
+"""Compiled block stepper: ``n`` coupled steps with one held wrench in one C call.
+
+:meth:`Stepper.advance <.stepper.Stepper.advance>` asks :func:`block_stepper` for a callable
+``(state, wrench, n) -> State``. It is backed by ``_blockstep.c`` (plain C99, no Python
+headers), built by setuptools as the extension ``hydroelastic_ros.core._blockstep`` next to
+this file and loaded with :mod:`ctypes`. The C code is a transcription of
+:meth:`Stepper.step <.stepper.Stepper.step>`: the modal loads and the increment-form ZOH of
+:class:`.zoh.ModalZOH`, then :func:`.rigid.rk4_step` expression by expression. The rigid
+part is bit-identical to the Python floats; the modal dot products are summed in a fixed
+order that may differ from numpy's BLAS by rounding (agreement ≤ 1e-12 relative over long
+runs). Results are deterministic: the same inputs give bit-identical outputs.
+
+:func:`block_stepper` returns None (the Python loop runs) when the library is missing or
+``HYDROELASTIC_PURE_PYTHON`` is set to a true value (``1``, ``true``, ``yes``, ``on``).
+
+Core layer: numpy and ctypes only.
+"""
+from __future__ import annotations
+
+import ctypes
+import glob
+import importlib.machinery
+import os
+import threading
+
+import numpy as np
+
+__all__ = ['ENV_DISABLE', 'library_path', 'load_library', 'disabled', 'available',
+           'block_stepper', 'BlockStepper']
+
+ENV_DISABLE = 'HYDROELASTIC_PURE_PYTHON'
+_ABI = 1
+_NAME = '_blockstep'
+# offsets in the coefficient vector (see _blockstep.c)
+_C_MODAL = 122
+_F_DL, _F_DQ, _F_RESTORE, _F_MODAL_GRAVITY = 1, 2, 4, 8
+
+_lock = threading.Lock()
+_lib = None
+_lib_error: str | None = None
+
+
+def library_path() -> str | None:
+    """Path of the compiled ``_blockstep`` shared object next to this file, or None."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+        cand = os.path.join(here, _NAME + suffix)
+        if os.path.isfile(cand):
+            return cand
+    for pattern in (_NAME + '*.so', _NAME + '*.pyd', _NAME + '*.dylib', _NAME + '*.dll'):
+        found = sorted(glob.glob(os.path.join(here, pattern)))
+        if found:
+            return found[0]
+    return None
+
+
+def load_library():
+    """The loaded :class:`ctypes.CDLL` (cached), or None if missing or unloadable."""
+    global _lib, _lib_error
+    with _lock:
+        if _lib is not None or _lib_error is not None:
+            return _lib
+        path = library_path()
+        if path is None:
+            _lib_error = 'compiled _blockstep library not found next to fast.py'
+            return None
+        try:
+            lib = ctypes.CDLL(path)
+            if lib.hydro_blockstep_abi() != _ABI:
+                raise OSError(f'ABI {lib.hydro_blockstep_abi()} != {_ABI}')
+            fn = lib.hydro_block_step
+        except (OSError, AttributeError) as exc:
+            _lib_error = f'{path}: {exc}'
+            return None
+        vp = ctypes.c_void_p
+        fn.argtypes = [ctypes.c_longlong, ctypes.c_int, ctypes.c_int, vp, vp, vp, vp, vp, vp,
+                       vp]
+        fn.restype = ctypes.c_longlong
+        _lib = lib
+        return lib
+
+
+def disabled() -> bool:
+    """True when ``HYDROELASTIC_PURE_PYTHON`` asks for the pure-Python stepper."""
+    return os.environ.get(ENV_DISABLE, '').strip().lower() in ('1', 'true', 'yes', 'on')
+
+
+def available() -> bool:
+    """True when the compiled stepper can be used (library loaded and not disabled)."""
+    return not disabled() and load_library() is not None
+
+
+def block_stepper(stepper):
+    """``(state, wrench, n) -> State`` advancing ``stepper`` in C, or None (use Python)."""
+    if disabled():
+        return None
+    lib = load_library()
+    if lib is None:
+        return None
+    return BlockStepper(stepper, lib.hydro_block_step)
+
+
+def _f64(a) -> np.ndarray:
+    return np.ascontiguousarray(np.asarray(a, dtype=np.float64))
+
+
+class BlockStepper:
+    """Coefficients of one :class:`~.stepper.Stepper` packed once for the C stepper.
+
+    Calling it is equivalent to ``n`` calls of ``stepper.step`` (see the module docstring);
+    it raises the ``ValueError`` of :func:`.rigid.rk4_step` for a zero or non-finite
+    quaternion at the start of a step. Safe to call from several threads (calls on one
+    instance are serialised).
+    """
+
+    def __init__(self, stepper, fn):
+        from .stepper import State     # local: stepper imports this module lazily
+        self._State = State
+        self._fn = fn
+        rigid = stepper.rigid
+        M, Mi, Dl, dq, W, B, rb = rigid._fast
+        zoh = stepper.zoh
+        k = int(stepper.n_modes)
+        g = float(stepper.config.gravity_mps2)
+        flags = 0
+        if Dl is not None:
+            flags |= _F_DL
+        if dq is not None:
+            flags |= _F_DQ
+        if W != 0.0 or B != 0.0:
+            flags |= _F_RESTORE
+        if g > 0:
+            flags |= _F_MODAL_GRAVITY
+        head = np.zeros(_C_MODAL)
+        head[0] = float(stepper.dt)
+        head[1] = g
+        head[2] = W
+        head[3] = B
+        head[4:7] = rb
+        head[7] = float(stepper._rt[0])
+        head[8:44] = M
+        head[44:80] = Mi
+        if Dl is not None:
+            head[80:116] = Dl
+        if dq is not None:
+            head[116:122] = dq
+        parts = [head, _f64(stepper.psi_thrust).reshape(k * 6),
+                 _f64(stepper.psi_gravity).reshape(k * 3)]
+        parts += [_f64(a).reshape(k) for a in (zoh._d11, zoh._p12, zoh._g1, zoh._p21,
+                                                zoh._d22, zoh._g2)]
+        self.coef = np.ascontiguousarray(np.concatenate(parts))
+        self.coef.setflags(write=False)
+        self.k = k
+        self.flags = flags
+        # work buffers with fixed addresses: [p 3, q 4, nu 6, eta k, eta_dot k] and wrench
+        self._buf = np.zeros(13 + 2 * k)
+        self._w = np.zeros(6)
+        base = self._buf.ctypes.data
+        item = self._buf.itemsize
+        vp = ctypes.c_void_p
+        self._args = (ctypes.c_int(k), ctypes.c_int(flags), vp(self.coef.ctypes.data),
+                      vp(self._w.ctypes.data), vp(base), vp(base + 3 * item),
+                      vp(base + 7 * item), vp(base + 13 * item), vp(base + (13 + k) * item))
+        b = self._buf
+        self._views = (b[0:3], b[3:7], b[7:13], b[13:13 + k], b[13 + k:13 + 2 * k])
+        self._lock = threading.Lock()
+
+    def __call__(self, state, wrench, n):
+        n = int(n)
+        if n <= 0:
+            return state
+        w = np.asarray(wrench, dtype=np.float64)
+        if w.shape != (6,):
+            raise ValueError(f'wrench must have shape (6,), got {w.shape}')
+        k = self.k
+        with self._lock:
+            vp, vq, vnu, veta, vetad = self._views
+            vp[...] = state.p
+            vq[...] = state.q
+            vnu[...] = state.nu
+            veta[...] = state.eta
+            vetad[...] = state.eta_dot
+            self._w[...] = w
+            done = self._fn(n, *self._args)
+            out = self._buf.copy()
+        if done != n:
+            raise ValueError(f'q must be a non-zero finite quaternion [x, y, z, w], got '
+                             f'{out[3:7].tolist()}')
+        return self._State(step=state.step + n, p=out[0:3], q=out[3:7], nu=out[7:13],
+                           eta=out[13:13 + k], eta_dot=out[13 + k:13 + 2 * k])

@@ -1,0 +1,93 @@
+"""Basis files: round trip, provenance, and refusal of pickles, bad shapes and NaN."""
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hydroelastic_ros.io.basis import SCHEMA, load_basis, save_basis
+from hydroelastic_ros.io.errors import BasisError
+from hydroelastic_ros.io.paths import CASE_A, CASE_B, shipped
+
+DATA = Path(__file__).resolve().parent.parent / 'data'
+GOLDEN = DATA / 'golden_basis.npz'
+
+
+def _arrays(path):
+    with np.load(path, allow_pickle=False) as d:
+        return {k: d[k] for k in d.files}
+
+
+def _write(path, arrays):
+    with open(path, 'wb') as fh:
+        np.savez(fh, **arrays)
+
+
+def test_round_trip_and_provenance(tmp_path):
+    b = load_basis(GOLDEN)
+    assert b.provenance['schema'] == SCHEMA
+    assert 'golden_body' in b.provenance['body_yaml']
+    assert len(b.provenance['body_sha256']) == 64 and b.provenance['package_version']
+    out = tmp_path / 'copy.npz'
+    save_basis(out, b)
+    c = load_basis(out)
+    np.testing.assert_array_equal(c.wet_shapes, b.wet_shapes)
+    np.testing.assert_array_equal(c.rigid_added_mass, b.rigid_added_mass)
+    assert list(c.wet_names) == list(b.wet_names)
+    assert c.damping_ratio.shape == (b.n_modes,) and np.all(c.damping_ratio == 0.02)
+
+
+@pytest.mark.parametrize('name', [CASE_A, CASE_B])
+def test_shipped_bases_load(name):
+    b = load_basis(shipped(name))
+    assert b.n_modes > 6 and b.mass_kg > 0
+    assert 'paper_body' in b.identity
+
+
+def test_refuses_pickled_objects(tmp_path):
+    a = _arrays(GOLDEN)
+    a['wet_names'] = np.array([object()] * a['wet_names'].size, dtype=object)
+    p = tmp_path / 'pickled.npz'
+    _write(p, a)
+    with pytest.raises(BasisError):
+        load_basis(p)
+
+
+@pytest.mark.parametrize('key,value,needle', [
+    ('wet_shapes', lambda v: v[:, :-1], 'shape'),
+    ('mass_matrix', lambda v: np.where(np.eye(v.shape[0]) > 0, np.nan, v), 'non-finite'),
+    ('schema', lambda v: np.array('something_else/1'), 'schema'),
+    ('rigid_added_mass', lambda v: v + np.triu(np.ones((6, 6)), 1), 'symmetric'),
+    ('wet_freq_hz', lambda v: -v, '> 0'),
+    ('wet_shapes', lambda v: 2 * v, 'mass-normalised'),
+])
+def test_rejects_inconsistent_content(tmp_path, key, value, needle):
+    a = _arrays(GOLDEN)
+    a[key] = value(a[key])
+    p = tmp_path / 'bad.npz'
+    _write(p, a)
+    with pytest.raises(BasisError) as err:
+        load_basis(p)
+    assert needle in str(err.value) and '\n' not in str(err.value)
+
+
+def test_missing_key_truncated_and_garbage(tmp_path):
+    a = _arrays(GOLDEN)
+    del a['centre_of_buoyancy_m']
+    p = tmp_path / 'missing.npz'
+    _write(p, a)
+    with pytest.raises(BasisError, match='centre_of_buoyancy_m'):
+        load_basis(p)
+    raw = GOLDEN.read_bytes()
+    (tmp_path / 'cut.npz').write_bytes(raw[: len(raw) // 2])
+    with pytest.raises(BasisError):
+        load_basis(tmp_path / 'cut.npz')
+    (tmp_path / 'junk.npz').write_bytes(b'\x00' * 100)
+    with pytest.raises(BasisError):
+        load_basis(tmp_path / 'junk.npz')
+    with pytest.raises(BasisError, match='no such'):
+        load_basis(tmp_path / 'nope.npz')

@@ -1,0 +1,130 @@
+"""Body YAML: valid forms parse; each invalid form is one line naming key and value, exit 2."""
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from hydroelastic_ros.io.body import parse_body
+from hydroelastic_ros.io.errors import BodyError
+
+BASE = """
+fluid: {density_kg_m3: 1000.0}
+geometry:
+  segments:
+    - {type: flat_end, radius_m: 0.25}
+    - {type: cylinder, length_m: 3.1, radius_m: 0.25}
+    - {type: cone, length_m: 0.2, radius_end_m: 0.0}
+structure:
+  youngs_modulus_pa: 9.8e9
+  poisson_ratio: 0.3
+  wall_thickness_m: 0.005
+  mass_per_length_kg_m: [[0.0, 250.0], [3.3, 120.0]]
+  lumped_masses: [{x_m: 0.4, mass_kg: 20.0}]
+"""
+
+
+def test_segments_volume_and_immersion_defaults():
+    b = parse_body(BASE)
+    R, Lc, h = 0.25, 3.1, 0.2
+    assert b.meridian.volume() == pytest.approx(math.pi * R * R * (Lc + h / 3), rel=1e-12)
+    assert b.meridian.length == pytest.approx(3.3)
+    assert b.wetted_fraction == 1.0 and b.free_surface == 'none' and b.x_waterline is None
+    assert b.structure.model == 'euler'
+    assert b.structure.shear_modulus_pa == pytest.approx(9.8e9 / 2.6)
+    assert b.structure.mass_per_length_kg_m(1.65) == pytest.approx(185.0)
+
+
+def test_points_and_caps():
+    b = parse_body("""
+fluid: {density_kg_m3: 1025}
+geometry:
+  points: [[0.0, 0.1], [1.0, 0.1], [1.2, 0.0]]
+""")
+    assert b.structure is None and b.meridian.closed
+    c = parse_body("""
+fluid: {density_kg_m3: 1025}
+geometry:
+  segments:
+    - {type: hemispherical_cap, radius_m: 0.1}
+    - {type: cylinder, length_m: 1.0, radius_m: 0.1}
+    - {type: ellipsoidal_cap, length_m: 0.3, radius_m: 0.1}
+immersion: {wetted_fraction: 0.5, free_surface: phi_zero}
+""")
+    V = math.pi * 0.01 * 1.0 + 2 / 3 * math.pi * 0.001 + 2 / 3 * math.pi * 0.01 * 0.3
+    assert c.meridian.volume() == pytest.approx(V, rel=1e-9)
+    assert c.x_waterline == pytest.approx(0.7)
+
+
+BAD = [
+    ('geometry:\n  segments:\n    - {type: cylinder, length_m: 1.0, radius_m: -0.2}',
+     'radius_m', '-0.2'),
+    ('geometry:\n  points: [[0.0, 0.1], [1.0, 0.1], [0.5, 0.0]]', 'points[2][0]', '0.5'),
+    ('geometry:\n  points: [[1.0, 0.0], [1.0, 0.1]]', 'zero length', '1.0'),
+    ('geometry:\n  segments:\n    - {type: cylinder, length_m: .nan, radius_m: 0.2}',
+     'length_m', 'nan'),
+    ('geometry:\n  segments:\n    - {type: cylinder, length_m: 1.0, radius: 0.2}',
+     'radius', 'unknown key'),
+    ('geometry:\n  segments:\n    - {type: cylinder, length_m: 1.0}', 'radius_m', 'missing'),
+    ('geometry:\n  segments:\n    - {type: sphere, radius_m: 1.0}', 'type', 'sphere'),
+    ('geometry:\n  points: [[0.0, -0.1], [1.0, 0.1]]', 'points[0][1]', '-0.1'),
+]
+
+
+@pytest.mark.parametrize('geometry,key,value', BAD)
+def test_invalid_geometry_names_key_and_value(geometry, key, value):
+    text = 'fluid: {density_kg_m3: 1000.0}\n' + geometry + '\n'
+    with pytest.raises(BodyError) as err:
+        parse_body(text)
+    msg = str(err.value)
+    assert '\n' not in msg and key in msg and value in msg
+
+
+@pytest.mark.parametrize('edit,key', [
+    (('density_kg_m3: 1000.0', 'density_kg_m3: -5'), 'density_kg_m3'),
+    (('poisson_ratio: 0.3', 'poisson_ratio: 0.7'), 'poisson_ratio'),
+    (('wall_thickness_m: 0.005', 'wall_thickness_m: .inf'), 'wall_thickness_m'),
+    (('x_m: 0.4', 'x_m: 7.0'), 'lumped_masses[0].x_m'),
+    (('structure:', 'structur:'), 'structur'),
+    (('fluid: {density_kg_m3: 1000.0}', ''), 'fluid'),
+])
+def test_invalid_structure_and_top_level(edit, key):
+    with pytest.raises(BodyError) as err:
+        parse_body(BASE.replace(*edit))
+    assert key in str(err.value) and '\n' not in str(err.value)
+
+
+def test_immersion_validation():
+    with pytest.raises(BodyError, match='wetted_fraction'):
+        parse_body(BASE + 'immersion: {wetted_fraction: 0.0}\n')
+    with pytest.raises(BodyError, match='free_surface'):
+        parse_body(BASE + 'immersion: {free_surface: rigid}\n')
+
+
+def test_malformed_yaml():
+    with pytest.raises(BodyError, match='malformed YAML'):
+        parse_body('fluid: {density_kg_m3: [1000\n')
+
+
+def test_cli_exit_2_one_line_no_traceback(tmp_path):
+    p = tmp_path / 'bad.yaml'
+    p.write_text(BASE.replace('radius_m: 0.25}', 'radius_m: -0.25}', 1))
+    r = subprocess.run([sys.executable, '-m', 'hydroelastic_ros.cli.modes', str(p), '-o',
+                        str(tmp_path / 'b.npz')], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and 'Traceback' not in r.stderr and 'radius_m' in lines[0]
+    assert not (tmp_path / 'b.npz').exists()
+    r = subprocess.run([sys.executable, '-m', 'hydroelastic_ros.cli.modes',
+                        str(tmp_path / 'missing.yaml'), '-o', str(tmp_path / 'b.npz')],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and 'no such body file' in r.stderr
+
+
+def test_tabulated_mass_is_piecewise_linear():
+    b = parse_body(BASE)
+    m = b.structure.mass_per_length_kg_m
+    assert np.allclose(m(np.array([-1.0, 0.0, 3.3, 9.0])), [250, 250, 120, 120])
