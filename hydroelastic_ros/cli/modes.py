@@ -8,10 +8,15 @@ Bad input prints one line naming the problem and exits with status 2.
 """
 from __future__ import annotations
 
-import argparse
-import sys
-import time
-from pathlib import Path
+import os
+
+# Small dense problems: one BLAS thread is faster than contending for two cores (measured).
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 from ..io.errors import HydroelasticError
 

@@ -18,11 +18,16 @@ truncated input replays everything before the damage, with a warning.
 """
 from __future__ import annotations
 
-import argparse
-import json
-import sys
-import time
-from pathlib import Path
+import os
+
+# Small dense problems: one BLAS thread is faster than contending for two cores (measured).
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 from ..io.errors import HydroelasticError, RecordingError
 

@@ -228,3 +228,21 @@ HYDRO_EXPORT long long hydro_block_step(long long n, int k, int flags, const dou
     }
     return n;
 }
+
+/*
+ * Compact entry point for ctypes (two arguments: each ctypes argument costs ~0.15 us,
+ * about what 0.5 step of C costs). The block holds the pointers of hydro_block_step.
+ */
+typedef struct {
+    long long k;
+    long long flags;
+    const double *coef;
+    const double *wrench;
+    double *p, *q, *nu, *eta, *eta_dot;
+} hydro_block;
+
+HYDRO_EXPORT long long hydro_block_run(const hydro_block *b, long long n)
+{
+    return hydro_block_step(n, (int)b->k, (int)b->flags, b->coef, b->wrench, b->p, b->q,
+                            b->nu, b->eta, b->eta_dot);
+}

@@ -18,6 +18,7 @@ Core layer: numpy and ctypes only.
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import glob
 import importlib.machinery
 import os
@@ -76,6 +77,9 @@ def load_library():
         fn.argtypes = [ctypes.c_longlong, ctypes.c_int, ctypes.c_int, vp, vp, vp, vp, vp, vp,
                        vp]
         fn.restype = ctypes.c_longlong
+        run = lib.hydro_block_run
+        run.argtypes = [vp, ctypes.c_longlong]
+        run.restype = ctypes.c_longlong
         _lib = lib
         return lib
 
@@ -97,7 +101,16 @@ def block_stepper(stepper):
     lib = load_library()
     if lib is None:
         return None
-    return BlockStepper(stepper, lib.hydro_block_step)
+    return BlockStepper(stepper, lib.hydro_block_run)
+
+
+class _Block(ctypes.Structure):
+    """``hydro_block`` of _blockstep.c."""
+
+    _fields_ = [('k', ctypes.c_longlong), ('flags', ctypes.c_longlong),
+                ('coef', ctypes.c_void_p), ('wrench', ctypes.c_void_p),
+                ('p', ctypes.c_void_p), ('q', ctypes.c_void_p), ('nu', ctypes.c_void_p),
+                ('eta', ctypes.c_void_p), ('eta_dot', ctypes.c_void_p)]
 
 
 def _f64(a) -> np.ndarray:
@@ -115,6 +128,10 @@ class BlockStepper:
 
     def __init__(self, stepper, fn):
         from .stepper import State     # local: stepper imports this module lazily
+        names = tuple(f.name for f in dataclasses.fields(State))
+        if names != ('step', 'p', 'q', 'nu', 'eta', 'eta_dot'):
+            raise RuntimeError(f'fast.py: State fields changed to {names}; update the '
+                               f'positional construction in BlockStepper.__call__')
         self._State = State
         self._fn = fn
         rigid = stepper.rigid
@@ -157,13 +174,14 @@ class BlockStepper:
         self._w = np.zeros(6)
         base = self._buf.ctypes.data
         item = self._buf.itemsize
-        vp = ctypes.c_void_p
-        self._args = (ctypes.c_int(k), ctypes.c_int(flags), vp(self.coef.ctypes.data),
-                      vp(self._w.ctypes.data), vp(base), vp(base + 3 * item),
-                      vp(base + 7 * item), vp(base + 13 * item), vp(base + (13 + k) * item))
+        self._block = _Block(k, flags, self.coef.ctypes.data, self._w.ctypes.data, base,
+                             base + 3 * item, base + 7 * item, base + 13 * item,
+                             base + (13 + k) * item)
+        self._ref = ctypes.c_void_p(ctypes.addressof(self._block))
         b = self._buf
         self._views = (b[0:3], b[3:7], b[7:13], b[13:13 + k], b[13 + k:13 + 2 * k])
         self._lock = threading.Lock()
+        self._last = None      # buffer behind the views of the last State returned
 
     def __call__(self, state, wrench, n):
         n = int(n)
@@ -173,18 +191,30 @@ class BlockStepper:
         if w.shape != (6,):
             raise ValueError(f'wrench must have shape (6,), got {w.shape}')
         k = self.k
+        buf = self._buf
         with self._lock:
-            vp, vq, vnu, veta, vetad = self._views
-            vp[...] = state.p
-            vq[...] = state.q
-            vnu[...] = state.nu
-            veta[...] = state.eta
-            vetad[...] = state.eta_dot
+            last = self._last
+            p = state.p
+            if (p.base is last and state.q.base is last and state.nu.base is last
+                    and state.eta.base is last and state.eta_dot.base is last
+                    and last is not None):
+                # state returned by this stepper (the usual chain): one copy in
+                buf[...] = last
+            else:
+                vp, vq, vnu, veta, vetad = self._views
+                vp[...] = p
+                vq[...] = state.q
+                vnu[...] = state.nu
+                veta[...] = state.eta
+                vetad[...] = state.eta_dot
             self._w[...] = w
-            done = self._fn(n, *self._args)
-            out = self._buf.copy()
+            done = self._fn(self._ref, n)
+            out = buf.copy()
+            if done == n:
+                self._last = out
         if done != n:
             raise ValueError(f'q must be a non-zero finite quaternion [x, y, z, w], got '
                              f'{out[3:7].tolist()}')
-        return self._State(step=state.step + n, p=out[0:3], q=out[3:7], nu=out[7:13],
-                           eta=out[13:13 + k], eta_dot=out[13 + k:13 + 2 * k])
+        # positional: State(step, p, q, nu, eta, eta_dot) as views of one fresh buffer
+        return self._State(state.step + n, out[0:3], out[3:7], out[7:13], out[13:13 + k],
+                           out[13 + k:])
