@@ -1,0 +1,96 @@
+"""hydroelastic_modes end to end: basis, JSON report keys, tables, plots, overrides."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hydroelastic_ros.cli.modes import main
+from hydroelastic_ros.io.basis import load_basis
+
+DATA = Path(__file__).resolve().parent.parent / 'data'
+BODY = DATA / 'golden_body.yaml'
+
+
+@pytest.fixture(scope='module')
+def run(tmp_path_factory):
+    d = tmp_path_factory.mktemp('modes')
+    rc = main([str(BODY), '-o', str(d / 'b.npz'), '--json', str(d / 'r.json'), '--plots',
+               str(d / 'plots'), '-q'])
+    assert rc == 0
+    return d
+
+
+def test_report_schema_and_keys(run):
+    r = json.loads((run / 'r.json').read_text())
+    assert r['schema'] == 'hydroelastic_report/1'
+    for k in ('length_m', 'volume_m3', 'displaced_mass_kg', 'wetted_volume_m3',
+              'wetted_displaced_mass_kg', 'structural_mass_kg'):
+        assert isinstance(r['body'][k], float)
+    am = r['added_mass']
+    assert am['origin'] == 'structural_cg'
+    assert am['dofs'] == ['surge', 'sway', 'heave', 'roll', 'pitch', 'yaw']
+    assert len(am['matrix']) == 6 and all(len(row) == 6 for row in am['matrix'])
+    assert am['Ca_transverse'] == pytest.approx(am['matrix'][1][1] / r['body']['wetted_displaced_mass_kg'])
+    for k in ('Ca_axial', 'Ca_pitch'):
+        assert 0 < am[k] < 1.5
+    keys = {'name', 'kind', 'number', 'f_dry_hz', 'f_wet_hz', 'ratio', 'order_dry', 'order_wet',
+            'generalized_mass_dry_kg', 'generalized_mass_wet_kg', 'Ca'}
+    kinds = set()
+    for m in r['modes']:
+        assert keys <= set(m)
+        kinds.add(m['kind'])
+    assert kinds == {'rigid', 'bending_y', 'bending_z', 'axial', 'torsion'}
+    orders = sorted(m['order_wet'] for m in r['modes'] if m['kind'] in ('bending_z', 'axial'))
+    assert orders == list(range(1, len(orders) + 1))
+    assert all(m['order_dry'] is None for m in r['modes'] if m['kind'] in ('bending_y', 'torsion'))
+
+
+def test_basis_and_plots_written(run):
+    b = load_basis(run / 'b.npz')
+    assert b.n_modes > 0
+    for f in ('mode_shapes.png', 'added_mass_distribution.png'):
+        assert (run / 'plots' / f).stat().st_size > 10_000
+
+
+def test_console_tables_and_progress(tmp_path):
+    r = subprocess.run([sys.executable, '-m', 'hydroelastic_ros.cli.modes', str(BODY), '-o',
+                        str(tmp_path / 'b.npz'), '--wetted-fraction', '0.6', '--free-surface',
+                        'phi_zero', '--beam', 'timoshenko'], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert 'Table 1 form' in r.stdout and 'Table 2 form' in r.stdout
+    assert 'bend_z_1' in r.stdout and 'rigid_sway' in r.stdout
+    assert '[' in r.stderr and 'eigen solutions' in r.stderr      # progress lines
+    b = load_basis(tmp_path / 'b.npz')
+    assert b.wetted_fraction == 0.6 and b.free_surface == 'phi_zero' and b.beam_model == 'timoshenko'
+
+
+def test_fluid_only_body(tmp_path):
+    p = tmp_path / 'hull.yaml'
+    p.write_text('fluid: {density_kg_m3: 1000}\ngeometry:\n  segments:\n'
+                 '    - {type: hemispherical_cap, radius_m: 0.5}\n'
+                 '    - {type: hemispherical_cap, radius_m: 0.5}\n')
+    assert main([str(p), '--json', str(tmp_path / 'r.json'), '-q']) == 0
+    r = json.loads((tmp_path / 'r.json').read_text())
+    assert r['body']['structural_mass_kg'] is None
+    assert r['added_mass']['origin'] == 'centre_of_volume' and r['modes'] == []
+    assert r['added_mass']['Ca_transverse'] == pytest.approx(0.5, rel=3e-3)
+
+
+def test_refuses_to_overwrite_without_force(tmp_path):
+    out = tmp_path / 'b.npz'
+    out.write_bytes(b'x')
+    assert main([str(BODY), '-o', str(out), '-q']) == 2
+    assert out.read_bytes() == b'x'
+
+
+@pytest.mark.parametrize('args,needle', [(['--wetted-fraction', '1.5'], 'wetted_fraction'),
+                                         (['--panels', '3'], 'panels')])
+def test_bad_overrides(tmp_path, capsys, args, needle):
+    assert main([str(BODY), '-o', str(tmp_path / 'b.npz'), '-q', *args]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and len(err.strip().splitlines()) == 1
