@@ -129,3 +129,26 @@ def test_mac_matrix_identity():
     a = rng.normal(size=(10, 3))
     W = np.eye(10)
     np.testing.assert_allclose(np.diag(mac_matrix(a, a, W)), 1.0)
+
+
+@pytest.mark.parametrize('ka', [0.25, 0.5])
+def test_sectional_ca_of_a_travelling_wave_matches_bessel_closed_form(ka):
+    """On a long capsule, a bending wave w = cos kx has the 2-D-in-x sectional coefficient of
+    an infinite cylinder, C_a = K1(ka) / (ka |K1'(ka)|) (potential φ ∝ K1(kr) cos θ cos kx);
+    the binned C_a(x) of :func:`ca_distribution` at mid-body matches it within 1 %."""
+    from scipy.special import kv, kvp
+    from hydroelastic_ros.core.added_mass import beam_added_mass
+    from hydroelastic_ros.core.wet_modes import Mode, ca_distribution
+    r, L = 0.1, 6.0
+    body = parse_body(CAPSULE.format(r=r, lc=L - 2 * r, m=40.0, ne=60, np_=560))
+    beam, prob = beam_model(body), fluid_problem(body)
+    x = beam.nodes_x
+    k = ka / r
+    shape = np.zeros(6 * x.size)
+    shape[2::6] = np.cos(k * (x - x.mean()))
+    shape[4::6] = k * np.sin(k * (x - x.mean()))          # ry = −w′
+    am = beam_added_mass(prob, x, 'euler', beam.props, n_panels=body.panels, origin_x=0.0)
+    xb, ca = ca_distribution(prob, am, Mode('bending_z', 1, 1.0, shape), n_bins=60)
+    mid = np.abs(xb - x.mean()) < 0.15 * L
+    expected = kv(1, ka) / (ka * abs(kvp(1, ka)))
+    assert np.nanmean(ca[mid]) == pytest.approx(expected, rel=0.01)
