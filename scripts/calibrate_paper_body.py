@@ -157,14 +157,12 @@ class Design:
         cum = np.concatenate([[0.0], np.cumsum(0.5 * (m_of(xx[1:]) + m_of(xx[:-1]))
                                                * np.diff(xx))])
         st = np.diff(np.interp(edges, xx, cum))
+        # a lumped mass counts wholly in one strip (on a strip edge: the heavier neighbour)
         for xl, ml in zip(self.lump_x, self.lump_mass):
-            on_edge = np.isclose(edges, xl, atol=1e-9)
-            if on_edge.any():
-                i = int(np.flatnonzero(on_edge)[0])
-                st[max(i - 1, 0)] += 0.5 * ml
-                st[min(i, len(st) - 1)] += 0.5 * ml
-            else:
-                st[np.searchsorted(edges, xl) - 1] += ml
+            i = int(np.clip(np.searchsorted(edges, xl - 1e-9) - 1, 0, len(st) - 1))
+            if np.isclose(edges, xl, atol=1e-9).any() and i + 1 < len(st) and st[i + 1] > st[i]:
+                i += 1
+            st[i] += ml
         self.station_mass = st
         self.station_x = 0.5 * (edges[1:] + edges[:-1])
         self.total = float(st.sum())
@@ -373,14 +371,24 @@ def main(argv=None):
     ap.add_argument('--plateau-weight', type=float, default=1.0,
                     help='weight of the two C_a(x) plateau residuals (default 1)')
     ap.add_argument('--maxiter', type=int, default=120)
+    ap.add_argument('--start', default='', help='comma-separated design vector: polish only')
     ap.add_argument('--popsize', type=int, default=10)
     args = ap.parse_args(argv)
     WEIGHTS['A_plateau_bend1'] = WEIGHTS['A_plateau_bend2'] = args.plateau_weight
     maxiter, popsize = (30, 8) if args.quick else (args.maxiter, args.popsize)
     best = None
     for model in args.models.split(','):
-        z, f, dt = search(model, seed=args.seed, maxiter=maxiter, popsize=popsize,
-                          workers=args.workers)
+        if args.start:
+            ev = _EV.setdefault(model, Evaluator(model))
+            z0 = np.array([float(v) for v in args.start.split(',')])
+            t0 = time.perf_counter()
+            pol = minimize(objective, z0, args=(ev,), method='Nelder-Mead', bounds=BOUNDS,
+                           options=dict(maxfev=args.maxiter * 10, xatol=1e-4, fatol=1e-6,
+                                        adaptive=True))
+            z, f, dt = pol.x, pol.fun, time.perf_counter() - t0
+        else:
+            z, f, dt = search(model, seed=args.seed, maxiter=maxiter, popsize=popsize,
+                              workers=args.workers)
         print(f'[{model}] objective {f:.4f} ({dt:.0f} s)')
         print(report_design(model, z))
         print('  z = ' + repr([round(float(v), 6) for v in z]))
@@ -424,21 +432,48 @@ def structure_yaml(model: str, z, *, elements: int = 66, panels: int = 320,
     d = Design(z, ev)
     t_tab = ', '.join(f'[{x:.4g}, {t:.6f}]' for x, t in zip(T_STATIONS, d.t_nodes))
     m_tab = ', '.join(f'[{x:.4g}, {m:.4f}]' for x, m in zip(EQ_STATIONS, d.m_nodes))
-    lumps = sorted(zip(d.lump_x, d.lump_mass))
-    lump_txt = '\n'.join(f'      - {{x_m: {x:.2f}, mass_kg: {m:.4f}}}' for x, m in lumps
-                         if m > 1e-6)
-    text = GEOMETRY_YAML + f"""structure:
-  model: {model}
-  youngs_modulus_pa: 9.8e9
-  poisson_ratio: 0.3
-  wall_thickness_m: [{t_tab}]
-  mass_per_length_kg_m: [{m_tab}]
-"""
+    lumps = sorted((x, m) for x, m in zip(d.lump_x, d.lump_mass) if m > 0.05)
+    lump_txt = '\n'.join(f'    - {{x_m: {x:.2f}, mass_kg: {m:.4f}}}' for x, m in lumps)
+    c = (lambda txt: txt) if comments else (lambda txt: '')
+    head = c(f"""# The seed paper's example body (§3), reconstructed by scripts/calibrate_paper_body.py;
+# see doc/paper_body.md for the reasoning and the achieved numbers.
+# Given by the paper: R = 0.25 m, L = 3.3 m, 0.2 m cone nose, flat tail, rho = 1000 kg/m3,
+# E = 9.8e9 Pa (the paper's "EI = 9.8e9 N/m2" read as Young's modulus), nu = 0.3,
+# total structural mass 612.5 kg (Table 2), station masses <= 54.7 kg (Fig. 5), mostly aft.
+# Reconstructed (not in the paper): wall thickness t(x), the mass distribution, beam model.
+""")
+    text = head + GEOMETRY_YAML.replace('name: paper_body\n', 'name: paper_body\n', 1)
+    text += "structure:\n"
+    text += c(f"""  # {model}: a thin shell with L/D = 6.6 has strong shear deformation and rotary
+  # inertia in its higher bending modes; that is what compresses the paper's dry
+  # f2/f1 = 2.18 and f3/f1 = 3.21 (Euler-Bernoulli free-free: 2.76 and 5.40).
+""")
+    text += f"  model: {model}\n  youngs_modulus_pa: 9.8e9\n  poisson_ratio: 0.3\n"
+    text += c(f"""  # shell wall, linear between tail, mid-body and nose stations (x from the tail, m);
+  # Cowper's thin-ring shear coefficient (default). Shell own mass at 1600 kg/m3
+  # (chopped-glass GRP, consistent with E ~ 10 GPa): {d.m_shell:.1f} kg of the total.
+""")
+    text += f"  wall_thickness_m: [{t_tab}]\n"
+    text += c(f"""  # distributed mass (shell + frames + distributed equipment), kg/m, linear between
+  # stations; it carries its rotary inertia on the wall radius (package convention).
+""")
+    text += f"  mass_per_length_kg_m: [{m_tab}]\n"
     if lump_txt:
+        text += c("""  # equipment units as point masses (no own rotary inertia), each well under the
+  # 54.7 kg station cap together with the distributed mass of its 0.1 m strip.
+""")
         text += '  lumped_masses:\n' + lump_txt + '\n'
-    text += f"""immersion: {{wetted_fraction: 1.0, free_surface: none}}
-mesh: {{elements: {elements}, panels: {panels}}}
-"""
+    text += c(f"""# total {d.total:.2f} kg; largest 0.1 m station {d.station_mass.max():.2f} kg at
+# x = {d.station_x[np.argmax(d.station_mass)]:.2f} m; back half (x < 1.65 m) carries
+# {100 * d.back_fraction:.1f} % of the mass.
+# Case A = this file; Case B = --wetted-fraction 0.5 --free-surface none (the paper's
+# assumption; phi_zero is reported too).
+""")
+    text += "immersion: {wetted_fraction: 1.0, free_surface: none}\n"
+    text += c("""# converged: see doc/paper_body.md (elements 66 -> 132 and panels 320 -> 640 change the
+# frequencies by < 0.1 % and the added mass by < 0.2 %).
+""")
+    text += f"mesh: {{elements: {elements}, panels: {panels}}}\n"
     return text
 
 

@@ -9,6 +9,8 @@ CHECK = """
 import sys, pkgutil, importlib
 import hydroelastic_ros.{pkg} as p
 for m in pkgutil.iter_modules(p.__path__):
+    if m.name.startswith('_'):
+        continue
     importlib.import_module('hydroelastic_ros.{pkg}.' + m.name)
 bad = [n for n in sys.modules if n.split('.')[0] in {banned}]
 print(' '.join(sorted(bad)))

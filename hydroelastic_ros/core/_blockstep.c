@@ -6,15 +6,16 @@
  * p[3], q[4] = [x, y, z, w], nu[6], eta[k], eta_dot[k]. Per step, exactly as
  * Stepper.step:
  *
- *   1. gen = psi_thrust @ wrench (+ psi_gravity @ g_body(q) when gravity > 0), with
- *      g_body = row 2 of rotation_matrix(q) times (-g), q the start-of-step attitude;
- *   2. ModalZOH.step in its increment form
- *        eta+     = ((d11 eta + p12 eta_dot) + g1 gen) + eta
- *        eta_dot+ = ((p21 eta + d22 eta_dot) + g2 gen) + eta_dot;
- *   3. rigid.rk4_step with tau = Stepper.body_wrench(wrench): classical RK4 of
+ *   1. rigid.rk4_step with tau = Stepper.body_wrench(wrench): classical RK4 of
  *      [p, q, nu] with rigid._kin / rigid._nu_dot transcribed expression by expression
  *      (C evaluates + - * left to right like Python, so with floating-point contraction
- *      off the rigid part is bit-identical to the Python floats), then q /= |q|.
+ *      off the rigid part is bit-identical to the Python floats), then q /= |q|;
+ *   2. gen = psi_thrust @ wrench (+ psi_gravity @ the mean of g_body at the start and the
+ *      end attitude of the step, when gravity > 0), g_body = row 2 of rotation_matrix(q)
+ *      times (-g);
+ *   3. ModalZOH.step in its increment form
+ *        eta+     = ((d11 eta + p12 eta_dot) + g1 gen) + eta
+ *        eta_dot+ = ((p21 eta + d22 eta_dot) + g2 gen) + eta_dot.
  *
  * Only the two modal dot products differ from numpy in summation order (numpy uses BLAS
  * gemv); they are summed here left to right in a fixed order, so results are
@@ -183,32 +184,15 @@ HYDRO_EXPORT long long hydro_block_step(long long n, int k, int flags, const dou
         if (!(n2 > 0.0))
             return step;            /* rk4_step raises: non-zero finite quaternion */
 
-        /* 1-2. modal loads at the start-of-step attitude and the ZOH transition */
-        {
-            double gb0 = 0.0, gb1 = 0.0, gb2 = 0.0;
-            const int grav = (flags & F_MODAL_GRAVITY) != 0;
-            if (grav) {
-                const double x = q[0], yq = q[1], z = q[2], w = q[3];
-                gb0 = 2.0 * (x * z - yq * w) * ming;
-                gb1 = 2.0 * (yq * z + x * w) * ming;
-                gb2 = (1.0 - 2.0 * (x * x + yq * yq)) * ming;
-            }
-            for (i = 0; i < k; ++i) {
-                const double *a = pt + 6 * (long)i;
-                const double e = eta[i], ed = eta_dot[i];
-                double gen = a[0] * wrench[0];
-                for (j = 1; j < 6; ++j)
-                    gen += a[j] * wrench[j];
-                if (grav) {
-                    const double *b = pg + 3 * (long)i;
-                    gen = gen + (b[0] * gb0 + b[1] * gb1 + b[2] * gb2);
-                }
-                eta[i] = d11[i] * e + p12[i] * ed + g1[i] * gen + e;
-                eta_dot[i] = p21[i] * e + d22[i] * ed + g2[i] * gen + ed;
-            }
+        /* 1. rigid body: RK4 of [p, q, nu] with tau held */
+        double gs0 = 0.0, gs1 = 0.0, gs2 = 0.0;
+        const int grav = (flags & F_MODAL_GRAVITY) != 0;
+        if (grav) {
+            const double x = q[0], yq = q[1], z = q[2], w = q[3];
+            gs0 = 2.0 * (x * z - yq * w) * ming;
+            gs1 = 2.0 * (yq * z + x * w) * ming;
+            gs2 = (1.0 - 2.0 * (x * x + yq * yq)) * ming;
         }
-
-        /* 3. rigid body: RK4 of [p, q, nu] with tau held */
         for (i = 0; i < 3; ++i) y[i] = p[i];
         for (i = 0; i < 4; ++i) y[3 + i] = q[i];
         for (i = 0; i < 6; ++i) y[7 + i] = nu[i];
@@ -225,6 +209,30 @@ HYDRO_EXPORT long long hydro_block_step(long long n, int k, int flags, const dou
         for (i = 0; i < 3; ++i) p[i] = y[i];
         for (i = 0; i < 4; ++i) q[i] = y[3 + i] * inv;
         for (i = 0; i < 6; ++i) nu[i] = y[7 + i];
+
+        /* 2. modal loads (gravity at the mean of start and end attitude) and the ZOH */
+        {
+            double gb0 = 0.0, gb1 = 0.0, gb2 = 0.0;
+            if (grav) {
+                const double x = q[0], yq = q[1], z = q[2], w = q[3];
+                gb0 = 0.5 * (gs0 + 2.0 * (x * z - yq * w) * ming);
+                gb1 = 0.5 * (gs1 + 2.0 * (yq * z + x * w) * ming);
+                gb2 = 0.5 * (gs2 + (1.0 - 2.0 * (x * x + yq * yq)) * ming);
+            }
+            for (i = 0; i < k; ++i) {
+                const double *a = pt + 6 * (long)i;
+                const double e = eta[i], ed = eta_dot[i];
+                double gen = a[0] * wrench[0];
+                for (j = 1; j < 6; ++j)
+                    gen += a[j] * wrench[j];
+                if (grav) {
+                    const double *b = pg + 3 * (long)i;
+                    gen = gen + (b[0] * gb0 + b[1] * gb1 + b[2] * gb2);
+                }
+                eta[i] = d11[i] * e + p12[i] * ed + g1[i] * gen + e;
+                eta_dot[i] = p21[i] * e + d22[i] * ed + g2[i] * gen + ed;
+            }
+        }
     }
     return n;
 }

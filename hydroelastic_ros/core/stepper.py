@@ -14,7 +14,7 @@ elastic modal coordinates η, η̇.
   (:mod:`.zoh`). The nodal load f in the body frame is the commanded wrench as consistent
   nodal loads at the thrust point, gravity of the structural mass (M·T·g_b) and buoyancy of
   the wetted volume (−M_ρ·T·g_b, M_ρ the consistent mass matrix of the displaced line
-  density), with g_b = Rᵀ(0, 0, −g) at the start of the step.
+  density), with g_b = Rᵀ(0, 0, −g) held at the mean of its start- and end-of-step values.
 
 Inputs are held over each step, so the state after k steps is a deterministic function of the
 basis, the configuration and the sequence of held commands; numpy reductions are evaluated
@@ -188,12 +188,22 @@ class Stepper:
         return gen
 
     def step(self, state: State, wrench: np.ndarray) -> State:
-        """Advance one step of ``self.dt`` with ``wrench`` held (body frame, thrust point)."""
+        """Advance one step of ``self.dt`` with ``wrench`` held (body frame, thrust point).
+
+        The rigid update does not depend on η, so it goes first; the modal load of gravity
+        and buoyancy, which turns with the body during the step, is then held at the mean of
+        its start and end values (second order in dt), while the commanded wrench is held
+        exactly (the ZOH is exact for it).
+        """
         wrench = np.asarray(wrench, dtype=float)
-        gen = self.generalized_force(state.q, wrench)
-        eta, eta_dot = self.zoh.step(state.eta, state.eta_dot, gen)
         p, q, nu = rk4_step(self.rigid, state.p, state.q, state.nu, self.body_wrench(wrench),
                             self.dt)
+        gen = self.psi_thrust @ wrench
+        if self.config.gravity_mps2 > 0:
+            ming = -self.config.gravity_mps2
+            g_body = 0.5 * (rotation_matrix(state.q)[2, :] * ming + rotation_matrix(q)[2, :] * ming)
+            gen = gen + self.psi_gravity @ g_body
+        eta, eta_dot = self.zoh.step(state.eta, state.eta_dot, gen)
         return State(step=state.step + 1, p=p, q=q, nu=nu, eta=eta, eta_dot=eta_dot)
 
     def advance(self, state: State, wrench: np.ndarray, n: int) -> State:

@@ -192,7 +192,8 @@ def solve_modes(beam: BeamModel, problem: FluidProblem, *, n_panels: int, n_keep
     K, M = assemble(beam.nodes_x, beam.props, beam.model, beam.lumped)
     T0 = rigid_shapes(beam.nodes_x, 0.0)
     m_tot = float((T0.T @ M @ T0)[0, 0])
-    x_cg = float((T0.T @ M @ T0)[0, 4] / -m_tot) if m_tot > 0 else 0.0
+    # heave–pitch coupling of the rigid shapes about x = 0 is −Σ m x = −m x_cg
+    x_cg = float((T0.T @ M @ T0)[2, 4] / -m_tot) if m_tot > 0 else 0.0
     # body frame: origin at the structural cg
     nodes = beam.nodes_x - x_cg
     T = rigid_shapes(nodes, 0.0)

@@ -173,7 +173,8 @@ def test_added_mass_twenty_times_structural_mass_is_stable():
 
 def test_convergence_order_in_dt(basis):
     """Rigid states converge at RK4's 4th order; the modal states, whose gravity input turns
-    with the body within a step and is held (ZOH), at 1st order. Reference: dt/16."""
+    with the body within a step and is held at its start/end mean, at least at 2nd order
+    (the commanded wrench is held exactly). Reference: 1/16 of the finest dt."""
     def final(rate):
         st = Stepper(basis, validate({'gravity_mps2': 9.80665, 'integration_rate_hz': rate,
                                       'publish_rate_hz': 50.0}))
@@ -188,7 +189,7 @@ def test_convergence_order_in_dt(basis):
     slope_rig = np.polyfit(np.log(dts), np.log(e_rig), 1)[0]
     slope_mod = np.polyfit(np.log(dts), np.log(e_mod), 1)[0]
     assert 3.5 < slope_rig < 4.5, slope_rig
-    assert 0.8 < slope_mod < 1.3, slope_mod
+    assert slope_mod > 1.8, slope_mod
 
 
 def test_runner_zero_order_hold_and_timeout(basis):

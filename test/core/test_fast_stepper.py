@@ -1,0 +1,333 @@
+"""The compiled block stepper (core/fast.py + core/_blockstep.c) against the Python stepper."""
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+
+import numpy as np
+import pytest
+
+from hydroelastic_ros.core import fast
+from hydroelastic_ros.core.config import validate
+from hydroelastic_ros.core.runner import Runner
+from hydroelastic_ros.core.stepper import State, Stepper
+from hydroelastic_ros.io.basis import load_basis
+from hydroelastic_ros.io.paths import default_basis_path
+
+FIELDS = ('p', 'q', 'nu', 'eta', 'eta_dot')
+TOL = 1e-12
+
+# a realistic configuration: gravity and buoyancy (the basis has a longitudinal
+# centre-of-buoyancy offset and ρV ≠ m), linear and quadratic damping, truncation, a
+# non-level initial attitude
+MANOEUVRE = {'gravity_mps2': 9.80665, 'max_modes': 12, 'modal_damping_ratio': 0.03,
+             'linear_damping': [40.0, 120.0, 120.0, 8.0, 60.0, 60.0],
+             'quadratic_damping': [25.0, 300.0, 300.0, 2.0, 40.0, 40.0],
+             'initial_rpy_deg': [4.0, -12.0, 25.0]}
+OTHER = [
+    # no gravity (no restoring, no modal weight), no damping, all modes, undamped modes
+    {'gravity_mps2': 0.0, 'modal_damping_ratio': 0.0},
+    # truncation by frequency, per-mode damping, thrust point and tip station moved
+    {'gravity_mps2': 9.80665, 'max_mode_frequency_hz': 1000.0, 'max_modes': 10,
+     'modal_damping_ratios': [0.01 * (i + 1) for i in range(10)], 'thrust_point_x': -0.9,
+     'tip_station_x': 1.3, 'linear_damping': [0.0, 50.0, 0.0, 0.0, 0.0, 10.0],
+     'initial_rpy_deg': [0.0, 30.0, 0.0]},
+    # only quadratic damping, high rate
+    {'integration_rate_hz': 4000.0, 'quadratic_damping': [10.0] * 6,
+     'initial_rpy_deg': [-20.0, 5.0, 90.0]},
+]
+
+
+@pytest.fixture(scope='module')
+def basis():
+    return load_basis(default_basis_path())
+
+
+@pytest.fixture(autouse=True)
+def _compiled_enabled(monkeypatch):
+    monkeypatch.delenv(fast.ENV_DISABLE, raising=False)
+
+
+def schedule(seconds: float, rate_hz: float, seed: int = 7):
+    """(wrench, n_steps) segments: surge thrust with lateral forces and moments, changing
+    every 1..250 steps, with zero-wrench coasting segments."""
+    rng = np.random.default_rng(seed)
+    total = int(round(seconds * rate_hz))
+    segs, done = [], 0
+    while done < total:
+        n = min(int(rng.integers(1, 251)), total - done)
+        if rng.random() < 0.15:
+            w = np.zeros(6)
+        else:
+            w = np.concatenate([[rng.uniform(200.0, 2500.0)], rng.normal(0.0, 150.0, 2),
+                                rng.normal(0.0, 20.0, 1), rng.normal(0.0, 200.0, 2)])
+        segs.append((w, n))
+        done += n
+    return segs
+
+
+def run_compiled(st: Stepper, segs, state=None):
+    s = st.initial_state() if state is None else state
+    for w, n in segs:
+        s = st.advance(s, w, n)
+    return s
+
+
+def run_python(st: Stepper, segs, state=None):
+    s = st.initial_state() if state is None else state
+    for w, n in segs:
+        for _ in range(n):
+            s = st.step(s, w)
+    return s
+
+
+def rel_err(a: State, b: State) -> dict:
+    out = {}
+    for f in FIELDS:
+        x, y = getattr(a, f), getattr(b, f)
+        out[f] = float(np.max(np.abs(x - y)) / max(np.max(np.abs(y)), 1e-300))
+    return out
+
+
+def test_library_is_built_and_found():
+    path = fast.library_path()
+    assert path is not None, 'hydroelastic_ros/core/_blockstep*.so missing: reinstall the ' \
+                             'package (pip install -e .) to build the extension'
+    assert fast.load_library() is not None
+    assert fast.available()
+
+
+def test_ten_second_manoeuvre_matches_python(basis):
+    st = Stepper(basis, validate(MANOEUVRE))
+    assert st._fast is not None and st.n_modes == 12
+    segs = schedule(10.0, 1000.0)
+    a = run_compiled(st, segs)
+    b = run_python(st, segs)
+    assert a.step == b.step == 10000
+    err = rel_err(a, b)
+    assert max(err.values()) <= TOL, err
+    # the manoeuvre is not trivial: moved, turned, flexed
+    assert np.linalg.norm(b.p - st.initial_state().p) > 5.0
+    assert np.max(np.abs(b.eta)) > 0.0 and np.all(np.isfinite(b.eta))
+
+
+@pytest.mark.parametrize('params', OTHER)
+def test_other_configurations_match_python(basis, params):
+    st = Stepper(basis, validate(params))
+    assert st._fast is not None
+    segs = schedule(2.0, st.config.integration_rate_hz, seed=11)
+    err = rel_err(run_compiled(st, segs), run_python(st, segs))
+    assert max(err.values()) <= TOL, err
+
+
+def test_trajectory_matches_at_every_segment_end(basis):
+    """Not only the end state: every intermediate state agrees (no error cancellation)."""
+    st = Stepper(basis, validate(MANOEUVRE))
+    a = b = st.initial_state()
+    for w, n in schedule(3.0, 1000.0, seed=5):
+        a = st.advance(a, w, n)
+        for _ in range(n):
+            b = st.step(b, w)
+        err = rel_err(a, b)
+        assert max(err.values()) <= TOL, (a.step, err)
+
+
+def test_runner_matches_python(basis, monkeypatch):
+    """Runner (segments cut at publish steps, commands and the timeout) on both paths."""
+    def outputs(st):
+        r = Runner(st)
+        res = []
+        cb = lambda k, t, o: res.append((k, o.p.copy(), o.eta.copy(), o.generalized_force))  # noqa: E731
+        for i, (w, n) in enumerate(schedule(1.5, 1000.0, seed=3)[:12]):
+            r.submit('base_link', w, r.t_of(r.state.step) + 333_333 * (i % 3))
+            r.advance_to(r.state.step + n, cb)
+        r.advance_to(r.state.step + 900, cb)      # past the 0.5 s command timeout
+        return res
+
+    a = outputs(Stepper(basis, validate(MANOEUVRE)))
+    monkeypatch.setenv(fast.ENV_DISABLE, '1')
+    st = Stepper(basis, validate(MANOEUVRE))
+    assert st._fast is None
+    b = outputs(st)
+    assert [x[0] for x in a] == [x[0] for x in b]
+    for (_, pa, ea, ga), (_, pb, eb, gb) in zip(a, b):
+        np.testing.assert_allclose(pa, pb, rtol=TOL, atol=0.0)
+        np.testing.assert_allclose(ea, eb, rtol=TOL, atol=TOL * np.max(np.abs(eb)))
+        np.testing.assert_allclose(ga, gb, rtol=TOL, atol=TOL * np.max(np.abs(gb)))
+
+
+def test_deterministic_bit_identical(basis):
+    segs = schedule(2.0, 1000.0, seed=9)
+    a = run_compiled(Stepper(basis, validate(MANOEUVRE)), segs)
+    st = Stepper(basis, validate(MANOEUVRE))
+    b = run_compiled(st, segs)
+    c = run_compiled(st, segs)           # same stepper again (reused work buffers)
+    for f in FIELDS:
+        assert getattr(a, f).tobytes() == getattr(b, f).tobytes() == getattr(c, f).tobytes()
+
+
+def test_block_split_does_not_matter(basis):
+    """n steps in one call equal the same steps split over calls, bit for bit."""
+    st = Stepper(basis, validate(MANOEUVRE))
+    w = np.array([900.0, 30.0, -60.0, 5.0, 40.0, -25.0])
+    one = st.advance(st.initial_state(), w, 500)
+    s = st.initial_state()
+    for n in (1, 2, 97, 150, 250):
+        s = st.advance(s, w, n)
+    for f in FIELDS:
+        assert getattr(one, f).tobytes() == getattr(s, f).tobytes()
+
+
+def test_states_are_independent_copies(basis):
+    st = Stepper(basis, validate(MANOEUVRE))
+    w = np.array([1000.0, 0.0, 0.0, 0.0, 50.0, 0.0])
+    s0 = st.initial_state()
+    before = {f: getattr(s0, f).copy() for f in FIELDS}
+    s1 = st.advance(s0, w, 10)
+    snap = {f: getattr(s1, f).copy() for f in FIELDS}
+    st.advance(s1, w, 10)
+    st.advance(s0, -w, 10)
+    for f in FIELDS:
+        np.testing.assert_array_equal(getattr(s0, f), before[f])
+        np.testing.assert_array_equal(getattr(s1, f), snap[f])
+    # a state whose arrays were replaced (not views of the last output) is read afresh
+    import dataclasses
+    s1b = dataclasses.replace(s1, nu=np.zeros(6))
+    ref = s1b
+    for _ in range(5):
+        ref = st.step(ref, w)
+    err = rel_err(st.advance(s1b, w, 5), ref)
+    assert max(err.values()) <= TOL
+
+
+def test_threads_share_one_stepper(basis):
+    st = Stepper(basis, validate(MANOEUVRE))
+    segs = [schedule(0.5, 1000.0, seed=s) for s in range(4)]
+    expected = [run_compiled(st, sg) for sg in segs]
+    got = [None] * 4
+
+    def work(i):
+        got[i] = run_compiled(st, segs[i])
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for e, g in zip(expected, got):
+        for f in FIELDS:
+            assert getattr(e, f).tobytes() == getattr(g, f).tobytes()
+
+
+@pytest.mark.parametrize('value', ['1', 'true', 'YES', 'on'])
+def test_env_var_falls_back_to_python(basis, monkeypatch, value):
+    monkeypatch.setenv(fast.ENV_DISABLE, value)
+    assert not fast.available()
+    st = Stepper(basis, validate(MANOEUVRE))
+    assert st._fast is None and fast.block_stepper(st) is None
+    w = np.array([800.0, 10.0, 0.0, 0.0, 20.0, 0.0])
+    a = st.advance(st.initial_state(), w, 50)
+    b = run_python(st, [(w, 50)])
+    for f in FIELDS:
+        assert getattr(a, f).tobytes() == getattr(b, f).tobytes()
+
+
+def test_env_var_zero_keeps_compiled(basis, monkeypatch):
+    monkeypatch.setenv(fast.ENV_DISABLE, '0')
+    assert Stepper(basis, validate({}))._fast is not None
+
+
+def test_missing_library_falls_back(basis, monkeypatch):
+    monkeypatch.setattr(fast, '_lib', None)
+    monkeypatch.setattr(fast, '_lib_error', None)
+    monkeypatch.setattr(fast, 'library_path', lambda: None)
+    st = Stepper(basis, validate({}))
+    assert st._fast is None and not fast.available()
+    s = st.advance(st.initial_state(), np.ones(6), 3)
+    assert s.step == 3
+
+
+def test_zero_and_negative_n(basis):
+    st = Stepper(basis, validate(MANOEUVRE))
+    s0 = st.initial_state()
+    w = np.ones(6)
+    assert st.advance(s0, w, 0) is s0
+    assert st._fast(s0, w, 0) is s0
+    assert st._fast(s0, w, -3) is s0
+    s1 = st._fast(s0, w, 1)
+    assert s1.step == 1
+    assert max(rel_err(s1, st.step(s0, w)).values()) <= TOL
+
+
+def test_bad_shapes_raise_not_crash(basis):
+    st = Stepper(basis, validate(MANOEUVRE))
+    s0 = st.initial_state()
+    with pytest.raises(ValueError):
+        st._fast(s0, np.ones(5), 1)
+    with pytest.raises(ValueError):
+        st._fast(State(0, s0.p, s0.q, s0.nu, np.zeros(st.n_modes + 1), s0.eta_dot),
+                 np.ones(6), 1)
+
+
+def _with(s: State, **kw) -> State:
+    d = {f: getattr(s, f).copy() for f in FIELDS}
+    d.update(kw)
+    return State(step=s.step, **d)
+
+
+def _both(st, s, w, n):
+    """(result or exception) of the compiled and the Python path."""
+    res = []
+    for fn in (lambda: st.advance(s, w, n), lambda: run_python(st, [(w, n)], state=s)):
+        try:
+            res.append(fn())
+        except ValueError as exc:
+            res.append(exc)
+    return res
+
+
+@pytest.mark.parametrize('case', ['q_nan', 'q_zero', 'nu_nan', 'wrench_nan', 'eta_nan',
+                                  'p_inf', 'nu_inf'])
+def test_nan_state_handled_like_python(basis, case):
+    st = Stepper(basis, validate(MANOEUVRE))
+    s = st.advance(st.initial_state(), np.array([500.0, 0, 0, 0, 10.0, 0]), 20)
+    w = np.array([500.0, 0, 0, 0, 10.0, 0])
+    if case == 'q_nan':
+        s = _with(s, q=np.array([np.nan, 0.0, 0.0, 1.0]))
+    elif case == 'q_zero':
+        s = _with(s, q=np.zeros(4))
+    elif case == 'nu_nan':
+        s = _with(s, nu=np.array([np.nan, 0, 0, 0, 0, 0]))
+    elif case == 'wrench_nan':
+        w = np.array([np.nan, 0, 0, 0, 0, 0])
+    elif case == 'eta_nan':
+        eta = s.eta.copy()
+        eta[2] = np.nan
+        s = _with(s, eta=eta)
+    elif case == 'p_inf':
+        s = _with(s, p=np.array([np.inf, 0.0, -10.0]))
+    elif case == 'nu_inf':
+        s = _with(s, nu=np.array([0, 0, 0, np.inf, 0, 0]))
+    for n in (1, 5):
+        c, p = _both(st, s, w, n)
+        assert type(c) is type(p), (case, n, c, p)
+        if isinstance(p, Exception):
+            assert str(c) == str(p)
+            continue
+        for f in FIELDS:
+            x, y = getattr(c, f), getattr(p, f)
+            np.testing.assert_array_equal(np.isnan(x), np.isnan(y))
+            fin = np.isfinite(y)
+            np.testing.assert_array_equal(x[~fin], y[~fin])
+            np.testing.assert_allclose(x[fin], y[fin], rtol=TOL, atol=1e-300)
+    # the stepper still works afterwards
+    good = st.advance(st.initial_state(), w if np.all(np.isfinite(w)) else np.ones(6), 3)
+    assert np.all(np.isfinite(good.nu))
+
+
+def test_core_fast_does_not_import_rclpy():
+    code = ('import sys, hydroelastic_ros.core.fast as f, hydroelastic_ros.core.stepper; '
+            'assert f.load_library() is not None; '
+            'assert not any(m == "rclpy" or m.startswith("rclpy.") for m in sys.modules)')
+    subprocess.run([sys.executable, '-c', code], check=True)
