@@ -92,6 +92,10 @@ TARGETS = {
 }
 WEIGHTS = {k: 1.0 for k in TARGETS}
 
+# the stored result (found by --search --plateau-weight 0.2, then polished)
+Z_FINAL = [2.396814, 11.932677, 18.955988, 0.935793, 0.190493, 0.046481, 0.059659, 0.68098,
+           1.21414, 0.036128, 3.049885, 0.038066, 0.193899, 0.000169]
+
 # ------------------------------------------------------------------ design vector
 # t at x = 0, L/2, L (mm); equipment weights at 5 stations; 3 × (lumped x, lumped weight)
 T_STATIONS = np.array([0.0, L / 2, L])
@@ -365,20 +369,24 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--quick', action='store_true', help='small search (smoke test)')
     ap.add_argument('--seed', type=int, default=1)
-    ap.add_argument('--models', default='euler,timoshenko')
+    ap.add_argument('--models', default='timoshenko')
     ap.add_argument('--workers', type=int, default=2)
     ap.add_argument('--write', action='store_true', help='write config/paper_body.yaml')
-    ap.add_argument('--plateau-weight', type=float, default=1.0,
+    ap.add_argument('--plateau-weight', type=float, default=0.2,
                     help='weight of the two C_a(x) plateau residuals (default 1)')
     ap.add_argument('--maxiter', type=int, default=120)
-    ap.add_argument('--start', default='', help='comma-separated design vector: polish only')
+    ap.add_argument('--start', default=','.join(str(v) for v in Z_FINAL),
+                    help='design vector to polish (default: the stored result)')
+    ap.add_argument('--search', action='store_true',
+                    help='global differential-evolution search instead of polishing --start '
+                         '(about 15 CPU-minutes per model)')
     ap.add_argument('--popsize', type=int, default=10)
     args = ap.parse_args(argv)
     WEIGHTS['A_plateau_bend1'] = WEIGHTS['A_plateau_bend2'] = args.plateau_weight
     maxiter, popsize = (30, 8) if args.quick else (args.maxiter, args.popsize)
     best = None
     for model in args.models.split(','):
-        if args.start:
+        if not args.search:
             ev = _EV.setdefault(model, Evaluator(model))
             z0 = np.array([float(v) for v in args.start.split(',')])
             t0 = time.perf_counter()
@@ -395,6 +403,10 @@ def main(argv=None):
         if best is None or f < best[1]:
             best = (model, f, z)
     print(f'best model: {best[0]}, objective {best[1]:.4f}')
+    if args.write:
+        out = ROOT / 'config' / 'paper_body.yaml'
+        out.write_text(structure_yaml(best[0], best[2]))
+        print(f'wrote {out}')
     return best
 
 
