@@ -34,11 +34,17 @@ final design is re-run through the package's own ``solve_modes`` as a check.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
+# one BLAS thread: the matrices are small (134 × 134), and threaded BLAS on a shared 2-core
+# machine makes each eigensolve ~40× slower
+for _v in ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS'):
+    os.environ.setdefault(_v, '1')
+
+import numpy as np  # noqa: E402
 import scipy.linalg as sla
 from scipy.optimize import differential_evolution, minimize
 
@@ -62,6 +68,14 @@ M_TOTAL = 612.5
 M_STATION_MAX = 54.7
 STATION = 0.1                 # strip length of a "station" (our reading of Fig. 5)
 RHO_SHELL = 1600.0            # assumed laminate density (kg/m³)
+KAPPA = None                  # shear coefficient; None = Cowper thin ring (package default)
+# interpretation 'stations': the structure is a light shell (its own mass, distributed) plus
+# N_STA lumped station masses at x = 0, 0.1, ..., 3.3 m (every 2nd beam node of the 66-element
+# mesh), each station (lump + tributary shell) <= 54.7 kg: the paper's "m_sta^i at the i-th
+# longitudinal position" read as FE nodal/station masses.
+STA_X = np.round(np.linspace(0.0, L, 34), 6)
+STA_CTRL = np.linspace(0.0, L, 8)          # control points of the station-mass profile
+RHO_EQ_MAX = 4000.0           # plausibility: mean density of a 0.1 m section (kg/m³) at most
 
 GEOMETRY_YAML = """\
 name: paper_body
@@ -91,10 +105,17 @@ TARGETS = {
     'A_plateau_bend2': (0.95, 0.03, 'abs'),
 }
 WEIGHTS = {k: 1.0 for k in TARGETS}
+# second pass: the far misses (judged physical, see doc) get a small weight; everything
+# else must pass, enforced by a hinge at |r| = 0.9 on top of the plain least squares.
+FAR = ('A_ratio_axial1', 'B_ratio_bend1', 'B_ratio_bend3', 'A_plateau_bend1', 'A_plateau_bend2')
+HINGE = {'on': True, 'w': 30.0, 'at': 0.9, 'far_w': 0.05}
 
-# the stored result (found by --search --plateau-weight 0.2, then polished)
-Z_FINAL = [2.396814, 11.932677, 18.955988, 0.935793, 0.190493, 0.046481, 0.059659, 0.68098,
+# the first-pass result (strips, Cowper, plain least squares; --search --plateau-weight 0.2)
+Z_FIRST = [2.396814, 11.932677, 18.955988, 0.935793, 0.190493, 0.046481, 0.059659, 0.68098,
            1.21414, 0.036128, 3.049885, 0.038066, 0.193899, 0.000169]
+# the stored (shipped) result of the second pass; filled in below
+STORED = {'interpretation': 'strips', 'kappa': None, 'z': Z_FIRST}
+Z_FINAL = STORED['z']
 
 # ------------------------------------------------------------------ design vector
 # t at x = 0, L/2, L (mm); equipment weights at 5 stations; 3 × (lumped x, lumped weight)
@@ -146,7 +167,7 @@ class Design:
         self.r = ev.r_el
         self.mass_line = np.maximum(_element_mean(m_of, x), 1e-6)
         self.model = ev.model
-        self.props = tube_properties(self.r, self.t, self.mass_line, E=E, G=G)
+        self.props = tube_properties(self.r, self.t, self.mass_line, E=E, G=G, kappa=KAPPA)
         # the shell's own mass must fit inside the distributed mass (plausibility)
         xf = np.linspace(0.0, L, 331)
         rf = ev.meridian.radius(xf)
@@ -171,6 +192,78 @@ class Design:
         self.station_x = 0.5 * (edges[1:] + edges[:-1])
         self.total = float(st.sum())
         self.back_fraction = float(st[self.station_x < L / 2].sum() / self.total)
+        self.m_x = EQ_STATIONS
+        vol = np.array([_section_volume(ev.meridian, a, b) for a, b in zip(edges[:-1], edges[1:])])
+        self.station_density = st / np.maximum(vol, 1e-12)
+        self.interpretation = 'strips'
+
+
+def _section_volume(meridian, a, b, n=21):
+    xx = np.linspace(a, b, n)
+    return float(np.trapezoid(np.pi * meridian.radius(xx) ** 2, xx))
+
+
+# mass-line table of the light shell in the 'stations' interpretation (exact at these x,
+# linear between, as the YAML tabulates it)
+SHELL_X = np.round(np.union1d(np.linspace(0.0, X_CONE, 32), np.linspace(X_CONE, L, 5)), 6)
+NAMES_STA = ['t_tail_mm', 't_mid_mm', 't_nose_mm'] + [f'sta_w{i}' for i in range(len(STA_CTRL))]
+BOUNDS_STA = [(1.5, 20.0)] * 3 + [(0.0, 1.0)] * len(STA_CTRL)
+
+
+class StationDesign:
+    """'stations' reading: light shell (own mass only, distributed) + 34 lumped station
+    masses at x = 0, 0.1, ..., 3.3 m whose profile is piecewise linear through 8 control
+    values; station mass = lump + tributary shell (±0.05 m), capped at 54.7 kg."""
+
+    def __init__(self, z, ev: 'Evaluator'):
+        z = np.asarray(z, dtype=float)
+        self.z = z
+        x = ev.nodes
+        self.t_nodes = z[0:3] * 1e-3
+        t_of = lambda xx: np.interp(xx, T_STATIONS, self.t_nodes)          # noqa: E731
+        rs = ev.meridian.radius(SHELL_X)
+        ts = t_of(SHELL_X)
+        shell_tab = np.maximum(RHO_SHELL * np.pi * (rs ** 2 - np.maximum(rs - ts, 0.0) ** 2), 0.01)
+        self.m_x, self.m_nodes = SHELL_X, shell_tab
+        m_of = lambda xx: np.interp(xx, SHELL_X, shell_tab)                 # noqa: E731
+        self.t = _element_mean(t_of, x)
+        self.r = ev.r_el
+        self.mass_line = np.maximum(_element_mean(m_of, x), 1e-6)
+        self.model = ev.model
+        self.props = tube_properties(self.r, self.t, self.mass_line, E=E, G=G, kappa=KAPPA)
+        xf = np.linspace(0.0, L, 3301)
+        self.m_shell = float(np.trapezoid(m_of(xf), xf))
+        self.shell_deficit = 0.0
+        w = np.interp(STA_X, STA_CTRL, z[3:3 + len(STA_CTRL)])
+        self.feasible = w.sum() > 1e-9 and self.m_shell < M_TOTAL
+        scale = (M_TOTAL - self.m_shell) / w.sum() if self.feasible else 0.0
+        self.lump_mass = scale * w
+        self.lump_node = np.clip(np.rint(STA_X / ev.h).astype(int), 0, len(x) - 1)
+        self.lump_x = STA_X
+        lo = np.maximum(STA_X - 0.05, 0.0)
+        hi = np.minimum(STA_X + 0.05, L)
+        trib = np.array([_seg_int(m_of, a, b) for a, b in zip(lo, hi)])
+        self.station_mass = self.lump_mass + trib
+        self.station_x = STA_X
+        self.total = float(self.lump_mass.sum() + self.m_shell)
+        back = STA_X < L / 2
+        self.back_fraction = float((self.lump_mass[back].sum() + _seg_int(m_of, 0, L / 2))
+                                   / self.total)
+        vol = np.array([_section_volume(ev.meridian, a, b) for a, b in zip(lo, hi)])
+        self.station_density = self.station_mass / np.maximum(vol, 1e-12)
+        self.interpretation = 'stations'
+
+
+def _seg_int(f, a, b, n=41):
+    xx = np.linspace(a, b, n)
+    return float(np.trapezoid(f(xx), xx))
+
+
+INTERP = {'mode': 'strips'}
+
+
+def make_design(z, ev):
+    return (StationDesign if INTERP['mode'] == 'stations' else Design)(z, ev)
 
 
 class Evaluator:
@@ -264,7 +357,7 @@ class Evaluator:
         return np.sqrt(np.maximum(lam, 0)) / (2 * np.pi), vec
 
     def evaluate(self, z, *, cases=('A', 'B_none'), plateau=True):
-        d = Design(z, self)
+        d = make_design(z, self)
         K, M, Ka, Ma = self.beam_matrices(d)
         out = {'design': d}
         fb, vb = self._freqs(K, M, 2, 3)
@@ -328,6 +421,7 @@ def residuals(out) -> dict:
     r['back_half'] = max(0.0, 0.55 - d.back_fraction) / 0.02
     r['feasible'] = 0.0 if d.feasible else 100.0
     r['shell_fits'] = max(0.0, d.shell_deficit) / 2.0
+    r['density'] = max(0.0, d.station_density.max() / RHO_EQ_MAX - 1.0) / 0.02
     return r
 
 
@@ -337,7 +431,17 @@ def objective(z, ev):
     except (ValueError, np.linalg.LinAlgError):
         return 1e6
     r = residuals(out)
-    return float(sum(WEIGHTS.get(k, 1.0) * v * v for k, v in r.items()))
+    if not HINGE['on']:
+        return float(sum(WEIGHTS.get(k, 1.0) * v * v for k, v in r.items()))
+    f = 0.0
+    for k, v in r.items():
+        if k in FAR:
+            f += HINGE['far_w'] * v * v
+        elif k in TARGETS:
+            f += 0.2 * v * v + HINGE['w'] * max(0.0, abs(v) - HINGE['at']) ** 2
+        else:
+            f += v * v
+    return float(f)
 
 
 _EV = {}
@@ -349,7 +453,16 @@ def _obj_global(z, model):
     return objective(z, _EV[model])
 
 
+def _bounds():
+    return BOUNDS_STA if INTERP['mode'] == 'stations' else BOUNDS
+
+
+def _names():
+    return NAMES_STA if INTERP['mode'] == 'stations' else NAMES
+
+
 def search(model: str, *, seed: int, maxiter: int, popsize: int, workers: int):
+    BOUNDS = _bounds()
     ev = _EV.setdefault(model, Evaluator(model))
     t0 = time.perf_counter()
     res = differential_evolution(_obj_global, BOUNDS, args=(model,), seed=seed, maxiter=maxiter,
@@ -381,7 +494,21 @@ def main(argv=None):
                     help='global differential-evolution search instead of polishing --start '
                          '(about 15 CPU-minutes per model)')
     ap.add_argument('--popsize', type=int, default=10)
+    ap.add_argument('--interpretation', choices=('strips', 'stations'), default=None,
+                    help='station-mass reading (default: the stored result\'s)')
+    ap.add_argument('--kappa', type=float, default=None,
+                    help='shear coefficient (default: the stored result\'s; Cowper = "none")')
+    ap.add_argument('--first-pass-objective', action='store_true',
+                    help='plain weighted least squares of the first pass (no hinge)')
     args = ap.parse_args(argv)
+    HINGE['on'] = not args.first_pass_objective
+    INTERP['mode'] = args.interpretation or STORED['interpretation']
+    global KAPPA
+    KAPPA = args.kappa if args.kappa is not None else STORED['kappa']
+    if args.interpretation and args.interpretation != STORED['interpretation'] and not args.search \
+            and args.start == ','.join(str(v) for v in Z_FINAL):
+        ap.error('--interpretation differs from the stored result: give --start or --search')
+    BOUNDS = _bounds()
     WEIGHTS['A_plateau_bend1'] = WEIGHTS['A_plateau_bend2'] = args.plateau_weight
     maxiter, popsize = (30, 8) if args.quick else (args.maxiter, args.popsize)
     best = None
@@ -415,10 +542,12 @@ def report_design(model, z):
     out = ev.evaluate(z, cases=('A', 'B_none', 'B_phi_zero'))
     d = out['design']
     a = achieved(out)
-    lines = ['  parameters: ' + ', '.join(f'{n}={v:.4g}' for n, v in zip(NAMES, z))]
+    lines = ['  parameters: ' + ', '.join(f'{n}={v:.4g}' for n, v in zip(_names(), z))]
     lines.append(f'  shell mass {d.m_shell:.1f} kg, total {d.total:.2f} kg, max station '
                  f'{d.station_mass.max():.2f} kg at x={d.station_x[np.argmax(d.station_mass)]:.2f}'
-                 f', back-half fraction {d.back_fraction:.3f}')
+                 f', back-half fraction {d.back_fraction:.3f}, max 0.1 m section density '
+                 f'{d.station_density.max():.0f} kg/m3, interpretation {d.interpretation}, '
+                 f'kappa {KAPPA or "Cowper"}')
     lines.append('  lumped: ' + ', '.join(f'{m:.1f} kg @ {x:.2f} m'
                                           for x, m in zip(d.lump_x, d.lump_mass)))
     for k, (t, tol, kind) in TARGETS.items():
@@ -441,43 +570,58 @@ def structure_yaml(model: str, z, *, elements: int = 66, panels: int = 320,
                    comments: bool = True) -> str:
     """The body YAML of a design (geometry fixed, structure from the design)."""
     ev = _EV.setdefault(model, Evaluator(model))
-    d = Design(z, ev)
+    d = make_design(z, ev)
     t_tab = ', '.join(f'[{x:.4g}, {t:.6f}]' for x, t in zip(T_STATIONS, d.t_nodes))
-    m_tab = ', '.join(f'[{x:.4g}, {m:.4f}]' for x, m in zip(EQ_STATIONS, d.m_nodes))
+    m_tab = ', '.join(f'[{x:.4g}, {m:.4f}]' for x, m in zip(d.m_x, d.m_nodes))
     lumps = sorted((x, m) for x, m in zip(d.lump_x, d.lump_mass) if m > 0.05)
     lump_txt = '\n'.join(f'    - {{x_m: {x:.2f}, mass_kg: {m:.4f}}}' for x, m in lumps)
     c = (lambda txt: txt) if comments else (lambda txt: '')
-    head = c(f"""# The seed paper's example body (§3), reconstructed by scripts/calibrate_paper_body.py;
-# see doc/paper_body.md for the reasoning and the achieved numbers.
+    sta = d.interpretation == 'stations'
+    head = c(f"""# The seed paper's example body (§3), reconstructed by scripts/calibrate_paper_body.py
+# (second pass); see doc/paper_body.md for the reasoning and the achieved numbers.
 # Given by the paper: R = 0.25 m, L = 3.3 m, 0.2 m cone nose, flat tail, rho = 1000 kg/m3,
 # E = 9.8e9 Pa (the paper's "EI = 9.8e9 N/m2" read as Young's modulus), nu = 0.3,
 # total structural mass 612.5 kg (Table 2), station masses <= 54.7 kg (Fig. 5), mostly aft.
 # Reconstructed (not in the paper): wall thickness t(x), the mass distribution, beam model.
+# Station-mass reading used here: {'FE stations -- a light shell plus ' + str(len(lumps)) + ' lumped station masses at x = 0, 0.1, ..., 3.3 m (every 2nd beam node); station = lump + shell of its +-0.05 m, <= 54.7 kg' if sta else '0.1 m strips of the distributed mass (33 strips), <= 54.7 kg each'}.
 """)
-    text = head + GEOMETRY_YAML.replace('name: paper_body\n', 'name: paper_body\n', 1)
+    text = head + GEOMETRY_YAML
     text += "structure:\n"
     text += c(f"""  # {model}: a thin shell with L/D = 6.6 has strong shear deformation and rotary
   # inertia in its higher bending modes; that is what compresses the paper's dry
   # f2/f1 = 2.18 and f3/f1 = 3.21 (Euler-Bernoulli free-free: 2.76 and 5.40).
 """)
     text += f"  model: {model}\n  youngs_modulus_pa: 9.8e9\n  poisson_ratio: 0.3\n"
+    if KAPPA is not None:
+        text += c("  # shear coefficient set explicitly (see doc/paper_body.md)\n")
+        text += f"  shear_coefficient: {KAPPA:g}\n"
     text += c(f"""  # shell wall, linear between tail, mid-body and nose stations (x from the tail, m);
-  # Cowper's thin-ring shear coefficient (default). Shell own mass at 1600 kg/m3
+  # {'Cowper thin-ring shear coefficient (package default). ' if KAPPA is None else ''}Shell own mass at 1600 kg/m3
   # (chopped-glass GRP, consistent with E ~ 10 GPa): {d.m_shell:.1f} kg of the total.
 """)
     text += f"  wall_thickness_m: [{t_tab}]\n"
-    text += c(f"""  # distributed mass (shell + frames + distributed equipment), kg/m, linear between
+    if sta:
+        text += c("""  # distributed mass = the shell's own mass only (tabulated, linear between points; it
+  # carries its rotary inertia on the wall radius, which is exact for a shell).
+""")
+    else:
+        text += c("""  # distributed mass (shell + frames + distributed equipment), kg/m, linear between
   # stations; it carries its rotary inertia on the wall radius (package convention).
 """)
     text += f"  mass_per_length_kg_m: [{m_tab}]\n"
     if lump_txt:
-        text += c("""  # equipment units as point masses (no own rotary inertia), each well under the
-  # 54.7 kg station cap together with the distributed mass of its 0.1 m strip.
+        if sta:
+            text += c("""  # station masses (frames + equipment) as point masses on beam nodes (no own rotary
+  # inertia); each plus the shell of its +-0.05 m is <= 54.7 kg.
+""")
+        else:
+            text += c("""  # equipment units as point masses (no own rotary inertia), each under the 54.7 kg
+  # station cap together with the distributed mass of its 0.1 m strip.
 """)
         text += '  lumped_masses:\n' + lump_txt + '\n'
-    text += c(f"""# total {d.total:.2f} kg; largest 0.1 m station {d.station_mass.max():.2f} kg at
-# x = {d.station_x[np.argmax(d.station_mass)]:.2f} m; back half (x < 1.65 m) carries
-# {100 * d.back_fraction:.1f} % of the mass.
+    text += c(f"""# total {d.total:.2f} kg; heaviest station {d.station_mass.max():.2f} kg at
+# x = {d.station_x[np.argmax(d.station_mass)]:.2f} m; back half (x < 1.65 m) carries {100 * d.back_fraction:.1f} % of the mass;
+# densest 0.1 m section {d.station_density.max():.0f} kg/m3 (limit {RHO_EQ_MAX:.0f}).
 # Case A = this file; Case B = --wetted-fraction 0.5 --free-surface none (the paper's
 # assumption; phi_zero is reported too).
 """)

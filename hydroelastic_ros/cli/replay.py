@@ -32,6 +32,7 @@ from pathlib import Path  # noqa: E402
 from ..io.errors import HydroelasticError, RecordingError
 
 METADATA_NAME = 'hydroelastic_ros'
+_WINDOW_ROWS = 1024      # publish steps encoded and written per batch (bounded memory)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -60,12 +61,13 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
     import numpy as np
 
     from ..core.config import validate
-    from ..core.runner import Runner
+    from ..core.runner import Collected, Runner
     from ..core.stepper import Stepper
     from ..io.basis import load_basis
     from ..io.errors import ParameterError
     from ..io.mcap_io import McapWriter, ReadReport, list_topics, read_messages
-    from ..io.messages import COMMAND_TYPE, OUTPUT_TYPES, output_messages, wrench_from_decoded
+    from ..io.cdr_fast import output_encoder
+    from ..io.messages import COMMAND_TYPE, OUTPUT_TYPES, wrench_from_decoded
     from ..io.params import load_params
     from ..io.paths import default_basis_path
 
@@ -132,7 +134,9 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
     k_end = runner.steps_due(t_end)
     wall0 = time.perf_counter()
     out_topics = {name: f'/{name}' for name in OUTPUT_TYPES}
-    with McapWriter(dst, overwrite=args.force) as w:
+    # chunks close by size only: the output is then a function of the input alone (byte for
+    # byte); an interrupted replay is simply run again
+    with McapWriter(dst, overwrite=args.force, max_chunk_age_s=None) as w:
         w.add_topic(cmd_topic if cmd_topic.startswith('/') else '/' + cmd_topic, COMMAND_TYPE)
         for name, typ in OUTPUT_TYPES.items():
             w.add_topic(out_topics[name], typ)
@@ -141,22 +145,53 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
                                        'basis_sha256': basis.sha256,
                                        'parameters': json.dumps(_cfg_dict(cfg))})
         names = stepper.mode_names
-        cfgw, cfgb = cfg.world_frame, cfg.body_frame
         ctopic = cmd_topic if cmd_topic.startswith('/') else '/' + cmd_topic
+        # batched: the outputs of every stretch between commands come back as arrays
+        # (Runner.advance_collect), are CDR-encoded a window at a time (cdr_fast) and written
+        # with the commands interleaved where the per-message loop wrote them
+        encoder = output_encoder(names, world=cfg.world_frame, body=cfg.body_frame)
+        row_topics = [out_topics[name] for name in OUTPUT_TYPES]
+        parts: list = []
+        inserts: list = []
+        n_rows = 0
 
-        def emit(k, t_ns, out):
-            for name, msg in output_messages(t_ns, out, names, world=cfgw, body=cfgb).items():
-                w.write(out_topics[name], msg, t_ns)
+        def flush_window():
+            nonlocal parts, inserts, n_rows
+            if not parts and not inserts:
+                return
+            c = Collected.concatenate(parts, stepper.n_modes)
+            enc = encoder.encode_many(c.t_ns, c.p, c.q, c.nu, c.eta, c.eta_dot,
+                                      c.generalized_force, c.tip_deflection)
+            w.write_raw_rows(row_topics, [enc[name] for name in OUTPUT_TYPES], c.t_ns,
+                             interleave=inserts)
+            parts, inserts, n_rows = [], [], 0
+
+        def emit_one(k, t_ns, out):
+            nonlocal n_rows
+            parts.append(Collected(np.array([k], np.int64), np.array([t_ns], np.int64),
+                                   out.p[None], out.q[None], out.nu[None], out.eta[None],
+                                   out.eta_dot[None], out.generalized_force[None],
+                                   out.tip_deflection[None]))
+            n_rows += 1
 
         for t_log, frame, wrench, raw, t_pub in commands:
             k_c = runner.step_at_or_after(t_log)
             if k_c > k_end:
                 break
-            runner.advance_to(k_c, emit)
+            c = runner.advance_collect(k_c)
+            if len(c):
+                parts.append(c)
+                n_rows += len(c)
             runner.submit(frame, wrench, t_log)
-            w.write_raw(ctopic, raw, t_log, t_pub)
-        runner.advance_to(k_end, emit)
-        runner.emit_current(emit)
+            inserts.append((n_rows, ctopic, raw, t_log, t_pub))
+            if n_rows >= _WINDOW_ROWS:
+                flush_window()
+        c = runner.advance_collect(k_end)
+        if len(c):
+            parts.append(c)
+            n_rows += len(c)
+        runner.emit_current(emit_one)
+        flush_window()
         steps = runner.state.step
     wall = time.perf_counter() - wall0
     stats = runner.policy.stats

@@ -254,3 +254,43 @@ HYDRO_EXPORT long long hydro_block_run(const hydro_block *b, long long n)
     return hydro_block_step(n, (int)b->k, (int)b->flags, b->coef, b->wrench, b->p, b->q,
                             b->nu, b->eta, b->eta_dot);
 }
+
+/*
+ * hydro_block_record: hydro_block_run for n steps, recording the state before step j, for
+ * j = first, first + stride, ... < n, into rec (one row of 13 + 2k doubles per record:
+ * p[3], q[4], nu[6], eta[k], eta_dot[k]), so that a replay segment with one held wrench is
+ * one call. The block is advanced in the same sub-blocks of hydro_block_step, which gives
+ * the same numbers as any other split. Returns the number of steps completed (n, or the
+ * step at which a quaternion became invalid: the rows recorded up to there are valid).
+ */
+HYDRO_EXPORT long long hydro_block_record(const hydro_block *b, long long n, long long first,
+                                          long long stride, double *rec)
+{
+    const long long k = b->k;
+    const long long width = 13 + 2 * k;
+    long long j = 0, next = first, i;
+    if (stride < 1)
+        stride = 1;
+    if (next < 0)
+        next = 0;
+    while (j < n) {
+        long long to, done;
+        if (j == next) {
+            double *row = rec;
+            for (i = 0; i < 3; ++i) row[i] = b->p[i];
+            for (i = 0; i < 4; ++i) row[3 + i] = b->q[i];
+            for (i = 0; i < 6; ++i) row[7 + i] = b->nu[i];
+            for (i = 0; i < k; ++i) row[13 + i] = b->eta[i];
+            for (i = 0; i < k; ++i) row[13 + k + i] = b->eta_dot[i];
+            rec += width;
+            next += stride;
+        }
+        to = next < n ? next : n;
+        done = hydro_block_step(to - j, (int)b->k, (int)b->flags, b->coef, b->wrench, b->p,
+                                b->q, b->nu, b->eta, b->eta_dot);
+        if (done != to - j)
+            return j + done;
+        j = to;
+    }
+    return n;
+}

@@ -45,8 +45,9 @@ SPECS: tuple[ParamSpec, ...] = (
               read_only=True),
     ParamSpec('max_modes', 'int', 0, 'Keep at most this many wet elastic modes (lowest '
               'frequencies first); 0 = all', 0, 1000, read_only=True),
-    ParamSpec('max_mode_frequency_hz', 'double', 0.0, 'Drop wet modes above this frequency '
-              '(Hz); 0 = no limit', 0.0, 1e6, read_only=True),
+    ParamSpec('max_mode_frequency_hz', 'double', 120.0, 'Drop wet modes above this frequency '
+              '(Hz); the default keeps what the default 250 Hz publish rate resolves '
+              '(below its Nyquist frequency); 0 = no limit', 0.0, 1e6, read_only=True),
     ParamSpec('thrust_point_x', 'double', None, 'Body-x station (m, from the centre of mass) '
               'where cmd_wrench acts; default the tail end', -1e4, 1e4, read_only=True),
     ParamSpec('tip_station_x', 'double', None, 'Body-x station (m, from the centre of mass) '
@@ -87,7 +88,7 @@ class RunConfig:
     modal_damping_ratio: float = 0.02
     modal_damping_ratios: tuple[float, ...] = ()
     max_modes: int = 0
-    max_mode_frequency_hz: float = 0.0
+    max_mode_frequency_hz: float = 120.0
     thrust_point_x: float | None = None
     tip_station_x: float | None = None
     initial_position: tuple[float, float, float] = (0.0, 0.0, -10.0)

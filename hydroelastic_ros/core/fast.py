@@ -27,7 +27,7 @@ import threading
 import numpy as np
 
 __all__ = ['ENV_DISABLE', 'library_path', 'load_library', 'disabled', 'available',
-           'block_stepper', 'BlockStepper']
+           'block_stepper', 'BlockStepper', 'advance_record', 'record_rows']
 
 ENV_DISABLE = 'HYDROELASTIC_PURE_PYTHON'
 _ABI = 1
@@ -80,6 +80,10 @@ def load_library():
         run = lib.hydro_block_run
         run.argtypes = [vp, ctypes.c_longlong]
         run.restype = ctypes.c_longlong
+        rec = getattr(lib, 'hydro_block_record', None)   # absent from an older build
+        if rec is not None:
+            rec.argtypes = [vp, ctypes.c_longlong, ctypes.c_longlong, ctypes.c_longlong, vp]
+            rec.restype = ctypes.c_longlong
         _lib = lib
         return lib
 
@@ -101,7 +105,7 @@ def block_stepper(stepper):
     lib = load_library()
     if lib is None:
         return None
-    return BlockStepper(stepper, lib.hydro_block_run)
+    return BlockStepper(stepper, lib.hydro_block_run, getattr(lib, 'hydro_block_record', None))
 
 
 class _Block(ctypes.Structure):
@@ -126,7 +130,7 @@ class BlockStepper:
     instance are serialised).
     """
 
-    def __init__(self, stepper, fn):
+    def __init__(self, stepper, fn, record_fn=None):
         from .stepper import State     # local: stepper imports this module lazily
         names = tuple(f.name for f in dataclasses.fields(State))
         if names != ('step', 'p', 'q', 'nu', 'eta', 'eta_dot'):
@@ -134,6 +138,7 @@ class BlockStepper:
                                f'positional construction in BlockStepper.__call__')
         self._State = State
         self._fn = fn
+        self._rec_fn = record_fn
         rigid = stepper.rigid
         M, Mi, Dl, dq, W, B, rb = rigid._fast
         zoh = stepper.zoh
@@ -183,31 +188,41 @@ class BlockStepper:
         self._lock = threading.Lock()
         self._last = None      # buffer behind the views of the last State returned
 
+    def _load(self, state, wrench) -> None:
+        """Copy ``state`` and ``wrench`` into the work buffers (caller holds the lock)."""
+        w = np.asarray(wrench, dtype=np.float64)
+        if w.shape != (6,):
+            raise ValueError(f'wrench must have shape (6,), got {w.shape}')
+        buf = self._buf
+        last = self._last
+        p = state.p
+        if (p.base is last and state.q.base is last and state.nu.base is last
+                and state.eta.base is last and state.eta_dot.base is last
+                and last is not None):
+            # state returned by this stepper (the usual chain): one copy in
+            buf[...] = last
+        else:
+            vp, vq, vnu, veta, vetad = self._views
+            vp[...] = p
+            vq[...] = state.q
+            vnu[...] = state.nu
+            veta[...] = state.eta
+            vetad[...] = state.eta_dot
+        self._w[...] = w
+
+    def _state(self, state, out, n):
+        k = self.k
+        # positional: State(step, p, q, nu, eta, eta_dot) as views of one fresh buffer
+        return self._State(state.step + n, out[0:3], out[3:7], out[7:13], out[13:13 + k],
+                           out[13 + k:])
+
     def __call__(self, state, wrench, n):
         n = int(n)
         if n <= 0:
             return state
-        w = np.asarray(wrench, dtype=np.float64)
-        if w.shape != (6,):
-            raise ValueError(f'wrench must have shape (6,), got {w.shape}')
-        k = self.k
         buf = self._buf
         with self._lock:
-            last = self._last
-            p = state.p
-            if (p.base is last and state.q.base is last and state.nu.base is last
-                    and state.eta.base is last and state.eta_dot.base is last
-                    and last is not None):
-                # state returned by this stepper (the usual chain): one copy in
-                buf[...] = last
-            else:
-                vp, vq, vnu, veta, vetad = self._views
-                vp[...] = p
-                vq[...] = state.q
-                vnu[...] = state.nu
-                veta[...] = state.eta
-                vetad[...] = state.eta_dot
-            self._w[...] = w
+            self._load(state, wrench)
             done = self._fn(self._ref, n)
             out = buf.copy()
             if done == n:
@@ -215,6 +230,69 @@ class BlockStepper:
         if done != n:
             raise ValueError(f'q must be a non-zero finite quaternion [x, y, z, w], got '
                              f'{out[3:7].tolist()}')
-        # positional: State(step, p, q, nu, eta, eta_dot) as views of one fresh buffer
-        return self._State(state.step + n, out[0:3], out[3:7], out[7:13], out[13:13 + k],
-                           out[13 + k:])
+        return self._state(state, out, n)
+
+    @property
+    def can_record(self) -> bool:
+        return self._rec_fn is not None
+
+    def record(self, state, wrench, n, first, stride):
+        """``(State after n steps, rows)``: as ``self(state, wrench, n)``, and ``rows`` (m,
+        13 + 2k) holds [p, q, nu, eta, eta_dot] of the states at steps ``first``,
+        ``first + stride``, ... < n after ``state`` (see :func:`record_rows`), in one C call.
+        Raises the ValueError of ``__call__`` for an invalid quaternion."""
+        n, first, stride = int(n), int(first), int(stride)
+        if stride < 1:
+            raise ValueError(f'stride must be >= 1, got {stride}')
+        first = max(first, 0)
+        m = record_rows(n, first, stride)
+        rows = np.empty((m, 13 + 2 * self.k))
+        if n <= 0:
+            return state, rows
+        if self._rec_fn is None:
+            raise RuntimeError('the compiled library has no hydro_block_record (rebuild it)')
+        buf = self._buf
+        with self._lock:
+            self._load(state, wrench)
+            done = self._rec_fn(self._ref, n, first, stride, rows.ctypes.data)
+            out = buf.copy()
+            if done == n:
+                self._last = out
+        if done != n:
+            raise ValueError(f'q must be a non-zero finite quaternion [x, y, z, w], got '
+                             f'{out[3:7].tolist()}')
+        return self._state(state, out, n), rows
+
+
+def record_rows(n: int, first: int, stride: int) -> int:
+    """Number of recorded states j = first, first + stride, ... < n."""
+    first = max(int(first), 0)
+    return max(0, -(-(int(n) - first) // int(stride))) if n > first else 0
+
+
+def _pack(state) -> np.ndarray:
+    return np.concatenate([state.p, state.q, state.nu, state.eta, state.eta_dot])
+
+
+def advance_record(stepper, state, wrench, n, first, stride):
+    """``(State after n steps, rows)`` with one held ``wrench``; ``rows[i]`` is [p, q, nu,
+    eta, eta_dot] of the state at step ``first + i*stride`` after ``state`` (those < n).
+    Compiled when available (:class:`BlockStepper`), else ``stepper.advance`` in sub-blocks
+    (the same numbers: block splits do not change the result)."""
+    n, first, stride = int(n), max(int(first), 0), int(stride)
+    if stride < 1:
+        raise ValueError(f'stride must be >= 1, got {stride}')
+    fastp = getattr(stepper, '_fast', None)
+    if isinstance(fastp, BlockStepper) and fastp.can_record:
+        return fastp.record(state, wrench, n, first, stride)
+    rows = []
+    j, nxt = 0, first
+    while j < n:
+        if j == nxt:
+            rows.append(_pack(state))
+            nxt += stride
+        to = min(nxt, n)
+        state = stepper.advance(state, wrench, to - j)
+        j = to
+    k = int(stepper.n_modes)
+    return state, (np.array(rows).reshape(len(rows), 13 + 2 * k))

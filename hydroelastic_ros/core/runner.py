@@ -29,6 +29,38 @@ def step_ns(rate_hz: float) -> int:
 
 
 @dataclass(frozen=True)
+class Collected:
+    """Outputs of the publish steps of one :meth:`Runner.advance_collect` call, as arrays with
+    one row per publish step (the fields of :class:`~.stepper.Outputs`)."""
+
+    steps: np.ndarray               # (m,) int64 step indices
+    t_ns: np.ndarray                # (m,) int64 step times
+    p: np.ndarray                   # (m, 3)
+    q: np.ndarray                   # (m, 4)
+    nu: np.ndarray                  # (m, 6)
+    eta: np.ndarray                 # (m, k)
+    eta_dot: np.ndarray             # (m, k)
+    generalized_force: np.ndarray   # (m, k)
+    tip_deflection: np.ndarray      # (m, 3)
+
+    def __len__(self) -> int:
+        return int(self.steps.shape[0])
+
+    @staticmethod
+    def concatenate(parts: list['Collected'], n_modes: int) -> 'Collected':
+        if not parts:
+            z = np.zeros((0, 3))
+            zk = np.zeros((0, n_modes))
+            return Collected(np.zeros(0, np.int64), np.zeros(0, np.int64), z, np.zeros((0, 4)),
+                             np.zeros((0, 6)), zk, zk.copy(), zk.copy(), z.copy())
+        if len(parts) == 1:
+            return parts[0]
+        return Collected(*(np.concatenate([getattr(c, f) for c in parts])
+                           for f in ('steps', 't_ns', 'p', 'q', 'nu', 'eta', 'eta_dot',
+                                     'generalized_force', 'tip_deflection')))
+
+
+@dataclass(frozen=True)
 class Applied:
     """A command as it took effect."""
 
@@ -54,6 +86,8 @@ class Runner:
         self._pending: deque[tuple[int, np.ndarray]] = deque()
         self.peak_tip = 0.0
         self._emitted = -1
+        self._batch_ok = True       # advance_collect: vectorised outputs agree with Stepper
+        self._batch_calls = 0
 
     # ----------------------------------------------------------------- time
     @property
@@ -118,6 +152,107 @@ class Runner:
             self.state = self.stepper.advance(self.state, w, stop - k)
             n += stop - k
         return n
+
+    def advance_collect(self, k_end: int) -> Collected:
+        """:meth:`advance_to` ``(k_end, on_output)`` with the outputs returned as arrays
+        instead of passed to a callback: the same steps, the same numbers (bit for bit), the
+        same emission rule (each publish step in [current, k_end) not yet emitted, with the
+        generalized force of the wrench held over the next step) and the same peak tip
+        deflection bookkeeping. Each stretch with one held wrench (up to the next pending
+        command, command timeout or ``k_end``) is one call of the compiled stepper."""
+        from .fast import advance_record
+        st = self.stepper
+        spp = self.spp
+        k_modes = st.n_modes
+        parts: list[Collected] = []
+        while self.state.step < k_end:
+            k = self.state.step
+            w = self.current_wrench()
+            stop = k_end
+            if self._pending:
+                stop = min(stop, max(self._pending[0][0], k + 1))
+            k_to = self._timeout_step()
+            if k_to is not None and k_to > k:
+                stop = min(stop, k_to)
+            first = -(-k // spp) * spp
+            if first == k and k == self._emitted:
+                first += spp
+            self.state, rows = advance_record(st, self.state, w, stop - k, first - k, spp)
+            m = rows.shape[0]
+            if m == 0:
+                continue
+            steps = first + spp * np.arange(m, dtype=np.int64)
+            self._emitted = int(steps[-1])
+            gen, tip = self._batch_outputs(rows, w)
+            with np.errstate(invalid='ignore'):
+                peaks = np.max(np.abs(tip), axis=1)
+            peaks = peaks[~np.isnan(peaks)]
+            if peaks.size:
+                top = float(peaks.max())
+                if top > self.peak_tip:
+                    self.peak_tip = top
+            parts.append(Collected(steps, self.t0_ns + steps * self.dt_ns, rows[:, 0:3], rows[:, 3:7],
+                                   rows[:, 7:13], rows[:, 13:13 + k_modes],
+                                   rows[:, 13 + k_modes:], gen, tip))
+        return Collected.concatenate(parts, k_modes)
+
+    def _batch_outputs(self, rows: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(generalized_force, tip_deflection) of the recorded states ``rows`` with ``w`` held,
+        bit-identical to :meth:`Stepper.outputs` row by row: the same elementwise operations
+        vectorised and every matrix-vector product as a stacked matmul (numpy does one gemv
+        per row, as for a single vector). The vectorised form mirrors ``Stepper.outputs``; it
+        is checked against it on the first stretches (then every 64th), and a mismatch
+        (``Stepper.outputs`` changed) switches this runner to calling it row by row."""
+        st = self.stepper
+        k_modes = st.n_modes
+        m = rows.shape[0]
+        w = np.asarray(w, dtype=float)
+        if not self._batch_ok:
+            return self._row_outputs(rows, w)
+        q = rows[:, 3:7]
+        eta = np.ascontiguousarray(rows[:, 13:13 + k_modes])
+        g = st.config.gravity_mps2
+        gen = st.psi_thrust @ w
+        tip = np.matmul(st.tip_rows, eta[:, :, None])[:, :, 0]
+        resid_t = getattr(st, 'tip_resid_thrust', None)
+        if resid_t is not None:
+            tip = tip + resid_t @ w
+        if g > 0:
+            x, y, z, ww = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+            gb = np.empty((m, 3, 1))
+            gb[:, 0, 0] = 2 * (x * z - y * ww)
+            gb[:, 1, 0] = 2 * (y * z + x * ww)
+            gb[:, 2, 0] = 1 - 2 * (x * x + y * y)
+            gb *= -g
+            gen = gen + np.matmul(st.psi_gravity, gb)[:, :, 0]
+            resid_g = getattr(st, 'tip_resid_gravity', None)
+            if resid_t is not None and resid_g is not None:
+                tip = tip + np.matmul(resid_g, gb)[:, :, 0]
+        else:
+            gen = np.broadcast_to(gen, (m, k_modes)).copy()
+        self._batch_calls += 1
+        if self._batch_calls <= 16 or self._batch_calls % 64 == 0:
+            ref = st.outputs(self._row_state(rows[0]), w)
+            if not (np.array_equal(ref.generalized_force, gen[0], equal_nan=True)
+                    and np.array_equal(ref.tip_deflection, tip[0], equal_nan=True)):
+                self._batch_ok = False
+                return self._row_outputs(rows, w)
+        return gen, tip
+
+    def _row_state(self, row: np.ndarray) -> State:
+        k = self.stepper.n_modes
+        return State(step=0, p=row[0:3], q=row[3:7], nu=row[7:13], eta=row[13:13 + k],
+                     eta_dot=row[13 + k:13 + 2 * k])
+
+    def _row_outputs(self, rows: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        k = self.stepper.n_modes
+        gen = np.empty((rows.shape[0], k))
+        tip = np.empty((rows.shape[0], 3))
+        for i in range(rows.shape[0]):
+            out = self.stepper.outputs(self._row_state(rows[i].copy()), w)
+            gen[i] = out.generalized_force
+            tip[i] = out.tip_deflection
+        return gen, tip
 
     def _timeout_step(self) -> int | None:
         """First step whose start time is past the command timeout (None if not held)."""

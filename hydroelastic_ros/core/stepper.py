@@ -88,6 +88,33 @@ def select_modes(freq_hz: np.ndarray, *, max_modes: int = 0,
     return np.sort(order)
 
 
+def inertia_relief_flexibility(K: np.ndarray, B: np.ndarray, T: np.ndarray,
+                               loads: np.ndarray) -> np.ndarray:
+    """Static deflection of a free body under ``loads`` (columns) with inertia relief.
+
+    K u = f − B T a with a = (TᵀBT)⁻¹ Tᵀ f (the rigid acceleration the loads give the body
+    of mass B), and the mean-axis condition Tᵀ B u = 0; solved as one augmented system.
+    """
+    BT = B @ T
+    a = np.linalg.solve(T.T @ BT, T.T @ loads)
+    rhs = loads - BT @ a
+    n, r = K.shape[0], T.shape[1]
+    aug = np.block([[K, BT], [BT.T, np.zeros((r, r))]])
+    sol = np.linalg.solve(aug, np.vstack([rhs, np.zeros((r, loads.shape[1]))]))
+    return sol[:n]
+
+
+def residual_flexibility(basis, psi: np.ndarray, omega: np.ndarray,
+                         loads: np.ndarray) -> np.ndarray:
+    """Deflection of ``loads`` not carried by the retained modes: G_IR f − Ψ Ω⁻² Ψᵀ f."""
+    from .beam import assemble
+    K, _ = assemble(np.asarray(basis.nodes_x, dtype=float), basis.props, basis.beam_model)
+    B = basis.mass_matrix + basis.added_mass_matrix
+    T = rigid_shapes(np.asarray(basis.nodes_x, dtype=float), 0.0)
+    full = inertia_relief_flexibility(K, B, T, loads)
+    return full - psi @ ((psi.T @ loads) / (omega ** 2)[:, None])
+
+
 def _fast_path(stepper):
     """The compiled block stepper for ``stepper`` (see :mod:`.fast`), or None."""
     try:
@@ -149,7 +176,14 @@ class Stepper:
         self.psi_buoy = -(psi.T @ (Mrho @ T)) if g > 0 else np.zeros((keep.size, 3))
         self.psi_gravity = self.psi_weight + self.psi_buoy                        # (k, 3)
         f = interpolate(x, np.array([self.tip_x]), basis.beam_model, basis.props)
-        self.tip_rows = np.vstack([f['u'][0], f['v'][0], f['w'][0]]) @ psi       # (3, k)
+        tip_interp = np.vstack([f['u'][0], f['v'][0], f['w'][0]])                 # (3, 6n)
+        self.tip_rows = tip_interp @ psi                                           # (3, k)
+        # static correction of the truncated modes (mode-acceleration method)
+        load_cols = np.hstack([P, basis.mass_matrix @ T - Mrho @ T])               # (6n, 9)
+        resid = residual_flexibility(basis, psi, self.omega, load_cols)
+        tip_resid = tip_interp @ resid                                             # (3, 9)
+        self.tip_resid_thrust = tip_resid[:, :6]
+        self.tip_resid_gravity = tip_resid[:, 6:] if g > 0 else np.zeros((3, 3))
         self.station_x = x
         self.station_rows = None
         self.rigid = RigidBodyModel(
@@ -222,7 +256,17 @@ class Stepper:
         return Outputs(p=state.p, q=state.q, nu=state.nu, eta=state.eta,
                        eta_dot=state.eta_dot,
                        generalized_force=self.generalized_force(state.q, wrench),
-                       tip_deflection=self.tip_rows @ state.eta)
+                       tip_deflection=self.tip_deflection(state, wrench))
+
+    def tip_deflection(self, state: State, wrench: np.ndarray) -> np.ndarray:
+        """Tip deflection [u, v, w] (m, body frame): the retained modes plus the quasi-static
+        response of the truncated ones to the current loads (mode-acceleration method), so
+        a steady load gives the exact static inertia-relief deflection at any truncation."""
+        tip = self.tip_rows @ state.eta + self.tip_resid_thrust @ wrench
+        if self.config.gravity_mps2 > 0:
+            g_body = rotation_matrix(state.q)[2, :] * (-self.config.gravity_mps2)
+            tip = tip + self.tip_resid_gravity @ g_body
+        return tip
 
     def deflection_field(self, state: State, x_query: np.ndarray | None = None) -> np.ndarray:
         """w(x) = Σ ψ_k(x) η_k as (nq, 3) [u, v, w] in the body frame (default: the nodes)."""

@@ -184,7 +184,7 @@ def ca_distribution(problem: FluidProblem, added: AddedMass, mode: Mode, *,
     return 0.5 * (edges[1:] + edges[:-1]), ca
 
 
-def solve_modes(beam: BeamModel, problem: FluidProblem, *, n_panels: int, n_keep: int = 6,
+def solve_modes(beam: BeamModel, problem: FluidProblem, *, n_panels: int, n_keep: int = 10,
                 progress=None) -> ModalResult:
     """Dry and wet modes of ``beam`` in ``problem``'s fluid (see module docstring)."""
     say = progress or (lambda msg: None)

@@ -604,7 +604,12 @@ def main(argv: list[str] | None = None) -> int:
 
     argv = sys.argv if argv is None else argv
     args = _parser().parse_args(remove_ros_args(args=argv)[1:])
-    rclpy.init(args=argv)   # installs SIGINT and SIGTERM handlers that shut the context down
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+    # SIGINT and SIGTERM end the spin loop below; the recording is finished in `finally`
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.append(True))
     node = None
     code = 0
     try:
@@ -619,16 +624,13 @@ def main(argv: list[str] | None = None) -> int:
         else:
             executor = SingleThreadedExecutor()
         executor.add_node(node)
-        # rclpy's handlers cover SIGTERM; make sure it ends the spin like SIGINT does even if
-        # another library replaced them
-        if signal.getsignal(signal.SIGTERM) in (signal.SIG_DFL, None):
-            signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
         try:
-            executor.spin()
+            # EventsExecutor.spin() and spin_once() without a timeout (rclpy 7.1.6 wheels)
+            # neither fire timers nor return on shutdown, and burn a core: spin in slices
+            while rclpy.ok() and not stop:
+                executor.spin_once(timeout_sec=0.1)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
-        finally:
-            executor.shutdown(timeout_sec=1.0) if args.executor == 'single' else None
     except HydroelasticError as exc:   # e.g. a recording that can no longer be written
         print(f'{NODE_NAME}: {exc}', file=sys.stderr)
         code = 1

@@ -21,7 +21,8 @@ TOL = 1e-12
 # a realistic configuration: gravity and buoyancy (the basis has a longitudinal
 # centre-of-buoyancy offset and ρV ≠ m), linear and quadratic damping, truncation, a
 # non-level initial attitude
-MANOEUVRE = {'gravity_mps2': 9.80665, 'max_modes': 12, 'modal_damping_ratio': 0.03,
+MANOEUVRE = {'gravity_mps2': 9.80665, 'max_modes': 12, 'max_mode_frequency_hz': 0.0,
+             'modal_damping_ratio': 0.03,
              'linear_damping': [40.0, 120.0, 120.0, 8.0, 60.0, 60.0],
              'quadratic_damping': [25.0, 300.0, 300.0, 2.0, 40.0, 40.0],
              'initial_rpy_deg': [4.0, -12.0, 25.0]}

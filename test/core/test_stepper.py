@@ -23,6 +23,7 @@ def basis():
 
 def make(basis, **params):
     params.setdefault('gravity_mps2', 0.0)
+    params.setdefault('max_mode_frequency_hz', 0.0)          # every mode of the basis
     return Stepper(basis, validate(params))
 
 
@@ -109,7 +110,8 @@ def test_inertia_relief_matches_direct_static_solve(basis):
     st = make(basis, modal_damping_ratio=0.3)
     F = np.array([0.0, 0.0, 2000.0, 0.0, 0.0, 0.0])
     s = st.advance(st.initial_state(), F, 3000)            # 3 s, ζ = 0.3
-    tip_dyn = st.tip_rows @ s.eta
+    tip_dyn = st.outputs(s, F).tip_deflection
+    tip_modal_only = st.tip_rows @ s.eta
     # direct solve: K u = f − B T a,  Tᵀ B u = 0,  a = (TᵀBT)⁻¹ Tᵀ f,  B = M + A
     x = basis.nodes_x
     from hydroelastic_ros.core.beam import assemble
@@ -128,6 +130,8 @@ def test_inertia_relief_matches_direct_static_solve(basis):
     tip_static = rows['w'][0] @ u
     assert abs(tip_static) > 1e-7
     assert tip_dyn[2] == pytest.approx(tip_static, rel=0.01)
+    # the retained modes alone converge to it too, within the truncation of the basis
+    assert tip_modal_only[2] == pytest.approx(tip_static, rel=0.03)
 
 
 HEAVY_FLUID_BODY = """
@@ -177,17 +181,17 @@ def test_convergence_order_in_dt(basis):
     (the commanded wrench is held exactly). Reference: 1/16 of the finest dt."""
     def final(rate):
         st = Stepper(basis, validate({'gravity_mps2': 9.80665, 'integration_rate_hz': rate,
-                                      'publish_rate_hz': 50.0}))
+                                      'publish_rate_hz': 50.0, 'max_mode_frequency_hz': 0.0}))
         s = st.initial_state()
         s = st.advance(s, np.array([200.0, 0, 0, 0, 40.0, 5.0]), int(rate * 2.0))
         return s
-    rates = [200.0, 400.0, 800.0]
     ref = final(12800.0)
-    e_rig = [np.linalg.norm(final(r).nu - ref.nu) for r in rates]
-    e_mod = [np.linalg.norm(final(r).eta - ref.eta) for r in rates]
-    dts = 1.0 / np.array(rates)
-    slope_rig = np.polyfit(np.log(dts), np.log(e_rig), 1)[0]
-    slope_mod = np.polyfit(np.log(dts), np.log(e_mod), 1)[0]
+    # rigid: RK4 reaches round-off (1e-14) above ~800 Hz, so fit where it is above it
+    rig_rates, mod_rates = np.array([50.0, 100.0, 200.0]), np.array([200.0, 400.0, 800.0, 1600.0])
+    e_rig = [np.linalg.norm(final(r).nu - ref.nu) for r in rig_rates]
+    e_mod = [np.linalg.norm(final(r).eta - ref.eta) for r in mod_rates]
+    slope_rig = np.polyfit(np.log(1 / rig_rates), np.log(e_rig), 1)[0]
+    slope_mod = np.polyfit(np.log(1 / mod_rates), np.log(e_mod), 1)[0]
     assert 3.5 < slope_rig < 4.5, slope_rig
     assert slope_mod > 1.8, slope_mod
 

@@ -8,5 +8,6 @@ hydroelastic_node:
     max_force_n: 2000.0
     max_torque_nm: 500.0
     command_timeout_s: 0.5
+    max_mode_frequency_hz: 0.0
     linear_damping: [50.0, 80.0, 80.0, 5.0, 40.0, 40.0]
     initial_position: [0.0, 0.0, -20.0]

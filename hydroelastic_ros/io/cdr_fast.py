@@ -1,0 +1,308 @@
+"""Fixed-layout CDR encoders for the output messages and for WrenchStamped.
+
+The messages that :mod:`.messages` produces have a layout fixed by their strings (frame ids,
+mode names) and sequence lengths: only the stamp and the float64 values change from one
+message to the next. Each encoder here lays a message out once (XCDR1, little endian, the
+4-byte encapsulation header ``00 01 00 00``, every primitive aligned to its size relative to
+the end of that header, zero padding, string lengths counting the terminating NUL: what
+``mcap_ros2``'s encoder and ROS 2 / Fast DDS write) and then
+
+* ``encode(...)`` fills a copy of the template with :func:`struct.pack_into` (one message,
+  ``bytes``);
+* ``encode_many(...)`` fills N copies at once through a numpy structured view of an
+  ``(N, L)`` uint8 array (row i is message i; ``bytes(row)`` is what ``encode`` gives).
+
+The bytes are identical to ``mcap_ros2``'s encoder applied to the dicts of
+:func:`.messages.output_messages` / :func:`.messages.wrench_message` (test/io/test_cdr_fast.py).
+
+IO layer: numpy and the standard library only (no ROS imports).
+"""
+from __future__ import annotations
+
+import struct
+from typing import Mapping, Sequence
+
+import numpy as np
+
+__all__ = ['Layout', 'OutputEncoder', 'WrenchEncoder', 'output_encoder', 'encode_outputs',
+           'encode_wrench', 'stamps']
+
+_NS = 1_000_000_000
+_I32_MIN, _I32_MAX = -2 ** 31, 2 ** 31 - 1
+ENCAPSULATION = b'\x00\x01\x00\x00'    # CDR_LE
+
+
+class Layout:
+    """Builds a fixed CDR message template and records where its variable fields are."""
+
+    def __init__(self) -> None:
+        self.buf = bytearray(ENCAPSULATION)
+        self.fields: list[tuple[str, int, str, int]] = []   # (name, offset, format, count)
+
+    def _align(self, n: int) -> None:
+        self.buf += bytes((-(len(self.buf) - 4)) % n)
+
+    def int32(self, name: str) -> None:
+        self._align(4)
+        self.fields.append((name, len(self.buf), '<i4', 1))
+        self.buf += bytes(4)
+
+    def uint32(self, name: str) -> None:
+        self._align(4)
+        self.fields.append((name, len(self.buf), '<u4', 1))
+        self.buf += bytes(4)
+
+    def const_uint32(self, value: int) -> None:
+        self._align(4)
+        self.buf += struct.pack('<I', value)
+
+    def float64(self, name: str, count: int) -> None:
+        self._align(8)
+        self.fields.append((name, len(self.buf), '<f8', count))
+        self.buf += bytes(8 * count)
+
+    def const_float64(self, values: Sequence[float]) -> None:
+        self._align(8)
+        self.buf += struct.pack(f'<{len(values)}d', *values)
+
+    def string(self, s: str) -> None:
+        b = s.encode('utf-8') + b'\x00'
+        self.const_uint32(len(b))
+        self.buf += b
+
+    def float64_sequence(self, name: str, count: int) -> None:
+        self.const_uint32(count)
+        if count:
+            self.float64(name, count)
+
+    def string_sequence(self, items: Sequence[str]) -> None:
+        self.const_uint32(len(items))
+        for s in items:
+            self.string(s)
+
+    def header(self, frame_id: str) -> None:
+        self.int32('sec')
+        self.uint32('nanosec')
+        self.string(frame_id)
+
+
+class _Fixed:
+    """One fixed-layout message type: template, per-message packer, structured dtype."""
+
+    def __init__(self, layout: Layout):
+        self.template = bytes(layout.buf)
+        self.size = len(self.template)
+        self.fields = {name: (off, fmt, count) for name, off, fmt, count in layout.fields}
+        self._tmpl_u8 = np.frombuffer(self.template, dtype=np.uint8)
+        self.dtype = np.dtype({
+            'names': [f[0] for f in layout.fields],
+            'formats': [f[2] if f[3] == 1 and f[2] != '<f8' else (f[2], (f[3],))
+                        for f in layout.fields],
+            'offsets': [f[1] for f in layout.fields],
+            'itemsize': self.size})
+        self._packers = {name: (off, struct.Struct(
+            '<' + {'<i4': 'i', '<u4': 'I', '<f8': 'd'}[fmt] * count))
+            for name, (off, fmt, count) in self.fields.items()}
+
+    def pack(self, values: Mapping[str, object]) -> bytes:
+        buf = bytearray(self.template)
+        packers = self._packers
+        for name, v in values.items():
+            off, st = packers[name]
+            if st.size == 4:
+                st.pack_into(buf, off, v)
+            else:
+                st.pack_into(buf, off, *v)
+        return bytes(buf)
+
+    def empty(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """(N, L) uint8 array holding N copies of the template, and its structured view."""
+        raw = np.empty((n, self.size), dtype=np.uint8)
+        raw[...] = self._tmpl_u8
+        return raw, raw.reshape(n * self.size).view(self.dtype)
+
+
+def _sec_nsec(t_ns: int) -> tuple[int, int]:
+    t = int(t_ns)
+    sec, nsec = t // _NS, t % _NS
+    if not _I32_MIN <= sec <= _I32_MAX:
+        raise ValueError(f'stamp {t} ns: seconds out of the int32 range of builtin_interfaces/Time')
+    return sec, nsec
+
+
+def stamps(t_ns) -> tuple[np.ndarray, np.ndarray]:
+    """(sec int32, nanosec uint32) arrays of int64 nanosecond times, as messages.stamp."""
+    t = np.asarray(t_ns, dtype=np.int64)
+    sec, nsec = np.divmod(t, _NS)
+    if t.size and (sec.min() < _I32_MIN or sec.max() > _I32_MAX):
+        raise ValueError('stamp seconds out of the int32 range of builtin_interfaces/Time')
+    return sec.astype(np.int32), nsec.astype(np.uint32)
+
+
+def _rows(a, n: int, width: int, name: str) -> np.ndarray:
+    a = np.asarray(a, dtype=np.float64)
+    if a.shape != (n, width):
+        raise ValueError(f'{name}: expected shape ({n}, {width}), got {a.shape}')
+    return a
+
+
+_ZERO36 = [0.0] * 36
+
+
+class OutputEncoder:
+    """CDR of the four output messages of :func:`.messages.output_messages` for fixed mode
+    names and frames: ``odom`` (nav_msgs/Odometry), ``pose`` (geometry_msgs/PoseStamped),
+    ``modal_state`` (sensor_msgs/JointState), ``tip_deflection`` (geometry_msgs/Vector3Stamped).
+    """
+
+    TOPICS = ('odom', 'pose', 'modal_state', 'tip_deflection')
+
+    def __init__(self, mode_names: Sequence[str], *, world: str, body: str):
+        self.mode_names = tuple(str(n) for n in mode_names)
+        self.world, self.body = str(world), str(body)
+        k = self.k = len(self.mode_names)
+        lo = Layout()                       # nav_msgs/Odometry
+        lo.header(self.world)
+        lo.string(self.body)
+        lo.float64('pose', 7)               # position xyz, orientation xyzw
+        lo.const_float64(_ZERO36)
+        lo.float64('twist', 6)              # linear xyz, angular xyz
+        lo.const_float64(_ZERO36)
+        lp = Layout()                       # geometry_msgs/PoseStamped
+        lp.header(self.world)
+        lp.float64('pose', 7)
+        lj = Layout()                       # sensor_msgs/JointState
+        lj.header(self.body)
+        lj.string_sequence(self.mode_names)
+        lj.float64_sequence('position', k)
+        lj.float64_sequence('velocity', k)
+        lj.float64_sequence('effort', k)
+        lt = Layout()                       # geometry_msgs/Vector3Stamped
+        lt.header(self.body)
+        lt.float64('vector', 3)
+        self.odom, self.pose, self.joint, self.tip = (_Fixed(lo), _Fixed(lp), _Fixed(lj),
+                                                      _Fixed(lt))
+        self.sizes = {'odom': self.odom.size, 'pose': self.pose.size,
+                      'modal_state': self.joint.size, 'tip_deflection': self.tip.size}
+
+    # ----------------------------------------------------------------- one message each
+    def encode(self, t_ns: int, out) -> dict[str, bytes]:
+        """{topic: CDR bytes} of one stepper output (an object with p, q, nu, eta, eta_dot,
+        generalized_force, tip_deflection), as output_messages + mcap_ros2 would encode."""
+        sec, nsec = _sec_nsec(t_ns)
+        p, q, nu = out.p, out.q, out.nu
+        pose = (float(p[0]), float(p[1]), float(p[2]),
+                float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+        k = self.k
+        eta = [float(v) for v in out.eta]
+        etad = [float(v) for v in out.eta_dot]
+        gen = [float(v) for v in out.generalized_force]
+        if not len(eta) == len(etad) == len(gen) == k:
+            raise ValueError(f'expected {k} modal values, got {len(eta)}, {len(etad)}, {len(gen)}')
+        tip = out.tip_deflection
+        jv = {'sec': sec, 'nanosec': nsec}
+        if k:
+            jv.update(position=eta, velocity=etad, effort=gen)
+        return {
+            'odom': self.odom.pack({'sec': sec, 'nanosec': nsec, 'pose': pose,
+                                    'twist': [float(v) for v in nu[:6]]}),
+            'pose': self.pose.pack({'sec': sec, 'nanosec': nsec, 'pose': pose}),
+            'modal_state': self.joint.pack(jv),
+            'tip_deflection': self.tip.pack({'sec': sec, 'nanosec': nsec,
+                                             'vector': (float(tip[0]), float(tip[1]),
+                                                        float(tip[2]))}),
+        }
+
+    # ----------------------------------------------------------------- batched
+    def encode_many(self, t_ns, p, q, nu, eta, eta_dot, generalized_force,
+                    tip_deflection) -> dict[str, np.ndarray]:
+        """{topic: (N, L_topic) uint8} for N outputs given as arrays (t_ns (N,), p (N, 3),
+        q (N, 4), nu (N, 6), eta / eta_dot / generalized_force (N, k), tip (N, 3));
+        ``bytes(result[topic][i])`` equals ``encode(t_ns[i], output i)[topic]``."""
+        sec, nsec = stamps(t_ns)
+        n = sec.shape[0]
+        k = self.k
+        p, q, nu = _rows(p, n, 3, 'p'), _rows(q, n, 4, 'q'), _rows(nu, n, 6, 'nu')
+        eta, etad = _rows(eta, n, k, 'eta'), _rows(eta_dot, n, k, 'eta_dot')
+        gen = _rows(generalized_force, n, k, 'generalized_force')
+        tip = _rows(tip_deflection, n, 3, 'tip_deflection')
+        res = {}
+        raw, s = self.odom.empty(n)
+        s['sec'], s['nanosec'] = sec, nsec
+        pose = s['pose']
+        pose[:, 0:3] = p
+        pose[:, 3:7] = q
+        s['twist'] = nu
+        res['odom'] = raw
+        raw, s = self.pose.empty(n)
+        s['sec'], s['nanosec'] = sec, nsec
+        pose = s['pose']
+        pose[:, 0:3] = p
+        pose[:, 3:7] = q
+        res['pose'] = raw
+        raw, s = self.joint.empty(n)
+        s['sec'], s['nanosec'] = sec, nsec
+        if k:
+            s['position'], s['velocity'], s['effort'] = eta, etad, gen
+        res['modal_state'] = raw
+        raw, s = self.tip.empty(n)
+        s['sec'], s['nanosec'] = sec, nsec
+        s['vector'] = tip
+        res['tip_deflection'] = raw
+        return res
+
+
+class WrenchEncoder:
+    """CDR of geometry_msgs/WrenchStamped (:func:`.messages.wrench_message`) for one frame."""
+
+    def __init__(self, frame: str):
+        self.frame = str(frame)
+        lw = Layout()
+        lw.header(self.frame)
+        lw.float64('wrench', 6)             # force xyz, torque xyz
+        self._f = _Fixed(lw)
+        self.size = self._f.size
+
+    def encode(self, t_ns: int, wrench) -> bytes:
+        sec, nsec = _sec_nsec(t_ns)
+        w = [float(v) for v in wrench]
+        if len(w) != 6:
+            raise ValueError(f'wrench: expected 6 values, got {len(w)}')
+        return self._f.pack({'sec': sec, 'nanosec': nsec, 'wrench': w})
+
+    def encode_many(self, t_ns, wrenches) -> np.ndarray:
+        sec, nsec = stamps(t_ns)
+        n = sec.shape[0]
+        raw, s = self._f.empty(n)
+        s['sec'], s['nanosec'] = sec, nsec
+        s['wrench'] = _rows(wrenches, n, 6, 'wrench')
+        return raw
+
+
+_CACHE: dict = {}
+
+
+def output_encoder(mode_names: Sequence[str], *, world: str, body: str) -> OutputEncoder:
+    """A cached :class:`OutputEncoder`."""
+    key = (tuple(str(n) for n in mode_names), str(world), str(body))
+    enc = _CACHE.get(key)
+    if enc is None:
+        if len(_CACHE) > 64:
+            _CACHE.clear()
+        enc = _CACHE[key] = OutputEncoder(key[0], world=key[1], body=key[2])
+    return enc
+
+
+def encode_outputs(t_ns: int, out, mode_names: Sequence[str], *, world: str,
+                   body: str) -> dict[str, bytes]:
+    """CDR bytes of :func:`.messages.output_messages` ``(t_ns, out, mode_names, ...)``."""
+    return output_encoder(mode_names, world=world, body=body).encode(t_ns, out)
+
+
+def encode_wrench(t_ns: int, wrench, frame: str) -> bytes:
+    """CDR bytes of :func:`.messages.wrench_message` ``(t_ns, wrench, frame)``."""
+    key = ('wrench', str(frame))
+    enc = _CACHE.get(key)
+    if enc is None:
+        enc = _CACHE[key] = WrenchEncoder(frame)
+    return enc.encode(t_ns, wrench)
