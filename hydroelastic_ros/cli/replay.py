@@ -151,20 +151,22 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
         # with the commands interleaved where the per-message loop wrote them
         encoder = output_encoder(names, world=cfg.world_frame, body=cfg.body_frame)
         row_topics = [out_topics[name] for name in OUTPUT_TYPES]
+        stretches: list = []
         parts: list = []
         inserts: list = []
         n_rows = 0
 
         def flush_window():
-            nonlocal parts, inserts, n_rows
-            if not parts and not inserts:
+            nonlocal stretches, parts, inserts, n_rows
+            if not stretches and not parts and not inserts:
                 return
-            c = Collected.concatenate(parts, stepper.n_modes)
+            c = Collected.concatenate([runner.collect_outputs(stretches)] + parts,
+                                      stepper.n_modes)
             enc = encoder.encode_many(c.t_ns, c.p, c.q, c.nu, c.eta, c.eta_dot,
                                       c.generalized_force, c.tip_deflection)
             w.write_raw_rows(row_topics, [enc[name] for name in OUTPUT_TYPES], c.t_ns,
                              interleave=inserts)
-            parts, inserts, n_rows = [], [], 0
+            stretches, parts, inserts, n_rows = [], [], [], 0
 
         def emit_one(k, t_ns, out):
             nonlocal n_rows
@@ -178,18 +180,14 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
             k_c = runner.step_at_or_after(t_log)
             if k_c > k_end:
                 break
-            c = runner.advance_collect(k_c)
-            if len(c):
-                parts.append(c)
-                n_rows += len(c)
+            for st_ in runner.advance_states(k_c):
+                stretches.append(st_)
+                n_rows += st_[1].shape[0]
             runner.submit(frame, wrench, t_log)
             inserts.append((n_rows, ctopic, raw, t_log, t_pub))
             if n_rows >= _WINDOW_ROWS:
                 flush_window()
-        c = runner.advance_collect(k_end)
-        if len(c):
-            parts.append(c)
-            n_rows += len(c)
+        stretches += runner.advance_states(k_end)
         runner.emit_current(emit_one)
         flush_window()
         steps = runner.state.step

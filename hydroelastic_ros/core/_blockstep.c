@@ -256,23 +256,26 @@ HYDRO_EXPORT long long hydro_block_run(const hydro_block *b, long long n)
 }
 
 /*
- * hydro_block_record: hydro_block_run for n steps, recording the state before step j, for
- * j = first, first + stride, ... < n, into rec (one row of 13 + 2k doubles per record:
- * p[3], q[4], nu[6], eta[k], eta_dot[k]), so that a replay segment with one held wrench is
- * one call. The block is advanced in the same sub-blocks of hydro_block_step, which gives
- * the same numbers as any other split. Returns the number of steps completed (n, or the
- * step at which a quaternion became invalid: the rows recorded up to there are valid).
+ * hydro_block_record: hydro_block_run for a->n steps, recording the state before step j, for
+ * j = a->first, a->first + a->stride, ... < a->n, into a->rec (one row of 13 + 2k doubles per
+ * record: p[3], q[4], nu[6], eta[k], eta_dot[k]), so that a replay stretch with one held
+ * wrench is one call (two pointer arguments, as hydro_block_run). The steps are taken in
+ * sub-blocks of hydro_block_step, which gives the same numbers as any other split. Returns
+ * the number of steps completed (n, or the step at which a quaternion became invalid; the
+ * rows recorded up to there are valid).
  */
-HYDRO_EXPORT long long hydro_block_record(const hydro_block *b, long long n, long long first,
-                                          long long stride, double *rec)
+typedef struct {
+    long long n, first, stride;
+    double *rec;
+} hydro_record_args;
+
+HYDRO_EXPORT long long hydro_block_record(const hydro_block *b, const hydro_record_args *a)
 {
-    const long long k = b->k;
+    const long long k = b->k, n = a->n;
     const long long width = 13 + 2 * k;
-    long long j = 0, next = first, i;
-    if (stride < 1)
-        stride = 1;
-    if (next < 0)
-        next = 0;
+    const long long stride = a->stride < 1 ? 1 : a->stride;
+    long long j = 0, next = a->first < 0 ? 0 : a->first, i;
+    double *rec = a->rec;
     while (j < n) {
         long long to, done;
         if (j == next) {

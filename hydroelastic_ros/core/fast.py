@@ -30,7 +30,7 @@ __all__ = ['ENV_DISABLE', 'library_path', 'load_library', 'disabled', 'available
            'block_stepper', 'BlockStepper', 'advance_record', 'record_rows']
 
 ENV_DISABLE = 'HYDROELASTIC_PURE_PYTHON'
-_ABI = 1
+_ABI = 1      # of hydro_block_step / hydro_block_run (hydro_block_record is optional)
 _NAME = '_blockstep'
 # offsets in the coefficient vector (see _blockstep.c)
 _C_MODAL = 122
@@ -82,7 +82,7 @@ def load_library():
         run.restype = ctypes.c_longlong
         rec = getattr(lib, 'hydro_block_record', None)   # absent from an older build
         if rec is not None:
-            rec.argtypes = [vp, ctypes.c_longlong, ctypes.c_longlong, ctypes.c_longlong, vp]
+            rec.argtypes = [vp, vp]
             rec.restype = ctypes.c_longlong
         _lib = lib
         return lib
@@ -115,6 +115,13 @@ class _Block(ctypes.Structure):
                 ('coef', ctypes.c_void_p), ('wrench', ctypes.c_void_p),
                 ('p', ctypes.c_void_p), ('q', ctypes.c_void_p), ('nu', ctypes.c_void_p),
                 ('eta', ctypes.c_void_p), ('eta_dot', ctypes.c_void_p)]
+
+
+class _RecordArgs(ctypes.Structure):
+    """``hydro_record_args`` of _blockstep.c."""
+
+    _fields_ = [('n', ctypes.c_longlong), ('first', ctypes.c_longlong),
+                ('stride', ctypes.c_longlong), ('rec', ctypes.c_void_p)]
 
 
 def _f64(a) -> np.ndarray:
@@ -185,6 +192,9 @@ class BlockStepper:
         self._ref = ctypes.c_void_p(ctypes.addressof(self._block))
         b = self._buf
         self._views = (b[0:3], b[3:7], b[7:13], b[13:13 + k], b[13 + k:13 + 2 * k])
+        self._args = _RecordArgs(0, 0, 1, None)
+        self._args_ref = ctypes.c_void_p(ctypes.addressof(self._args))
+        self._recbuf = np.zeros((0, 13 + 2 * k))
         self._lock = threading.Lock()
         self._last = None      # buffer behind the views of the last State returned
 
@@ -246,16 +256,21 @@ class BlockStepper:
             raise ValueError(f'stride must be >= 1, got {stride}')
         first = max(first, 0)
         m = record_rows(n, first, stride)
-        rows = np.empty((m, 13 + 2 * self.k))
         if n <= 0:
-            return state, rows
+            return state, np.empty((0, 13 + 2 * self.k))
         if self._rec_fn is None:
             raise RuntimeError('the compiled library has no hydro_block_record (rebuild it)')
         buf = self._buf
+        args = self._args
         with self._lock:
+            if self._recbuf.shape[0] < m:
+                self._recbuf = np.zeros((max(m, 2 * self._recbuf.shape[0], 64), 13 + 2 * self.k))
+                args.rec = self._recbuf.__array_interface__['data'][0]
             self._load(state, wrench)
-            done = self._rec_fn(self._ref, n, first, stride, rows.ctypes.data)
+            args.n, args.first, args.stride = n, first, stride
+            done = self._rec_fn(self._ref, self._args_ref)
             out = buf.copy()
+            rows = self._recbuf[:m].copy()
             if done == n:
                 self._last = out
         if done != n:

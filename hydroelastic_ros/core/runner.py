@@ -159,12 +159,21 @@ class Runner:
         same emission rule (each publish step in [current, k_end) not yet emitted, with the
         generalized force of the wrench held over the next step) and the same peak tip
         deflection bookkeeping. Each stretch with one held wrench (up to the next pending
-        command, command timeout or ``k_end``) is one call of the compiled stepper."""
+        command, command timeout or ``k_end``) is one call of the compiled stepper.
+
+        Equivalent to ``collect_outputs(advance_states(k_end))``; a caller that submits
+        commands between stretches (the replay) can call :meth:`advance_states` per command
+        and :meth:`collect_outputs` once for many stretches (fewer, larger numpy calls)."""
+        return self.collect_outputs(self.advance_states(k_end))
+
+    def advance_states(self, k_end: int) -> list:
+        """Step until ``state.step == k_end`` and return the states of the publish steps not
+        yet emitted in [current, k_end) as opaque stretches for :meth:`collect_outputs`
+        (which must see every stretch once; until then :attr:`peak_tip` lags)."""
         from .fast import advance_record
         st = self.stepper
         spp = self.spp
-        k_modes = st.n_modes
-        parts: list[Collected] = []
+        out = []
         while self.state.step < k_end:
             k = self.state.step
             w = self.current_wrench()
@@ -179,44 +188,58 @@ class Runner:
                 first += spp
             self.state, rows = advance_record(st, self.state, w, stop - k, first - k, spp)
             m = rows.shape[0]
-            if m == 0:
-                continue
-            steps = first + spp * np.arange(m, dtype=np.int64)
-            self._emitted = int(steps[-1])
-            gen, tip = self._batch_outputs(rows, w)
-            with np.errstate(invalid='ignore'):
-                peaks = np.max(np.abs(tip), axis=1)
-            peaks = peaks[~np.isnan(peaks)]
-            if peaks.size:
-                top = float(peaks.max())
-                if top > self.peak_tip:
-                    self.peak_tip = top
-            parts.append(Collected(steps, self.t0_ns + steps * self.dt_ns, rows[:, 0:3], rows[:, 3:7],
-                                   rows[:, 7:13], rows[:, 13:13 + k_modes],
-                                   rows[:, 13 + k_modes:], gen, tip))
-        return Collected.concatenate(parts, k_modes)
+            if m:
+                self._emitted = first + spp * (m - 1)
+                out.append((first, rows, np.asarray(w, dtype=float)))
+        return out
 
-    def _batch_outputs(self, rows: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(generalized_force, tip_deflection) of the recorded states ``rows`` with ``w`` held,
-        bit-identical to :meth:`Stepper.outputs` row by row: the same elementwise operations
-        vectorised and every matrix-vector product as a stacked matmul (numpy does one gemv
-        per row, as for a single vector). The vectorised form mirrors ``Stepper.outputs``; it
-        is checked against it on the first stretches (then every 64th), and a mismatch
-        (``Stepper.outputs`` changed) switches this runner to calling it row by row."""
+    def collect_outputs(self, stretches: list) -> Collected:
+        """:class:`Collected` outputs of stretches from :meth:`advance_states` (in order)."""
+        st = self.stepper
+        k_modes = st.n_modes
+        if not stretches:
+            return Collected.concatenate([], k_modes)
+        spp = self.spp
+        steps = np.concatenate([first + spp * np.arange(r.shape[0], dtype=np.int64)
+                                for first, r, _ in stretches])
+        rows = stretches[0][1] if len(stretches) == 1 else \
+            np.concatenate([r for _, r, _ in stretches])
+        W = np.repeat(np.array([w for _, _, w in stretches]),
+                      [r.shape[0] for _, r, _ in stretches], axis=0)
+        gen, tip = self._batch_outputs(rows, W)
+        with np.errstate(invalid='ignore'):
+            peaks = np.max(np.abs(tip), axis=1)
+        peaks = peaks[~np.isnan(peaks)]
+        if peaks.size:
+            top = float(peaks.max())
+            if top > self.peak_tip:
+                self.peak_tip = top
+        return Collected(steps, self.t0_ns + steps * self.dt_ns, rows[:, 0:3], rows[:, 3:7],
+                         rows[:, 7:13], rows[:, 13:13 + k_modes], rows[:, 13 + k_modes:],
+                         gen, tip)
+
+    def _batch_outputs(self, rows: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(generalized_force, tip_deflection) of the recorded states ``rows`` with the
+        wrenches ``W`` (one row each) held, bit-identical to :meth:`Stepper.outputs` row by
+        row: the same elementwise operations vectorised and every matrix-vector product as a
+        stacked matmul (numpy does one gemv per row, as for a single vector). The vectorised
+        form mirrors ``Stepper.outputs``; it is checked against it on the first calls (then
+        every 64th), and a mismatch (``Stepper.outputs`` changed) switches this runner to
+        calling it row by row."""
         st = self.stepper
         k_modes = st.n_modes
         m = rows.shape[0]
-        w = np.asarray(w, dtype=float)
         if not self._batch_ok:
-            return self._row_outputs(rows, w)
+            return self._row_outputs(rows, W)
         q = rows[:, 3:7]
         eta = np.ascontiguousarray(rows[:, 13:13 + k_modes])
         g = st.config.gravity_mps2
-        gen = st.psi_thrust @ w
+        W3 = np.ascontiguousarray(W)[:, :, None]
+        gen = np.matmul(st.psi_thrust, W3)[:, :, 0]
         tip = np.matmul(st.tip_rows, eta[:, :, None])[:, :, 0]
         resid_t = getattr(st, 'tip_resid_thrust', None)
         if resid_t is not None:
-            tip = tip + resid_t @ w
+            tip = tip + np.matmul(resid_t, W3)[:, :, 0]
         if g > 0:
             x, y, z, ww = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
             gb = np.empty((m, 3, 1))
@@ -228,15 +251,14 @@ class Runner:
             resid_g = getattr(st, 'tip_resid_gravity', None)
             if resid_t is not None and resid_g is not None:
                 tip = tip + np.matmul(resid_g, gb)[:, :, 0]
-        else:
-            gen = np.broadcast_to(gen, (m, k_modes)).copy()
         self._batch_calls += 1
         if self._batch_calls <= 16 or self._batch_calls % 64 == 0:
-            ref = st.outputs(self._row_state(rows[0]), w)
-            if not (np.array_equal(ref.generalized_force, gen[0], equal_nan=True)
-                    and np.array_equal(ref.tip_deflection, tip[0], equal_nan=True)):
-                self._batch_ok = False
-                return self._row_outputs(rows, w)
+            for i in sorted({0, m - 1}):
+                ref = st.outputs(self._row_state(rows[i]), W[i])
+                if not (np.array_equal(ref.generalized_force, gen[i], equal_nan=True)
+                        and np.array_equal(ref.tip_deflection, tip[i], equal_nan=True)):
+                    self._batch_ok = False
+                    return self._row_outputs(rows, W)
         return gen, tip
 
     def _row_state(self, row: np.ndarray) -> State:
@@ -244,12 +266,12 @@ class Runner:
         return State(step=0, p=row[0:3], q=row[3:7], nu=row[7:13], eta=row[13:13 + k],
                      eta_dot=row[13 + k:13 + 2 * k])
 
-    def _row_outputs(self, rows: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _row_outputs(self, rows: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         k = self.stepper.n_modes
         gen = np.empty((rows.shape[0], k))
         tip = np.empty((rows.shape[0], 3))
         for i in range(rows.shape[0]):
-            out = self.stepper.outputs(self._row_state(rows[i].copy()), w)
+            out = self.stepper.outputs(self._row_state(rows[i].copy()), W[i])
             gen[i] = out.generalized_force
             tip[i] = out.tip_deflection
         return gen, tip

@@ -808,7 +808,7 @@ class McapWriter:
         """Chunk record, its message indexes and its chunk index (if it holds messages)."""
         if not self._chunk_msgs:
             return
-        data = bytes(self._chunk)
+        data = self._chunk
         size = len(data)
         t0, t1 = self._chunk_t0, self._chunk_t1
         start = self._pos

@@ -590,3 +590,196 @@ def test_flush_closes_old_chunk(tmp_path):
     assert len(list(read_messages(path, topics=['/clock']))) == 1
     assert list(read_messages(path, topics=['/other'])) == []
     assert mcap_io.DEFAULT_CHUNK_SIZE == 768 * 1024
+
+
+# ---- the fast path: pre-encoded rows (write_raw_rows / write_raw_many) ---------------------
+
+def _mcap_writer_reference(path, calls, chunk_size):
+    """The same file through the mcap library's Writer, closing chunks where McapWriter does
+    (byte-identity reference for the hand-packed records)."""
+    from mcap.writer import CompressionType, IndexType, Writer
+    with open(path, 'wb') as f:
+        w = Writer(f, chunk_size=2 ** 62, compression=CompressionType.NONE,
+                   index_types=IndexType.ALL, enable_crcs=True)
+        w.start(profile='ros2', library=McapWriter.library())
+        ids, seq, open_bytes = {}, {}, 0
+        schema_ids = {}
+        for call in calls:
+            if call[0] == 'topic':
+                _, topic, msg_type = call
+                if msg_type not in schema_ids:
+                    schema_ids[msg_type] = w.register_schema(msg_type, 'ros2msg',
+                                                             SCHEMAS[msg_type].encode())
+                ids[topic] = w.register_channel(
+                    topic, 'cdr', schema_ids[msg_type],
+                    {'offered_qos_profiles': mcap_io.qos_yaml([mcap_io._qos_profile({})]),
+                     'topic_type_hash': TYPE_HASHES[msg_type]})
+                seq[topic] = 0
+            elif call[0] == 'msg':
+                _, topic, data, lt, pt = call
+                seq[topic] += 1
+                w.add_message(ids[topic], lt, data, pt, seq[topic])
+                open_bytes += 31 + len(data)
+                if open_bytes > chunk_size:
+                    w.flush()
+                    open_bytes = 0
+            elif call[0] == 'meta':
+                w.flush()
+                open_bytes = 0
+                w.add_metadata(call[1], call[2])
+            elif call[0] == 'finish':
+                w.flush()
+                w.add_metadata('rosbag2', {'serialized_metadata': call[1]})
+                w.finish()
+
+
+def _fast_and_dict_files(tmp_path, chunk_size=5000, seed=0):
+    np = pytest.importorskip('numpy')
+    rng = np.random.default_rng(seed)
+    rows = ['/odom', '/pose', '/modal_state', '/tip_deflection']
+    enc = {}
+    paths = {}
+    calls = []
+    for mode in ('fast', 'slow'):
+        d = tmp_path / mode
+        d.mkdir()
+        paths[mode] = d / 'rec.mcap'
+        with McapWriter(paths[mode], chunk_size=chunk_size, max_chunk_age_s=None) as w:
+            for topic in ['/cmd_wrench'] + rows:
+                w.add_topic(topic, SAMPLES[topic][0])
+                if mode == 'fast':
+                    calls.append(('topic', topic, SAMPLES[topic][0]))
+            if mode == 'fast':
+                calls.append(('meta', 'x', {'a': 'b'}))
+            w.add_metadata('x', {'a': 'b'})
+            enc = {t: w._topics[t].encoder(SAMPLES[t][1]) for t in ['/cmd_wrench'] + rows}
+            t = 0
+            r2 = np.random.default_rng(seed)
+            for it in range(40):
+                n = int(r2.integers(0, 9))
+                logs = list(range(t, t + n))
+                ins_rows = sorted(int(x) for x in r2.integers(0, n + 1, size=int(r2.integers(0, 3))))
+                ins = [(r, '/cmd_wrench', enc['/cmd_wrench'], t + r, t + r + 7) for r in ins_rows]
+                t += n + 1
+                if mode == 'fast':
+                    blocks = [np.frombuffer(enc[tp] * n, np.uint8).reshape(n, len(enc[tp]))
+                              if j % 2 == 0 else [enc[tp]] * n for j, tp in enumerate(rows)]
+                    w.write_raw_rows(rows, blocks, logs, interleave=ins)
+                    w.write_raw_many('/tip_deflection', [enc['/tip_deflection']] * 2, [t, t], [1, 2])
+                else:
+                    k = 0
+                    for i in range(n + 1):
+                        while k < len(ins) and ins[k][0] == i:
+                            w.write_raw(*ins[k][1:])
+                            k += 1
+                        if i < n:
+                            for tp in rows:
+                                w.write(tp, SAMPLES[tp][1], logs[i])
+                    w.write_raw('/tip_deflection', enc['/tip_deflection'], t, 1)
+                    w.write_raw('/tip_deflection', enc['/tip_deflection'], t, 2)
+            if mode == 'fast':
+                # the reference call list, message by message
+                r2 = np.random.default_rng(seed)
+                tt = 0
+                for it in range(40):
+                    n = int(r2.integers(0, 9))
+                    ins_rows = sorted(int(x) for x in r2.integers(0, n + 1, size=int(r2.integers(0, 3))))
+                    k = 0
+                    for i in range(n + 1):
+                        while k < len(ins_rows) and ins_rows[k] == i:
+                            calls.append(('msg', '/cmd_wrench', enc['/cmd_wrench'], tt + i, tt + i + 7))
+                            k += 1
+                        if i < n:
+                            for tp in rows:
+                                calls.append(('msg', tp, enc[tp], tt + i, tt + i))
+                    tt += n + 1
+                    calls.append(('msg', '/tip_deflection', enc['/tip_deflection'], tt, 1))
+                    calls.append(('msg', '/tip_deflection', enc['/tip_deflection'], tt, 2))
+                bag = w.bag_metadata_yaml()
+        if mode == 'fast':
+            calls.append(('finish', bag))
+    ref = tmp_path / 'ref' / 'rec.mcap'
+    ref.parent.mkdir()
+    _mcap_writer_reference(ref, calls, chunk_size)
+    return paths['fast'], paths['slow'], ref
+
+
+def test_fast_rows_identical_to_per_message_and_to_mcap_writer(tmp_path):
+    fast, slow, ref = _fast_and_dict_files(tmp_path)
+    assert fast.read_bytes() == slow.read_bytes() == ref.read_bytes()
+    from mcap.reader import make_reader
+    from mcap.stream_reader import StreamReader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(fast, 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert len(summary.chunk_indexes) > 5
+        n = 0
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            _compare(SAMPLES[channel.topic][1], decoded, channel.topic)
+            n += 1
+        assert n == summary.statistics.message_count == sum(summary.statistics.channel_message_counts.values())
+    with open(fast, 'rb') as f:
+        assert sum(1 for _ in StreamReader(f).records) > n
+    seqs = {}
+    for rec in read_messages(fast):
+        seqs.setdefault(rec.topic, []).append(rec.sequence)
+    assert all(s == list(range(1, len(s) + 1)) for s in seqs.values())
+
+
+def test_fast_rows_errors_and_empty(tmp_path):
+    np = pytest.importorskip('numpy')
+    with McapWriter(tmp_path / 'e.mcap') as w:
+        w.add_topic('/v', 'geometry_msgs/msg/Vector3Stamped')
+        w.add_topic('/c', 'rosgraph_msgs/msg/Clock')
+        good = w._topics['/v'].encoder(SAMPLES['/tip_deflection'][1])
+        w.write_raw_rows(['/v'], [np.zeros((0, len(good)), np.uint8)], [])
+        with pytest.raises(RecordingError, match='was not added'):
+            w.write_raw_many('/nope', [good], [0])
+        with pytest.raises(RecordingError, match='CDR encapsulation'):
+            w.write_raw_many('/v', [b'\x07' + good[1:]], [0])
+        with pytest.raises(RecordingError, match=r'\[0, 2\^64\)'):
+            w.write_raw_many('/v', [good], [-1])
+        with pytest.raises(RecordingError, match='integers'):
+            w.write_raw_many('/v', [good], [0.5])
+        with pytest.raises(RecordingError, match='messages for'):
+            w.write_raw_many('/v', [good, good], [0])
+        with pytest.raises(RecordingError, match='also a row topic'):
+            w.write_raw_rows(['/v'], [[good]], [0], interleave=[(0, '/v', good, 0, None)])
+        with pytest.raises(RecordingError, match='non-decreasing'):
+            w.write_raw_rows(['/v'], [[good]], [0], interleave=[(2, '/c', good, 0, None)])
+        w.write_raw_many('/v', [good, good + b'\x00' * 8], np.array([3, 4], np.uint64))
+        assert w.message_count == 2
+    recs = list(read_messages(tmp_path / 'e.mcap'))
+    assert [r.log_time_ns for r in recs] == [3, 4] and len(recs[1].data) == len(good) + 8
+    with pytest.raises(RecordingError, match='finished'):
+        w.write_raw_many('/v', [good], [5])
+
+
+def test_fast_rows_crash_safety_by_size_and_age(tmp_path):
+    np = pytest.importorskip('numpy')
+    path = tmp_path / 'age.mcap'
+    w = McapWriter(path, chunk_size=2000, max_chunk_age_s=0.05)
+    w.add_topic('/v', 'geometry_msgs/msg/Vector3Stamped')
+    good = w._topics['/v'].encoder(SAMPLES['/tip_deflection'][1])
+    block = np.frombuffer(good * 100, np.uint8).reshape(100, len(good))
+    w.write_raw_many('/v', block, range(100))        # by size: closed chunks on disk now
+    closed = w.chunks_closed
+    assert closed >= 2
+    with pytest.warns(RecordingTruncatedWarning):
+        got = [r.log_time_ns for r in read_messages(path)]
+    assert got == list(range(len(got))) and len(got) >= 2000 // (31 + len(good))
+    w.write_raw_many('/v', block[:1], [100])
+    time.sleep(0.06)
+    w.write_raw_many('/v', block[:1], [101])           # by age: checked at the end of a call
+    assert w.chunks_closed == closed + 1
+    with pytest.warns(RecordingTruncatedWarning, match='recovered 102 messages'):
+        assert len(list(read_messages(path))) == 102
+    w.finish()
+    assert [r.log_time_ns for r in read_messages(path)] == list(range(102))
+
+
+def test_writer_output_is_deterministic(tmp_path):
+    fast, _, _ = _fast_and_dict_files(tmp_path)
+    again, _, _ = _fast_and_dict_files(tmp_path / 'again' if (tmp_path / 'again').mkdir() is None else None)
+    assert fast.read_bytes() == again.read_bytes()

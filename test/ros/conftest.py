@@ -1,0 +1,26 @@
+"""Fixtures for the launch-free integration tests: the node runs as a separate process over
+real DDS on a random ROS domain per test session, discovery limited to localhost."""
+import os
+import random
+
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+SESSION_DOMAIN = random.SystemRandom().randint(1, 100)
+
+
+@pytest.fixture(scope='session')
+def domain_id():
+    """One random domain per test run (two nodes side by side share it)."""
+    return SESSION_DOMAIN
+
+
+def node_params(**kw):
+    """Parameters used by most tests: gravity off, so that the generalized force (modal_state
+    effort) changes only with the command."""
+    p = {'gravity_mps2': 0.0, 'command_timeout_s': 0.4, 'max_force_n': 1000.0,
+         'max_torque_nm': 1000.0}
+    p.update(kw)
+    return p
