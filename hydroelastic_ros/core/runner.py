@@ -86,8 +86,6 @@ class Runner:
         self._pending: deque[tuple[int, np.ndarray]] = deque()
         self.peak_tip = 0.0
         self._emitted = -1
-        self._batch_ok = True       # advance_collect: vectorised outputs agree with Stepper
-        self._batch_calls = 0
 
     # ----------------------------------------------------------------- time
     @property
@@ -220,61 +218,9 @@ class Runner:
 
     def _batch_outputs(self, rows: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(generalized_force, tip_deflection) of the recorded states ``rows`` with the
-        wrenches ``W`` (one row each) held, bit-identical to :meth:`Stepper.outputs` row by
-        row: the same elementwise operations vectorised and every matrix-vector product as a
-        stacked matmul (numpy does one gemv per row, as for a single vector). The vectorised
-        form mirrors ``Stepper.outputs``; it is checked against it on the first calls (then
-        every 64th), and a mismatch (``Stepper.outputs`` changed) switches this runner to
-        calling it row by row."""
-        st = self.stepper
-        k_modes = st.n_modes
-        m = rows.shape[0]
-        if not self._batch_ok:
-            return self._row_outputs(rows, W)
-        q = rows[:, 3:7]
-        eta = np.ascontiguousarray(rows[:, 13:13 + k_modes])
-        g = st.config.gravity_mps2
-        W3 = np.ascontiguousarray(W)[:, :, None]
-        gen = np.matmul(st.psi_thrust, W3)[:, :, 0]
-        tip = np.matmul(st.tip_rows, eta[:, :, None])[:, :, 0]
-        resid_t = getattr(st, 'tip_resid_thrust', None)
-        if resid_t is not None:
-            tip = tip + np.matmul(resid_t, W3)[:, :, 0]
-        if g > 0:
-            x, y, z, ww = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-            gb = np.empty((m, 3, 1))
-            gb[:, 0, 0] = 2 * (x * z - y * ww)
-            gb[:, 1, 0] = 2 * (y * z + x * ww)
-            gb[:, 2, 0] = 1 - 2 * (x * x + y * y)
-            gb *= -g
-            gen = gen + np.matmul(st.psi_gravity, gb)[:, :, 0]
-            resid_g = getattr(st, 'tip_resid_gravity', None)
-            if resid_t is not None and resid_g is not None:
-                tip = tip + np.matmul(resid_g, gb)[:, :, 0]
-        self._batch_calls += 1
-        if self._batch_calls <= 16 or self._batch_calls % 64 == 0:
-            for i in sorted({0, m - 1}):
-                ref = st.outputs(self._row_state(rows[i]), W[i])
-                if not (np.array_equal(ref.generalized_force, gen[i], equal_nan=True)
-                        and np.array_equal(ref.tip_deflection, tip[i], equal_nan=True)):
-                    self._batch_ok = False
-                    return self._row_outputs(rows, W)
-        return gen, tip
-
-    def _row_state(self, row: np.ndarray) -> State:
+        wrenches ``W`` held: the one formula of :meth:`Stepper.output_loads`."""
         k = self.stepper.n_modes
-        return State(step=0, p=row[0:3], q=row[3:7], nu=row[7:13], eta=row[13:13 + k],
-                     eta_dot=row[13 + k:13 + 2 * k])
-
-    def _row_outputs(self, rows: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        k = self.stepper.n_modes
-        gen = np.empty((rows.shape[0], k))
-        tip = np.empty((rows.shape[0], 3))
-        for i in range(rows.shape[0]):
-            out = self.stepper.outputs(self._row_state(rows[i].copy()), W[i])
-            gen[i] = out.generalized_force
-            tip[i] = out.tip_deflection
-        return gen, tip
+        return self.stepper.output_loads(rows[:, 3:7], rows[:, 13:13 + k], W)
 
     def _timeout_step(self) -> int | None:
         """First step whose start time is past the command timeout (None if not held)."""

@@ -213,13 +213,38 @@ class Stepper:
         F = wrench[:3]
         return np.concatenate([F, wrench[3:] + np.cross(self._rt, F)])
 
+    def output_loads(self, q: np.ndarray, eta: np.ndarray,
+                     wrench: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Generalized force ψᵀ f and tip deflection of m states at once.
+
+        ``q`` (m, 4), ``eta`` (m, k), ``wrench`` (m, 6): the modal loads of the commanded
+        wrench, gravity and buoyancy at attitude q, and the tip deflection of the retained
+        modes plus the quasi-static response of the truncated ones to the same loads
+        (mode-acceleration method), so that a steady load gives the exact static
+        inertia-relief deflection at any truncation. Every matrix-vector product is a
+        stacked matmul, so one row gives the same bits as many.
+        """
+        q = np.asarray(q, dtype=float).reshape(-1, 4)
+        eta = np.ascontiguousarray(eta, dtype=float).reshape(q.shape[0], -1)
+        W3 = np.ascontiguousarray(wrench, dtype=float).reshape(q.shape[0], 6)[:, :, None]
+        gen = np.matmul(self.psi_thrust, W3)[:, :, 0]
+        tip = np.matmul(self.tip_rows, eta[:, :, None])[:, :, 0] + \
+            np.matmul(self.tip_resid_thrust, W3)[:, :, 0]
+        g = self.config.gravity_mps2
+        if g > 0:
+            x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+            gb = np.empty((q.shape[0], 3, 1))
+            gb[:, 0, 0] = 2 * (x * z - y * w)
+            gb[:, 1, 0] = 2 * (y * z + x * w)
+            gb[:, 2, 0] = 1 - 2 * (x * x + y * y)
+            gb *= -g                                           # Rᵀ (0, 0, −g)
+            gen = gen + np.matmul(self.psi_gravity, gb)[:, :, 0]
+            tip = tip + np.matmul(self.tip_resid_gravity, gb)[:, :, 0]
+        return gen, tip
+
     def generalized_force(self, q: np.ndarray, wrench: np.ndarray) -> np.ndarray:
-        """ψᵀ f: modal loads of the commanded wrench, gravity and buoyancy at attitude q."""
-        gen = self.psi_thrust @ wrench
-        if self.config.gravity_mps2 > 0:
-            g_body = rotation_matrix(q)[2, :] * (-self.config.gravity_mps2)   # Rᵀ (0,0,−g)
-            gen = gen + self.psi_gravity @ g_body
-        return gen
+        """ψᵀ f at attitude q (one state); see :meth:`output_loads`."""
+        return self.output_loads(q, np.zeros((1, self.n_modes)), wrench)[0][0]
 
     def step(self, state: State, wrench: np.ndarray) -> State:
         """Advance one step of ``self.dt`` with ``wrench`` held (body frame, thrust point).
@@ -252,21 +277,9 @@ class Stepper:
     def outputs(self, state: State, wrench: np.ndarray) -> Outputs:
         """Outputs of ``state``; ``wrench`` is the command held over the next step (its
         generalized force is reported with the state, as the input that acts on it)."""
-        wrench = np.asarray(wrench, dtype=float)
+        gen, tip = self.output_loads(state.q, state.eta, wrench)
         return Outputs(p=state.p, q=state.q, nu=state.nu, eta=state.eta,
-                       eta_dot=state.eta_dot,
-                       generalized_force=self.generalized_force(state.q, wrench),
-                       tip_deflection=self.tip_deflection(state, wrench))
-
-    def tip_deflection(self, state: State, wrench: np.ndarray) -> np.ndarray:
-        """Tip deflection [u, v, w] (m, body frame): the retained modes plus the quasi-static
-        response of the truncated ones to the current loads (mode-acceleration method), so
-        a steady load gives the exact static inertia-relief deflection at any truncation."""
-        tip = self.tip_rows @ state.eta + self.tip_resid_thrust @ wrench
-        if self.config.gravity_mps2 > 0:
-            g_body = rotation_matrix(state.q)[2, :] * (-self.config.gravity_mps2)
-            tip = tip + self.tip_resid_gravity @ g_body
-        return tip
+                       eta_dot=state.eta_dot, generalized_force=gen[0], tip_deflection=tip[0])
 
     def deflection_field(self, state: State, x_query: np.ndarray | None = None) -> np.ndarray:
         """w(x) = Σ ψ_k(x) η_k as (nq, 3) [u, v, w] in the body frame (default: the nodes)."""

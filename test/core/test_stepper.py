@@ -213,3 +213,43 @@ def test_gravity_in_body_frame():
     q = np.array([0.0, np.sin(np.pi / 4), 0.0, np.cos(np.pi / 4)])   # +90° pitch: nose down
     R = rotation_matrix(q)
     np.testing.assert_allclose(R @ [1.0, 0, 0], [0, 0, -1.0], atol=1e-15)
+
+
+@pytest.mark.parametrize('pure', [False, True])
+def test_batched_collection_equals_step_by_step_emission(basis, monkeypatch, pure):
+    """Runner.advance_collect (the replay's batched path) gives exactly the outputs that
+    advance_to/emit_current give (the node's path), compiled and pure Python."""
+    if pure:
+        monkeypatch.setenv('HYDROELASTIC_PURE_PYTHON', '1')
+    cfg = validate({'gravity_mps2': 9.80665, 'command_timeout_s': 0.05,
+                    'linear_damping': [20.0] * 6})
+    cmds = [(3_000_000, [300.0, 0, 50.0, 0, 0, 0]), (41_500_000, [100.0, 20.0, -30.0, 0, 5.0, 0]),
+            (41_700_000, [float('nan')] * 6), (90_000_000, [0.0, 0, 80.0, 0, 0, 1.0])]
+    k_end = 400
+
+    def runner():
+        return Runner(Stepper(basis, cfg), t0_ns=0)
+
+    a, seen = runner(), []
+    for t, w in cmds:
+        a.advance_to(a.step_at_or_after(t), lambda k, t_ns, o: seen.append((k, t_ns, o)))
+        a.submit('', w, t)
+    a.advance_to(k_end, lambda k, t_ns, o: seen.append((k, t_ns, o)))
+    a.emit_current(lambda k, t_ns, o: seen.append((k, t_ns, o)))
+    b, parts = runner(), []
+    for t, w in cmds:
+        parts.append(b.advance_collect(b.step_at_or_after(t)))
+        b.submit('', w, t)
+    parts.append(b.advance_collect(k_end))
+    steps = np.concatenate([p.steps for p in parts])
+    tip = np.concatenate([p.tip_deflection for p in parts])
+    gen = np.concatenate([p.generalized_force for p in parts])
+    eta = np.concatenate([p.eta for p in parts])
+    n = min(len(seen), steps.size)
+    assert n >= 90
+    assert [s[0] for s in seen[:n]] == list(steps[:n])
+    for i in range(n):
+        assert np.array_equal(seen[i][2].tip_deflection, tip[i])
+        assert np.array_equal(seen[i][2].generalized_force, gen[i])
+        assert np.array_equal(seen[i][2].eta, eta[i])
+    assert n == steps.size == len(seen) - 1          # advance_to + the final emit_current

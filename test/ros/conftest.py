@@ -17,10 +17,16 @@ def domain_id():
     return SESSION_DOMAIN
 
 
-def node_params(**kw):
+def _node_params(**kw):
     """Parameters used by most tests: gravity off, so that the generalized force (modal_state
     effort) changes only with the command."""
     p = {'gravity_mps2': 0.0, 'command_timeout_s': 0.4, 'max_force_n': 1000.0,
          'max_torque_nm': 1000.0}
     p.update(kw)
     return p
+
+
+@pytest.fixture(scope='session')
+def node_params():
+    """``node_params(**overrides)``: the common test parameters."""
+    return _node_params

@@ -1,0 +1,222 @@
+"""One node process over real DDS, shared by the tests of this module (they run in file
+order; each one sends its own commands and looks only at what follows them). The last test
+stops it with SIGINT and reads the recording."""
+import math
+import time
+
+import numpy as np
+import pytest
+
+from hydroelastic_ros.ros.testing import running_node
+
+pytestmark = pytest.mark.ros
+
+FZ = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+
+
+@pytest.fixture(scope='module')
+def node(domain_id, tmp_path_factory, node_params):
+    rec = tmp_path_factory.mktemp('live') / 'live.mcap'
+    with running_node(node_params(record_path=str(rec)), domain_id=domain_id) as n:
+        n.record_path = rec
+        yield n
+
+
+def effort_after(node, wrench, frame_id='base_link', n=5):
+    """Send a command and return the effort of a state published after it took effect."""
+    node.clear()
+    node.send(wrench, frame_id)
+    node.wait_for_outputs(n, timeout=5.0)
+    return np.array(node.messages('modal_state')[-1].effort)
+
+
+def test_topic_names_and_types(node):
+    deadline = time.monotonic() + 10
+    want = {'/odom': 'nav_msgs/msg/Odometry', '/pose': 'geometry_msgs/msg/PoseStamped',
+            '/modal_state': 'sensor_msgs/msg/JointState',
+            '/tip_deflection': 'geometry_msgs/msg/Vector3Stamped',
+            '/cmd_wrench': 'geometry_msgs/msg/WrenchStamped',
+            '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray'}
+    while True:
+        topics = dict((k, v) for k, v in node.client.get_topic_names_and_types())
+        if all(k in topics for k in want) or time.monotonic() > deadline:
+            break
+        time.sleep(0.1)
+    for name, typ in want.items():
+        assert topics.get(name) == [typ], (name, topics.get(name))
+    services = dict(node.client.get_service_names_and_types())
+    assert services.get('/hydroelastic_node/reset') == ['std_srvs/srv/Trigger']
+    ms = node.messages('modal_state')[-1]
+    assert ms.header.frame_id == 'base_link' and len(ms.name) == len(ms.position) > 0
+    od = node.messages('odom')[-1]
+    assert (od.header.frame_id, od.child_frame_id) == ('world', 'base_link')
+    assert node.messages('tip_deflection')[-1].header.frame_id == 'base_link'
+
+
+def test_rates_within_5_percent_and_stamps_on_the_step_grid(node):
+    node.clear()
+    time.sleep(2.5)
+    rates = {}
+    for topic in ('odom', 'pose', 'modal_state', 'tip_deflection'):
+        recv = np.array(node.recv_ns[topic][:]) * 1e-9
+        rates[topic] = (len(recv) - 1) / (recv[-1] - recv[0])
+    print('measured rates (Hz):', {k: round(v, 2) for k, v in rates.items()})
+    for topic, r in rates.items():
+        assert abs(r - 250.0) / 250.0 < 0.05, (topic, r)
+    t = node.outputs()['t_ns']
+    assert np.all(np.diff(t) == 4_000_000), 'one output per publish step, stamped t_k'
+
+
+def test_command_to_state_latency(node):
+    """From sending a command to receiving the first state that reflects it (effort changes
+    with the command; gravity is off). The node-side figure (receipt to publish) is on
+    /diagnostics. Bounds are generous for a loaded 2-core CI machine; bench/bench_node.py
+    holds the 5 ms target."""
+    lat = []
+    for i in range(40):
+        before = node.messages('modal_state')
+        e0 = list(before[-1].effort)
+        n0 = len(before)
+        sent = node.send([0.0, 0.0, 100.0 * (1 + i % 2), 0.0, 0.0, 0.0])
+        t_end = time.monotonic() + 0.5
+        while time.monotonic() < t_end:
+            msgs = node.messages('modal_state')
+            hit = [j for j in range(n0, len(msgs)) if list(msgs[j].effort) != e0]
+            if hit:
+                lat.append((node.recv_ns['modal_state'][hit[0]] - sent) * 1e-9)
+                break
+            time.sleep(0.0005)
+        time.sleep(0.03)
+    diag = node.diagnostics()
+    lat = np.array(lat) * 1e3
+    print(f'end-to-end latency p50 {np.percentile(lat, 50):.2f} ms, p99 '
+          f'{np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms; node-side p99 '
+          f'{diag["latency_p99_ms"]} ms')
+    assert lat.size == 40, 'every command was reflected in a published state'
+    assert np.percentile(lat, 50) < 10.0
+    assert np.percentile(lat, 99) < 60.0
+    assert float(diag['latency_p99_ms']) < 20.0
+
+
+def test_parameters_get_set_and_rejection_with_reason(node):
+    got = node.get_parameters(['integration_rate_hz', 'publish_rate_hz', 'basis_file',
+                               'thrust_point_x', 'tip_station_x', 'max_force_n'])
+    assert got['integration_rate_hz'] == 1000.0 and got['publish_rate_hz'] == 250.0
+    assert got['basis_file'].endswith('paper_case_a.npz')
+    assert got['thrust_point_x'] < 0 < got['tip_station_x']     # resolved: tail, nose
+    assert got['max_force_n'] == 1000.0
+    bad = node.set_parameters({'max_force_n': -5.0})[0]
+    assert not bad.successful and 'max_force_n' in bad.reason
+    ro = node.set_parameters({'integration_rate_hz': 500.0})[0]
+    assert not ro.successful and 'read-only' in ro.reason
+    outside = node.set_parameters({'tip_station_x': 1e3})[0]
+    assert not outside.successful and 'tip_station_x' in outside.reason
+    assert 'outside the body' in outside.reason
+    arr = node.set_parameters({'initial_position': [0.0, 1.0]})[0]
+    assert not arr.successful and 'initial_position' in arr.reason
+    ok = node.set_parameters({'command_timeout_s': 0.5})[0]
+    assert ok.successful
+    assert node.get_parameters(['command_timeout_s'])['command_timeout_s'] == 0.5
+    assert node.set_parameters({'command_timeout_s': 0.4})[0].successful
+
+
+def test_nonfinite_command_rejected_and_counted(node):
+    d0 = node.diagnostics()
+    e_good = effort_after(node, [0, 0, 200.0, 0, 0, 0])
+    e_nan = effort_after(node, [0, 0, float('nan'), 0, 0, 0])
+    node.send([float('inf'), 0, 0, 0, 0, 0])
+    d1 = node.diagnostics()
+    assert int(d1['commands_rejected_nonfinite']) >= int(d0['commands_rejected_nonfinite']) + 2
+    np.testing.assert_array_equal(e_nan, e_good)   # previous command still held
+    assert d1['level'] == 1 and 'rejected' in d1['message']
+
+
+def test_wrong_frame_rejected(node):
+    d0 = node.diagnostics()
+    e_good = effort_after(node, [0, 0, 300.0, 0, 0, 0])
+    e_bad = effort_after(node, [0, 0, 900.0, 0, 0, 0], frame_id='world')
+    d1 = node.diagnostics()
+    np.testing.assert_array_equal(e_bad, e_good)
+    assert int(d1['commands_rejected_frame']) == int(d0['commands_rejected_frame']) + 1
+
+
+def test_beyond_limits_clamped_and_counted(node):
+    d0 = node.diagnostics()
+    e_lim = effort_after(node, [0, 0, 1000.0, 0, 0, 0])
+    e_big = effort_after(node, [0, 0, 5.0e6, 0, 0, 0])
+    d1 = node.diagnostics()
+    np.testing.assert_allclose(e_big, e_lim, rtol=1e-12)
+    assert int(d1['commands_clamped']) == int(d0['commands_clamped']) + 1
+
+
+def test_command_timeout_falls_back_to_zero_and_warns(node):
+    e = effort_after(node, [0, 0, 500.0, 0, 0, 0])
+    assert np.max(np.abs(e)) > 0
+    time.sleep(0.6)                                     # > command_timeout_s 0.4
+    e_late = np.array(node.messages('modal_state')[-1].effort)
+    np.testing.assert_array_equal(e_late, 0.0)
+    d = node.diagnostics()
+    assert d['command_timed_out'] == 'true' and d['level'] == 1
+    assert 'timed out' in d['message']
+    assert 'holding zero wrench' in node.log()
+    assert node.set_parameters({'command_timeout_s': 5.0})[0].successful
+    effort_after(node, [0, 0, 10.0, 0, 0, 0])           # a new command clears it
+    d = node.diagnostics()
+    assert d['command_timed_out'] == 'false'
+    assert node.set_parameters({'command_timeout_s': 0.4})[0].successful
+
+
+def test_outputs_are_finite(node):
+    out = node.outputs()
+    for k in ('eta', 'eta_dot', 'generalized_force', 'tip', 'position', 'twist'):
+        assert np.all(np.isfinite(out[k])), k
+
+
+def test_reset_service_restores_initial_state(node):
+    for _ in range(10):
+        node.send([1000.0, 0, 1000.0, 0, 200.0, 0])
+        time.sleep(0.03)
+    p_before = node.outputs()['position'][-1]
+    assert np.linalg.norm(p_before - [0, 0, -10.0]) > 1e-6
+    res = node.reset()
+    assert res.success, res.message
+    node.clear()
+    node.wait_for_outputs(1)
+    out = node.outputs()
+    np.testing.assert_allclose(out['position'][0], [0.0, 0.0, -10.0], atol=1e-9)
+    np.testing.assert_allclose(out['orientation'][0], [0, 0, 0, 1], atol=1e-12)
+    np.testing.assert_array_equal(out['eta'][0], 0.0)
+    assert int(node.diagnostics()['resets']) >= 1
+
+
+def test_diagnostics_content(node):
+    d = node.diagnostics()
+    rtf = float(d['real_time_factor'])
+    assert math.isfinite(rtf) and abs(rtf - 1.0) < 0.05
+    for key in ('step_overruns', 'tick_overruns', 'command_age_s', 'commands_rejected_frame',
+                'commands_rejected_nonfinite', 'commands_clamped', 'latency_p99_ms'):
+        assert key in d
+    assert d['basis'].startswith('paper_body') and '#' in d['basis']
+
+
+def test_sigint_finishes_recording_and_exits_0(node):
+    from hydroelastic_ros.io.mcap_io import ReadReport, list_topics, read_messages
+    rc = node.stop()
+    assert rc == 0, node.log()[-2000:]
+    topics = list_topics(node.record_path)
+    assert topics['/cmd_wrench'] == 'geometry_msgs/msg/WrenchStamped'
+    for t in ('/odom', '/pose', '/modal_state', '/tip_deflection', '/diagnostics'):
+        assert t in topics
+    rep = ReadReport()
+    n = sum(1 for _ in read_messages(node.record_path, allow_truncated=False, report=rep))
+    assert n > 1000 and not rep.truncated
+    assert 'hydroelastic_ros' in rep.metadata
+    # an independent reader accepts it
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(node.record_path, 'rb') as f:
+        r = make_reader(f, decoder_factories=[DecoderFactory()])
+        metas = [m.name for m in r.iter_metadata()]
+        assert metas[0] == 'hydroelastic_ros'
+        k = sum(1 for _ in r.iter_decoded_messages(topics=['/modal_state']))
+        assert k > 500

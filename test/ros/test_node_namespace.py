@@ -1,0 +1,77 @@
+"""Two namespaced nodes side by side on one domain; recording, SIGKILL recovery, and the
+non-finite state guard (on the second node)."""
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from hydroelastic_ros.ros.testing import running_node
+
+pytestmark = pytest.mark.ros
+
+
+def test_two_namespaced_nodes_side_by_side(tmp_path, domain_id, node_params):
+    rec = tmp_path / 'veh1.mcap'
+    with running_node(node_params(record_path=str(rec)), namespace='/veh1',
+                      domain_id=domain_id) as v1, \
+            running_node(node_params(), namespace='/veh2', domain_id=domain_id) as v2:
+        topics = dict(v1.client.get_topic_names_and_types())
+        for ns in ('/veh1', '/veh2'):
+            for t in ('odom', 'pose', 'modal_state', 'tip_deflection', 'cmd_wrench'):
+                assert f'{ns}/{t}' in topics
+        services = dict(v1.client.get_service_names_and_types())
+        assert '/veh1/hydroelastic_node/reset' in services
+        assert '/veh2/hydroelastic_node/reset' in services
+        v1.clear(), v2.clear()
+        for _ in range(10):
+            v1.send([0, 0, 500.0, 0, 0, 0])
+            time.sleep(0.02)
+        v2.wait_for_outputs(10)
+        e1 = v1.outputs()['generalized_force']
+        e2 = v2.outputs()['generalized_force']
+        assert np.abs(e1[-1]).max() > 0 and np.abs(e2).max() == 0
+        d1, d2 = v1.diagnostics(), v2.diagnostics()
+        assert int(d1['commands_received']) == 10 and int(d2['commands_received']) == 0
+        assert v1.get_parameters(['max_force_n'])['max_force_n'] == 1000.0
+        # SIGKILL: closed chunks survive; everything older than 1 s is readable
+        time.sleep(2.0)
+        t_kill = time.time_ns()
+        v1.proc.send_signal(signal.SIGKILL)
+        v1.proc.wait(5)
+    from mcap.stream_reader import StreamReader
+    from mcap.records import Message
+    last = 0
+    channels = {}
+    with open(rec, 'rb') as f:
+        try:
+            for r in StreamReader(f, skip_magic=False).records:
+                if isinstance(r, Message):
+                    last = max(last, r.log_time)
+                elif type(r).__name__ == 'Channel':
+                    channels[r.id] = r.topic
+        except Exception:  # noqa: BLE001 - the torn tail after SIGKILL
+            pass
+    assert '/veh1/cmd_wrench' in channels.values() and '/veh1/odom' in channels.values()
+    assert last >= t_kill - 1_000_000_000, (t_kill - last) * 1e-9
+
+
+def test_nonfinite_state_is_reset_and_reported_as_error(domain_id, node_params):
+    """A stiff quadratic damping makes RK4 diverge under a huge wrench: nothing non-finite is
+    published, the node resets and reports ERROR."""
+    p = node_params(quadratic_damping=[1e9] * 6, max_force_n=1e9, max_torque_nm=1e9)
+    with running_node(p, domain_id=domain_id, namespace='/blowup') as node:
+        node.clear()
+        node.send([1e9, 1e9, 1e9, 1e9, 1e9, 1e9])
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline:
+            d = node.diagnostics()
+            if d['level'] == 2:
+                break
+        assert d['level'] == 2 and int(d['nonfinite_resets']) >= 1, d
+        node.wait_for_outputs(10)
+        out = node.outputs()
+        for k in ('eta', 'eta_dot', 'generalized_force', 'tip', 'position', 'twist'):
+            assert np.all(np.isfinite(out[k])), k
+        np.testing.assert_allclose(out['position'][-1], [0, 0, -10.0], atol=1e-9)
+        assert 'non-finite' in node.log()

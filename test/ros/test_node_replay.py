@@ -1,0 +1,102 @@
+"""Recordings reproduce: a live run (wall clock) and a sim-time run driven by /clock at 10x
+real time, each fed to hydroelastic_replay, give the recorded / published outputs to 1e-9."""
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from hydroelastic_ros.cli.replay import main as replay_main
+from hydroelastic_ros.io.mcap_io import ReadReport, read_messages
+from hydroelastic_ros.ros.testing import running_node
+
+pytestmark = pytest.mark.ros
+
+OUT = ('/odom', '/pose', '/modal_state', '/tip_deflection')
+
+
+def outputs_by_stamp(path, topic='/modal_state'):
+    res = {}
+    for rec in read_messages(path):
+        if rec.topic.endswith(topic):
+            m = rec.decode()
+            t = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+            res[t] = np.concatenate([m.position, m.velocity, m.effort])
+    return res
+
+
+def odom_by_stamp(path):
+    res = {}
+    for rec in read_messages(path):
+        if rec.topic.endswith('/odom'):
+            m = rec.decode()
+            t = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+            p, q = m.pose.pose.position, m.pose.pose.orientation
+            v, w = m.twist.twist.linear, m.twist.twist.angular
+            res[t] = np.array([p.x, p.y, p.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z, w.x, w.y, w.z])
+    return res
+
+
+def assert_reproduces(live: dict, replayed: dict, min_common: int):
+    common = sorted(set(live) & set(replayed))
+    assert len(common) >= min_common, (len(common), len(live), len(replayed))
+    a = np.array([live[t] for t in common])
+    b = np.array([replayed[t] for t in common])
+    scale = np.maximum(np.abs(a).max(axis=0), 1e-300)
+    rel = np.abs(a - b).max(axis=0) / scale
+    assert np.all(rel <= 1e-9), rel
+    return len(common)
+
+
+COMMANDS = [(0.05 * i, [100.0 * (i % 3), -50.0 * (i % 2), 400.0 * ((i // 2) % 2), 0.0,
+                        20.0 * (i % 4), 0.0]) for i in range(30)]
+COMMANDS.insert(7, (0.36, [float('nan'), 0, 0, 0, 0, 0]))
+COMMANDS.insert(12, (0.61, [5e6, 0, 0, 0, 0, 0]))
+
+
+def test_live_recording_replays_to_1e9(tmp_path, domain_id):
+    rec = tmp_path / 'live.mcap'
+    with running_node({'record_path': str(rec), 'max_force_n': 1e4},
+                      domain_id=domain_id) as node:
+        node.play(COMMANDS)
+        node.wait_for_outputs(20)
+        received = {int(t): v for t, v in zip(node.outputs()['t_ns'], np.hstack(
+            [node.outputs()['eta'], node.outputs()['eta_dot'],
+             node.outputs()['generalized_force']]))}
+        assert node.stop(signal.SIGTERM) == 0, node.log()[-2000:]   # SIGTERM finishes too
+    out = tmp_path / 'replay.mcap'
+    assert replay_main([str(rec), '-o', str(out), '-q']) == 0
+    n = assert_reproduces(outputs_by_stamp(rec), outputs_by_stamp(out), 300)
+    assert_reproduces(odom_by_stamp(rec), odom_by_stamp(out), 300)
+    assert_reproduces(received, outputs_by_stamp(out), 250)   # what was published
+    rep = ReadReport()
+    list(read_messages(rec, allow_truncated=False, report=rep))
+    assert not rep.truncated
+    print(f'live run: {n} modal states reproduced to 1e-9')
+
+
+def test_sim_time_clock_at_10x_matches_offline_replay(tmp_path, domain_id):
+    rec = tmp_path / 'sim.mcap'
+    sim_cmds = [(0.1 * i + 0.05, w) for i, (_, w) in enumerate(COMMANDS)]
+    with running_node({'record_path': str(rec), 'max_force_n': 1e4}, domain_id=domain_id,
+                      use_sim_time=True) as node:
+        wall = time.monotonic()
+        node.run_sim(3.2, sim_cmds, t0_ns=5_000_000_000, speed=10.0, clock_period_s=0.005)
+        wall = time.monotonic() - wall
+        time.sleep(0.5)
+        out = node.outputs()
+        assert node.stop() == 0, node.log()[-2000:]
+    assert wall < 1.0, f'/clock was not driven at 10x ({wall:.2f} s for 3.2 s)'
+    t = out['t_ns']
+    assert t[0] >= 5_000_000_000 and t[-1] >= 5_000_000_000 + 3_000_000_000, 'stepped by /clock'
+    assert np.all(np.diff(t) == 4_000_000)
+    received = {int(k): v for k, v in zip(t, np.hstack([out['eta'], out['eta_dot'],
+                                                        out['generalized_force']]))}
+    replay = tmp_path / 'replay.mcap'
+    assert replay_main([str(rec), '-o', str(replay), '-q']) == 0
+    n = assert_reproduces(received, outputs_by_stamp(replay), 700)
+    assert_reproduces(outputs_by_stamp(rec), outputs_by_stamp(replay), 700)
+    # the commands did something
+    eff = out['generalized_force']
+    assert np.ptp(eff, axis=0).max() > 1.0
+    print(f'sim time: {n} published modal states equal the offline replay')
