@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 
 import numpy as np
 import pytest
@@ -50,7 +49,7 @@ def simulate(mdl, nu0, tau, dt, steps, q0=Q0, p0=(0.0, 0.0, 0.0)):
 
 
 def test_core_imports_numpy_scipy_only():
-    assert 'rclpy' not in sys.modules
+    # the import check proper runs in a fresh interpreter in test/test_layering.py
     src = open(rigid.__file__, encoding='utf-8').read()
     assert 'rclpy' not in src and 'import yaml' not in src
 
