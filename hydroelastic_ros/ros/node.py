@@ -201,7 +201,7 @@ def _make_node_class():
             self.publishes = 0
             self.nonfinite_resets = 0
             self.resets = 0
-            self.latency_s: deque = deque(maxlen=5000)
+            self.latency_s: deque = deque(maxlen=1000)
             self._pending_latency: deque = deque()
             self._win = self._window_start()
             self._nonfinite = False
@@ -332,6 +332,7 @@ def _make_node_class():
         # ------------------------------------------------------------ time and stepping
         def _start(self, t0_ns: int) -> None:
             self.runner = Runner(self.stepper, t0_ns=t0_ns)
+            self._emitted_step = -1
             self.t0_ns = int(t0_ns)
             if self.writer is not None:
                 self.writer.add_metadata(METADATA_NAME, {
@@ -366,18 +367,24 @@ def _make_node_class():
                 self.get_logger().warn('clock went backwards; resetting to the initial state')
                 self._start(now_ns)
                 return
-            self._wall_now_ns = time.time_ns()
-            r.advance_to(k, self._emit)
-            r.emit_current(self._emit)
+            try:
+                r.advance_to(k, self._emit)
+                r.emit_current(self._emit)
+            except (ValueError, ArithmeticError) as exc:   # the stepper refuses a diverged state
+                self._nonfinite = True
+                self._nonfinite_reason = str(exc)
             self.ticks += 1
             self.steps_total += n
             if self._nonfinite:
                 self._nonfinite = False
                 self.nonfinite_resets += 1
                 self._error_in_window = True
-                self.get_logger().error('the state went non-finite; reset to the initial state '
-                                        '(nothing non-finite was published)')
+                self.get_logger().error(
+                    'the state went non-finite; reset to the initial state (nothing non-finite '
+                    f'was published): {getattr(self, "_nonfinite_reason", "non-finite output")}')
+                self._nonfinite_reason = 'non-finite output'
                 r.reset()
+                self._emitted_step = -1
             if expected is not None:
                 if n > expected:
                     self.step_overruns += 1
@@ -397,6 +404,7 @@ def _make_node_class():
             if not np.all(np.isfinite(vals)):
                 self._nonfinite = True
                 return
+            self._emitted_step = k
             p, q, nu, tip = (vals[0:3].tolist(), vals[3:7].tolist(), vals[7:13].tolist(),
                              vals[-3:].tolist())
             o, ps, ms, td = self.m_odom, self.m_pose, self.m_modal, self.m_tip
@@ -447,8 +455,12 @@ def _make_node_class():
                     self.get_logger().warn('malformed cmd_wrench message dropped')
                 return
             f, m = msg.wrench.force, msg.wrench.torque
-            applied = self.runner.submit(msg.header.frame_id, (f.x, f.y, f.z, m.x, m.y, m.z),
-                                         now)
+            r = self.runner
+            if r.step_at_or_after(now) <= self._emitted_step:
+                # the output of that step is already published with the previous command:
+                # the command takes effect at the next boundary (and is recorded so)
+                now = r.t_of(self._emitted_step) + 1
+            applied = r.submit(msg.header.frame_id, (f.x, f.y, f.z, m.x, m.y, m.z), now)
             if self.writer is not None:
                 self.writer.write_raw(self.cmd_topic, raw, applied.t_ns, now)
             if applied.wrench is not None:
@@ -476,6 +488,7 @@ def _make_node_class():
                 return response
             t = self.runner.t_of(self.runner.state.step)
             self.runner.reset()
+            self._emitted_step = -1
             self._pending_latency.clear()
             self.resets += 1
             if self.writer is not None:   # a replay does not reproduce resets: say so
@@ -491,8 +504,7 @@ def _make_node_class():
             st = r.policy.stats if r is not None else None
             return {'wall': time.monotonic(),
                     'step_time_ns': r.t_of(r.state.step) if r is not None else None,
-                    'rejected': st.rejected if st else 0,
-                    'latency_n': len(self.latency_s)}
+                    'rejected': st.rejected if st else 0}
 
         def _publish_diagnostics(self) -> None:
             DS = self._DiagStatus
@@ -511,8 +523,7 @@ def _make_node_class():
                 rtf = sim / wall if wall > 0 else float('nan')
                 t_k = r.t_of(r.state.step)
                 age = r.policy.age((r.state.step * r.dt_ns) * 1e-9)
-                lat = list(self.latency_s)[win['latency_n']:] if win['latency_n'] <= len(
-                    self.latency_s) else list(self.latency_s)
+                lat = list(self.latency_s)      # the last (up to) 1000 commands
                 new_rej = st.rejected - win['rejected']
                 kv = [('real_time_factor', f'{rtf:.4f}'), ('step', str(r.state.step)),
                       ('step_time_s', f'{t_k * 1e-9:.6f}'),
@@ -529,7 +540,8 @@ def _make_node_class():
                       ('commands_rejected_nonfinite', str(st.rejected_nonfinite)),
                       ('commands_rejected_frame', str(st.rejected_frame)),
                       ('command_timeouts', str(st.timeouts)),
-                      ('latency_p99_ms', f'{_p99(lat) * 1e3:.3f}'),
+                      ('latency_p99_ms', f'{_p99(lat) * 1e3:.3f}'),   # receipt to publish
+                      ('latency_samples', str(len(lat))),
                       ('latency_max_ms', f'{max(lat) * 1e3:.3f}' if lat else 'nan'),
                       ('nonfinite_resets', str(self.nonfinite_resets)),
                       ('resets', str(self.resets)),

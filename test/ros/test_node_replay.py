@@ -60,9 +60,9 @@ def test_live_recording_replays_to_1e9(tmp_path, domain_id):
                       domain_id=domain_id) as node:
         node.play(COMMANDS)
         node.wait_for_outputs(20)
-        received = {int(t): v for t, v in zip(node.outputs()['t_ns'], np.hstack(
-            [node.outputs()['eta'], node.outputs()['eta_dot'],
-             node.outputs()['generalized_force']]))}
+        o = node.outputs()
+        received = {int(t): v for t, v in zip(o['t_ns'], np.hstack(
+            [o['eta'], o['eta_dot'], o['generalized_force']]))}
         assert node.stop(signal.SIGTERM) == 0, node.log()[-2000:]   # SIGTERM finishes too
     out = tmp_path / 'replay.mcap'
     assert replay_main([str(rec), '-o', str(out), '-q']) == 0
