@@ -113,8 +113,11 @@ HINGE = {'on': True, 'w': 30.0, 'at': 0.9, 'far_w': 0.05}
 # the first-pass result (strips, Cowper, plain least squares; --search --plateau-weight 0.2)
 Z_FIRST = [2.396814, 11.932677, 18.955988, 0.935793, 0.190493, 0.046481, 0.059659, 0.68098,
            1.21414, 0.036128, 3.049885, 0.038066, 0.193899, 0.000169]
-# the stored (shipped) result of the second pass; filled in below
-STORED = {'interpretation': 'strips', 'kappa': None, 'z': Z_FIRST}
+# the stored (shipped) result of the second pass: stations reading, Cowper κ
+# (--search --interpretation stations --workers 1 --maxiter 40 --popsize 10, then polished)
+Z_SECOND = [1.553394, 11.621834, 8.988084, 0.804986, 0.996993, 0.029384, 0.050362, 0.0, 0.0,
+            0.825561, 0.0]
+STORED = {'interpretation': 'stations', 'kappa': None, 'z': Z_SECOND}
 Z_FINAL = STORED['z']
 
 # ------------------------------------------------------------------ design vector

@@ -26,9 +26,6 @@ NOT_MET = {
     ('ratio', 'B', 'bend_z_3'): 'needs the wet back half near a node; limited by station masses',
     ('plateau', 'A', 'bend_z_1'): 'potential flow: K1(kR)/(kR|K1\'(kR)|) = 0.85 at kR = 0.36',
     ('plateau', 'A', 'bend_z_2'): 'potential flow: K1(kR)/(kR|K1\'(kR)|) = 0.74 at kR = 0.6',
-    ('dry', '-', 'bend_z_1'): 'thin tube I/A = R²/2 caps f_bend1/f_axial (0.38 uniform vs 0.536)',
-    ('dry', '-', 'axial_1'): 'thin tube I/A = R²/2 caps f_bend1/f_axial (0.38 uniform vs 0.536)',
-    ('ratio', 'A', 'bend_z_1'): 'needs lighter high-amplitude regions than the station cap allows',
 }
 
 

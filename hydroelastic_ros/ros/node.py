@@ -199,6 +199,7 @@ def _make_node_class():
             self.step_overruns = 0       # ticks with more steps due than expected (catch-up)
             self.deadline_misses = 0     # publish step k emitted after t_k + publish period
             self.publishes = 0
+            self.tick_work_max_s = 0.0   # longest tick (stepping + publishing) in the window
             self.nonfinite_resets = 0
             self.resets = 0
             self.latency_s: deque = deque(maxlen=1000)
@@ -385,10 +386,13 @@ def _make_node_class():
                 self._nonfinite_reason = 'non-finite output'
                 r.reset()
                 self._emitted_step = -1
+            work = time.perf_counter() - w0
+            if work > self.tick_work_max_s:
+                self.tick_work_max_s = work
             if expected is not None:
                 if n > expected:
                     self.step_overruns += 1
-                if (time.perf_counter() - w0) * 1e9 > self.tick_period_ns:
+                if work * 1e9 > self.tick_period_ns:
                     self.tick_overruns += 1
             if r.policy.timed_out and self._throttle('timeout'):
                 age = r.policy.age(k * r.dt_ns * 1e-9)
@@ -510,6 +514,7 @@ def _make_node_class():
             DS = self._DiagStatus
             r = self.runner
             win, self._win = self._win, self._window_start()
+            tick_max, self.tick_work_max_s = self.tick_work_max_s, 0.0
             status = DS(name=self.diag_name, hardware_id=self.basis.identity)
             kv = []
             if r is None:
@@ -531,6 +536,7 @@ def _make_node_class():
                       ('tick_overruns', str(self.tick_overruns)),
                       ('step_overruns', str(self.step_overruns)),
                       ('deadline_misses', str(self.deadline_misses)),
+                      ('tick_work_max_ms', f'{tick_max * 1e3:.3f}'),
                       ('publishes', str(self.publishes)),
                       ('command_age_s', 'none' if age is None else f'{age:.4f}'),
                       ('command_timed_out', str(r.policy.timed_out).lower()),
@@ -636,6 +642,9 @@ def main(argv: list[str] | None = None) -> int:
         else:
             executor = SingleThreadedExecutor()
         executor.add_node(node)
+        import gc
+        gc.collect()
+        gc.freeze()   # the start-up objects (basis, stepper, messages) never need scanning
         try:
             # EventsExecutor.spin() and spin_once() without a timeout (rclpy 7.1.6 wheels)
             # neither fire timers nor return on shutdown, and burn a core: spin in slices

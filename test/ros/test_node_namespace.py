@@ -16,11 +16,18 @@ def test_two_namespaced_nodes_side_by_side(tmp_path, domain_id, node_params):
     with running_node(node_params(record_path=str(rec)), namespace='/veh1',
                       domain_id=domain_id) as v1, \
             running_node(node_params(), namespace='/veh2', domain_id=domain_id) as v2:
-        topics = dict(v1.client.get_topic_names_and_types())
-        for ns in ('/veh1', '/veh2'):
-            for t in ('odom', 'pose', 'modal_state', 'tip_deflection', 'cmd_wrench'):
-                assert f'{ns}/{t}' in topics
-        services = dict(v1.client.get_service_names_and_types())
+        want_t = [f'{ns}/{t}' for ns in ('/veh1', '/veh2')
+                  for t in ('odom', 'pose', 'modal_state', 'tip_deflection', 'cmd_wrench')]
+        want_s = ['/veh1/hydroelastic_node/reset', '/veh2/hydroelastic_node/reset']
+        deadline = time.monotonic() + 10       # discovery of the other node takes a moment
+        while time.monotonic() < deadline:
+            topics = dict(v1.client.get_topic_names_and_types())
+            services = dict(v1.client.get_service_names_and_types())
+            if all(t in topics for t in want_t) and all(s in services for s in want_s):
+                break
+            time.sleep(0.1)
+        for t in want_t:
+            assert t in topics
         assert '/veh1/hydroelastic_node/reset' in services
         assert '/veh2/hydroelastic_node/reset' in services
         v1.clear(), v2.clear()
