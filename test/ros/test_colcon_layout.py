@@ -42,10 +42,17 @@ def test_colcon_build_and_ros2_run_layout(tmp_path, domain_id):
     assert where.stdout.strip().startswith(str(site)), where.stdout + where.stderr
     with running_node({'gravity_mps2': 0.0}, command=[str(exe)], env=env,
                       domain_id=domain_id, namespace='/colcon') as node:
-        node.clear()
-        node.send([0, 0, 100.0, 0, 0, 0])
-        node.wait_for_outputs(5)
-        eff = node.outputs()['generalized_force']
+        node.wait_for_subscriber()
+        import time
+        deadline = time.monotonic() + 10.0
+        eff = np.zeros((1, 1))
+        while time.monotonic() < deadline:      # discovery may drop the first sample
+            node.clear()
+            node.send([0, 0, 100.0, 0, 0, 0])
+            node.wait_for_outputs(5)
+            eff = node.outputs()['generalized_force']
+            if np.abs(eff[-1]).max() > 0:
+                break
         assert np.abs(eff[-1]).max() > 0
         assert node.stop() == 0
     shutil.rmtree(tmp_path / 'build', ignore_errors=True)
