@@ -91,12 +91,14 @@ def summarise(rec: Path, out: Path, basis_path: Path) -> None:
         sig = tip[:, comp] - np.mean(tip[:, comp])
         spec = np.abs(np.fft.rfft(sig * np.hanning(sig.size)))
         freq = np.fft.rfftfreq(sig.size, dt)
-        peaks = [i for i in range(1, spec.size - 1)
-                 if spec[i] > spec[i - 1] and spec[i] >= spec[i + 1] and spec[i] > 0.05 * spec.max()]
+        band = freq > 5.0                       # structural modes, not the slow rigid motion
+        top = spec[band].max() if np.any(band) else 0.0
+        peaks = [i for i in range(1, spec.size - 1) if band[i] and spec[i] > spec[i - 1]
+                 and spec[i] >= spec[i + 1] and spec[i] > 0.05 * top]
         peaks = sorted(peaks, key=lambda i: -spec[i])[:3]
         wet = sorted(float(f) for f, k in zip(basis.wet_freq_hz, basis.wet_kind) if k == kind)
         found = ', '.join(f'{freq[i]:.1f}' for i in sorted(peaks))
-        print(f'dominant frequencies of the tip {"wv"[comp == 1]}: {found} Hz; basis {kind} '
+        print(f'dominant frequencies (> 5 Hz) of the tip {"wv"[comp == 1]}: {found} Hz; basis {kind} '
               f'wet modes: {", ".join(f"{f:.1f}" for f in wet[:3])} Hz '
               f'(resolution {1 / (sig.size * dt):.2f} Hz, Nyquist {0.5 / dt:.0f} Hz)')
     # replay the recording: same stepper, no DDS

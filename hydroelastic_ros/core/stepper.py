@@ -204,9 +204,12 @@ class Stepper:
     def initial_state(self) -> State:
         c = self.config
         rpy = np.radians(np.asarray(c.initial_rpy_deg, dtype=float))
-        return State(step=0, p=np.array(c.initial_position, dtype=float),
-                     q=quaternion_from_rpy(*rpy), nu=np.zeros(6), eta=np.zeros(self.n_modes),
-                     eta_dot=np.zeros(self.n_modes))
+        q0 = quaternion_from_rpy(*rpy)
+        # start in static equilibrium of gravity and buoyancy (no start-up ringing):
+        # η₀ = ψᵀ f_g(q₀) / ω², the quasi-static deflection under the initial weight
+        eta0 = self.generalized_force(q0, np.zeros(6)) / self.omega ** 2
+        return State(step=0, p=np.array(c.initial_position, dtype=float), q=q0,
+                     nu=np.zeros(6), eta=eta0, eta_dot=np.zeros(self.n_modes))
 
     def body_wrench(self, wrench: np.ndarray) -> np.ndarray:
         """Generalised force about the origin of a wrench [F, M] applied at the thrust point."""

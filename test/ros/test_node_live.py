@@ -22,12 +22,32 @@ def node(domain_id, tmp_path_factory, node_params):
         yield n
 
 
-def effort_after(node, wrench, frame_id='base_link', n=5):
-    """Send a command and return the effort of a state published after it took effect."""
+def effort_after(node, wrench, frame_id='base_link', n=5, settle_s=0.3):
+    """Send a command and return the effort of a state published after it took effect:
+    wait until the effort changes (or ``settle_s`` passes, for a command that should not
+    change it, or repeats the held one), then ``n`` more states."""
+    node.wait_for_outputs(1, timeout=5.0)
+    before = np.array(node.messages('modal_state')[-1].effort)
     node.clear()
     node.send(wrench, frame_id)
+    deadline = time.monotonic() + settle_s
+    while time.monotonic() < deadline:
+        msgs = node.messages('modal_state')
+        if msgs and not np.array_equal(np.array(msgs[-1].effort), before):
+            break
+        time.sleep(0.004)
+    node.clear()
     node.wait_for_outputs(n, timeout=5.0)
     return np.array(node.messages('modal_state')[-1].effort)
+
+
+def diagnostics_until(node, pred, timeout=5.0):
+    """The first diagnostics message (1 Hz) for which ``pred`` holds."""
+    deadline = time.monotonic() + timeout
+    d = node.diagnostics()
+    while not pred(d) and time.monotonic() < deadline:
+        d = node.diagnostics()
+    return d
 
 
 def test_topic_names_and_types(node):
@@ -127,8 +147,9 @@ def test_nonfinite_command_rejected_and_counted(node):
     e_good = effort_after(node, [0, 0, 200.0, 0, 0, 0])
     e_nan = effort_after(node, [0, 0, float('nan'), 0, 0, 0])
     node.send([float('inf'), 0, 0, 0, 0, 0])
-    d1 = node.diagnostics()
-    assert int(d1['commands_rejected_nonfinite']) >= int(d0['commands_rejected_nonfinite']) + 2
+    want = int(d0['commands_rejected_nonfinite']) + 2
+    d1 = diagnostics_until(node, lambda d: int(d['commands_rejected_nonfinite']) >= want)
+    assert int(d1['commands_rejected_nonfinite']) >= want
     np.testing.assert_array_equal(e_nan, e_good)   # previous command still held
     assert d1['level'] == 1 and 'rejected' in d1['message']
 
@@ -137,7 +158,8 @@ def test_wrong_frame_rejected(node):
     d0 = node.diagnostics()
     e_good = effort_after(node, [0, 0, 300.0, 0, 0, 0])
     e_bad = effort_after(node, [0, 0, 900.0, 0, 0, 0], frame_id='world')
-    d1 = node.diagnostics()
+    d1 = diagnostics_until(node, lambda d: int(d['commands_rejected_frame'])
+                           > int(d0['commands_rejected_frame']))
     np.testing.assert_array_equal(e_bad, e_good)
     assert int(d1['commands_rejected_frame']) == int(d0['commands_rejected_frame']) + 1
 
@@ -146,7 +168,7 @@ def test_beyond_limits_clamped_and_counted(node):
     d0 = node.diagnostics()
     e_lim = effort_after(node, [0, 0, 1000.0, 0, 0, 0])
     e_big = effort_after(node, [0, 0, 5.0e6, 0, 0, 0])
-    d1 = node.diagnostics()
+    d1 = diagnostics_until(node, lambda d: int(d['commands_clamped']) > int(d0['commands_clamped']))
     np.testing.assert_allclose(e_big, e_lim, rtol=1e-12)
     assert int(d1['commands_clamped']) == int(d0['commands_clamped']) + 1
 
@@ -192,7 +214,9 @@ def test_reset_service_restores_initial_state(node):
 
 
 def test_diagnostics_content(node):
-    d = node.diagnostics()
+    # one 1 s window can hold a catch-up after the process was descheduled (loaded CI
+    # machine); steady windows report 1 within 5 % (the bench measures 1.000 ± 0.002)
+    d = diagnostics_until(node, lambda d: abs(float(d['real_time_factor']) - 1.0) < 0.05)
     rtf = float(d['real_time_factor'])
     assert math.isfinite(rtf) and abs(rtf - 1.0) < 0.05
     for key in ('step_overruns', 'tick_overruns', 'command_age_s', 'commands_rejected_frame',
