@@ -94,8 +94,12 @@ def summarise(rec: Path, out: Path, basis_path: Path) -> None:
         band = freq > 5.0                       # structural modes, not the slow rigid motion
         top = spec[band].max() if np.any(band) else 0.0
         peaks = [i for i in range(1, spec.size - 1) if band[i] and spec[i] > spec[i - 1]
-                 and spec[i] >= spec[i + 1] and spec[i] > 0.05 * top]
-        peaks = sorted(peaks, key=lambda i: -spec[i])[:3]
+                 and spec[i] >= spec[i + 1] and spec[i] > 0.2 * top]
+        chosen = []                             # strongest first, at least 3 Hz apart
+        for i in sorted(peaks, key=lambda i: -spec[i]):
+            if all(abs(freq[i] - freq[j]) > 3.0 for j in chosen):
+                chosen.append(i)
+        peaks = chosen[:3]
         wet = sorted(float(f) for f, k in zip(basis.wet_freq_hz, basis.wet_kind) if k == kind)
         found = ', '.join(f'{freq[i]:.1f}' for i in sorted(peaks))
         print(f'dominant frequencies (> 5 Hz) of the tip {"wv"[comp == 1]}: {found} Hz; basis {kind} '
