@@ -1,4 +1,9 @@
-"""`make bench`: every benchmark, one after another, in one run."""
+"""`make bench`: every benchmark, one after another, in one run (about 10 minutes).
+
+The node bench runs the shipped design (EventsExecutor, timer at the publish rate) for 60 s;
+``python bench/bench_node.py --configs events:publish,events:step,single:publish`` compares
+the alternatives.
+"""
 from __future__ import annotations
 
 import subprocess
@@ -6,19 +11,15 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-BENCHES = ['bench_bem.py', 'bench_modes.py', 'bench_stepper.py', 'bench_node.py']
+BENCHES = [('bench_bem.py', []), ('bench_modes.py', []), ('bench_replay.py', []),
+           ('bench_stepper.py', []), ('bench_node.py', ['--configs', 'events:publish'])]
 
 
 def main() -> int:
     rc = 0
-    for name in BENCHES:
-        path = HERE / name
-        if not path.exists():
-            print(f'== {name}: missing', flush=True)
-            rc = 1
-            continue
-        print(f'== {name}', flush=True)
-        r = subprocess.run([sys.executable, str(path), *sys.argv[1:]])
+    for name, args in BENCHES:
+        print(f'\n== {name} {" ".join(args)}', flush=True)
+        r = subprocess.run([sys.executable, str(HERE / name), *args])
         rc = rc or r.returncode
     return rc
 
