@@ -43,6 +43,11 @@ def cpu_s(pid: int) -> float:
 
 
 def floor_main(executor: str, rate_hz: float) -> int:
+    """An empty node with one timer: prints {late_pct, late_p99_ms} of its callbacks, late
+    meaning more than one period after the timer's nominal schedule (the node's definition
+    of a deadline miss)."""
+    import json
+
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
@@ -50,7 +55,9 @@ def floor_main(executor: str, rate_hz: float) -> int:
     stop = []
     signal.signal(signal.SIGINT, lambda *_: stop.append(1))
     node = rclpy.create_node('bench_floor')
-    node.create_timer(1.0 / rate_hz, lambda: None)
+    period = 1.0 / rate_hz
+    stamps = []
+    node.create_timer(period, lambda: stamps.append(time.monotonic()))
     if executor == 'events':
         from rclpy.experimental import EventsExecutor
         ex = EventsExecutor()
@@ -61,20 +68,63 @@ def floor_main(executor: str, rate_hz: float) -> int:
         ex.spin_once(timeout_sec=0.1)
     node.destroy_node()
     rclpy.try_shutdown()
+    t = np.array(stamps[int(2 * rate_hz):])          # skip start-up
+    print(json.dumps(slot_misses(t, period)), flush=True)
     return 0
 
 
-def measure_floor(executor: str, rate_hz: float, duration: float) -> float:
+def slot_misses(t: np.ndarray, period: float) -> dict:
+    """Deadline misses of callbacks at times ``t`` on the grid t[0] + n·period: a slot is
+    missed when no callback runs within one period after it (the node's definition: an
+    output published more than a period after its stamp). p99 of the delay from each slot to
+    the first callback at or after it."""
+    if t.size < 10:
+        return {'late_pct': float('nan'), 'late_p99_ms': float('nan')}
+    slots = t[0] + period * np.arange(int((t[-1] - t[0]) / period) + 1)
+    first = np.searchsorted(t, slots - 1e-9)
+    ok = first < t.size
+    delay = np.full(slots.size, np.inf)
+    delay[ok] = t[first[ok]] - slots[ok]
+    return {'late_pct': 100 * float(np.mean(delay > period)),
+            'late_p99_ms': 1e3 * float(np.percentile(delay[np.isfinite(delay)], 99))}
+
+
+def sleep_floor(rate_hz: float, duration: float) -> dict:
+    """A plain Python loop sleeping to a fixed schedule: the scheduling jitter of this
+    machine, with no ROS at all."""
+    period = 1.0 / rate_hz
+    late = []
+    nxt = time.perf_counter()
+    end = nxt + duration
+    while nxt < end:
+        nxt += period
+        d = nxt - time.perf_counter()
+        if d > 0:
+            time.sleep(d)
+        late.append(time.perf_counter() - nxt)
+    late = np.array(late)
+    return {'late_pct': 100 * float(np.mean(late > period)),
+            'late_p99_ms': 1e3 * float(np.percentile(late, 99))}   # same definition, no skips
+
+
+def measure_floor(executor: str, rate_hz: float, duration: float) -> tuple[float, dict]:
+    import json
     env = dict(os.environ, ROS_DOMAIN_ID='99', ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    p = subprocess.Popen([sys.executable, __file__, '--floor', executor, str(rate_hz)], env=env)
+    p = subprocess.Popen([sys.executable, __file__, '--floor', executor, str(rate_hz)], env=env,
+                         stdout=subprocess.PIPE, text=True)
     try:
         time.sleep(2.0)
         a, t = cpu_s(p.pid), time.monotonic()
         time.sleep(duration)
-        return 100 * (cpu_s(p.pid) - a) / (time.monotonic() - t)
+        cpu = 100 * (cpu_s(p.pid) - a) / (time.monotonic() - t)
     finally:
         p.send_signal(signal.SIGINT)
-        p.wait(10)
+        out, _ = p.communicate(timeout=10)
+    try:
+        stats = json.loads(out.strip().splitlines()[-1])
+    except (ValueError, IndexError):
+        stats = {'late_pct': float('nan'), 'late_p99_ms': float('nan')}
+    return cpu, stats
 
 
 def measure_node(executor: str, tick: str, duration: float) -> dict:
@@ -142,8 +192,13 @@ def main(argv=None) -> int:
     for cfg in a.configs.split(','):
         executor, tick = cfg.split(':')
         rate = 250.0 if tick == 'publish' else 1000.0
-        floor = measure_floor(executor, rate, min(a.duration, 10.0))
+        floor, fstats = measure_floor(executor, rate, min(a.duration, 20.0))
+        sl = sleep_floor(250.0, min(a.duration, 10.0))
         r = measure_node(executor, tick, a.duration)
+        print(f'  floors: empty rclpy node, {rate:g} Hz timer: cpu {floor:4.1f} %, callbacks '
+              f'more than a period late {fstats["late_pct"]:.3f} % (p99 lateness '
+              f'{fstats["late_p99_ms"]:.2f} ms); plain Python sleep loop at 250 Hz: '
+              f'{sl["late_pct"]:.3f} % late (p99 {sl["late_p99_ms"]:.2f} ms)', flush=True)
         print(f'{executor:>6}:{tick:<7} cpu {r["cpu_pct"]:5.1f} % (rclpy floor {floor:4.1f} % '
               f'for a {rate:g} Hz timer)  deadline misses {r["deadline_miss_pct"]:.3f} %  '
               f'latency p50/p99/max {r["latency_p50_ms"]:.2f}/{r["latency_p99_ms"]:.2f}/'
