@@ -322,9 +322,10 @@ def bench_ode(basis, seconds: float, repeat: int, sweep) -> None:
     else:
         print('no DOP853 run of the sweep was as inaccurate as the stepper in every group '
               '(the ratios above are then lower bounds at equal accuracy)')
-    print('note: the stepper\'s eta/eta_dot error is its start-of-step hold of the body-frame '
-          'gravity/buoyancy load (O(dt): it falls ~8x at dt/8, and vanishes to round-off with '
-          'gravity 0, where the ZOH is exact); the rigid part is RK4 at round-off level')
+    print('note: the stepper\'s eta/eta_dot error is its hold of the body-frame gravity/'
+          'buoyancy load at the mean of its start- and end-of-step values (O(dt^2): compare the '
+          'dt/8 row; with gravity 0 the ZOH is exact and it vanishes to round-off); the rigid '
+          'part is RK4 at round-off level')
 
 
 def main(argv=None) -> int:

@@ -64,6 +64,7 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
     from ..core.runner import Collected, Runner
     from ..core.stepper import Stepper
     from ..io.basis import load_basis
+    from ..io.cdr_fast import decode_wrench
     from ..io.errors import ParameterError
     from ..io.mcap_io import McapWriter, ReadReport, list_topics, read_messages
     from ..io.cdr_fast import output_encoder
@@ -101,7 +102,8 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
                                  f'({rec.log_time_ns} ns after {prev} ns)')
         prev = rec.log_time_ns
         try:
-            frame, wrench, _ = wrench_from_decoded(rec.decode())
+            fast = decode_wrench(rec.data)
+            frame, wrench, _ = fast if fast is not None else wrench_from_decoded(rec.decode())
         except Exception as exc:  # noqa: BLE001 - a corrupt message is a file error
             raise RecordingError(f'{src}: cannot decode a {COMMAND_TYPE} message at '
                                  f'{rec.log_time_ns} ns ({type(exc).__name__})') from None

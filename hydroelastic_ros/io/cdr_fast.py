@@ -306,3 +306,28 @@ def encode_wrench(t_ns: int, wrench, frame: str) -> bytes:
     if enc is None:
         enc = _CACHE[key] = WrenchEncoder(frame)
     return enc.encode(t_ns, wrench)
+
+
+_CDR_LE = (b'\x00\x01', b'\x00\x03')        # CDR / PL_CDR little-endian encapsulation ids
+
+
+def decode_wrench(data: bytes) -> tuple[str, np.ndarray, int] | None:
+    """(frame_id, [Fx, Fy, Fz, Mx, My, Mz], header stamp ns) of a CDR WrenchStamped, or None
+    when the bytes are not a little-endian XCDR1 WrenchStamped of consistent length (the
+    caller then falls back to the general decoder, which reports the error).
+
+    Layout after the 4-byte encapsulation header (offsets relative to it): stamp sec (int32),
+    nanosec (uint32), frame_id (uint32 length incl. NUL, bytes), pad to 8, 6 float64.
+    """
+    if len(data) < 4 + 12 or bytes(data[:2]) not in _CDR_LE:
+        return None
+    sec, nsec, n = struct.unpack_from('<iII', data, 4)
+    if n < 1 or 4 + 12 + n > len(data):
+        return None
+    body = 12 + n
+    off = body + (-body % 8)
+    if 4 + off + 48 != len(data) or data[4 + 12 + n - 1] != 0:
+        return None
+    frame = bytes(data[16:16 + n - 1]).decode('utf-8', errors='replace')
+    w = np.frombuffer(data, dtype='<f8', count=6, offset=4 + off).astype(float)
+    return frame, w, sec * 1_000_000_000 + nsec

@@ -143,3 +143,26 @@ def test_round_trip_rclpy_real_classes():
     cls = getattr(importlib.import_module(f'{pkg}.{sub}'), name)
     m = ser.deserialize_message(encode_wrench(5, [1, 2, 3, 4, 5, 6], 'base_link'), cls)
     assert (m.wrench.force.x, m.wrench.torque.z, m.header.frame_id) == (1.0, 6.0, 'base_link')
+
+
+def test_decode_wrench_equals_the_general_decoder():
+    from pathlib import Path
+
+    from hydroelastic_ros.io.cdr_fast import decode_wrench, encode_wrench
+    from hydroelastic_ros.io.mcap_io import read_messages
+    from hydroelastic_ros.io.messages import wrench_from_decoded
+    data = Path(__file__).resolve().parent.parent / 'data' / 'golden_input.mcap'
+    n = 0
+    for rec in read_messages(data):
+        fast = decode_wrench(rec.data)
+        ref = wrench_from_decoded(rec.decode())
+        assert fast[0] == ref[0] and fast[2] == ref[2]
+        np.testing.assert_array_equal(fast[1], ref[1])      # NaN where the input has NaN
+        n += 1
+    assert n > 100
+    for frame in ('', 'a', 'base_link', 'x' * 13):
+        raw = encode_wrench(123_456_789_012, [1.0, -2.0, 3.5, 0.0, 1e300, -0.0], frame)
+        f, w, t = decode_wrench(raw)
+        assert f == frame and t == 123_456_789_012 and list(w) == [1.0, -2.0, 3.5, 0.0, 1e300, -0.0]
+        assert decode_wrench(raw[:-1]) is None and decode_wrench(raw + b'\0' * 8) is None
+    assert decode_wrench(b'\x01\x00\x00\x00' + b'\0' * 60) is None      # big-endian: fallback
