@@ -18,7 +18,7 @@ import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from ..io.errors import HydroelasticError
+from . import run_program
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -120,15 +120,7 @@ def run(args: argparse.Namespace) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    try:
-        run(args)
-    except HydroelasticError as exc:
-        print(f'hydroelastic_modes: {exc}', file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        return 130
-    return 0
+    return run_program('hydroelastic_modes', run, _parser().parse_args(argv))
 
 
 if __name__ == '__main__':

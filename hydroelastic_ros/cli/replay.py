@@ -29,7 +29,8 @@ import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from ..io.errors import HydroelasticError, RecordingError
+from ..io.errors import RecordingError
+from . import run_program
 
 METADATA_NAME = 'hydroelastic_ros'
 _WINDOW_ROWS = 1024      # publish steps encoded and written per batch (bounded memory)
@@ -145,7 +146,7 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
         w.add_metadata(METADATA_NAME, {'t0_ns': str(t0), 'source': 'hydroelastic_replay',
                                        'basis_file': str(basis_path),
                                        'basis_sha256': basis.sha256,
-                                       'parameters': json.dumps(_cfg_dict(cfg))})
+                                       'parameters': json.dumps(cfg.as_dict())})
         names = stepper.mode_names
         ctopic = cmd_topic if cmd_topic.startswith('/') else '/' + cmd_topic
         # batched: the outputs of every stretch between commands come back as arrays
@@ -208,31 +209,11 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
               f"peak tip deflection {runner.peak_tip:.4e} m, {summary['steps_per_s']:.0f} steps/s "
               f"({summary['real_time_factor']:.0f}x real time)"
               + (' [input truncated]' if report.truncated else ''))
-    _ = np
     return summary
 
 
-def _cfg_dict(cfg) -> dict:
-    from ..core.config import config_fields
-    d = {}
-    for name in config_fields():
-        v = getattr(cfg, name)
-        if v is None:
-            continue
-        d[name] = list(v) if isinstance(v, tuple) else v
-    return d
-
-
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    try:
-        replay(args)
-    except HydroelasticError as exc:
-        print(f'hydroelastic_replay: {exc}', file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        return 130
-    return 0
+    return run_program('hydroelastic_replay', replay, _parser().parse_args(argv))
 
 
 if __name__ == '__main__':

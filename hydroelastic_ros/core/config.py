@@ -107,6 +107,16 @@ class RunConfig:
     def dt(self) -> float:
         return 1.0 / self.integration_rate_hz
 
+    def as_dict(self) -> dict:
+        """JSON-able mapping of every set value (what a recording stores as ``parameters``;
+        :func:`validate` of it gives this configuration back)."""
+        out = {}
+        for name in config_fields():
+            v = getattr(self, name)
+            if v is not None:
+                out[name] = list(v) if isinstance(v, tuple) else v
+        return out
+
     @property
     def steps_per_publish(self) -> int:
         return int(round(self.integration_rate_hz / self.publish_rate_hz))

@@ -23,7 +23,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import linear_sum_assignment
 
-from .added_mass import AddedMass, FluidProblem, beam_added_mass, plane_dofs, surface_motion
+from .added_mass import AddedMass, FluidProblem, beam_added_mass, plane_dofs
 from .beam import BeamProperties, LumpedMass, assemble, distributed_mass_matrix, interpolate
 from .dofs import NDOF_NODE, rigid_shapes
 

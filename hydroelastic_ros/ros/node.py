@@ -36,7 +36,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..cli.replay import METADATA_NAME
-from ..core.config import SPEC_BY_NAME, SPECS, RunConfig, check_value, config_fields, validate
+from ..core.config import SPEC_BY_NAME, SPECS, RunConfig, check_value, validate
 from ..io.errors import HydroelasticError, ParameterError
 
 NODE_NAME = 'hydroelastic_node'
@@ -49,13 +49,7 @@ WARN_PERIOD_S = 1.0
 
 def config_dict(cfg: RunConfig) -> dict:
     """JSON-able mapping of every configured value (the recording's ``parameters``)."""
-    d = {}
-    for name in config_fields():
-        v = getattr(cfg, name)
-        if v is None:
-            continue
-        d[name] = list(v) if isinstance(v, tuple) else v
-    return d
+    return cfg.as_dict()
 
 
 class _Throttle:

@@ -1,9 +1,6 @@
 """Basis files: round trip, provenance, and refusal of pickles, bad shapes and NaN."""
 from __future__ import annotations
 
-import io
-import json
-import zipfile
 from pathlib import Path
 
 import numpy as np
