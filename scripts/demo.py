@@ -76,7 +76,9 @@ def summarise(rec: Path, out: Path, basis_path: Path) -> None:
             name = r.topic.rsplit('/', 1)[-1]
             if name in ('odom', 'modal_state', 'tip_deflection'):
                 by.setdefault(name, []).append(r.decode())
-        return output_arrays(by)
+        out = output_arrays(by)
+        out['names'] = list(by['modal_state'][0].name) if by.get('modal_state') else []
+        return out
 
     live = arrays(rec)
     basis = load_basis(basis_path)
@@ -123,7 +125,7 @@ def summarise(rec: Path, out: Path, basis_path: Path) -> None:
     ax[0].plot(t, tip[:, 1] * 1e3, label='v (y)')
     ax[0].set_ylabel('tip deflection (mm)')
     ax[0].legend()
-    names = basis.wet_names
+    names = live['names']                      # the retained modes, as published
     for j in range(min(live['eta'].shape[1], 6)):
         ax[1].plot(t, live['eta'][:, j], lw=0.8, label=str(names[j]))
     ax[1].set_ylabel('modal amplitude η')
