@@ -43,7 +43,7 @@ import numpy as np
 import yaml
 
 from ..core.geometry import EllipseArc, LineSegment, Meridian
-from .yaml_load import safe_load
+from .yaml_load import read_text, safe_load
 from .errors import BodyError
 
 SEGMENT_TYPES = ('flat_end', 'cylinder', 'cone', 'ellipsoidal_cap', 'hemispherical_cap')
@@ -416,11 +416,4 @@ def parse_body(text: str, *, source: str = 'body') -> Body:
 
 def load_body(path: str | Path) -> Body:
     """Read and validate a body file; every problem is a one-line :class:`BodyError`."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding='utf-8')
-    except FileNotFoundError:
-        raise BodyError(f'{p}: no such body file') from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise BodyError(f'{p}: cannot read body file: {exc}') from None
-    return parse_body(text, source=p.name)
+    return parse_body(read_text(path, 'body', BodyError), source=Path(path).name)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ParameterError
-from .yaml_load import safe_load
+from .yaml_load import read_text, safe_load
 
 
 @dataclass(frozen=True)
@@ -92,8 +92,4 @@ def parse_maneuver(text: str, source: str = 'maneuver') -> Maneuver:
 
 
 def load_maneuver(path: str | Path) -> Maneuver:
-    p = Path(path)
-    try:
-        return parse_maneuver(p.read_text(encoding='utf-8'), p.name)
-    except FileNotFoundError:
-        raise ParameterError(f'{p}: no such manoeuvre file') from None
+    return parse_maneuver(read_text(path, 'manoeuvre', ParameterError), Path(path).name)

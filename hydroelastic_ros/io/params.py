@@ -15,7 +15,7 @@ from pathlib import Path
 import yaml
 
 from ..core.config import RunConfig, validate
-from .yaml_load import safe_load
+from .yaml_load import read_text, safe_load
 from .errors import ParameterError
 
 NODE_NAME = 'hydroelastic_node'
@@ -62,14 +62,8 @@ def load_params(path: str | Path | None, *, overrides: dict | None = None) -> Ru
     """Read a parameter file (None = defaults) and validate it with ``overrides`` on top."""
     values: dict = {}
     if path is not None:
-        p = Path(path)
-        try:
-            text = p.read_text(encoding='utf-8')
-        except FileNotFoundError:
-            raise ParameterError(f'{p}: no such parameter file') from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ParameterError(f'{p}: cannot read parameter file: {exc}') from None
-        values = parameters_from_yaml(text, source=p.name)
+        text = read_text(path, 'parameter', ParameterError)
+        values = parameters_from_yaml(text, source=Path(path).name)
     values.update(overrides or {})
     try:
         return validate(values, allow=ROS_OWN)

@@ -6,6 +6,7 @@ write it as a number. This safe loader adds the YAML 1.2 float pattern and nothi
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import yaml
 
@@ -27,3 +28,14 @@ SafeLoader12.add_implicit_resolver(
 def safe_load(text: str):
     """Parse YAML text safely (no arbitrary objects), with YAML 1.2 floats."""
     return yaml.load(text, Loader=SafeLoader12)  # noqa: S506 - SafeLoader subclass
+
+
+def read_text(path: str | Path, what: str, error: type[Exception]) -> str:
+    """The UTF-8 text of a user's file, or ``error`` with one line naming it."""
+    p = Path(path)
+    try:
+        return p.read_text(encoding='utf-8')
+    except FileNotFoundError:
+        raise error(f'{p}: no such {what} file') from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f'{p}: cannot read {what} file: {exc}') from None
