@@ -9,6 +9,9 @@
   <maintainer email="maintainers@hydroelastic-ros.invalid">hydroelastic_ros maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- the compiled block stepper (plain C99, loaded with ctypes) -->
+  <build_depend>python3-dev</build_depend>
+
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

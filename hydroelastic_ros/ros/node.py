@@ -558,6 +558,10 @@ def _make_node_class():
                     problems.append('state went non-finite: reset')
                 if r.policy.timed_out:
                     problems.append('command timed out: zero wrench')
+                if self.basis.wetted_fraction >= 1.0 and r.state.p[2] > 0.0:
+                    # the free surface is z = 0 (DESIGN §2); this basis is fully submerged
+                    problems.append('body origin above the free surface: the submerged basis '
+                                    'no longer applies')
                 if new_rej > 0:
                     problems.append(f'{new_rej} commands rejected')
                 if level == DS.OK and problems:

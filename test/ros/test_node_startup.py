@@ -16,8 +16,7 @@ def run_node(tmp_path, params_yaml=None, args=(), timeout=30):
         f.write_text(params_yaml)
         ros += ['--params-file', str(f)]
     ros += list(args)
-    env = dict(os.environ, ROS_DOMAIN_ID='101' if False else '0')
-    env['ROS_DOMAIN_ID'] = str(os.getpid() % 90 + 5)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(os.getpid() % 90 + 5))
     return subprocess.run(cmd + ['--ros-args'] + ros, capture_output=True, text=True,
                           timeout=timeout, env=env)
 
@@ -77,3 +76,13 @@ def test_node_yaml_documents_every_parameter_and_starts(tmp_path):
         assert f'{spec.name}' in text
     from hydroelastic_ros.io.params import load_params
     load_params(path)   # raises on anything the node would refuse
+
+
+def test_warns_when_the_body_is_above_the_free_surface(domain_id):
+    """The shipped basis is fully submerged; a body whose origin is above z = 0 runs, with
+    a WARN on /diagnostics saying the basis no longer applies."""
+    from hydroelastic_ros.ros.testing import running_node
+    with running_node({'initial_position': [0.0, 0.0, 2.0], 'gravity_mps2': 0.0},
+                      domain_id=domain_id, namespace='/surfaced') as node:
+        d = node.diagnostics()
+        assert d['level'] == 1 and 'free surface' in d['message'], d['message']
