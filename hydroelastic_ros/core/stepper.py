@@ -175,15 +175,12 @@ class Stepper:
         self.psi_weight = psi.T @ (basis.mass_matrix @ T) if g > 0 else np.zeros((keep.size, 3))
         self.psi_buoy = -(psi.T @ (Mrho @ T)) if g > 0 else np.zeros((keep.size, 3))
         self.psi_gravity = self.psi_weight + self.psi_buoy                        # (k, 3)
-        f = interpolate(x, np.array([self.tip_x]), basis.beam_model, basis.props)
-        tip_interp = np.vstack([f['u'][0], f['v'][0], f['w'][0]])                 # (3, 6n)
-        self.tip_rows = tip_interp @ psi                                           # (3, k)
-        # static correction of the truncated modes (mode-acceleration method)
+        # static correction of the truncated modes (mode-acceleration method): the deflection
+        # of the thrust-point wrench (6 columns) and of the weight/buoyancy (3) not carried
+        # by the retained modes
         load_cols = np.hstack([P, basis.mass_matrix @ T - Mrho @ T])               # (6n, 9)
-        resid = residual_flexibility(basis, psi, self.omega, load_cols)
-        tip_resid = tip_interp @ resid                                             # (3, 9)
-        self.tip_resid_thrust = tip_resid[:, :6]
-        self.tip_resid_gravity = tip_resid[:, 6:] if g > 0 else np.zeros((3, 3))
+        self._resid = residual_flexibility(basis, psi, self.omega, load_cols)      # (6n, 9)
+        self.set_tip_station(self.tip_x)
         self.station_x = x
         self.station_rows = None
         self.rigid = RigidBodyModel(
@@ -195,6 +192,21 @@ class Stepper:
             r_b=np.asarray(basis.centre_of_buoyancy_m, dtype=float))
         self._rt = np.array([self.thrust_x, 0.0, 0.0])
         self._fast = _fast_path(self)
+
+    def set_tip_station(self, x_tip: float) -> None:
+        """Move the tip-deflection station (body x, m); the state is unaffected."""
+        x = np.asarray(self.basis.nodes_x, dtype=float)
+        if not x[0] - 1e-9 <= x_tip <= x[-1] + 1e-9:
+            raise ValueError(f'tip_station_x: {x_tip:g} m is outside the body '
+                             f'[{x[0]:g}, {x[-1]:g}] m (body frame)')
+        self.tip_x = float(np.clip(x_tip, x[0], x[-1]))
+        f = interpolate(x, np.array([self.tip_x]), self.basis.beam_model, self.basis.props)
+        tip_interp = np.vstack([f['u'][0], f['v'][0], f['w'][0]])                 # (3, 6n)
+        self.tip_rows = tip_interp @ self.psi                                      # (3, k)
+        tip_resid = tip_interp @ self._resid                                       # (3, 9)
+        self.tip_resid_thrust = tip_resid[:, :6]
+        self.tip_resid_gravity = (tip_resid[:, 6:] if self.config.gravity_mps2 > 0
+                                  else np.zeros((3, 3)))
 
     # ------------------------------------------------------------------ state
     @property

@@ -310,13 +310,7 @@ def _make_node_class():
             self.cfg = cfg
             self.stepper.config = cfg
             if 'tip_station_x' in changes:
-                from ..core.beam import interpolate
-                x = np.asarray(self.basis.nodes_x, dtype=float)
-                tip = float(np.clip(cfg.tip_station_x, x[0], x[-1]))
-                f = interpolate(x, np.array([tip]), self.basis.beam_model, self.basis.props)
-                self.stepper.tip_x = tip
-                self.stepper.tip_rows = np.vstack([f['u'][0], f['v'][0], f['w'][0]]) @ \
-                    self.stepper.psi
+                self.stepper.set_tip_station(cfg.tip_station_x)
             if self.runner is not None:
                 pol = self.runner.policy
                 pol.command_timeout_s = cfg.command_timeout_s

@@ -253,3 +253,15 @@ def test_batched_collection_equals_step_by_step_emission(basis, monkeypatch, pur
         assert np.array_equal(seen[i][2].generalized_force, gen[i])
         assert np.array_equal(seen[i][2].eta, eta[i])
     assert n == steps.size == len(seen) - 1          # advance_to + the final emit_current
+
+
+def test_moving_the_tip_station_equals_configuring_it(basis):
+    """The node moves tip_station_x at run time with set_tip_station: the same tip rows and
+    static-correction rows as a stepper configured with that station."""
+    a = make(basis, gravity_mps2=9.80665)
+    b = make(basis, gravity_mps2=9.80665, tip_station_x=0.3)
+    a.set_tip_station(0.3)
+    for f in ('tip_rows', 'tip_resid_thrust', 'tip_resid_gravity'):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    with pytest.raises(ValueError, match='tip_station_x'):
+        a.set_tip_station(99.0)
