@@ -146,6 +146,11 @@ class NodeHandle:
         raise TimeoutError(f'timed out after {timeout} s waiting for {what}')
 
     # ---------------------------------------------------------------- outputs
+    @staticmethod
+    def _stamp_ns(msg) -> int:
+        st = msg.header.stamp
+        return int(st.sec) * 1_000_000_000 + int(st.nanosec)
+
     def count(self, topic: str = 'modal_state') -> int:
         with self._lock:
             return len(self.received[topic])
@@ -255,6 +260,24 @@ class NodeHandle:
         right after the first clock message at or past t0 + t_s (as ``ros2 bag play --clock``
         interleaves them)."""
         cmds = sorted(commands, key=lambda c: c[0])
+        # the node starts its clock at the first /clock it receives: make sure it hears the
+        # first one (and the commands) before driving time
+        deadline = time.monotonic() + 10.0
+        while (self.clock_pub.get_subscription_count() == 0
+               or (cmds and self.cmd_pub.get_subscription_count() == 0)):
+            if time.monotonic() > deadline:
+                raise TimeoutError('the node did not subscribe to /clock and cmd_wrench')
+            time.sleep(0.01)
+        # and hold the clock at t0 until the node has started there (its first output is
+        # stamped t0), so that a slow start does not move its time origin
+        def started():
+            with self._lock:
+                return any(self._stamp_ns(m) == t0_ns for m in self.received['modal_state'])
+        while not started():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'the node did not start at the first /clock ({t0_ns} ns)')
+            self.publish_clock(t0_ns)
+            time.sleep(0.02)
         i = 0
         n = int(round(duration_s / clock_period_s))
         wall0 = time.monotonic()

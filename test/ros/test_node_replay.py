@@ -83,7 +83,16 @@ def test_sim_time_clock_at_10x_matches_offline_replay(tmp_path, domain_id):
         wall = time.monotonic()
         node.run_sim(3.2, sim_cmds, t0_ns=5_000_000_000, speed=10.0, clock_period_s=0.005)
         wall = time.monotonic() - wall
-        time.sleep(0.5)
+        # a loaded machine may leave the node (or this client) behind the clock: wait until
+        # the outputs of the last clock period have arrived, then stop
+        deadline = time.monotonic() + 15.0
+        while time.monotonic() < deadline:
+            out = node.outputs()
+            if out.get('t_ns') is not None and out['t_ns'].size and \
+                    out['t_ns'][-1] >= 5_000_000_000 + 3_000_000_000:
+                break
+            time.sleep(0.1)
+        time.sleep(0.2)
         out = node.outputs()
         assert node.stop() == 0, node.log()[-2000:]
     assert wall < 1.0, f'/clock was not driven at 10x ({wall:.2f} s for 3.2 s)'
