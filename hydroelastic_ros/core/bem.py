@@ -217,25 +217,20 @@ def _assemble(p: Panels, sx1, sr1, sx2, sr2, is_self: bool):
     if is_self:
         selfm[np.arange(n), np.arange(n)] = True
     mats = [np.zeros((n, ns)) for _ in range(4)]
-    # far field
-    i_f, j_f = np.nonzero(dist >= _R_MID)
-    if i_f.size:
-        tg, wg = _gauss01(_N_FAR)
-        out = _pair_integrals(p, i_f, sx1[j_f], sr1[j_f], sx2[j_f], sr2[j_f],
-                              np.broadcast_to(tg, (i_f.size, tg.size)),
-                              np.broadcast_to(wg, (i_f.size, tg.size)))
+    def gauss_fill(mask, n_points):
+        """Plain Gauss–Legendre on the source panels of the pairs in ``mask``."""
+        i, j = np.nonzero(mask)
+        if not i.size:
+            return
+        tg, wg = _gauss01(n_points)
+        out = _pair_integrals(p, i, sx1[j], sr1[j], sx2[j], sr2[j],
+                              np.broadcast_to(tg, (i.size, tg.size)),
+                              np.broadcast_to(wg, (i.size, tg.size)))
         for M, o in zip(mats, out):
-            M[i_f, j_f] = o
-    # intermediate
-    mid = (dist < _R_MID) & (dist >= _R_NEAR) & ~selfm
-    i_m, j_m = np.nonzero(mid)
-    if i_m.size:
-        tg, wg = _gauss01(_N_MID)
-        out = _pair_integrals(p, i_m, sx1[j_m], sr1[j_m], sx2[j_m], sr2[j_m],
-                              np.broadcast_to(tg, (i_m.size, tg.size)),
-                              np.broadcast_to(wg, (i_m.size, tg.size)))
-        for M, o in zip(mats, out):
-            M[i_m, j_m] = o
+            M[i, j] = o
+
+    gauss_fill(dist >= _R_MID, _N_FAR)                                   # far field
+    gauss_fill((dist < _R_MID) & (dist >= _R_NEAR) & ~selfm, _N_MID)     # intermediate
     # near: graded rule on both sides of the nearest point t*
     near = (dist < _R_NEAR) & ~selfm
     i_n, j_n = np.nonzero(near)
