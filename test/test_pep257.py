@@ -1,0 +1,12 @@
+"""PEP 257 docstring conventions, the ament_python way (ament_pep257's defaults)."""
+import pytest
+
+from ament_pep257.main import main
+
+
+@pytest.mark.linter
+@pytest.mark.xfail(strict=False, reason="lint sweep of issue 7 in progress")
+@pytest.mark.pep257
+def test_pep257():
+    rc = main(argv=['.', 'test'])
+    assert rc == 0, 'Found code style errors / warnings'
