@@ -6,11 +6,26 @@ recording) takes effect at the first step boundary at or after it,
 k_e = ⌈(t − t0) / dt_ns⌉, and is held from there (zero-order hold); the live node records it
 with log time t_{k_e}, so that a replay reproduces the live run step for step.
 Outputs are produced at every ``steps_per_publish``-th step, starting with step 0.
+
+Resets. The runner counts *epochs*: a run starts in epoch 0, and every reset starts a new one
+at a known time :attr:`Runner.epoch_t_ns`; every output stamped at or after it belongs to the
+new epoch, every earlier one to the old.
+
+* :meth:`Runner.reset` (the node's ``~/reset``) puts the initial state at the first step
+  boundary whose output has not been emitted yet, and counts steps from there (the time origin
+  moves there). Pending and held commands are dropped. A replay does not reproduce it.
+* Non-finite state, the one policy shared by the node and the replay: when the state of a
+  publish step is not finite (the integration diverged), nothing of it is emitted; the state
+  is replaced by the initial state at that same step, the held command is dropped (zero
+  wrench until the next command) and commands already scheduled for later steps stay. The
+  reset is counted (:attr:`Runner.nonfinite_resets`) and listed in :attr:`Runner.events`.
+  Because the check runs at publish steps, which the node and the replay both pass, a replay
+  of a live recording resets at the same step and stays equal to it.
 """
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
@@ -60,6 +75,26 @@ class Collected:
                                      'generalized_force', 'tip_deflection')))
 
 
+EVENTS_KEPT = 1000      # the last resets listed in Runner.events (all are counted)
+
+
+@dataclass(frozen=True)
+class ResetEvent:
+    """A reset: the new epoch's number, its start time (ns) and why (``'request'`` or
+    ``'nonfinite'``)."""
+
+    epoch: int
+    t_ns: int
+    reason: str
+
+
+def state_is_finite(state: State) -> bool:
+    """True when every number of the state (pose, velocity, modal coordinates) is finite."""
+    return bool(np.isfinite(state.p).all() and np.isfinite(state.q).all()
+                and np.isfinite(state.nu).all() and np.isfinite(state.eta).all()
+                and np.isfinite(state.eta_dot).all())
+
+
 @dataclass(frozen=True)
 class Applied:
     """A command as it took effect."""
@@ -86,12 +121,15 @@ class Runner:
         self._pending: deque[tuple[int, np.ndarray]] = deque()
         self.peak_tip = 0.0
         self._emitted = -1
+        self.epoch = 0
+        self.epoch_t_ns = self.t0_ns
+        self.nonfinite_resets = 0
+        self.events: deque[ResetEvent] = deque(maxlen=EVENTS_KEPT)
+        if not state_is_finite(self.state):
+            raise ValueError('the initial state is not finite: the basis or the parameters '
+                             'give a non-finite static equilibrium')
 
     # ----------------------------------------------------------------- time
-    @property
-    def step_index(self) -> int:
-        return self.state.step
-
     def t_of(self, k: int) -> int:
         return self.t0_ns + k * self.dt_ns
 
@@ -184,11 +222,20 @@ class Runner:
             first = -(-k // spp) * spp
             if first == k and k == self._emitted:
                 first += spp
-            self.state, rows = advance_record(st, self.state, w, stop - k, first - k, spp)
+            end, rows = advance_record(st, self.state, w, stop - k, first - k, spp)
+            bad = ~np.isfinite(rows).all(axis=1)
+            if bad.any():                   # the non-finite policy (module docstring)
+                j = int(np.argmax(bad))
+                rows = rows[:j]
+                k_bad = first + spp * j
             m = rows.shape[0]
             if m:
                 self._emitted = first + spp * (m - 1)
                 out.append((first, rows, np.asarray(w, dtype=float)))
+            if bad.any():
+                self._nonfinite_reset(k_bad)
+            else:
+                self.state = end
         return out
 
     def collect_outputs(self, stretches: list) -> Collected:
@@ -241,6 +288,8 @@ class Runner:
         k = self.state.step
         if k % self.spp != 0 or k == self._emitted:
             return False
+        if not state_is_finite(self.state):     # the non-finite policy (module docstring)
+            self._nonfinite_reset(k)
         self._emitted = k
         out = self.outputs()
         tip = float(np.max(np.abs(out.tip_deflection)))
@@ -249,12 +298,30 @@ class Runner:
         on_output(k, self.t_of(k), out)
         return True
 
-    def reset(self) -> None:
-        """Back to the initial state; the time origin moves to the current step boundary so
-        that time keeps increasing (step counting restarts at 0)."""
-        self.t0_ns = self.t_of(self.state.step)
+    def reset(self) -> int:
+        """Back to the initial state (a new epoch, see the module docstring). The new epoch
+        starts at the first step boundary whose output was not emitted yet, so that its first
+        output is stamped after every output of the old one; step counting restarts there.
+        Pending and held commands are dropped. Returns the epoch's start time (ns)."""
+        k = self.state.step
+        t_new = self.t_of(k) + (self.dt_ns if k == self._emitted else 0)
+        self.t0_ns = t_new
         self.state = self.stepper.initial_state()
         self._pending.clear()
         self.policy.reset()
         self.peak_tip = 0.0
         self._emitted = -1
+        self._new_epoch(t_new, 'request')
+        return t_new
+
+    def _nonfinite_reset(self, k: int) -> None:
+        """The initial state at step ``k``, the held command dropped, later commands kept."""
+        self.state = replace(self.stepper.initial_state(), step=int(k))
+        self.policy.reset()
+        self.nonfinite_resets += 1
+        self._new_epoch(self.t_of(k), 'nonfinite')
+
+    def _new_epoch(self, t_ns: int, reason: str) -> None:
+        self.epoch += 1
+        self.epoch_t_ns = int(t_ns)
+        self.events.append(ResetEvent(self.epoch, int(t_ns), reason))
