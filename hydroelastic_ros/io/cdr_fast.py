@@ -12,8 +12,9 @@ the end of that header, zero padding, string lengths counting the terminating NU
 * ``encode_many(...)`` fills N copies at once through a numpy structured view of an
   ``(N, L)`` uint8 array (row i is message i; ``bytes(row)`` is what ``encode`` gives).
 
-The bytes are identical to ``mcap_ros2``'s encoder applied to the dicts of
-:func:`.messages.output_messages` / :func:`.messages.wrench_message` (test/io/test_cdr_fast.py).
+The output messages are the entries of :data:`.messages.OUTPUTS`. The bytes are identical to
+``mcap_ros2``'s encoder applied to the dicts of :func:`.messages.output_messages` /
+:func:`.messages.wrench_message` (test/io/test_cdr_fast.py).
 
 IO layer: numpy and the standard library only (no ROS imports).
 """
@@ -23,6 +24,8 @@ import struct
 from typing import Mapping, Sequence
 
 import numpy as np
+
+from .messages import Frames, OUTPUTS
 
 __all__ = ['Layout', 'OutputEncoder', 'WrenchEncoder', 'output_encoder', 'encode_outputs',
            'encode_wrench', 'stamps']
@@ -126,7 +129,8 @@ def _sec_nsec(t_ns: int) -> tuple[int, int]:
     t = int(t_ns)
     sec, nsec = t // _NS, t % _NS
     if not _I32_MIN <= sec <= _I32_MAX:
-        raise ValueError(f'stamp {t} ns: seconds out of the int32 range of builtin_interfaces/Time')
+        raise ValueError(f'stamp {t} ns: seconds out of the int32 range of '
+                         'builtin_interfaces/Time')
     return sec, nsec
 
 
@@ -146,74 +150,53 @@ def _rows(a, n: int, width: int, name: str) -> np.ndarray:
     return a
 
 
-_ZERO36 = [0.0] * 36
+def _source(out, names: tuple[str, ...]) -> list:
+    vals: list = []
+    for n in names:
+        vals.extend(float(v) for v in getattr(out, n))
+    return vals
 
 
 class OutputEncoder:
-    """CDR of the four output messages of :func:`.messages.output_messages` for fixed mode
-    names and frames: ``odom`` (nav_msgs/Odometry), ``pose`` (geometry_msgs/PoseStamped),
-    ``modal_state`` (sensor_msgs/JointState), ``tip_deflection`` (geometry_msgs/Vector3Stamped).
+    """
+    CDR of every output topic of :data:`.messages.OUTPUTS` for fixed mode names and frames.
+
+    One template per topic, laid out by the topic's ``layout``; the stamp and the float64
+    fields named in its ``fields`` are the only variable parts.
     """
 
-    TOPICS = ('odom', 'pose', 'modal_state', 'tip_deflection')
-
     def __init__(self, mode_names: Sequence[str], *, world: str, body: str):
-        self.mode_names = tuple(str(n) for n in mode_names)
-        self.world, self.body = str(world), str(body)
-        k = self.k = len(self.mode_names)
-        lo = Layout()                       # nav_msgs/Odometry
-        lo.header(self.world)
-        lo.string(self.body)
-        lo.float64('pose', 7)               # position xyz, orientation xyzw
-        lo.const_float64(_ZERO36)
-        lo.float64('twist', 6)              # linear xyz, angular xyz
-        lo.const_float64(_ZERO36)
-        lp = Layout()                       # geometry_msgs/PoseStamped
-        lp.header(self.world)
-        lp.float64('pose', 7)
-        lj = Layout()                       # sensor_msgs/JointState
-        lj.header(self.body)
-        lj.string_sequence(self.mode_names)
-        lj.float64_sequence('position', k)
-        lj.float64_sequence('velocity', k)
-        lj.float64_sequence('effort', k)
-        lt = Layout()                       # geometry_msgs/Vector3Stamped
-        lt.header(self.body)
-        lt.float64('vector', 3)
-        self.odom, self.pose, self.joint, self.tip = (_Fixed(lo), _Fixed(lp), _Fixed(lj),
-                                                      _Fixed(lt))
-        self.sizes = {'odom': self.odom.size, 'pose': self.pose.size,
-                      'modal_state': self.joint.size, 'tip_deflection': self.tip.size}
+        self.frames = Frames(tuple(str(n) for n in mode_names), str(world), str(body))
+        self.mode_names = self.frames.mode_names
+        self.k = len(self.mode_names)
+        self.topics = tuple(o.name for o in OUTPUTS)
+        self._fixed: dict[str, _Fixed] = {}
+        self._fields: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {}
+        for o in OUTPUTS:
+            lo = Layout()
+            lo.header(self.frames.of(o.frame))
+            o.layout(lo, self.frames)
+            fx = self._fixed[o.name] = _Fixed(lo)
+            # a field of zero length (no modes) is not in the layout
+            self._fields[o.name] = tuple((f, src) for f, src in o.fields if f in fx.fields)
+        self.sizes = {name: fx.size for name, fx in self._fixed.items()}
 
-    # ----------------------------------------------------------------- one message each
     def encode(self, t_ns: int, out) -> dict[str, bytes]:
-        """{topic: CDR bytes} of one stepper output (an object with p, q, nu, eta, eta_dot,
-        generalized_force, tip_deflection), as output_messages + mcap_ros2 would encode."""
+        """{topic: CDR bytes} of one stepper output (an object with the attributes named in
+        the table: p, q, nu, eta, eta_dot, generalized_force, tip_deflection)."""
         sec, nsec = _sec_nsec(t_ns)
-        p, q, nu = out.p, out.q, out.nu
-        pose = (float(p[0]), float(p[1]), float(p[2]),
-                float(q[0]), float(q[1]), float(q[2]), float(q[3]))
-        k = self.k
-        eta = [float(v) for v in out.eta]
-        etad = [float(v) for v in out.eta_dot]
-        gen = [float(v) for v in out.generalized_force]
-        if not len(eta) == len(etad) == len(gen) == k:
-            raise ValueError(f'expected {k} modal values, got {len(eta)}, {len(etad)}, {len(gen)}')
-        tip = out.tip_deflection
-        jv = {'sec': sec, 'nanosec': nsec}
-        if k:
-            jv.update(position=eta, velocity=etad, effort=gen)
-        return {
-            'odom': self.odom.pack({'sec': sec, 'nanosec': nsec, 'pose': pose,
-                                    'twist': [float(v) for v in nu[:6]]}),
-            'pose': self.pose.pack({'sec': sec, 'nanosec': nsec, 'pose': pose}),
-            'modal_state': self.joint.pack(jv),
-            'tip_deflection': self.tip.pack({'sec': sec, 'nanosec': nsec,
-                                             'vector': (float(tip[0]), float(tip[1]),
-                                                        float(tip[2]))}),
-        }
+        res = {}
+        for name, fx in self._fixed.items():
+            vals: dict[str, object] = {'sec': sec, 'nanosec': nsec}
+            for field, src in self._fields[name]:
+                v = _source(out, src)
+                if len(v) != fx.fields[field][2]:
+                    raise ValueError(f'{name}.{field}: expected {fx.fields[field][2]} values '
+                                     f'from {"+".join(src)}, got {len(v)}')
+                vals[field] = v
+            res[name] = fx.pack(vals)
+        return res
 
-    # ----------------------------------------------------------------- batched
     def encode_many(self, t_ns, p, q, nu, eta, eta_dot, generalized_force,
                     tip_deflection) -> dict[str, np.ndarray]:
         """{topic: (N, L_topic) uint8} for N outputs given as arrays (t_ns (N,), p (N, 3),
@@ -222,33 +205,22 @@ class OutputEncoder:
         sec, nsec = stamps(t_ns)
         n = sec.shape[0]
         k = self.k
-        p, q, nu = _rows(p, n, 3, 'p'), _rows(q, n, 4, 'q'), _rows(nu, n, 6, 'nu')
-        eta, etad = _rows(eta, n, k, 'eta'), _rows(eta_dot, n, k, 'eta_dot')
-        gen = _rows(generalized_force, n, k, 'generalized_force')
-        tip = _rows(tip_deflection, n, 3, 'tip_deflection')
+        cols = {'p': _rows(p, n, 3, 'p'), 'q': _rows(q, n, 4, 'q'), 'nu': _rows(nu, n, 6, 'nu'),
+                'eta': _rows(eta, n, k, 'eta'), 'eta_dot': _rows(eta_dot, n, k, 'eta_dot'),
+                'generalized_force': _rows(generalized_force, n, k, 'generalized_force'),
+                'tip_deflection': _rows(tip_deflection, n, 3, 'tip_deflection')}
         res = {}
-        raw, s = self.odom.empty(n)
-        s['sec'], s['nanosec'] = sec, nsec
-        pose = s['pose']
-        pose[:, 0:3] = p
-        pose[:, 3:7] = q
-        s['twist'] = nu
-        res['odom'] = raw
-        raw, s = self.pose.empty(n)
-        s['sec'], s['nanosec'] = sec, nsec
-        pose = s['pose']
-        pose[:, 0:3] = p
-        pose[:, 3:7] = q
-        res['pose'] = raw
-        raw, s = self.joint.empty(n)
-        s['sec'], s['nanosec'] = sec, nsec
-        if k:
-            s['position'], s['velocity'], s['effort'] = eta, etad, gen
-        res['modal_state'] = raw
-        raw, s = self.tip.empty(n)
-        s['sec'], s['nanosec'] = sec, nsec
-        s['vector'] = tip
-        res['tip_deflection'] = raw
+        for name, fx in self._fixed.items():
+            raw, s = fx.empty(n)
+            s['sec'], s['nanosec'] = sec, nsec
+            for field, src in self._fields[name]:
+                dst = s[field]
+                j = 0
+                for c in src:
+                    w = cols[c].shape[1]
+                    dst[:, j:j + w] = cols[c]
+                    j += w
+            res[name] = raw
         return res
 
 

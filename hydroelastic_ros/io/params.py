@@ -19,7 +19,7 @@ from .yaml_load import read_text, safe_load
 from .errors import ParameterError
 
 NODE_NAME = 'hydroelastic_node'
-ROS_OWN = ('use_sim_time',)
+ROS_OWN = ('use_sim_time', 'start_type_description_service')   # parameters rclpy declares
 
 
 def _matches(key: str, node_name: str) -> bool:

@@ -39,7 +39,9 @@ from typing import Iterable, Iterator, Sequence
 
 import numpy as np
 
-OUTPUTS = ('odom', 'pose', 'modal_state', 'tip_deflection')
+from ..io.messages import OUTPUT_NAMES, OUTPUT_TYPES, stamp_ns
+
+OUTPUTS = OUTPUT_NAMES
 
 
 def random_domain_id() -> int:
@@ -62,12 +64,12 @@ class NodeHandle:
                  node_name: str, log_path: Path, topics: Sequence[str] = OUTPUTS):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
-        from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
-        from nav_msgs.msg import Odometry
+        from geometry_msgs.msg import WrenchStamped
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile
         from rosgraph_msgs.msg import Clock
-        from sensor_msgs.msg import JointState
+
+        from .node import message_class
 
         self.proc = proc
         self.domain_id = domain_id
@@ -84,13 +86,12 @@ class NodeHandle:
         ns = self.namespace
         self.received: dict[str, list] = {k: [] for k in OUTPUTS + ('diagnostics',)}
         self.recv_ns: dict[str, list] = {k: [] for k in self.received}
+        self.diag_stamp_ns: list[int] = []
+        self.epoch_start_ns: int | None = None     # of the last reset() (node clock)
         qos = QoSProfile(depth=1000)
-        types = {'odom': Odometry, 'pose': PoseStamped, 'modal_state': JointState,
-                 'tip_deflection': Vector3Stamped}
-        for name, typ in types.items():
-            if name not in topics:
-                continue
-            self.client.create_subscription(typ, f'{ns}/{name}', self._collector(name), qos)
+        for name in topics:
+            self.client.create_subscription(message_class(OUTPUT_TYPES[name]), f'{ns}/{name}',
+                                            self._collector(name), qos)
         self.client.create_subscription(DiagnosticArray, '/diagnostics',
                                         self._diag_collector(), qos)
         self.cmd_pub = self.client.create_publisher(WrenchStamped, f'{ns}/cmd_wrench', qos)
@@ -124,6 +125,7 @@ class NodeHandle:
                 with self._lock:
                     self.received['diagnostics'].append(mine[0])
                     self.recv_ns['diagnostics'].append(time.monotonic_ns())
+                    self.diag_stamp_ns.append(stamp_ns(msg))
         return cb
 
     def log(self) -> str:
@@ -132,6 +134,10 @@ class NodeHandle:
             return self.log_path.read_text(errors='replace')
         except OSError:
             return ''
+
+    def wait_for(self, pred, timeout: float = 10.0, what: str = 'a condition'):
+        """Poll ``pred()`` until it returns something true, and return that (TimeoutError)."""
+        return self._wait(pred, timeout, what)
 
     def _wait(self, pred, timeout: float, what: str):
         t_end = time.monotonic() + timeout
@@ -146,11 +152,6 @@ class NodeHandle:
         raise TimeoutError(f'timed out after {timeout} s waiting for {what}')
 
     # ---------------------------------------------------------------- outputs
-    @staticmethod
-    def _stamp_ns(msg) -> int:
-        st = msg.header.stamp
-        return int(st.sec) * 1_000_000_000 + int(st.nanosec)
-
     def count(self, topic: str = 'modal_state') -> int:
         with self._lock:
             return len(self.received[topic])
@@ -161,11 +162,24 @@ class NodeHandle:
         start = self.count(topic)
         self._wait(lambda: self.count(topic) >= start + n, timeout, f'{n} {topic} messages')
 
+    def messages_since(self, t_ns: int, topic: str = 'modal_state') -> list:
+        """The messages of ``topic`` stamped at or after ``t_ns`` (node clock)."""
+        with self._lock:
+            return [m for m in self.received[topic] if stamp_ns(m) >= t_ns]
+
+    def wait_for_stamp(self, t_ns: int, n: int = 1, *, topic: str = 'modal_state',
+                       timeout: float = 10.0) -> list:
+        """Wait until ``n`` messages of ``topic`` stamped at or after ``t_ns`` arrived, and
+        return those that did."""
+        return self._wait(lambda: (lambda m: m if len(m) >= n else None)(
+            self.messages_since(t_ns, topic)), timeout, f'{n} {topic} stamped >= {t_ns} ns')
+
     def clear(self) -> None:
         with self._lock:
             for k in self.received:
                 self.received[k].clear()
                 self.recv_ns[k].clear()
+            self.diag_stamp_ns.clear()
 
     def messages(self, topic: str) -> list:
         with self._lock:
@@ -188,15 +202,44 @@ class NodeHandle:
         return res
 
     def diagnostics(self, timeout: float = 3.0) -> dict:
-        """The next diagnostic status of this node as {'level': int, 'message': str, key: value}."""
+        """
+        Wait for the next diagnostic status of this node and return it.
+
+        As ``{'level': int, 'message': str, 'stamp_ns': int, key: value}``: the key-value
+        pairs as strings, ``stamp_ns`` the header stamp of its DiagnosticArray (node clock).
+        """
         n = self.count('diagnostics')
         self._wait(lambda: self.count('diagnostics') > n, timeout, 'diagnostics')
-        s = self.messages('diagnostics')[-1]
+        with self._lock:
+            s = self.received['diagnostics'][-1]
+            t = self.diag_stamp_ns[-1]
         d = {kv.key: kv.value for kv in s.values}
         d['level'] = int.from_bytes(s.level, 'little') if isinstance(s.level, bytes) \
             else int(s.level)
         d['message'] = s.message
+        d['stamp_ns'] = t
         return d
+
+    def diagnostics_until(self, pred, timeout: float = 10.0) -> dict:
+        """The first new diagnostic status (1 Hz) for which ``pred(status)`` holds."""
+        deadline = time.monotonic() + timeout
+        while True:
+            d = self.diagnostics(timeout=max(deadline - time.monotonic(), 0.0) + 2.0)
+            if pred(d):
+                return d
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'no diagnostics satisfying the condition within {timeout} s '
+                                   f'(last: {d.get("message")})')
+
+    def wait_processed(self, n_received: int, timeout: float = 10.0) -> dict:
+        """
+        Wait until the node has taken ``n_received`` commands in all (its diagnostics say so).
+
+        Returns that diagnostic status. Every output stamped later than its ``stamp_ns`` plus
+        one integration step reflects those commands.
+        """
+        return self.diagnostics_until(lambda d: int(d.get('commands_received', -1))
+                                      >= n_received, timeout)
 
     # ---------------------------------------------------------------- inputs
     def wrench_msg(self, wrench: Sequence[float], frame_id: str = 'base_link', stamp_ns=None):
@@ -272,7 +315,7 @@ class NodeHandle:
         # stamped t0), so that a slow start does not move its time origin
         def started():
             with self._lock:
-                return any(self._stamp_ns(m) == t0_ns for m in self.received['modal_state'])
+                return any(stamp_ns(m) == t0_ns for m in self.received['modal_state'])
         while not started():
             if time.monotonic() > deadline:
                 raise TimeoutError(f'the node did not start at the first /clock ({t0_ns} ns)')
@@ -320,10 +363,18 @@ class NodeHandle:
         return list(self._call(cli, req).results)
 
     def reset(self):
-        """Call ``~/reset``; returns the Trigger response."""
+        """
+        Call ``~/reset``; returns the Trigger response.
+
+        :attr:`epoch_start_ns` is then the start of the new epoch: every output stamped at or
+        after it comes from the initial state on (:meth:`wait_for_stamp` waits for those).
+        """
         from std_srvs.srv import Trigger
         cli = self._param_client(Trigger, 'reset')
-        return self._call(cli, Trigger.Request())
+        res = self._call(cli, Trigger.Request())
+        if res.success:
+            self.epoch_start_ns = int(res.message.rsplit('t = ', 1)[1].split()[0])
+        return res
 
     # ---------------------------------------------------------------- shutdown
     def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:

@@ -7,50 +7,55 @@ import time
 import numpy as np
 import pytest
 
+from hydroelastic_ros.io.messages import stamp_ns
 from hydroelastic_ros.ros.testing import running_node
 
 pytestmark = pytest.mark.ros
 
 FZ = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+STEP_NS = 1_000_000          # one integration step at the default 1 kHz
 
 
 @pytest.fixture(scope='module')
 def node(domain_id, tmp_path_factory, node_params):
     rec = tmp_path_factory.mktemp('live') / 'live.mcap'
-    with running_node(node_params(record_path=str(rec)), domain_id=domain_id) as n:
+    # a long command timeout: tests that wait for the 1 Hz diagnostics keep their command
+    with running_node(node_params(record_path=str(rec), command_timeout_s=5.0),
+                      domain_id=domain_id) as n:
         n.record_path = rec
         yield n
 
 
-def effort_after(node, wrench, frame_id='base_link', n=5, settle_s=0.3):
-    """Send a command and return the effort of a state published after it took effect:
-    wait until the effort changes (or ``settle_s`` passes, for a command that should not
-    change it, or repeats the held one), then ``n`` more states."""
-    node.wait_for_outputs(1, timeout=5.0)
+def effort_after(node, wrench, frame_id='base_link', n=5, changes=True):
+    """
+    Send a command and return the effort of a state published after it took effect.
+
+    A command expected to change the effort (``changes``) is waited for by that change; one
+    that should not (rejected, or equal in effect to the held one) by the node's count of
+    received commands, and then for an output stamped after that count was published.
+    """
+    d0 = node.diagnostics()
     before = np.array(node.messages('modal_state')[-1].effort)
-    node.clear()
     node.send(wrench, frame_id)
-    deadline = time.monotonic() + settle_s
-    while time.monotonic() < deadline:
-        msgs = node.messages('modal_state')
-        if msgs and not np.array_equal(np.array(msgs[-1].effort), before):
-            break
-        time.sleep(0.004)
-    node.clear()
-    node.wait_for_outputs(n, timeout=5.0)
-    return np.array(node.messages('modal_state')[-1].effort)
+    if changes:
+        node.wait_for(lambda: any(not np.array_equal(np.array(m.effort), before)
+                                  for m in node.messages('modal_state')[-n:]),
+                      5.0, 'the command to change the effort')
+        node.wait_for_outputs(n, timeout=5.0)
+        return np.array(node.messages('modal_state')[-1].effort)
+    d1 = node.wait_processed(int(d0['commands_received']) + 1)
+    return np.array(node.wait_for_stamp(d1['stamp_ns'] + STEP_NS + 1, n)[-1].effort)
 
 
 def diagnostics_until(node, pred, timeout=5.0):
     """The first diagnostics message (1 Hz) for which ``pred`` holds."""
-    deadline = time.monotonic() + timeout
-    d = node.diagnostics()
-    while not pred(d) and time.monotonic() < deadline:
-        d = node.diagnostics()
-    return d
+    return node.diagnostics_until(pred, timeout)
 
 
 def test_topic_names_and_types(node):
+    for topic in ('odom', 'pose', 'modal_state', 'tip_deflection'):
+        node.wait_for_outputs(1, topic=topic)
+    node.diagnostics()
     deadline = time.monotonic() + 10
     want = {'/odom': 'nav_msgs/msg/Odometry', '/pose': 'geometry_msgs/msg/PoseStamped',
             '/modal_state': 'sensor_msgs/msg/JointState',
@@ -75,10 +80,11 @@ def test_topic_names_and_types(node):
 
 def test_rates_within_5_percent_and_stamps_on_the_step_grid(node):
     node.clear()
-    time.sleep(2.5)
+    for topic in ('odom', 'pose', 'modal_state', 'tip_deflection'):
+        node.wait_for_outputs(625, topic=topic, timeout=10.0)     # 2.5 s at 250 Hz
     rates = {}
     for topic in ('odom', 'pose', 'modal_state', 'tip_deflection'):
-        recv = np.array(node.recv_ns[topic][:]) * 1e-9
+        recv = np.array(node.recv_ns[topic][:625]) * 1e-9
         rates[topic] = (len(recv) - 1) / (recv[-1] - recv[0])
     print('measured rates (Hz):', {k: round(v, 2) for k, v in rates.items()})
     for topic, r in rates.items():
@@ -108,7 +114,7 @@ def test_command_to_state_latency(node):
                 lat.append((node.recv_ns['modal_state'][hit[0]] - sent) * 1e-9)
                 break
             time.sleep(0.0005)
-        time.sleep(0.03)
+        node.wait_for_outputs(5)
     diag = node.diagnostics()
     lat = np.array(lat) * 1e3
     print(f'end-to-end latency p50 {np.percentile(lat, 50):.2f} ms, p99 '
@@ -139,13 +145,13 @@ def test_parameters_get_set_and_rejection_with_reason(node):
     ok = node.set_parameters({'command_timeout_s': 0.5})[0]
     assert ok.successful
     assert node.get_parameters(['command_timeout_s'])['command_timeout_s'] == 0.5
-    assert node.set_parameters({'command_timeout_s': 0.4})[0].successful
+    assert node.set_parameters({'command_timeout_s': 5.0})[0].successful
 
 
 def test_nonfinite_command_rejected_and_counted(node):
     d0 = node.diagnostics()
-    e_good = effort_after(node, [0, 0, 200.0, 0, 0, 0])
-    e_nan = effort_after(node, [0, 0, float('nan'), 0, 0, 0])
+    e_good = effort_after(node, [0, 0, 250.0, 0, 0, 0])
+    e_nan = effort_after(node, [0, 0, float('nan'), 0, 0, 0], changes=False)
     node.send([float('inf'), 0, 0, 0, 0, 0])
     want = int(d0['commands_rejected_nonfinite']) + 2
     d1 = diagnostics_until(node, lambda d: int(d['commands_rejected_nonfinite']) >= want)
@@ -157,7 +163,7 @@ def test_nonfinite_command_rejected_and_counted(node):
 def test_wrong_frame_rejected(node):
     d0 = node.diagnostics()
     e_good = effort_after(node, [0, 0, 300.0, 0, 0, 0])
-    e_bad = effort_after(node, [0, 0, 900.0, 0, 0, 0], frame_id='world')
+    e_bad = effort_after(node, [0, 0, 900.0, 0, 0, 0], frame_id='world', changes=False)
     d1 = diagnostics_until(node, lambda d: int(d['commands_rejected_frame'])
                            > int(d0['commands_rejected_frame']))
     np.testing.assert_array_equal(e_bad, e_good)
@@ -167,18 +173,24 @@ def test_wrong_frame_rejected(node):
 def test_beyond_limits_clamped_and_counted(node):
     d0 = node.diagnostics()
     e_lim = effort_after(node, [0, 0, 1000.0, 0, 0, 0])
-    e_big = effort_after(node, [0, 0, 5.0e6, 0, 0, 0])
+    e_big = effort_after(node, [0, 0, 5.0e6, 0, 0, 0], changes=False)
     d1 = diagnostics_until(node, lambda d: int(d['commands_clamped']) > int(d0['commands_clamped']))
     np.testing.assert_allclose(e_big, e_lim, rtol=1e-12)
     assert int(d1['commands_clamped']) == int(d0['commands_clamped']) + 1
 
 
 def test_command_timeout_falls_back_to_zero_and_warns(node):
+    assert node.set_parameters({'command_timeout_s': 0.4})[0].successful
     e = effort_after(node, [0, 0, 500.0, 0, 0, 0])
     assert np.max(np.abs(e)) > 0
-    time.sleep(0.6)                                     # > command_timeout_s 0.4
-    e_late = np.array(node.messages('modal_state')[-1].effort)
-    np.testing.assert_array_equal(e_late, 0.0)
+    msgs = node.messages('modal_state')
+    t_on = next(stamp_ns(m) for m in msgs if np.array_equal(np.array(m.effort), e))
+    late = node.wait_for(lambda: [m for m in node.messages('modal_state')
+                                  if stamp_ns(m) > t_on and not np.any(m.effort)],
+                         5.0, 'the effort to fall to zero')
+    # zero once the command is older than command_timeout_s (0.4 s), not before
+    assert stamp_ns(late[0]) - t_on >= 400_000_000 - 2 * STEP_NS
+    np.testing.assert_array_equal(np.array(late[-1].effort), 0.0)
     d = node.diagnostics()
     assert d['command_timed_out'] == 'true' and d['level'] == 1
     assert 'timed out' in d['message']
@@ -187,7 +199,7 @@ def test_command_timeout_falls_back_to_zero_and_warns(node):
     effort_after(node, [0, 0, 10.0, 0, 0, 0])           # a new command clears it
     d = node.diagnostics()
     assert d['command_timed_out'] == 'false'
-    assert node.set_parameters({'command_timeout_s': 0.4})[0].successful
+    assert node.set_parameters({'command_timeout_s': 5.0})[0].successful
 
 
 def test_outputs_are_finite(node):
@@ -197,20 +209,24 @@ def test_outputs_are_finite(node):
 
 
 def test_reset_service_restores_initial_state(node):
-    for _ in range(10):
-        node.send([1000.0, 0, 1000.0, 0, 200.0, 0])
-        time.sleep(0.03)
+    effort_after(node, [1000.0, 0, 1000.0, 0, 200.0, 0], n=50)
     p_before = node.outputs()['position'][-1]
     assert np.linalg.norm(p_before - [0, 0, -10.0]) > 1e-6
+    last_before = stamp_ns(node.messages('modal_state')[-1])
     res = node.reset()
     assert res.success, res.message
-    node.clear()
-    node.wait_for_outputs(1)
-    out = node.outputs()
-    np.testing.assert_allclose(out['position'][0], [0.0, 0.0, -10.0], atol=1e-9)
-    np.testing.assert_allclose(out['orientation'][0], [0, 0, 0, 1], atol=1e-12)
-    np.testing.assert_array_equal(out['eta'][0], 0.0)
-    assert int(node.diagnostics()['resets']) >= 1
+    t_epoch = node.epoch_start_ns
+    assert t_epoch > last_before            # after every output of the old epoch
+    first = node.wait_for_stamp(t_epoch, topic='odom')[0]
+    assert stamp_ns(first) == t_epoch       # the new epoch's first output is its start
+    state = node.wait_for_stamp(t_epoch, topic='modal_state')[0]
+    assert stamp_ns(state) == t_epoch
+    pos, ori = first.pose.pose.position, first.pose.pose.orientation
+    np.testing.assert_allclose([pos.x, pos.y, pos.z], [0.0, 0.0, -10.0], atol=1e-9)
+    np.testing.assert_allclose([ori.x, ori.y, ori.z, ori.w], [0, 0, 0, 1], atol=1e-12)
+    np.testing.assert_array_equal(np.array(state.position), 0.0)
+    d = node.diagnostics_until(lambda d: int(d['resets']) >= 1)
+    assert int(d['reset_epoch']) >= 1 and int(d['epoch_start_ns']) >= t_epoch
 
 
 def test_diagnostics_content(node):

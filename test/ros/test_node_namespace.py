@@ -13,9 +13,11 @@ pytestmark = pytest.mark.ros
 
 def test_two_namespaced_nodes_side_by_side(tmp_path, domain_id, node_params):
     rec = tmp_path / 'veh1.mcap'
-    with running_node(node_params(record_path=str(rec)), namespace='/veh1',
-                      domain_id=domain_id) as v1, \
-            running_node(node_params(), namespace='/veh2', domain_id=domain_id) as v2:
+    # a long command timeout: the checks below wait for the 1 Hz diagnostics
+    with running_node(node_params(record_path=str(rec), command_timeout_s=5.0),
+                      namespace='/veh1', domain_id=domain_id) as v1, \
+            running_node(node_params(command_timeout_s=5.0), namespace='/veh2',
+                         domain_id=domain_id) as v2:
         want_t = [f'{ns}/{t}' for ns in ('/veh1', '/veh2')
                   for t in ('odom', 'pose', 'modal_state', 'tip_deflection', 'cmd_wrench')]
         want_s = ['/veh1/hydroelastic_node/reset', '/veh2/hydroelastic_node/reset']
@@ -33,16 +35,18 @@ def test_two_namespaced_nodes_side_by_side(tmp_path, domain_id, node_params):
         v1.clear(), v2.clear()
         for _ in range(10):
             v1.send([0, 0, 500.0, 0, 0, 0])
-            time.sleep(0.02)
-        v2.wait_for_outputs(10)
+        d1 = v1.wait_processed(10)
+        v1.wait_for_stamp(d1['stamp_ns'] + 1_000_001)
+        d2 = v2.diagnostics_until(lambda d: d['stamp_ns'] > d1['stamp_ns'])
+        v2.wait_for_stamp(d2['stamp_ns'] + 1_000_001)
         e1 = v1.outputs()['generalized_force']
         e2 = v2.outputs()['generalized_force']
         assert np.abs(e1[-1]).max() > 0 and np.abs(e2).max() == 0
-        d1, d2 = v1.diagnostics(), v2.diagnostics()
         assert int(d1['commands_received']) == 10 and int(d2['commands_received']) == 0
         assert v1.get_parameters(['max_force_n'])['max_force_n'] == 1000.0
-        # SIGKILL: closed chunks survive; everything older than 1 s is readable
-        time.sleep(2.0)
+        # SIGKILL: closed chunks survive; everything older than 1 s is readable. Let 2 s of
+        # outputs be written (and flushed every 0.25 s) first
+        v1.wait_for_outputs(500, timeout=20.0)
         t_kill = time.time_ns()
         v1.proc.send_signal(signal.SIGKILL)
         v1.proc.wait(5)
@@ -70,13 +74,9 @@ def test_nonfinite_state_is_reset_and_reported_as_error(domain_id, node_params):
     with running_node(p, domain_id=domain_id, namespace='/blowup') as node:
         node.clear()
         node.send([1e9, 1e9, 1e9, 1e9, 1e9, 1e9])
-        deadline = time.monotonic() + 5
-        while time.monotonic() < deadline:
-            d = node.diagnostics()
-            if d['level'] == 2:
-                break
-        assert d['level'] == 2 and int(d['nonfinite_resets']) >= 1, d
-        node.wait_for_outputs(10)
+        d = node.diagnostics_until(lambda d: d['level'] == 2)
+        assert int(d['nonfinite_resets']) >= 1 and int(d['reset_epoch']) >= 1, d
+        node.wait_for_stamp(int(d['epoch_start_ns']), 10)
         out = node.outputs()
         for k in ('eta', 'eta_dot', 'generalized_force', 'tip', 'position', 'twist'):
             assert np.all(np.isfinite(out[k])), k

@@ -44,7 +44,7 @@ def assert_reproduces(live: dict, replayed: dict, min_common: int):
     b = np.array([replayed[t] for t in common])
     scale = np.maximum(np.abs(a).max(axis=0), 1e-300)
     rel = np.abs(a - b).max(axis=0) / scale
-    assert np.all(rel <= 1e-9), rel
+    assert np.all(rel == 0.0), rel          # bit for bit
     return len(common)
 
 
@@ -92,7 +92,6 @@ def test_sim_time_clock_at_10x_matches_offline_replay(tmp_path, domain_id):
                     out['t_ns'][-1] >= 5_000_000_000 + 3_000_000_000:
                 break
             time.sleep(0.1)
-        time.sleep(0.2)
         out = node.outputs()
         assert node.stop() == 0, node.log()[-2000:]
     assert wall < 1.0, f'/clock was not driven at 10x ({wall:.2f} s for 3.2 s)'
