@@ -1,4 +1,5 @@
-"""Benchmark of the axisymmetric ring-source BEM on the seed paper's body (plain script).
+"""
+Benchmark of the axisymmetric ring-source BEM on the seed paper's body (plain script).
 
 Body: flat tail disk at x = 0 (r 0 -> 0.25), cylinder r = 0.25 to x = 3.1, cone to a point at
 x = 3.3; rho = 1000.  Prints the solve time at 320 panels (assembly + both LU factorisations +

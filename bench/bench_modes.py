@@ -1,4 +1,5 @@
-"""Full modal pipeline for the shipped paper body, both cases, converged.
+"""
+Full modal pipeline for the shipped paper body, both cases, converged.
 
     python bench/bench_modes.py [--body config/paper_body.yaml] [--repeat 3]
 

@@ -1,4 +1,5 @@
-"""Benchmark of ``hydroelastic_node`` at 1 kHz integration / 250 Hz publishing.
+"""
+Benchmark of ``hydroelastic_node`` at 1 kHz integration / 250 Hz publishing.
 
     .venv/bin/python bench/bench_node.py [--duration 60] [--configs events:publish,...]
 
@@ -43,9 +44,11 @@ def cpu_s(pid: int) -> float:
 
 
 def floor_main(executor: str, rate_hz: float) -> int:
-    """An empty node with one timer: prints {late_pct, late_p99_ms} of its callbacks, late
+    """
+    An empty node with one timer: prints {late_pct, late_p99_ms} of its callbacks, late
     meaning more than one period after the timer's nominal schedule (the node's definition
-    of a deadline miss)."""
+    of a deadline miss).
+    """
     import json
 
     import rclpy
@@ -74,10 +77,12 @@ def floor_main(executor: str, rate_hz: float) -> int:
 
 
 def slot_misses(t: np.ndarray, period: float) -> dict:
-    """Deadline misses of callbacks at times ``t`` on the grid t[0] + n·period: a slot is
+    """
+    Deadline misses of callbacks at times ``t`` on the grid t[0] + n·period: a slot is
     missed when no callback runs within one period after it (the node's definition: an
     output published more than a period after its stamp). p99 of the delay from each slot to
-    the first callback at or after it."""
+    the first callback at or after it.
+    """
     if t.size < 10:
         return {'late_pct': float('nan'), 'late_p99_ms': float('nan')}
     slots = t[0] + period * np.arange(int((t[-1] - t[0]) / period) + 1)
@@ -90,8 +95,10 @@ def slot_misses(t: np.ndarray, period: float) -> dict:
 
 
 def sleep_floor(rate_hz: float, duration: float) -> dict:
-    """A plain Python loop sleeping to a fixed schedule: the scheduling jitter of this
-    machine, with no ROS at all."""
+    """
+    A plain Python loop sleeping to a fixed schedule: the scheduling jitter of this
+    machine, with no ROS at all.
+    """
     period = 1.0 / rate_hz
     late = []
     nxt = time.perf_counter()

@@ -1,4 +1,5 @@
-"""`make bench`: every benchmark, one after another, in one run (about 10 minutes).
+"""
+`make bench`: every benchmark, one after another, in one run (about 10 minutes).
 
 The node bench runs the shipped design (EventsExecutor, timer at the publish rate) for 60 s;
 ``python bench/bench_node.py --configs events:publish,events:step,single:publish`` compares

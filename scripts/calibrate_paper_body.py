@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Reconstruct the seed paper's example structure (§3, Tables 1–2, Figs. 5, 7, 8) by a
+"""
+Reconstruct the seed paper's example structure (§3, Tables 1–2, Figs. 5, 7, 8) by a
 systematic search, and write ``config/paper_body.yaml``.
 
     .venv/bin/python scripts/calibrate_paper_body.py [--quick] [--write] [--seed N]
@@ -140,7 +141,8 @@ def _element_mean(f, nodes):
 
 
 class Design:
-    """A decoded design vector: beam properties on a fixed node grid.
+    """
+    A decoded design vector: beam properties on a fixed node grid.
 
     t(x) and the distributed mass m(x) are piecewise linear through their stations (exactly
     what the YAML tabulates); the lumped masses sit on grid nodes; everything is scaled so
@@ -214,9 +216,11 @@ BOUNDS_STA = [(1.5, 20.0)] * 3 + [(0.0, 1.0)] * len(STA_CTRL)
 
 
 class StationDesign:
-    """'stations' reading: light shell (own mass only, distributed) + 34 lumped station
+    """
+    'stations' reading: light shell (own mass only, distributed) + 34 lumped station
     masses at x = 0, 0.1, ..., 3.3 m whose profile is piecewise linear through 8 control
-    values; station mass = lump + tributary shell (±0.05 m), capped at 54.7 kg."""
+    values; station mass = lump + tributary shell (±0.05 m), capped at 54.7 kg.
+    """
 
     def __init__(self, z, ev: 'Evaluator'):
         z = np.asarray(z, dtype=float)

@@ -1,4 +1,5 @@
-"""`make demo`: the main job on the shipped default.
+"""
+`make demo`: the main job on the shipped default.
 
 1. The paper body's wet modal bases (Case A, Case B with both free-surface conditions),
    with our Tables 1 and 2 printed beside the paper's.

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Generate ``hydroelastic_ros/io/msgdefs.py`` from an installed ROS 2 share directory.
+"""
+Generate ``hydroelastic_ros/io/msgdefs.py`` from an installed ROS 2 share directory.
 
 For each message type the package records, the generated module holds
 
@@ -60,8 +61,10 @@ def _split_name(name: str) -> tuple[str, str, str]:
 
 
 def find_share_dirs(packages, extra=()) -> list[Path]:
-    """Candidate ``share`` directories: ``extra`` first, then AMENT_PREFIX_PATH, then the
-    prefixes of the installed python message packages."""
+    """
+    Candidate ``share`` directories: ``extra`` first, then AMENT_PREFIX_PATH, then the
+    prefixes of the installed python message packages.
+    """
     dirs: list[Path] = [Path(d) for d in extra]
     for prefix in filter(None, os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)):
         dirs.append(Path(prefix) / 'share')

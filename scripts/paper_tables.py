@@ -1,4 +1,5 @@
-"""Compute the paper body's bases (Case A, Case B with both free-surface conditions) and
+"""
+Compute the paper body's bases (Case A, Case B with both free-surface conditions) and
 print our Tables 1 and 2 beside the paper's.
 
     python scripts/paper_tables.py [--body config/paper_body.yaml] [--out out/paper]

@@ -1,4 +1,5 @@
-"""The seed paper's reference case (issue: Tables 1 and 2, Fig. 8) on config/paper_body.yaml.
+"""
+The seed paper's reference case (issue: Tables 1 and 2, Fig. 8) on config/paper_body.yaml.
 
 Each target of the paper is pinned with its tolerance. Targets that our reconstruction does
 not reach are marked ``xfail(strict=True)`` with the measured reason (see
