@@ -14,11 +14,10 @@ from __future__ import annotations
 import argparse
 import time
 
-import numpy as np
-
-from hydroelastic_ros.core.bem import AxisymmetricBEM, _rigid_from_bem, richardson
+from hydroelastic_ros.core.bem import _rigid_from_bem, AxisymmetricBEM, richardson
 from hydroelastic_ros.core.dofs import RIGID_DOFS
 from hydroelastic_ros.core.geometry import Meridian
+import numpy as np
 
 RHO = 1000.0
 PAPER = [[0.0, 0.0], [0.0, 0.25], [3.1, 0.25], [3.3, 0.0]]
@@ -93,12 +92,15 @@ def main(argv=None):
     solve(m, 320, xb)                                           # warm-up
     A, t_med, ts = timed(m, 320, xb, args.runs)
     print(f'BEM solve at 320 panels (assembly + 2 LU + rigid RHS): median {t_med * 1e3:.1f} ms '
-          f'over {args.runs} runs (min {min(ts) * 1e3:.1f}, max {max(ts) * 1e3:.1f}); goal <= 300 ms')
-    print_matrix(A, '6x6 rigid added mass about the centre of volume, 320 panels [kg, kg m, kg m^2]:')
+          f'over {args.runs} runs (min {min(ts) * 1e3:.1f}, max {max(ts) * 1e3:.1f}); '
+          f'goal <= 300 ms')
+    print_matrix(A, '6x6 rigid added mass about the centre of volume, 320 panels '
+                 '[kg, kg m, kg m^2]:')
     print(f'C_a sway = A22/(rho V) = {A[1, 1] / (RHO * V):.5f}   '
           f'C_a surge = A11/(rho V) = {A[0, 0] / (RHO * V):.5f}')
 
-    print('\nconvergence (normalised by rho V; yaw by rho V L^2 / 12) with Richardson 2A_N - A_N/2:')
+    print('\nconvergence (normalised by rho V; yaw by rho V L^2 / 12) with Richardson '
+          '2A_N - A_N/2:')
     print(f'{"N":>6s} {"surge":>10s} {"sway":>10s} {"yaw":>10s} {"sway-yaw":>10s} '
           f'{"asym":>8s} | {"R surge":>10s} {"R sway":>10s} {"R yaw":>10s} {"ms":>7s}')
     L = m.length

@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import argparse
 import os
+from pathlib import Path
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 ROOT = Path(__file__).resolve().parent.parent
@@ -54,15 +54,17 @@ def main() -> int:
         best = min(times)
         total += best
         conv = res.added_mass_convergence
+        verdict = 'converged' if conv <= 2e-3 else 'NOT converged'
         print(f'  case {name:<16} {best:6.3f} s (min of {args.repeat}); added mass within '
-              f'{100 * conv:.3f} % of Richardson  -> {"converged" if conv <= 2e-3 else "NOT converged"}')
+              f'{100 * conv:.3f} % of Richardson  -> {verdict}')
     print(f'  both cases in-process: {total:.3f} s   (goal <= 2 s)')
     t = time.perf_counter()
     for frac, fs in CASES.values():
         subprocess.run([sys.executable, '-m', 'hydroelastic_ros.cli.modes', args.body, '-o',
                         str(tmp), '--force', '-q', '--wetted-fraction', str(frac),
                         '--free-surface', fs], check=True)
-    print(f'  both cases as two fresh hydroelastic_modes processes: {time.perf_counter() - t:.3f} s')
+    print(f'  both cases as two fresh hydroelastic_modes processes: '
+          f'{time.perf_counter() - t:.3f} s')
     tmp.unlink(missing_ok=True)
     return 0
 

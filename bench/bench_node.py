@@ -25,11 +25,11 @@ from __future__ import annotations
 
 import argparse
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -45,9 +45,10 @@ def cpu_s(pid: int) -> float:
 
 def floor_main(executor: str, rate_hz: float) -> int:
     """
-    An empty node with one timer: prints {late_pct, late_p99_ms} of its callbacks, late
-    meaning more than one period after the timer's nominal schedule (the node's definition
-    of a deadline miss).
+    Run an empty node with one timer and print the lateness of its callbacks.
+
+    Prints {late_pct, late_p99_ms}, late meaning more than one period after the timer's
+    nominal schedule (the node's definition of a deadline miss).
     """
     import json
 
@@ -78,10 +79,11 @@ def floor_main(executor: str, rate_hz: float) -> int:
 
 def slot_misses(t: np.ndarray, period: float) -> dict:
     """
-    Deadline misses of callbacks at times ``t`` on the grid t[0] + n·period: a slot is
-    missed when no callback runs within one period after it (the node's definition: an
-    output published more than a period after its stamp). p99 of the delay from each slot to
-    the first callback at or after it.
+    Count the deadline misses of callbacks at times ``t`` on the grid t[0] + n·period.
+
+    A slot is missed when no callback runs within one period after it (the node's
+    definition: an output published more than a period after its stamp). Also the p99 of
+    the delay from each slot to the first callback at or after it.
     """
     if t.size < 10:
         return {'late_pct': float('nan'), 'late_p99_ms': float('nan')}
@@ -96,8 +98,9 @@ def slot_misses(t: np.ndarray, period: float) -> dict:
 
 def sleep_floor(rate_hz: float, duration: float) -> dict:
     """
-    A plain Python loop sleeping to a fixed schedule: the scheduling jitter of this
-    machine, with no ROS at all.
+    Measure the scheduling jitter of this machine, with no ROS at all.
+
+    A plain Python loop sleeps to a fixed schedule.
     """
     period = 1.0 / rate_hz
     late = []

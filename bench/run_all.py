@@ -7,9 +7,9 @@ the alternatives.
 """
 from __future__ import annotations
 
+from pathlib import Path
 import subprocess
 import sys
-from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 BENCHES = [('bench_bem.py', []), ('bench_modes.py', []), ('bench_replay.py', []),

@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
 """
-Reconstruct the seed paper's example structure (§3, Tables 1–2, Figs. 5, 7, 8) by a
-systematic search, and write ``config/paper_body.yaml``.
+Reconstruct the seed paper's example structure by a systematic search.
+
+The targets are the paper's §3, Tables 1–2 and Figs. 5, 7, 8; the result is written to
+``config/paper_body.yaml``.
 
     .venv/bin/python scripts/calibrate_paper_body.py [--quick] [--write] [--seed N]
 
@@ -36,18 +38,14 @@ from __future__ import annotations
 
 import argparse
 import os
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 
 # one BLAS thread: the matrices are small (134 × 134), and threaded BLAS on a shared 2-core
 # machine makes each eigensolve ~40× slower
 for _v in ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS'):
     os.environ.setdefault(_v, '1')
-
-import numpy as np  # noqa: E402
-import scipy.linalg as sla
-from scipy.optimize import differential_evolution, minimize
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -56,6 +54,9 @@ from hydroelastic_ros.core.added_mass import FluidProblem, plane_dofs  # noqa: E
 from hydroelastic_ros.core.beam import _GAUSS_W, _GAUSS_XI, _bending_shapes, interpolate  # noqa
 from hydroelastic_ros.core.sections import tube_properties  # noqa: E402
 from hydroelastic_ros.io.body import parse_body  # noqa: E402
+import numpy as np  # noqa: E402
+import scipy.linalg as sla  # noqa: E402
+from scipy.optimize import differential_evolution, minimize  # noqa: E402
 
 # ------------------------------------------------------------------ fixed data of the paper
 L = 3.3
@@ -153,7 +154,6 @@ class Design:
         z = np.asarray(z, dtype=float)
         self.z = z
         x = ev.nodes
-        h = np.diff(x)
         ne = len(EQ_STATIONS)
         self.t_nodes = z[0:3] * 1e-3
         wline = z[3:3 + ne]
@@ -217,9 +217,11 @@ BOUNDS_STA = [(1.5, 20.0)] * 3 + [(0.0, 1.0)] * len(STA_CTRL)
 
 class StationDesign:
     """
-    'stations' reading: light shell (own mass only, distributed) + 34 lumped station
-    masses at x = 0, 0.1, ..., 3.3 m whose profile is piecewise linear through 8 control
-    values; station mass = lump + tributary shell (±0.05 m), capped at 54.7 kg.
+    The 'stations' reading of the paper's structure.
+
+    A light shell (own mass only, distributed) + 34 lumped station masses at x = 0, 0.1,
+    ..., 3.3 m whose profile is piecewise linear through 8 control values; station mass =
+    lump + tributary shell (±0.05 m), capped at 54.7 kg.
     """
 
     def __init__(self, z, ev: 'Evaluator'):
@@ -502,9 +504,10 @@ def main(argv=None):
                          '(about 15 CPU-minutes per model)')
     ap.add_argument('--popsize', type=int, default=10)
     ap.add_argument('--interpretation', choices=('strips', 'stations'), default=None,
-                    help='station-mass reading (default: the stored result\'s)')
+                    help="station-mass reading (default: the stored result's)")
     ap.add_argument('--kappa', type=float, default=None,
-                    help='shear coefficient (default: the stored result\'s; Cowper = "none")')
+                    help='shear coefficient (default: the stored '
+                    'result\'s; Cowper = "none")')
     ap.add_argument('--first-pass-objective', action='store_true',
                     help='plain weighted least squares of the first pass (no hinge)')
     args = ap.parse_args(argv)
@@ -512,8 +515,8 @@ def main(argv=None):
     INTERP['mode'] = args.interpretation or STORED['interpretation']
     global KAPPA
     KAPPA = args.kappa if args.kappa is not None else STORED['kappa']
-    if args.interpretation and args.interpretation != STORED['interpretation'] and not args.search \
-            and args.start == ','.join(str(v) for v in Z_FINAL):
+    if args.interpretation and args.interpretation != STORED['interpretation'] \
+            and not args.search and args.start == ','.join(str(v) for v in Z_FINAL):
         ap.error('--interpretation differs from the stored result: give --start or --search')
     BOUNDS = _bounds()
     WEIGHTS['A_plateau_bend1'] = WEIGHTS['A_plateau_bend2'] = args.plateau_weight
@@ -560,7 +563,8 @@ def report_design(model, z):
     for k, (t, tol, kind) in TARGETS.items():
         v = a[k]
         ok = abs(v / t - 1) <= tol if kind == 'rel' else abs(v - t) <= tol
-        lines.append(f'  {k:<17} {v:8.3f}  paper {t:7.3f} ± {tol if kind == "abs" else f"{tol:.0%}"}'
+        tol_txt = tol if kind == 'abs' else f'{tol:.0%}'
+        lines.append(f'  {k:<17} {v:8.3f}  paper {t:7.3f} ± {tol_txt}'
                      f'  {"pass" if ok else "FAIL"}')
     P = out['B_phi_zero']
     lines.append('  B phi_zero ratios: ' + ', '.join(
@@ -572,10 +576,9 @@ def report_design(model, z):
     return '\n'.join(lines)
 
 
-
 def structure_yaml(model: str, z, *, elements: int = 66, panels: int = 320,
                    comments: bool = True) -> str:
-    """The body YAML of a design (geometry fixed, structure from the design)."""
+    """Return the body YAML of a design (geometry fixed, structure from the design)."""
     ev = _EV.setdefault(model, Evaluator(model))
     d = make_design(z, ev)
     t_tab = ', '.join(f'[{x:.4g}, {t:.6f}]' for x, t in zip(T_STATIONS, d.t_nodes))
@@ -584,59 +587,76 @@ def structure_yaml(model: str, z, *, elements: int = 66, panels: int = 320,
     lump_txt = '\n'.join(f'    - {{x_m: {x:.2f}, mass_kg: {m:.4f}}}' for x, m in lumps)
     c = (lambda txt: txt) if comments else (lambda txt: '')
     sta = d.interpretation == 'stations'
-    head = c(f"""# The seed paper's example body (§3), reconstructed by scripts/calibrate_paper_body.py
-# (second pass); see doc/paper_body.md for the reasoning and the achieved numbers.
-# Given by the paper: R = 0.25 m, L = 3.3 m, 0.2 m cone nose, flat tail, rho = 1000 kg/m3,
-# E = 9.8e9 Pa (the paper's "EI = 9.8e9 N/m2" read as Young's modulus), nu = 0.3,
-# total structural mass 612.5 kg (Table 2), station masses <= 54.7 kg (Fig. 5), mostly aft.
-# Reconstructed (not in the paper): wall thickness t(x), the mass distribution, beam model.
-# Station-mass reading used here: {'FE stations -- a light shell plus ' + str(len(lumps)) + ' lumped station masses at x = 0, 0.1, ..., 3.3 m (every 2nd beam node); station = lump + shell of its +-0.05 m, <= 54.7 kg' if sta else '0.1 m strips of the distributed mass (33 strips), <= 54.7 kg each'}.
-""")
-    text = head + GEOMETRY_YAML
-    text += "structure:\n"
-    text += c(f"""  # {model}: a thin shell with L/D = 6.6 has strong shear deformation and rotary
-  # inertia in its higher bending modes; that is what compresses the paper's dry
-  # f2/f1 = 2.18 and f3/f1 = 3.21 (Euler-Bernoulli free-free: 2.76 and 5.40).
-""")
-    text += f"  model: {model}\n  youngs_modulus_pa: 9.8e9\n  poisson_ratio: 0.3\n"
-    if KAPPA is not None:
-        text += c("  # shear coefficient set explicitly (see doc/paper_body.md)\n")
-        text += f"  shear_coefficient: {KAPPA:g}\n"
-    text += c(f"""  # shell wall, linear between tail, mid-body and nose stations (x from the tail, m);
-  # {'Cowper thin-ring shear coefficient (package default). ' if KAPPA is None else ''}Shell own mass at 1600 kg/m3
-  # (chopped-glass GRP, consistent with E ~ 10 GPa): {d.m_shell:.1f} kg of the total.
-""")
-    text += f"  wall_thickness_m: [{t_tab}]\n"
     if sta:
-        text += c("""  # distributed mass = the shell's own mass only (tabulated, linear between points; it
-  # carries its rotary inertia on the wall radius, which is exact for a shell).
-""")
+        reading = ('FE stations -- a light shell plus ' + str(len(lumps)) + ' lumped station '
+                   'masses at x = 0, 0.1, ..., 3.3 m (every 2nd beam node); station = lump + '
+                   'shell of its +-0.05 m, <= 54.7 kg')
     else:
-        text += c("""  # distributed mass (shell + frames + distributed equipment), kg/m, linear between
-  # stations; it carries its rotary inertia on the wall radius (package convention).
-""")
-    text += f"  mass_per_length_kg_m: [{m_tab}]\n"
+        reading = '0.1 m strips of the distributed mass (33 strips), <= 54.7 kg each'
+    head = c("# The seed paper's example body (§3), reconstructed by "
+             'scripts/calibrate_paper_body.py\n'
+             '# (second pass); see doc/paper_body.md for the reasoning and the achieved '
+             'numbers.\n'
+             '# Given by the paper: R = 0.25 m, L = 3.3 m, 0.2 m cone nose, flat tail, '
+             'rho = 1000 kg/m3,\n'
+             '# E = 9.8e9 Pa (the paper\'s "EI = 9.8e9 N/m2" read as Young\'s modulus), '
+             'nu = 0.3,\n'
+             '# total structural mass 612.5 kg (Table 2), station masses <= 54.7 kg (Fig. 5), '
+             'mostly aft.\n'
+             '# Reconstructed (not in the paper): wall thickness t(x), the mass distribution, '
+             'beam model.\n'
+             f'# Station-mass reading used here: {reading}.\n')
+    text = head + GEOMETRY_YAML
+    text += 'structure:\n'
+    text += c(f'  # {model}: a thin shell with L/D = 6.6 has strong shear deformation and rotary\n'
+              "  # inertia in its higher bending modes; that is what compresses the paper's dry\n"
+              '  # f2/f1 = 2.18 and f3/f1 = 3.21 (Euler-Bernoulli free-free: 2.76 and 5.40).\n')
+    text += f'  model: {model}\n  youngs_modulus_pa: 9.8e9\n  poisson_ratio: 0.3\n'
+    if KAPPA is not None:
+        text += c('  # shear coefficient set explicitly (see doc/paper_body.md)\n')
+        text += f'  shear_coefficient: {KAPPA:g}\n'
+    cowper = 'Cowper thin-ring shear coefficient (package default). ' if KAPPA is None else ''
+    text += c('  # shell wall, linear between tail, mid-body and nose stations (x from the '
+              'tail, m);\n'
+              f'  # {cowper}Shell own mass at 1600 kg/m3\n'
+              '  # (chopped-glass GRP, consistent with E ~ 10 GPa): '
+              f'{d.m_shell:.1f} kg of the total.\n')
+    text += f'  wall_thickness_m: [{t_tab}]\n'
+    if sta:
+        text += c("  # distributed mass = the shell's own mass only (tabulated, linear between "
+                  'points; it\n'
+                  '  # carries its rotary inertia on the wall radius, which is exact for a '
+                  'shell).\n')
+    else:
+        text += c('  # distributed mass (shell + frames + distributed equipment), kg/m, linear '
+                  'between\n'
+                  '  # stations; it carries its rotary inertia on the wall radius (package '
+                  'convention).\n')
+    text += f'  mass_per_length_kg_m: [{m_tab}]\n'
     if lump_txt:
         if sta:
-            text += c("""  # station masses (frames + equipment) as point masses on beam nodes (no own rotary
-  # inertia); each plus the shell of its +-0.05 m is <= 54.7 kg.
-""")
+            text += c('  # station masses (frames + equipment) as point masses on beam nodes (no '
+                      'own rotary\n'
+                      '  # inertia); each plus the shell of its +-0.05 m is <= 54.7 kg.\n')
         else:
-            text += c("""  # equipment units as point masses (no own rotary inertia), each under the 54.7 kg
-  # station cap together with the distributed mass of its 0.1 m strip.
-""")
+            text += c('  # equipment units as point masses (no own rotary inertia), each under '
+                      'the 54.7 kg\n'
+                      '  # station cap together with the distributed mass of its 0.1 m strip.\n')
         text += '  lumped_masses:\n' + lump_txt + '\n'
-    text += c(f"""# total {d.total:.2f} kg; heaviest station {d.station_mass.max():.2f} kg at
-# x = {d.station_x[np.argmax(d.station_mass)]:.2f} m; back half (x < 1.65 m) carries {100 * d.back_fraction:.1f} % of the mass;
-# densest 0.1 m section {d.station_density.max():.0f} kg/m3 (limit {RHO_EQ_MAX:.0f}).
-# Case A = this file; Case B = --wetted-fraction 0.5 --free-surface none (the paper's
-# assumption; phi_zero is reported too).
-""")
-    text += "immersion: {wetted_fraction: 1.0, free_surface: none}\n"
-    text += c("""# converged: see doc/paper_body.md (elements 66 -> 132 and panels 320 -> 640 change the
-# frequencies by < 0.1 % and the added mass by < 0.2 %).
-""")
-    text += f"mesh: {{elements: {elements}, panels: {panels}}}\n"
+    x_heavy = d.station_x[np.argmax(d.station_mass)]
+    text += c(f'# total {d.total:.2f} kg; heaviest station {d.station_mass.max():.2f} kg at\n'
+              f'# x = {x_heavy:.2f} m; back half (x < 1.65 m) carries '
+              f'{100 * d.back_fraction:.1f} % of the mass;\n'
+              f'# densest 0.1 m section {d.station_density.max():.0f} kg/m3 '
+              f'(limit {RHO_EQ_MAX:.0f}).\n'
+              '# Case A = this file; Case B = --wetted-fraction 0.5 --free-surface none (the '
+              "paper's\n"
+              '# assumption; phi_zero is reported too).\n')
+    text += 'immersion: {wetted_fraction: 1.0, free_surface: none}\n'
+    text += c('# converged: see doc/paper_body.md (elements 66 -> 132 and panels 320 -> 640 '
+              'change the\n'
+              '# frequencies by < 0.1 % and the added mass by < 0.2 %).\n')
+    text += f'mesh: {{elements: {elements}, panels: {panels}}}\n'
     return text
 
 
@@ -653,6 +673,7 @@ def verify(model: str, z, *, elements: int = 66, panels: int = 320):
         res = solve_modes(beam_model(b), fluid_problem(b), n_panels=panels)
         out[case] = (res, time.perf_counter() - t0)
     return body, out
+
 
 if __name__ == '__main__':
     main()

@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import argparse
 import os
+from pathlib import Path
 import random
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -105,7 +105,8 @@ def summarise(rec: Path, out: Path, basis_path: Path) -> None:
         peaks = chosen[:3]
         wet = sorted(float(f) for f, k in zip(basis.wet_freq_hz, basis.wet_kind) if k == kind)
         found = ', '.join(f'{freq[i]:.1f}' for i in sorted(peaks))
-        print(f'dominant frequencies (> 5 Hz) of the tip {"wv"[comp == 1]}: {found} Hz; basis {kind} '
+        print(f'dominant frequencies (> 5 Hz) of the tip {"wv"[comp == 1]}: {found} Hz; '
+              f'basis {kind} '
               f'wet modes: {", ".join(f"{f:.1f}" for f in wet[:3])} Hz '
               f'(resolution {1 / (sig.size * dt):.2f} Hz, Nyquist {0.5 / dt:.0f} Hz)')
     # replay the recording: same stepper, no DDS

@@ -1,6 +1,7 @@
 """
-Compute the paper body's bases (Case A, Case B with both free-surface conditions) and
-print our Tables 1 and 2 beside the paper's.
+Compute the paper body's bases and print our Tables 1 and 2 beside the paper's.
+
+The bases are Case A and Case B with both free-surface conditions.
 
     python scripts/paper_tables.py [--body config/paper_body.yaml] [--out out/paper]
                                    [--ship]    # also refresh the shipped bases
@@ -11,9 +12,9 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -59,9 +60,10 @@ def main(argv=None) -> int:
     reps = compute(Path(args.body), Path(args.out), ship=args.ship)
     alt = 'B_phi_zero' if CASE_B_SURFACE == 'none' else 'B_none'
     print(side_by_side(reps['A'], reps[f'B_{CASE_B_SURFACE}'], reps[alt]))
-    print(f"\nwall time: Case A {reps['A']['_wall_s']:.2f} s, Case B (none) "
-          f"{reps['B_none']['_wall_s']:.2f} s, Case B (phi_zero) {reps['B_phi_zero']['_wall_s']:.2f} s"
-          f" (with plots); outputs in {args.out}")
+    wall = {case: reps[case]['_wall_s'] for case in ('A', 'B_none', 'B_phi_zero')}
+    print(f"\nwall time: Case A {wall['A']:.2f} s, Case B (none) "
+          f"{wall['B_none']:.2f} s, Case B (phi_zero) {wall['B_phi_zero']:.2f} s"
+          f' (with plots); outputs in {args.out}')
     return 0
 
 

@@ -10,13 +10,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import pytest
-
-from hydroelastic_ros.cli.paper import FIG8_PLATEAU, TABLE1, TABLE2, plateau
+from hydroelastic_ros.cli.paper import FIG8_PLATEAU, plateau, TABLE1, TABLE2
 from hydroelastic_ros.core.wet_modes import solve_modes
 from hydroelastic_ros.io.body import load_body
 from hydroelastic_ros.io.build import beam_model, fluid_problem
 from hydroelastic_ros.io.report import build_report
+import pytest
 
 BODY = Path(__file__).resolve().parent.parent / 'config' / 'paper_body.yaml'
 
@@ -25,8 +24,8 @@ NOT_MET = {
     ('ratio', 'A', 'axial_1'): 'flat tail disk carries real axial added mass in potential flow',
     ('ratio', 'B', 'bend_z_1'): 'needs the wet back half near a node; limited by station masses',
     ('ratio', 'B', 'bend_z_3'): 'needs the wet back half near a node; limited by station masses',
-    ('plateau', 'A', 'bend_z_1'): 'potential flow: K1(kR)/(kR|K1\'(kR)|) = 0.85 at kR = 0.36',
-    ('plateau', 'A', 'bend_z_2'): 'potential flow: K1(kR)/(kR|K1\'(kR)|) = 0.74 at kR = 0.6',
+    ('plateau', 'A', 'bend_z_1'): "potential flow: K1(kR)/(kR|K1'(kR)|) = 0.85 at kR = 0.36",
+    ('plateau', 'A', 'bend_z_2'): "potential flow: K1(kR)/(kR|K1'(kR)|) = 0.74 at kR = 0.6",
 }
 
 
