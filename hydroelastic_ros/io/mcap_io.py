@@ -1,14 +1,22 @@
-"""rosbag2-compatible MCAP recordings: a crash-safe writer and a tolerant reader.
+"""
+rosbag2-compatible MCAP recordings: the crash-safe writer (own framing, library-identical).
 
 Files written here look like what rosbag2's MCAP storage plugin (ROS 2 Jazzy) writes:
 
 * header profile ``ros2``;
 * one Schema per type, name ``pkg/msg/Type``, encoding ``ros2msg``, data the full definition
   text (root ``.msg`` plus every dependency, see :mod:`hydroelastic_ros.io.msgdefs`);
-* one Channel per topic, message encoding ``cdr``, metadata ``offered_qos_profiles`` (the YAML
-  list rosbag2 Jazzy writes, metadata version 9) and ``topic_type_hash`` (RIHS01);
+* one Channel per topic, message encoding ``cdr``, metadata ``offered_qos_profiles`` and
+  ``topic_type_hash`` (RIHS01), see :mod:`hydroelastic_ros.io.rosbag2`;
 * a Metadata record ``rosbag2`` with ``serialized_metadata`` (the bag metadata YAML) at finish;
 * uncompressed chunks with CRCs, message indexes, and a summary section.
+
+Why own framing: the records are packed here, byte for byte what ``mcap.writer.Writer``
+writes for the same calls (test/io/test_mcap_io.py checks it), because the replay writes its
+outputs a window of rows at a time with numpy, and that makes the whole ``hydroelastic_replay``
+call of a 120 s input 2.2x faster than handing each message to ``Writer.add_message``
+(bench/bench_replay.py, ``--only-compare``). Reading is the library's
+(:mod:`hydroelastic_ros.io.mcap_reader`).
 
 Crash safety: messages go into a chunk that is closed when it holds more than ``chunk_size``
 bytes or when its first message is older than ``max_chunk_age_s`` of wall time (checked on
@@ -16,184 +24,53 @@ every write and by :meth:`McapWriter.flush`, which a node calls from a timer); a
 flushed to the operating system, so a SIGKILL loses at most the open chunk.  The reader recovers
 every message in the complete chunks of a file that was never finished.
 
-No rclpy or ROS message package is imported here; CDR is encoded and decoded by
-``mcap_ros2`` from the shipped definitions.
+No rclpy or ROS message package is imported here; plain-data messages are CDR-encoded by
+:mod:`hydroelastic_ros.io.cdr_dict` from the shipped definitions.
 """
 from __future__ import annotations
 
-import json
-import os
 import re
 import struct
 import sys
 import threading
 import time
-import warnings
 import zlib
 from array import array
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator, Mapping, Optional, Sequence
+from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
+from hydroelastic_ros.io.cdr_dict import check_fields, encoder_for, parse_definitions
 from hydroelastic_ros.io.errors import RecordingError
-from hydroelastic_ros.io.msgdefs import ROS_DISTRO, SCHEMAS, TYPE_HASHES
-
-try:  # optional dependency group 'mcap'
-    import mcap as _mcap_pkg  # noqa: F401
-    from mcap.records import Schema as _McapSchema
-    from mcap_ros2._dynamic import serialize_dynamic as _serialize_dynamic
-    from mcap_ros2.decoder import DecoderFactory as _DecoderFactory
-    _IMPORT_ERROR: Optional[BaseException] = None
-except ImportError as _err:  # pragma: no cover - exercised only without the extra
-    _IMPORT_ERROR = _err
+from hydroelastic_ros.io.mcap_reader import (
+    ReadReport, RecordedMessage, RecordingTruncatedWarning, list_topics, read_messages)
+from hydroelastic_ros.io.msgdefs import SCHEMAS, TYPE_HASHES
+from hydroelastic_ros.io.rosbag2 import (
+    BAG_METADATA_NAME, bag_metadata_yaml, DEFAULT_QOS, MESSAGE_ENCODING, PROFILE, qos_profiles,
+    qos_yaml, SCHEMA_ENCODING, TIME_MAX)
 
 __all__ = [
-    'DEFAULT_QOS', 'McapWriter', 'ReadReport', 'RecordedMessage', 'RecordingTruncatedWarning',
-    'SUPPORTED_TYPES', 'list_topics', 'read_messages',
+    'DEFAULT_CHUNK_SIZE', 'DEFAULT_QOS', 'McapWriter', 'ReadReport', 'RecordedMessage',
+    'RecordingTruncatedWarning', 'SUPPORTED_TYPES', 'list_topics', 'qos_yaml', 'read_messages',
 ]
 
 #: message types whose definitions ship with the package
 SUPPORTED_TYPES = tuple(SCHEMAS)
 
-PROFILE = 'ros2'
-SCHEMA_ENCODING = 'ros2msg'
-MESSAGE_ENCODING = 'cdr'
-METADATA_NAME = 'rosbag2'
-BAG_METADATA_VERSION = 9          # rosbag2 Jazzy
 DEFAULT_CHUNK_SIZE = 768 * 1024   # the MCAP C++ writer's (and so rosbag2's) default
 
 _MAGIC = b'\x89MCAP0\r\n'
-_INFINITE = {'sec': 9223372036, 'nsec': 854775807}   # RMW_DURATION_INFINITE as rosbag2 writes it
-_TIME_MAX = 9223372036854775807
+_TIME_MAX = TIME_MAX
 _U64_MAX = 2 ** 64 - 1
-
-#: the offered QoS written for a topic unless add_topic overrides it (rclcpp's default
-#: publisher profile with depth 10, durations as an endpoint reports them)
-DEFAULT_QOS: Mapping[str, Any] = {
-    'history': 'keep_last',
-    'depth': 10,
-    'reliability': 'reliable',
-    'durability': 'volatile',
-    'deadline': dict(_INFINITE),
-    'lifespan': dict(_INFINITE),
-    'liveliness': 'automatic',
-    'liveliness_lease_duration': dict(_INFINITE),
-    'avoid_ros_namespace_conventions': False,
-}
-_QOS_CHOICES = {  # rmw/qos_string_conversions
-    'history': ('system_default', 'keep_last', 'keep_all', 'unknown'),
-    'reliability': ('system_default', 'reliable', 'best_effort', 'unknown', 'best_available'),
-    'durability': ('system_default', 'transient_local', 'volatile', 'unknown', 'best_available'),
-    'liveliness': ('system_default', 'automatic', 'manual_by_node', 'manual_by_topic', 'unknown',
-                   'best_available'),
-}
-_QOS_DURATIONS = ('deadline', 'lifespan', 'liveliness_lease_duration')
 
 # MCAP opcodes
 _OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 1, 2, 3, 4, 5, 6
 _OP_METADATA, _OP_DATA_END = 0x0C, 0x0F
 
 
-def _require_mcap() -> None:
-    if _IMPORT_ERROR is not None:
-        raise RecordingError(f'MCAP support needs the mcap and mcap-ros2-support packages '
-                             f'(pip install hydroelastic_ros[mcap]): {_IMPORT_ERROR}')
-
-
-# --------------------------------------------------------------------------------------------
-# YAML as yaml-cpp (rosbag2) emits it
-# --------------------------------------------------------------------------------------------
-
-_PLAIN = re.compile(r'[A-Za-z_/][A-Za-z0-9_/.\-]*')
-_YAML_SPECIAL = {'true', 'false', 'yes', 'no', 'on', 'off', 'null', 'y', 'n', '~'}
-
-
-def _ystr(s: str) -> str:
-    if s and _PLAIN.fullmatch(s) and s.lower() not in _YAML_SPECIAL:
-        return s
-    return json.dumps(s)      # a double-quoted JSON string is a YAML scalar
-
-
-def _qos_lines(profiles: Sequence[Mapping[str, Any]], indent: str) -> list[str]:
-    lines = []
-    for p in profiles:
-        body = [
-            f"history: {p['history']}",
-            f"depth: {int(p['depth'])}",
-            f"reliability: {p['reliability']}",
-            f"durability: {p['durability']}",
-            'deadline:', f"  sec: {p['deadline']['sec']}", f"  nsec: {p['deadline']['nsec']}",
-            'lifespan:', f"  sec: {p['lifespan']['sec']}", f"  nsec: {p['lifespan']['nsec']}",
-            f"liveliness: {p['liveliness']}",
-            'liveliness_lease_duration:',
-            f"  sec: {p['liveliness_lease_duration']['sec']}",
-            f"  nsec: {p['liveliness_lease_duration']['nsec']}",
-            f"avoid_ros_namespace_conventions: {'true' if p['avoid_ros_namespace_conventions'] else 'false'}",
-        ]
-        lines.append(indent + '- ' + body[0])
-        lines.extend(indent + '  ' + b for b in body[1:])
-    return lines
-
-
-def qos_yaml(profiles: Sequence[Mapping[str, Any]]) -> str:
-    """``offered_qos_profiles`` channel metadata: rosbag2's ``serialize_rclcpp_qos_vector``."""
-    if not profiles:
-        return '[]'
-    return '\n'.join(_qos_lines(profiles, ''))
-
-
-def _duration(value: Any, key: str) -> dict:
-    if value is None or (isinstance(value, str) and value == 'infinite'):
-        return dict(_INFINITE)
-    if isinstance(value, Mapping):
-        try:
-            sec, nsec = int(value['sec']), int(value['nsec'])
-        except (KeyError, TypeError, ValueError):
-            raise RecordingError(f'QoS {key}: expected {{sec, nsec}}, got {value!r}') from None
-    elif isinstance(value, (int, float)) and not isinstance(value, bool) and value >= 0:
-        sec = int(value)
-        nsec = int(round((value - sec) * 1e9))
-    else:
-        raise RecordingError(f'QoS {key}: expected seconds >= 0, {{sec, nsec}} or None, got {value!r}')
-    if sec < 0 or not 0 <= nsec < 10 ** 9:
-        raise RecordingError(f'QoS {key}: out of range {{sec: {sec}, nsec: {nsec}}}')
-    return {'sec': sec, 'nsec': nsec}
-
-
-def _qos_profile(override: Mapping[str, Any]) -> dict:
-    unknown = set(override) - set(DEFAULT_QOS)
-    if unknown:
-        raise RecordingError(f'QoS: unknown keys {sorted(unknown)}; expected some of {list(DEFAULT_QOS)}')
-    p = {**DEFAULT_QOS, **override}
-    for key, choices in _QOS_CHOICES.items():
-        if p[key] not in choices:
-            raise RecordingError(f'QoS {key}: {p[key]!r} is not one of {list(choices)}')
-    depth = p['depth']
-    if isinstance(depth, bool) or not isinstance(depth, int) or depth < 0:
-        raise RecordingError(f'QoS depth: expected an integer >= 0, got {depth!r}')
-    for key in _QOS_DURATIONS:
-        p[key] = _duration(p[key], key)
-    p['avoid_ros_namespace_conventions'] = bool(p['avoid_ros_namespace_conventions'])
-    return p
-
-
-def _qos_profiles(qos: Any) -> list[dict]:
-    if qos is None:
-        return [_qos_profile({})]
-    if isinstance(qos, Mapping):
-        return [_qos_profile(qos)]
-    if isinstance(qos, (list, tuple)) and all(isinstance(q, Mapping) for q in qos):
-        return [_qos_profile(q) for q in qos]
-    raise RecordingError(f'QoS: expected a mapping or a list of mappings, got {type(qos).__name__}')
-
-
-# --------------------------------------------------------------------------------------------
-# message conversion and checking
-# --------------------------------------------------------------------------------------------
-
 def _plain(obj: Any) -> Any:
-    """numpy arrays/scalars and tuples -> plain python lists/numbers (what mcap_ros2 accepts)."""
+    """numpy arrays/scalars and tuples -> plain python lists/numbers."""
     if isinstance(obj, dict):
         return {k: _plain(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -202,48 +79,6 @@ def _plain(obj: Any) -> Any:
     if tolist is not None and not isinstance(obj, (bytes, bytearray)):
         return tolist()
     return obj
-
-
-def _field_table(msg_type: str, text: str) -> dict:
-    """{'pkg/Type': {field: (nested 'pkg/Type' or None, is_array)}} from a schema text."""
-    from mcap_ros2._vendor.rosidl_adapter.parser import parse_message_string
-    table: dict = {}
-    name = msg_type
-    for part in re.split(r'^={3,}$', text, flags=re.MULTILINE):
-        m = re.search(r'^MSG:\s+(\S+)$', part, flags=re.MULTILINE)
-        if m:
-            name = m.group(1)
-            part = part[:m.start()] + part[m.end():]
-        pkg, short = name.split('/')[0], name.split('/')[-1]
-        spec = parse_message_string(pkg, short, part)
-        fields = {}
-        for f in spec.fields:
-            t = f.type
-            nested = None if t.is_primitive_type() else f'{t.pkg_name}/{t.type}'
-            fields[f.name] = (nested, bool(t.is_array))
-        table[f'{pkg}/{short}'] = fields
-    return table
-
-
-def _check_fields(table: dict, type_key: str, msg: Any, where: str) -> None:
-    if not isinstance(msg, Mapping):
-        return      # objects with attributes are taken as they are
-    fields = table.get(type_key)
-    if fields is None:
-        return
-    unknown = [k for k in msg if k not in fields]
-    if unknown:
-        raise RecordingError(f'{where}: unknown field(s) {unknown} for {type_key}; '
-                             f'fields are {list(fields)}')
-    for key, value in msg.items():
-        nested, is_array = fields[key]
-        if nested is None:
-            continue
-        if is_array and isinstance(value, (list, tuple)):
-            for i, item in enumerate(value):
-                _check_fields(table, nested, item, f'{where}.{key}[{i}]')
-        else:
-            _check_fields(table, nested, value, f'{where}.{key}')
 
 
 # --------------------------------------------------------------------------------------------
@@ -309,7 +144,6 @@ class McapWriter:
 
     def __init__(self, path, *, overwrite: bool = False, chunk_size: int = DEFAULT_CHUNK_SIZE,
                  max_chunk_age_s: Optional[float] = 0.5):
-        _require_mcap()
         self.path = Path(path)
         if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
             raise RecordingError(f'{self.path}: chunk_size must be a positive integer, got {chunk_size!r}')
@@ -410,13 +244,13 @@ class McapWriter:
                                          f'{list(SUPPORTED_TYPES)} (or pass definition=)')
                 definition = SCHEMAS[msg_type]
                 type_hash = TYPE_HASHES[msg_type] if type_hash is None else type_hash
-            profiles = _qos_profiles(qos)
+            profiles = qos_profiles(qos)
             try:
-                encoders = _serialize_dynamic(msg_type, definition)
-                encoder = encoders[msg_type]
-                fields = _field_table(msg_type, definition)
-            except Exception as err:  # noqa: BLE001 - any parse failure of the definition
-                raise RecordingError(f'{self.path}: cannot parse the definition of {msg_type}: {err}') from None
+                encoder = encoder_for(msg_type, definition)
+                fields = parse_definitions(msg_type, definition)
+            except (ValueError, KeyError) as err:
+                raise RecordingError(f'{self.path}: cannot parse the definition of {msg_type}: '
+                                     f'{err}') from None
             schema_id = self._schemas.get(msg_type)
             if schema_id is None:
                 schema_id = len(self._schema_recs) + 1
@@ -451,7 +285,10 @@ class McapWriter:
         if t is None:
             self._unknown_topic(topic)
         if not t.checked:
-            _check_fields(t.fields, t.msg_type.replace('/msg/', '/'), message, f'{self.path}: {topic}')
+            bad = check_fields(t.fields, t.msg_type.replace('/msg/', '/'), message,
+                               f'{self.path}: {topic}')
+            if bad:
+                raise RecordingError(bad)
             t.checked = True
         try:
             data = t.encoder(message)
@@ -863,47 +700,9 @@ class McapWriter:
 
     # -- finishing ---------------------------------------------------------------------------
     def bag_metadata_yaml(self) -> str:
-        """The rosbag2 ``serialized_metadata`` (yaml-cpp layout of ``BagMetadata``, version 9)."""
-        start = self._t_min if self._count else _TIME_MAX
-        duration = self._t_max - self._t_min if self._count else 0
-        name = _ystr(self.path.name)
-        lines = [
-            f'version: {BAG_METADATA_VERSION}',
-            'storage_identifier: mcap',
-            'duration:', f'  nanoseconds: {duration}',
-            'starting_time:', f'  nanoseconds_since_epoch: {start}',
-            f'message_count: {self._count}',
-        ]
-        if self._topics:
-            lines.append('topics_with_message_count:')
-            for t in self._topics.values():
-                lines += [
-                    '  - topic_metadata:',
-                    f'      name: {_ystr(t.name)}',
-                    f'      type: {t.msg_type}',
-                    f'      serialization_format: {MESSAGE_ENCODING}',
-                ]
-                if t.profiles:
-                    lines.append('      offered_qos_profiles:')
-                    lines += _qos_lines(t.profiles, '        ')
-                else:
-                    lines.append('      offered_qos_profiles: []')
-                lines += [f'      type_description_hash: {_ystr(t.type_hash)}',
-                          f'    message_count: {t.count}']
-        else:
-            lines.append('topics_with_message_count: []')
-        lines += [
-            'compression_format: ""',
-            'compression_mode: ""',
-            'relative_file_paths:', f'  - {name}',
-            'files:', f'  - path: {name}',
-            '    starting_time:', f'      nanoseconds_since_epoch: {start}',
-            '    duration:', f'      nanoseconds: {duration}',
-            f'    message_count: {self._count}',
-            'custom_data: ~',
-            f'ros_distro: {ROS_DISTRO}',
-        ]
-        return '\n'.join(lines)
+        """Return the rosbag2 ``serialized_metadata`` of what was written so far."""
+        return bag_metadata_yaml(self.path.name, list(self._topics.values()), self._count,
+                                 self._t_min, self._t_max)
 
     def _metadata_record(self, name: str, items: Mapping[str, str]) -> None:
         rec = _record(_OP_METADATA, _pstr(name) + _pmap(items))
@@ -916,7 +715,7 @@ class McapWriter:
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Write a Metadata record now (closing the open chunk first, so that it survives a
         crash); ``data`` maps strings to strings."""
-        if name == METADATA_NAME:
+        if name == BAG_METADATA_NAME:
             raise RecordingError(f'{self.path}: metadata name {name!r} is reserved for rosbag2')
         items = {str(k): str(v) for k, v in data.items()}
         with self._lock:
@@ -956,7 +755,8 @@ class McapWriter:
             self._finished = True
             try:
                 self._write_chunk()
-                self._metadata_record(METADATA_NAME, {'serialized_metadata': self.bag_metadata_yaml()})
+                self._metadata_record(BAG_METADATA_NAME,
+                                      {'serialized_metadata': self.bag_metadata_yaml()})
                 self._emit(_record(_OP_DATA_END, _U32.pack(0)))
                 summary_start = self._pos
                 groups, offset_start, offsets = self._summary(summary_start)
@@ -979,458 +779,3 @@ class McapWriter:
         if self._finished:
             raise RecordingError(f'{self.path}: writer is finished')
 
-
-# --------------------------------------------------------------------------------------------
-# reader
-# --------------------------------------------------------------------------------------------
-
-class RecordingTruncatedWarning(UserWarning):
-    """A recording was not finished (or was cut); the messages before the damage were read."""
-
-
-class ReadReport:
-    """What :func:`read_messages` found; filled in while iterating.
-
-    ``messages``: number yielded; ``truncated``: True if the file ends before its footer;
-    ``reason``: why (None if complete); ``profile``/``library``: from the header;
-    ``metadata``: {name: {key: value}} of the metadata records read; ``chunks``: chunks read;
-    ``bytes_used``: end offset of the last complete record.
-    """
-
-    def __init__(self) -> None:
-        self.path: Optional[str] = None
-        self.messages = 0
-        self.chunks = 0
-        self.truncated = False
-        self.complete = False
-        self.reason: Optional[str] = None
-        self.profile: Optional[str] = None
-        self.library: Optional[str] = None
-        self.metadata: dict[str, dict[str, str]] = {}
-        self.bytes_total = 0
-        self.bytes_used = 0
-
-    def __repr__(self) -> str:
-        return (f'ReadReport(path={self.path!r}, messages={self.messages}, chunks={self.chunks}, '
-                f'truncated={self.truncated}, reason={self.reason!r})')
-
-
-class RecordedMessage:
-    """One message: ``topic``, ``msg_type``, ``log_time_ns``, ``publish_time_ns``,
-    ``sequence``, ``data`` (raw CDR bytes); :meth:`decode` gives an object with attribute
-    access (``mcap_ros2`` decoder); ``decoded`` is the same, cached."""
-
-    __slots__ = ('topic', 'msg_type', 'log_time_ns', 'publish_time_ns', 'sequence', 'data',
-                 '_decoder', '_path', '_decoded')
-
-    def __init__(self, topic, msg_type, log_time_ns, publish_time_ns, sequence, data, decoder, path):
-        self.topic = topic
-        self.msg_type = msg_type
-        self.log_time_ns = log_time_ns
-        self.publish_time_ns = publish_time_ns
-        self.sequence = sequence
-        self.data = data
-        self._decoder = decoder
-        self._path = path
-        self._decoded = None
-
-    def decode(self) -> Any:
-        try:
-            return self._decoder(self.data)
-        except Exception as err:  # noqa: BLE001 - any malformed payload
-            raise RecordingError(f'{self._path}: cannot decode a {self.msg_type} message on '
-                                 f'{self.topic} at log time {self.log_time_ns}: {err}') from None
-
-    @property
-    def decoded(self) -> Any:
-        if self._decoded is None:
-            self._decoded = self.decode()
-        return self._decoded
-
-    def __repr__(self) -> str:
-        return (f'RecordedMessage(topic={self.topic!r}, msg_type={self.msg_type!r}, '
-                f'log_time_ns={self.log_time_ns}, {len(self.data)} bytes)')
-
-
-class _Truncated(Exception):
-    pass
-
-
-class _Corrupt(Exception):
-    pass
-
-
-def _str_at(buf, off: int) -> tuple[str, int]:
-    (n,) = struct.unpack_from('<I', buf, off)
-    off += 4
-    if off + n > len(buf):
-        raise _Corrupt('string runs past the end of its record')
-    return bytes(buf[off:off + n]).decode('utf-8'), off + n
-
-
-def _map_at(buf, off: int) -> tuple[dict, int]:
-    (n,) = struct.unpack_from('<I', buf, off)
-    off += 4
-    end = off + n
-    if end > len(buf):
-        raise _Corrupt('map runs past the end of its record')
-    out = {}
-    while off < end:
-        k, off = _str_at(buf, off)
-        v, off = _str_at(buf, off)
-        out[k] = v
-    return out, off
-
-
-def _decompress(compression: str, data: bytes, size: int) -> bytes:
-    if compression == '':
-        return data
-    if compression == 'zstd':
-        try:
-            import zstandard
-        except ImportError:
-            raise _Corrupt('chunk is zstd-compressed and the zstandard package is missing') from None
-        return zstandard.decompress(data, size)
-    if compression == 'lz4':
-        try:
-            import lz4.frame
-        except ImportError:
-            raise _Corrupt('chunk is lz4-compressed and the lz4 package is missing') from None
-        return lz4.frame.decompress(data)
-    raise _Corrupt(f'unsupported chunk compression {compression!r}')
-
-
-class _Scanner:
-    """Walks the data section of one file, record by record, chunks expanded."""
-
-    def __init__(self, path: Path, report: ReadReport, topics: Optional[set], want_messages: bool):
-        self.path = path
-        self.report = report
-        self.topics = topics
-        self.want = want_messages
-        self.schemas: dict[int, tuple[str, str, bytes]] = {}
-        self.channels: dict[int, tuple[str, int, str]] = {}   # id -> (topic, schema_id, type)
-        self.decoders: dict[int, Callable] = {}
-        self.factory = _DecoderFactory()
-
-    # -- records -----------------------------------------------------------------------------
-    def _schema(self, buf) -> None:
-        sid, = struct.unpack_from('<H', buf, 0)
-        name, off = _str_at(buf, 2)
-        enc, off = _str_at(buf, off)
-        (n,) = struct.unpack_from('<I', buf, off)
-        data = bytes(buf[off + 4:off + 4 + n])
-        if off + 4 + n > len(buf):
-            raise _Corrupt('schema data runs past the end of its record')
-        self.schemas[sid] = (name, enc, data)
-
-    def _channel(self, buf) -> None:
-        cid, sid = struct.unpack_from('<HH', buf, 0)
-        topic, off = _str_at(buf, 4)
-        enc, off = _str_at(buf, off)
-        _map_at(buf, off)
-        if sid not in self.schemas:
-            raise _Corrupt(f'channel {topic} refers to unknown schema id {sid}')
-        name, senc, _ = self.schemas[sid]
-        if senc != SCHEMA_ENCODING:
-            raise _WrongEncoding(f'topic {topic}: schema encoding {senc!r}, expected {SCHEMA_ENCODING!r}')
-        if enc != MESSAGE_ENCODING:
-            raise _WrongEncoding(f'topic {topic}: message encoding {enc!r}, expected {MESSAGE_ENCODING!r}')
-        self.channels[cid] = (topic, sid, name)
-
-    def _decoder(self, sid: int) -> Callable:
-        dec = self.decoders.get(sid)
-        if dec is None:
-            name, enc, data = self.schemas[sid]
-            try:
-                dec = self.factory.decoder_for(MESSAGE_ENCODING, _McapSchema(id=sid, name=name, encoding=enc, data=data))
-            except Exception as err:  # noqa: BLE001
-                raise _Corrupt(f'cannot parse the schema of {name}: {err}') from None
-            if dec is None:
-                raise _Corrupt(f'no decoder for schema {name}')
-            self.decoders[sid] = dec
-        return dec
-
-    def _message(self, buf) -> Optional[RecordedMessage]:
-        if len(buf) < 22:
-            raise _Corrupt('message record shorter than its fixed fields')
-        cid, seq, log_t, pub_t = struct.unpack_from('<HIQQ', buf, 0)
-        ch = self.channels.get(cid)
-        if ch is None:
-            raise _Corrupt(f'message refers to unknown channel id {cid}')
-        topic, sid, name = ch
-        if self.topics is not None and topic not in self.topics:
-            return None
-        return RecordedMessage(topic, name, log_t, pub_t, seq, bytes(buf[22:]),
-                               self._decoder(sid), self.path)
-
-    def _chunk(self, buf, offset: int) -> list:
-        if len(buf) < 8 * 3 + 4 + 4:
-            raise _Corrupt('chunk record shorter than its fixed fields')
-        _t0, _t1, usize, crc = struct.unpack_from('<QQQI', buf, 0)
-        compression, off = _str_at(buf, 28)
-        (n,) = struct.unpack_from('<Q', buf, off)
-        off += 8
-        if off + n > len(buf):
-            raise _Corrupt('chunk records run past the end of the chunk')
-        data = _decompress(compression, bytes(buf[off:off + n]), usize)
-        if len(data) != usize:
-            raise _Corrupt(f'chunk holds {len(data)} bytes, header says {usize}')
-        if crc != 0 and zlib.crc32(data) != crc:
-            raise _Corrupt('chunk CRC mismatch (corrupt chunk)')
-        out = []
-        pos = 0
-        view = memoryview(data)
-        while pos < usize:
-            if pos + 9 > usize:
-                raise _Corrupt('record header runs past the end of the chunk')
-            op = data[pos]
-            (length,) = struct.unpack_from('<Q', data, pos + 1)
-            start, end = pos + 9, pos + 9 + length
-            if end > usize:
-                raise _Corrupt('record runs past the end of the chunk')
-            body = view[start:end]
-            if op == _OP_MESSAGE:
-                if self.want:
-                    m = self._message(body)
-                    if m is not None:
-                        out.append(m)
-            elif op == _OP_SCHEMA:
-                self._schema(body)
-            elif op == _OP_CHANNEL:
-                self._channel(body)
-            pos = end
-        return out
-
-    # -- the walk ----------------------------------------------------------------------------
-    def run(self, f) -> Iterator[RecordedMessage]:
-        rep = self.report
-        f.seek(0, os.SEEK_END)
-        rep.bytes_total = size = f.tell()
-        f.seek(0)
-        _check_start(f, self.path, rep)
-        offset = f.tell()
-        rep.bytes_used = offset
-        while True:
-            head = f.read(9)
-            if len(head) < 9:
-                raise _Truncated('file ends without a footer' if not head else
-                                 f'record header cut at byte {offset}')
-            op = head[0]
-            (length,) = struct.unpack_from('<Q', head, 1)
-            if offset + 9 + length > size:
-                raise _Truncated(f'record (opcode 0x{op:02x}) at byte {offset} is cut')
-            if op == _OP_MESSAGE or op == _OP_CHUNK or op == _OP_SCHEMA or op == _OP_CHANNEL \
-                    or op == _OP_METADATA:
-                buf = f.read(length)
-            else:
-                f.seek(length, os.SEEK_CUR)
-                buf = None
-            try:
-                if op == _OP_CHUNK:
-                    msgs = self._chunk(buf, offset)
-                    rep.chunks += 1
-                    for m in msgs:
-                        rep.messages += 1
-                        yield m
-                elif op == _OP_MESSAGE:
-                    if self.want:
-                        m = self._message(buf)
-                        if m is not None:
-                            rep.messages += 1
-                            yield m
-                elif op == _OP_SCHEMA:
-                    self._schema(buf)
-                elif op == _OP_CHANNEL:
-                    self._channel(buf)
-                elif op == _OP_METADATA:
-                    name, off = _str_at(buf, 0)
-                    rep.metadata[name], _ = _map_at(buf, off)
-                elif op == _OP_DATA_END:
-                    rep.bytes_used = offset + 9 + length
-                    f.seek(-8, os.SEEK_END)
-                    if size - (offset + 9 + length) >= 8 + 29 and f.read(8) == _MAGIC:
-                        rep.complete = True
-                        return
-                    raise _Truncated('summary section is cut (all messages present)')
-                elif op == _OP_FOOTER:
-                    rep.complete = True
-                    return
-            except (struct.error, UnicodeDecodeError) as err:
-                raise _Corrupt(f'malformed record (opcode 0x{op:02x}) at byte {offset}: {err}') from None
-            except _Corrupt as err:
-                raise _Corrupt(f'{err} (record at byte {offset})') from None
-            offset += 9 + length
-            rep.bytes_used = offset
-
-
-class _WrongEncoding(Exception):
-    pass
-
-
-def _check_start(f, path: Path, rep: ReadReport) -> None:
-    magic = f.read(8)
-    if not magic:
-        raise RecordingError(f'{path}: empty file, not an MCAP recording')
-    if magic != _MAGIC:
-        raise RecordingError(f'{path}: not an MCAP file (bad magic {magic[:8].hex()})')
-    head = f.read(9)
-    if len(head) < 9 or head[0] != _OP_HEADER:
-        if len(head) < 9:
-            raise RecordingError(f'{path}: truncated inside the MCAP header; nothing to recover')
-        raise RecordingError(f'{path}: malformed MCAP file (first record is not a header)')
-    (length,) = struct.unpack_from('<Q', head, 1)
-    body = f.read(length) if length < 1 << 20 else b''
-    if len(body) < length:
-        raise RecordingError(f'{path}: truncated inside the MCAP header; nothing to recover')
-    try:
-        profile, off = _str_at(body, 0)
-        library, _ = _str_at(body, off)
-    except (_Corrupt, struct.error, UnicodeDecodeError):
-        raise RecordingError(f'{path}: malformed MCAP header record') from None
-    rep.profile, rep.library = profile, library
-    if profile != PROFILE:
-        raise RecordingError(f'{path}: MCAP profile is {profile!r}, expected {PROFILE!r} (rosbag2)')
-
-
-def _open(path) -> tuple[Path, Any]:
-    p = Path(path)
-    try:
-        f = open(p, 'rb')
-    except FileNotFoundError:
-        raise RecordingError(f'{p}: no such recording') from None
-    except IsADirectoryError:
-        raise RecordingError(f'{p}: is a directory, not an MCAP file') from None
-    except OSError as err:
-        raise RecordingError(f'{p}: cannot open: {err.strerror or err}') from None
-    return p, f
-
-
-def _warn(on_warning, message: str) -> None:
-    if on_warning is not None:
-        on_warning(message)
-    else:
-        warnings.warn(message, RecordingTruncatedWarning, stacklevel=3)
-
-
-def _walk(p: Path, f, scanner: _Scanner, report: ReadReport, allow_truncated: bool,
-          on_warning) -> Iterator[RecordedMessage]:
-    try:
-        yield from scanner.run(f)
-    except _Truncated as err:
-        report.truncated = True
-        report.reason = str(err)
-        msg = (f'{p}: recording is truncated ({err}); recovered {report.messages} messages '
-               f'from {report.chunks} complete chunks')
-        if not allow_truncated:
-            raise RecordingError(msg) from None
-        _warn(on_warning, msg)
-    except (_Corrupt, _WrongEncoding) as err:
-        raise RecordingError(f'{p}: {err}') from None
-    except OSError as err:
-        raise RecordingError(f'{p}: read failed: {err.strerror or err}') from None
-    finally:
-        f.close()
-
-
-def read_messages(path, topics: Optional[Iterable[str]] = None, *, allow_truncated: bool = True,
-                  report: Optional[ReadReport] = None,
-                  on_warning: Optional[Callable[[str], None]] = None) -> Iterator[RecordedMessage]:
-    """Iterate over the messages of a recording in file order.
-
-    The file is opened and its magic, header and profile checked before this returns
-    (RecordingError).  A file that ends early (never finished, or cut) yields every message of
-    its complete chunks, then reports the truncation through ``on_warning(message)`` (default:
-    a :class:`RecordingTruncatedWarning`) and fills ``report``; with ``allow_truncated=False``
-    it raises RecordingError instead.  A corrupt chunk (CRC), a wrong schema or message
-    encoding, or a malformed record raises RecordingError when reached.
-    """
-    _require_mcap()
-    rep = report if report is not None else ReadReport()
-    p, f = _open(path)
-    rep.path = str(p)
-    try:
-        _check_start(f, p, rep)
-    except BaseException:
-        f.close()
-        raise
-    wanted = None if topics is None else {topics} if isinstance(topics, str) else set(topics)
-    scanner = _Scanner(p, rep, wanted, want_messages=True)
-    return _walk(p, f, scanner, rep, allow_truncated, on_warning)
-
-
-def _summary_topics(p: Path, f, size: int) -> Optional[dict[str, str]]:
-    """Topics from the summary section, or None if the file has no usable footer/summary."""
-    if size < 8 + 9 + 37:
-        return None
-    f.seek(size - 37)
-    tail = f.read(37)
-    if tail[-8:] != _MAGIC or tail[0] != _OP_FOOTER:
-        return None
-    summary_start, _offs, _crc = struct.unpack_from('<QQI', tail, 9)
-    if summary_start == 0 or summary_start > size - 37:
-        return None
-    f.seek(summary_start)
-    data = f.read(size - 37 - summary_start)
-    schemas, out = {}, {}
-    pos = 0
-    try:
-        while pos + 9 <= len(data):
-            op = data[pos]
-            (length,) = struct.unpack_from('<Q', data, pos + 1)
-            body = memoryview(data)[pos + 9:pos + 9 + length]
-            if op == _OP_SCHEMA:
-                sid, = struct.unpack_from('<H', body, 0)
-                name, off = _str_at(body, 2)
-                enc, _ = _str_at(body, off)
-                schemas[sid] = (name, enc)
-            elif op == _OP_CHANNEL:
-                _cid, sid = struct.unpack_from('<HH', body, 0)
-                topic, off = _str_at(body, 4)
-                enc, _ = _str_at(body, off)
-                if sid not in schemas:
-                    return None
-                name, senc = schemas[sid]
-                if senc != SCHEMA_ENCODING:
-                    raise RecordingError(f'{p}: topic {topic}: schema encoding {senc!r}, '
-                                         f'expected {SCHEMA_ENCODING!r}')
-                if enc != MESSAGE_ENCODING:
-                    raise RecordingError(f'{p}: topic {topic}: message encoding {enc!r}, '
-                                         f'expected {MESSAGE_ENCODING!r}')
-                _add_topic(out, p, topic, name)
-            pos += 9 + length
-    except (struct.error, UnicodeDecodeError, _Corrupt):
-        return None
-    return out
-
-
-def _add_topic(out: dict, p: Path, topic: str, name: str) -> None:
-    if out.get(topic, name) != name:
-        raise RecordingError(f'{p}: topic {topic} is recorded with two types, {out[topic]} and {name}')
-    out[topic] = name
-
-
-def list_topics(path, *, on_warning: Optional[Callable[[str], None]] = None) -> dict[str, str]:
-    """{topic: msg_type} of a recording: from its summary, or by scanning an unfinished file
-    (then the truncation is reported as in :func:`read_messages`)."""
-    _require_mcap()
-    p, f = _open(path)
-    try:
-        rep = ReadReport()
-        _check_start(f, p, rep)
-        f.seek(0, os.SEEK_END)
-        size = f.tell()
-        topics = _summary_topics(p, f, size)
-        if topics is not None:
-            return topics
-        f.seek(0)
-    except BaseException:
-        f.close()
-        raise
-    scanner = _Scanner(p, rep, None, want_messages=False)
-    for _ in _walk(p, f, scanner, rep, True, on_warning):
-        pass
-    out: dict[str, str] = {}
-    for topic, _sid, name in scanner.channels.values():
-        _add_topic(out, p, topic, name)
-    return out

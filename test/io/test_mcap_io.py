@@ -612,7 +612,7 @@ def _mcap_writer_reference(path, calls, chunk_size):
                                                              SCHEMAS[msg_type].encode())
                 ids[topic] = w.register_channel(
                     topic, 'cdr', schema_ids[msg_type],
-                    {'offered_qos_profiles': mcap_io.qos_yaml([mcap_io._qos_profile({})]),
+                    {'offered_qos_profiles': mcap_io.qos_yaml([mcap_io.qos_profiles(None)[0]]),
                      'topic_type_hash': TYPE_HASHES[msg_type]})
                 seq[topic] = 0
             elif call[0] == 'msg':
