@@ -13,27 +13,38 @@ The run ends at the last log time in the input (or t0 + ``--duration``).
 
 Bad commands follow :mod:`..core.commands`: NaN/Inf or a foreign frame_id are rejected (the
 previous command stays held), components beyond max_force_n / max_torque_nm are clamped;
-both are counted in the summary. Bad files print one line and exit with status 2; a
-truncated input replays everything before the damage, with a warning.
+both are counted in the summary. A state that goes non-finite is reset to the initial state
+at a publish step (the shared policy of doc/design.md §4) and the resets are counted in the
+summary; an output that is non-finite anyway fails the run.
+
+Bad files print one line and exit with status 2; a truncated input, or one whose damage
+(a corrupt chunk) comes after some complete chunks, replays everything before the damage,
+with a warning. The output is written under a temporary name and renamed only when the run
+succeeds: a failing run leaves an existing OUTPUT (``--force``) untouched.
+
+Memory is bounded by the input's size, not its time span: the run is stepped a window at a
+time. A run longer than :data:`MAX_IDLE_S` past the last command, or longer than
+:data:`MAX_SPAN_S_PER_MESSAGE` per input message (a stray log time, e.g. 1e18 ns), is
+refused unless ``--duration`` asks for it.
 """
 from __future__ import annotations
 
+import argparse
+import math
 import os
+import sys
+import time
+from pathlib import Path
 
-# Small dense problems: one BLAS thread is faster than contending for two cores (measured).
-os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
-
-import argparse  # noqa: E402
-import json  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-from ..io.errors import RecordingError
+from ..io.errors import ParameterError, RecordingError
+from ..io.recording import METADATA_NAME, parse_run_metadata, run_metadata
 from . import run_program
 
-METADATA_NAME = 'hydroelastic_ros'
+__all__ = ['METADATA_NAME', 'main', 'replay']
+
 _WINDOW_ROWS = 1024      # publish steps encoded and written per batch (bounded memory)
+MAX_IDLE_S = 3600.0      # the longest run past the last command without --duration
+MAX_SPAN_S_PER_MESSAGE = 60.0
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -66,7 +77,6 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
     from ..core.stepper import Stepper
     from ..io.basis import load_basis
     from ..io.cdr_fast import decode_wrench
-    from ..io.errors import ParameterError
     from ..io.mcap_io import McapWriter, ReadReport, list_topics, read_messages
     from ..io.cdr_fast import output_encoder
     from ..io.messages import COMMAND_TYPE, OUTPUT_TYPES, wrench_from_decoded
@@ -74,6 +84,9 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
     from ..io.paths import default_basis_path
 
     src, dst = Path(args.input), Path(args.output)
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise ParameterError(f'--duration: expected a finite number of seconds > 0, got '
+                             f'{args.duration}')
     if dst.exists() and not args.force:
         raise RecordingError(f'{dst}: exists; refusing to overwrite (pass --force)')
     if dst.resolve() == src.resolve():
@@ -111,42 +124,50 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
         commands.append((rec.log_time_ns, frame, wrench, rec.data, rec.publish_time_ns))
     if not commands:
         raise RecordingError(f'{src}: topic {cmd_topic} has no messages')
-    meta = report.metadata.get(METADATA_NAME, {})
-    recorded_params = json.loads(meta['parameters']) if 'parameters' in meta else {}
+    meta = parse_run_metadata(report.metadata.get(METADATA_NAME), str(src))
     if args.params:
         cfg = load_params(args.params)
     else:
         try:
-            cfg = validate(recorded_params) if recorded_params else load_params(None)
-        except ValueError as exc:
+            cfg = validate(meta.parameters) if meta.parameters else load_params(None)
+        except (ValueError, TypeError) as exc:
             raise ParameterError(f'{src}: recorded parameters: {exc}') from None
-    basis_path = args.basis or cfg.basis_file or meta.get('basis_file') or str(default_basis_path())
+    basis_path = args.basis or cfg.basis_file or meta.basis_file or str(default_basis_path())
     basis = load_basis(basis_path)
-    if meta.get('basis_sha256') and meta['basis_sha256'] != basis.sha256:
+    if meta.basis_sha256 and meta.basis_sha256 != basis.sha256:
         warn(f'hydroelastic_replay: warning: basis {basis_path} differs from the one recorded '
-             f'(sha256 {meta["basis_sha256"][:12]} vs {basis.sha256[:12]})')
+             f'(sha256 {meta.basis_sha256[:12]} vs {basis.sha256[:12]})')
     try:
         stepper = Stepper(basis, cfg)
     except ValueError as exc:
         raise ParameterError(str(exc)) from None
-    t0 = int(meta['t0_ns']) if 't0_ns' in meta else commands[0][0]
+    t0 = meta.t0_ns if meta.t0_ns is not None else commands[0][0]
     runner = Runner(stepper, t0_ns=t0)
-    t_end = t0 + int(round(args.duration * 1e9)) if args.duration is not None else t_last
-    if args.duration is not None and not args.duration > 0:
-        raise ParameterError(f'--duration: expected > 0, got {args.duration}')
+    if args.duration is not None:
+        t_end = t0 + int(round(args.duration * 1e9))
+    else:
+        t_end = t_last
+        span_s = (t_end - t0) * 1e-9
+        idle_s = (t_end - commands[-1][0]) * 1e-9
+        n_msgs = report.messages
+        if idle_s > MAX_IDLE_S or span_s > max(MAX_IDLE_S, MAX_SPAN_S_PER_MESSAGE * n_msgs):
+            raise RecordingError(
+                f'{src}: the run would span {span_s:.6g} s ({idle_s:.6g} s past the last '
+                f'command) for {n_msgs} messages; a stray log time? pass --duration to replay '
+                f'that long')
     k_end = runner.steps_due(t_end)
     wall0 = time.perf_counter()
     out_topics = {name: f'/{name}' for name in OUTPUT_TYPES}
     # chunks close by size only: the output is then a function of the input alone (byte for
     # byte); an interrupted replay is simply run again
-    with McapWriter(dst, overwrite=args.force, max_chunk_age_s=None) as w:
+    # atomic: written under a temporary name, renamed on success, removed on failure
+    with McapWriter(dst, overwrite=args.force, max_chunk_age_s=None, atomic=True) as w:
         w.add_topic(cmd_topic if cmd_topic.startswith('/') else '/' + cmd_topic, COMMAND_TYPE)
         for name, typ in OUTPUT_TYPES.items():
             w.add_topic(out_topics[name], typ)
-        w.add_metadata(METADATA_NAME, {'t0_ns': str(t0), 'source': 'hydroelastic_replay',
-                                       'basis_file': str(basis_path),
-                                       'basis_sha256': basis.sha256,
-                                       'parameters': json.dumps(cfg.as_dict())})
+        w.add_metadata(METADATA_NAME, run_metadata(
+            t0_ns=t0, source='hydroelastic_replay', basis_file=str(basis_path),
+            basis_sha256=basis.sha256, parameters=cfg.as_dict()))
         names = stepper.mode_names
         ctopic = cmd_topic if cmd_topic.startswith('/') else '/' + cmd_topic
         # batched: the outputs of every stretch between commands come back as arrays
@@ -165,6 +186,7 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
                 return
             c = Collected.concatenate([runner.collect_outputs(stretches)] + parts,
                                       stepper.n_modes)
+            _check_finite(c, src)
             enc = encoder.encode_many(c.t_ns, c.p, c.q, c.nu, c.eta, c.eta_dot,
                                       c.generalized_force, c.tip_deflection)
             w.write_raw_rows(row_topics, [enc[name] for name in OUTPUT_TYPES], c.t_ns,
@@ -179,40 +201,69 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
                                    out.tip_deflection[None]))
             n_rows += 1
 
+        window_steps = _WINDOW_ROWS * cfg.steps_per_publish
+
+        def advance(k_target):
+            # a window of publish steps at a time: memory bounded whatever the time span
+            nonlocal n_rows
+            while runner.state.step < k_target:
+                for st_ in runner.advance_states(min(k_target, runner.state.step + window_steps)):
+                    stretches.append(st_)
+                    n_rows += st_[1].shape[0]
+                if n_rows >= _WINDOW_ROWS:
+                    flush_window()
+
         for t_log, frame, wrench, raw, t_pub in commands:
             k_c = runner.step_at_or_after(t_log)
             if k_c > k_end:
                 break
-            for st_ in runner.advance_states(k_c):
-                stretches.append(st_)
-                n_rows += st_[1].shape[0]
+            advance(k_c)
             runner.submit(frame, wrench, t_log)
             inserts.append((n_rows, ctopic, raw, t_log, t_pub))
             if n_rows >= _WINDOW_ROWS:
                 flush_window()
-        stretches += runner.advance_states(k_end)
+        advance(k_end)
         runner.emit_current(emit_one)
         flush_window()
         steps = runner.state.step
     wall = time.perf_counter() - wall0
     stats = runner.policy.stats
+    # the shared non-finite policy (core/runner.py): resets to the initial state, counted
+    resets = int(getattr(runner, 'nonfinite_resets', 0))
     duration = steps * runner.dt_ns * 1e-9
     summary = {'duration_s': duration, 'steps': steps, 'commands': stats.received,
                'rejected': stats.rejected, 'clamped': stats.clamped, 'timeouts': stats.timeouts,
                'peak_tip_deflection_m': runner.peak_tip,
                'steps_per_s': steps / wall if wall > 0 else float('inf'),
                'real_time_factor': duration / wall if wall > 0 else float('inf'),
-               'truncated_input': bool(report.truncated)}
+               'nonfinite_resets': resets, 'truncated_input': bool(report.truncated)}
     if not args.quiet:
         print(f"replayed {duration:.3f} s: {steps} steps, {stats.received} commands "
               f"({stats.rejected} rejected, {stats.clamped} clamped, {stats.timeouts} timeouts), "
+              f"{resets} non-finite resets, "
               f"peak tip deflection {runner.peak_tip:.4e} m, {summary['steps_per_s']:.0f} steps/s "
               f"({summary['real_time_factor']:.0f}x real time)"
               + (' [input truncated]' if report.truncated else ''))
     return summary
 
 
+def _check_finite(c, src: Path) -> None:
+    """Refuse to write non-finite outputs (the run fails; no output is left)."""
+    import numpy as np
+    for name in ('p', 'q', 'nu', 'eta', 'eta_dot', 'generalized_force', 'tip_deflection'):
+        a = getattr(c, name)
+        if a.size and not np.all(np.isfinite(a)):
+            row = int(np.flatnonzero(~np.all(np.isfinite(a.reshape(len(a), -1)), axis=1))[0])
+            raise ParameterError(f'{src}: the replay went non-finite ({name}) at t = '
+                                 f'{int(c.t_ns[row])} ns; check the basis and parameters '
+                                 f'(no output written)')
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run ``hydroelastic_replay`` (status 0, or 2 with one line on bad input)."""
+    # small dense problems: one BLAS thread is faster than contending for two cores
+    # (measured); set here, not at import, so that importers do not inherit it
+    os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
     return run_program('hydroelastic_replay', replay, _parser().parse_args(argv))
 
 

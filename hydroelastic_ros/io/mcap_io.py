@@ -29,7 +29,9 @@ No rclpy or ROS message package is imported here; plain-data messages are CDR-en
 """
 from __future__ import annotations
 
+import os
 import re
+import secrets
 import struct
 import sys
 import threading
@@ -131,20 +133,28 @@ class _Topic:
 
 
 class McapWriter:
-    """Write a rosbag2-compatible MCAP file.
+    """
+    Write a rosbag2-compatible MCAP file.
 
-    ``McapWriter(path, *, overwrite=False, chunk_size=768 KiB, max_chunk_age_s=0.5)``; use as
-    a context manager or call :meth:`finish` (idempotent).  Not finishing leaves a readable
-    file without summary (every closed chunk is recoverable).  Methods are thread-safe.
+    ``McapWriter(path, *, overwrite=False, chunk_size=768 KiB, max_chunk_age_s=0.5,
+    atomic=False)``; use as a context manager or call :meth:`finish` (idempotent).  Not
+    finishing leaves a readable file without summary (every closed chunk is recoverable).
+    Methods are thread-safe.
 
-    Messages: :meth:`write` (plain data, encoded by mcap_ros2), :meth:`write_raw` (one
+    ``atomic=True`` (a batch program's output): the file is written under a hidden temporary
+    name in the same directory and renamed to ``path`` by :meth:`finish`; :meth:`abort` (also
+    on an exception inside the ``with`` block) removes it and leaves ``path`` untouched.
+
+    Messages: :meth:`write` (plain data, encoded by :mod:`.cdr_dict`), :meth:`write_raw` (one
     pre-encoded CDR message), :meth:`write_raw_many` / :meth:`write_raw_rows` (many
     pre-encoded messages at once, records packed with numpy; the fast path of the replay).
     """
 
     def __init__(self, path, *, overwrite: bool = False, chunk_size: int = DEFAULT_CHUNK_SIZE,
-                 max_chunk_age_s: Optional[float] = 0.5):
+                 max_chunk_age_s: Optional[float] = 0.5, atomic: bool = False) -> None:
         self.path = Path(path)
+        self.atomic = bool(atomic)
+        self._part: Optional[Path] = None
         if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
             raise RecordingError(f'{self.path}: chunk_size must be a positive integer, got {chunk_size!r}')
         if max_chunk_age_s is not None and not (max_chunk_age_s > 0):
@@ -152,7 +162,14 @@ class McapWriter:
         self.chunk_size = chunk_size
         self.max_chunk_age_s = None if max_chunk_age_s is None else float(max_chunk_age_s)
         try:
-            self._file = open(self.path, 'wb' if overwrite else 'xb')
+            if self.atomic:
+                if not overwrite and self.path.exists():
+                    raise FileExistsError
+                self._part = self.path.with_name(
+                    f'.{self.path.name}.{os.getpid()}.{secrets.token_hex(4)}.part')
+                self._file = open(self._part, 'xb')
+            else:
+                self._file = open(self.path, 'wb' if overwrite else 'xb')
         except FileExistsError:
             raise RecordingError(f'{self.path}: file exists; refusing to overwrite '
                                  f'(pass overwrite=True)') from None
@@ -208,7 +225,35 @@ class McapWriter:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
-        self.finish()
+        if exc_type is not None and self.atomic:
+            self.abort()
+        else:
+            self.finish()
+
+    def abort(self) -> None:
+        """
+        Give up an atomic recording: close and remove the partial file (idempotent).
+
+        The file at ``path`` is untouched. For a non-atomic writer this is :meth:`finish`.
+        """
+        if not self.atomic:
+            self.finish()
+            return
+        with self._lock:
+            self._finished = True
+            try:
+                self._file.close()
+            except OSError:
+                pass
+            self._remove_part()
+
+    def _remove_part(self) -> None:
+        if self._part is not None:
+            try:
+                self._part.unlink()
+            except OSError:
+                pass
+            self._part = None
 
     @property
     def finished(self) -> bool:
@@ -767,13 +812,19 @@ class McapWriter:
                 self._emit(struct.pack('<BQQQI', _OP_FOOTER, 20, summary_start, offset_start, crc))
                 self._emit(_MAGIC)
                 self._file.flush()
+                self._file.close()
+                if self._part is not None:
+                    os.replace(self._part, self.path)
+                    self._part = None
             except OSError as err:
-                raise RecordingError(f'{self.path}: finishing failed: {err.strerror or err}') from None
+                raise RecordingError(f'{self.path}: finishing failed: {err.strerror or err}') \
+                    from None
             finally:
                 try:
                     self._file.close()
                 except OSError:
                     pass
+                self._remove_part()
 
     def _check_open(self) -> None:
         if self._finished:
