@@ -1,4 +1,5 @@
-"""``hydroelastic_replay``: MCAP of wrench commands → MCAP of structural state, offline.
+"""
+``hydroelastic_replay``: MCAP of wrench commands → MCAP of structural state, offline.
 
     hydroelastic_replay INPUT.mcap -o OUTPUT.mcap [--basis FILE] [--params FILE.yaml]
                         [--topic cmd_wrench] [--duration S] [--force]
@@ -32,13 +33,13 @@ from __future__ import annotations
 import argparse
 import math
 import os
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 
+from . import run_program
 from ..io.errors import ParameterError, RecordingError
 from ..io.recording import METADATA_NAME, parse_run_metadata, run_metadata
-from . import run_program
 
 __all__ = ['METADATA_NAME', 'main', 'replay']
 
@@ -51,7 +52,7 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='hydroelastic_replay', description=__doc__.split('\n')[0])
     p.add_argument('input', help='input MCAP with geometry_msgs/msg/WrenchStamped commands')
     p.add_argument('-o', '--output', required=True, help='output MCAP to write')
-    p.add_argument('--basis', help='basis file (default: the recording\'s, else the shipped '
+    p.add_argument('--basis', help="basis file (default: the recording's, else the shipped "
                    'Case A basis)')
     p.add_argument('--params', help='ROS parameter YAML (hydroelastic_node: ros__parameters)')
     p.add_argument('--topic', default='cmd_wrench', help='command topic (default cmd_wrench; '
@@ -238,9 +239,9 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
                'real_time_factor': duration / wall if wall > 0 else float('inf'),
                'nonfinite_resets': resets, 'truncated_input': bool(report.truncated)}
     if not args.quiet:
-        print(f"replayed {duration:.3f} s: {steps} steps, {stats.received} commands "
-              f"({stats.rejected} rejected, {stats.clamped} clamped, {stats.timeouts} timeouts), "
-              f"{resets} non-finite resets, "
+        print(f'replayed {duration:.3f} s: {steps} steps, {stats.received} commands '
+              f'({stats.rejected} rejected, {stats.clamped} clamped, {stats.timeouts} timeouts), '
+              f'{resets} non-finite resets, '
               f"peak tip deflection {runner.peak_tip:.4e} m, {summary['steps_per_s']:.0f} steps/s "
               f"({summary['real_time_factor']:.0f}x real time)"
               + (' [input truncated]' if report.truncated else ''))

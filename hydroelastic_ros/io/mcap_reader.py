@@ -21,11 +21,11 @@ from __future__ import annotations
 
 import io
 import os
+from pathlib import Path
 import struct
+from typing import Any, Callable, Iterable, Iterator, Optional
 import warnings
 import zlib
-from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator, Optional
 
 from hydroelastic_ros.io.errors import RecordingError
 from hydroelastic_ros.io.rosbag2 import MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING
@@ -103,7 +103,7 @@ class RecordedMessage:
 
     @property
     def decoded(self) -> Any:
-        """The decoded message, decoded once."""
+        """Return the decoded message, decoded once."""
         if self._decoded is None:
             self._decoded = self.decode()
         return self._decoded

@@ -12,8 +12,8 @@ traceback.
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
+import json
 from typing import Any, Mapping, Optional
 
 from hydroelastic_ros.io.errors import RecordingError

@@ -74,7 +74,8 @@ def _qos_lines(profiles: Sequence[Mapping[str, Any]], indent: str) -> list[str]:
             'liveliness_lease_duration:',
             f"  sec: {p['liveliness_lease_duration']['sec']}",
             f"  nsec: {p['liveliness_lease_duration']['nsec']}",
-            f"avoid_ros_namespace_conventions: {'true' if p['avoid_ros_namespace_conventions'] else 'false'}",
+            'avoid_ros_namespace_conventions: '
+            + ('true' if p['avoid_ros_namespace_conventions'] else 'false'),
         ]
         lines.append(indent + '- ' + body[0])
         lines.extend(indent + '  ' + b for b in body[1:])
@@ -100,7 +101,8 @@ def _duration(value: Any, key: str) -> dict:
         sec = int(value)
         nsec = int(round((value - sec) * 1e9))
     else:
-        raise RecordingError(f'QoS {key}: expected seconds >= 0, {{sec, nsec}} or None, got {value!r}')
+        raise RecordingError(f'QoS {key}: expected seconds >= 0, {{sec, nsec}} or None, '
+                             f'got {value!r}')
     if sec < 0 or not 0 <= nsec < 10 ** 9:
         raise RecordingError(f'QoS {key}: out of range {{sec: {sec}, nsec: {nsec}}}')
     return {'sec': sec, 'nsec': nsec}
@@ -109,7 +111,8 @@ def _duration(value: Any, key: str) -> dict:
 def _qos_profile(override: Mapping[str, Any]) -> dict:
     unknown = set(override) - set(DEFAULT_QOS)
     if unknown:
-        raise RecordingError(f'QoS: unknown keys {sorted(unknown)}; expected some of {list(DEFAULT_QOS)}')
+        raise RecordingError(f'QoS: unknown keys {sorted(unknown)}; expected some of '
+                             f'{list(DEFAULT_QOS)}')
     p = {**DEFAULT_QOS, **override}
     for key, choices in _QOS_CHOICES.items():
         if p[key] not in choices:
@@ -136,8 +139,8 @@ def qos_profiles(qos: Any) -> list[dict]:
         return [_qos_profile(qos)]
     if isinstance(qos, (list, tuple)) and all(isinstance(q, Mapping) for q in qos):
         return [_qos_profile(q) for q in qos]
-    raise RecordingError(f'QoS: expected a mapping or a list of mappings, got {type(qos).__name__}')
-
+    raise RecordingError(f'QoS: expected a mapping or a list of mappings, got '
+                         f'{type(qos).__name__}')
 
 
 def bag_metadata_yaml(file_name: str, topics: Sequence[Any], count: int, t_min: int,
@@ -189,4 +192,3 @@ def bag_metadata_yaml(file_name: str, topics: Sequence[Any], count: int, t_min: 
         f'ros_distro: {ROS_DISTRO}',
     ]
     return '\n'.join(lines)
-
