@@ -6,7 +6,12 @@ A body of revolution about the x axis is described by its meridian: a chain of s
 * :class:`LineSegment` from (x0, r0) to (x1, r1) (cylinders, cones, flat end disks);
 * :class:`EllipseArc` x = xc + a cos t, r = b sin t, 0 <= t <= pi, traversed from t0 to t1
   (spherical or ellipsoidal caps; a nose cap runs t0 = pi/2 -> t1 = 0, a tail cap
-  t0 = pi -> t1 = pi/2).
+  t0 = pi -> t1 = pi/2);
+* :class:`PolylineRun`, a smooth run of a tabulated meridian: many short chords between two
+  corners, panelled by arc length as one segment (:meth:`Meridian.from_points`).
+
+A meridian must be a simple curve: it touches the axis only at its two ends, never folds
+back on itself (a joint that reverses the tangent) and never crosses itself.
 
 Orientation convention.  Travelling along the chain from tail to nose above the axis, the body
 lies on the right and the fluid on the left, so the unit normal pointing *into the fluid*
@@ -29,10 +34,14 @@ from typing import Sequence, Tuple, Union
 import numpy as np
 from scipy.special import ellipeinc
 
-__all__ = ['LineSegment', 'EllipseArc', 'Meridian', 'Panels', 'Segment']
+__all__ = ['LineSegment', 'EllipseArc', 'PolylineRun', 'Meridian', 'Panels', 'Segment']
 
 _CONT_TOL = 1e-9          # continuity tolerance, relative to the body size
 _CORNER_ANGLE = 1e-3      # tangent jump (rad) above which a joint is a sharp corner
+#: Turn (degrees) of a tabulated meridian at a point above which the point is a corner.
+POLYLINE_CORNER_DEG = 20.0
+_FOLD_ANGLE = np.pi - 1e-6   # tangent turn (rad) at a joint that is a fold (reversal)
+_MIN_SEGMENT = 1e-6          # shortest segment, relative to the arc length of the meridian
 
 
 def _finite(name: str, value: float) -> float:
@@ -91,6 +100,10 @@ class LineSegment:
     def curvature(self, s):
         """Signed curvature, identically 0 on a line."""
         return np.zeros_like(np.asarray(s, dtype=float))
+
+    def mean_curvature(self, sa, sb):
+        """Mean signed curvature over [sa, sb] (0 on a line)."""
+        return np.zeros_like(np.asarray(sa, dtype=float))
 
     def r_min_max(self) -> Tuple[float, float]:
         return min(self.r0, self.r1), max(self.r0, self.r1)
@@ -223,6 +236,10 @@ class EllipseArc:
         t = self.t_of_s(s)
         return -self._dir * self.a * self.b / self._speed(t) ** 3
 
+    def mean_curvature(self, sa, sb):
+        """Curvature at the arc mid-point of [sa, sb] (a smooth arc needs no average)."""
+        return self.curvature(0.5 * (np.asarray(sa, dtype=float) + np.asarray(sb, dtype=float)))
+
     def r_min_max(self) -> Tuple[float, float]:
         lo, hi = min(self.t0, self.t1), max(self.t0, self.t1)
         rs = [self.b * np.sin(lo), self.b * np.sin(hi)]
@@ -264,7 +281,192 @@ class EllipseArc:
         return out
 
 
-Segment = Union[LineSegment, EllipseArc]
+@dataclass(frozen=True, eq=False)
+class PolylineRun:
+    r"""Smooth run of a tabulated meridian: chords through ``points`` (m, 2), m >= 3.
+
+    The run is one meridian segment parametrised by arc length along the chords, so its
+    panels are placed by arc length wherever the tabulated points lie (a CAD export of
+    20,000 points and one of 40 give the same panel layout).  x must be strictly monotone
+    along the run, and no point may turn the chord direction by a fold.
+
+    The tangent angle theta(s) is taken piecewise linear between the chord mid-points; the
+    curvature of a panel [sa, sb] is its mean turning -(theta(sb) - theta(sa)) / (sb - sa),
+    which is exact for points on a circle and converges to the curvature of the sampled
+    curve as the points get denser.
+    """
+
+    points: np.ndarray = field(repr=False)
+    _s: np.ndarray = field(init=False, repr=False, default=None)
+    _theta: Tuple = field(init=False, repr=False, default=None)
+
+    def __post_init__(self):
+        p = np.array(self.points, dtype=float)
+        if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 3:
+            raise ValueError(f'PolylineRun points shape {p.shape} must be (m>=3, 2)')
+        if not np.all(np.isfinite(p)):
+            raise ValueError('PolylineRun points must be finite')
+        d = np.diff(p, axis=0)
+        ds = np.hypot(d[:, 0], d[:, 1])
+        if np.any(ds <= 0.0):
+            raise ValueError('PolylineRun: repeated point')
+        if not (np.all(d[:, 0] > 0) or np.all(d[:, 0] < 0)):
+            raise ValueError('PolylineRun: x must be strictly monotone along a run')
+        p.setflags(write=False)
+        s = np.concatenate([[0.0], np.cumsum(ds)])
+        theta = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+        object.__setattr__(self, 'points', p)
+        object.__setattr__(self, '_s', s)
+        object.__setattr__(self, '_theta', (0.5 * (s[:-1] + s[1:]), theta))
+
+    @property
+    def length(self) -> float:
+        """Arc length along the chords."""
+        return float(self._s[-1])
+
+    @property
+    def start(self) -> Tuple[float, float]:
+        return (float(self.points[0, 0]), float(self.points[0, 1]))
+
+    @property
+    def end(self) -> Tuple[float, float]:
+        return (float(self.points[-1, 0]), float(self.points[-1, 1]))
+
+    def point(self, s):
+        """Points (x, r) at arc parameter ``s`` (linear along the chords)."""
+        s = np.asarray(s, dtype=float)
+        return (np.interp(s, self._s, self.points[:, 0]),
+                np.interp(s, self._s, self.points[:, 1]))
+
+    def tangent(self, s):
+        """Unit tangent of the chord holding ``s`` (the first or last chord at the ends)."""
+        s = np.asarray(s, dtype=float)
+        k = np.clip(np.searchsorted(self._s, s, side='right') - 1, 0, self._s.size - 2)
+        d = np.diff(self.points, axis=0)[k]
+        ell = np.diff(self._s)[k]
+        return d[..., 0] / ell, d[..., 1] / ell
+
+    def _angle(self, s):
+        sm, theta = self._theta
+        return np.interp(np.asarray(s, dtype=float), sm, theta)
+
+    def curvature(self, s):
+        """Signed curvature of the smoothed tangent angle at ``s`` (``-dtheta/ds``)."""
+        s = np.asarray(s, dtype=float)
+        h = 1e-3 * self.length / (self._s.size - 1)
+        return self.mean_curvature(s - h, s + h)
+
+    def mean_curvature(self, sa, sb):
+        """Mean signed curvature -(theta(sb) - theta(sa)) / (sb - sa) over [sa, sb]."""
+        sa = np.asarray(sa, dtype=float)
+        sb = np.asarray(sb, dtype=float)
+        return -(self._angle(sb) - self._angle(sa)) / (sb - sa)
+
+    def r_min_max(self) -> Tuple[float, float]:
+        return float(self.points[:, 1].min()), float(self.points[:, 1].max())
+
+    def volume_moments(self) -> Tuple[float, float]:
+        r"""(int pi r^2 dx, int pi r^2 x dx) along the chords, exact (r linear per chord)."""
+        x0, r0 = self.points[:-1, 0], self.points[:-1, 1]
+        dx, dr = np.diff(self.points[:, 0]), np.diff(self.points[:, 1])
+        g = np.array([0.5 - 0.5 / np.sqrt(3.0), 0.5 + 0.5 / np.sqrt(3.0)])
+        x = x0[:, None] + g * dx[:, None]
+        r = r0[:, None] + g * dr[:, None]
+        v = np.pi * 0.5 * np.sum(dx[:, None] * r * r)
+        m = np.pi * 0.5 * np.sum(dx[:, None] * r * r * x)
+        return float(v), float(m)
+
+    def split_at_x(self, x_cut: float) -> Segment:
+        """The part of the run from its start to the station x = x_cut."""
+        x, r = self.points[:, 0], self.points[:, 1]
+        sign = 1.0 if x[-1] > x[0] else -1.0
+        k = int(np.searchsorted(sign * x, sign * x_cut, side='left'))
+        k = min(max(k, 1), x.size - 1)
+        u = (x_cut - x[k - 1]) / (x[k] - x[k - 1])
+        cut = (float(x_cut), float(r[k - 1] + u * (r[k] - r[k - 1])))
+        pts = np.vstack([self.points[:k], cut])
+        if np.hypot(*(pts[-1] - pts[-2])) <= 0.0:
+            pts = pts[:-1]
+        if pts.shape[0] == 2:
+            return LineSegment(*pts[0], *pts[1])
+        return PolylineRun(pts)
+
+    def radius_at(self, x: np.ndarray) -> np.ndarray:
+        """r at stations x inside the run's x range, -inf elsewhere (vectorised)."""
+        out = np.full(x.shape, -np.inf)
+        xs, rs = self.points[:, 0], self.points[:, 1]
+        if xs[0] > xs[-1]:
+            xs, rs = xs[::-1], rs[::-1]
+        tol = _CONT_TOL * max(1.0, abs(xs[0]), abs(xs[-1]))
+        inside = (x >= xs[0] - tol) & (x <= xs[-1] + tol)
+        out[inside] = np.interp(x[inside], xs, rs)
+        return out
+
+
+Segment = Union[LineSegment, EllipseArc, PolylineRun]
+
+
+def _check_simple(segs, tol: float) -> None:
+    """Refuse a meridian that touches the axis inside, folds back or crosses itself."""
+    for i, s in enumerate(segs):
+        if s.r_min_max()[1] <= tol:
+            raise ValueError(f'Meridian segment {i} lies on the axis (r = 0): no surface')
+        if isinstance(s, PolylineRun) and np.any(s.points[1:-1, 1] <= tol):
+            raise ValueError(f'Meridian segment {i} touches the axis between its ends')
+        if i == 0:
+            continue
+        x, r = s.start
+        if r <= tol:
+            raise ValueError(f'Meridian touches the axis at x = {x:.6g} between segments '
+                             f'{i - 1} and {i}; only the two ends may lie on the axis')
+        ta = np.array([float(v) for v in segs[i - 1].tangent(segs[i - 1].length)])
+        tb = np.array([float(v) for v in s.tangent(0.0)])
+        if np.arccos(np.clip(ta @ tb, -1.0, 1.0)) > _FOLD_ANGLE:
+            raise ValueError(f'Meridian folds back on itself at (x, r) = ({x:.6g}, {r:.6g}) '
+                             f'between segments {i - 1} and {i}')
+    pts = _outline(segs)
+    if np.all(np.diff(pts[:, 0]) >= -tol):
+        return     # x never decreases: without folds only a vertical run could overlap
+    _check_crossings(pts, tol)
+
+
+def _outline(segs) -> np.ndarray:
+    """The meridian as a polyline: end points of lines, 33 points per arc, run points."""
+    out = [np.array([segs[0].start])]
+    for s in segs:
+        if isinstance(s, PolylineRun):
+            out.append(s.points[1:])
+        elif isinstance(s, EllipseArc):
+            x, r = s.point(np.linspace(0.0, s.length, 33)[1:])
+            out.append(np.column_stack([x, r]))
+        else:
+            out.append(np.array([s.end]))
+    return np.vstack(out)
+
+
+def _check_crossings(pts: np.ndarray, tol: float, max_edges: int = 4000) -> None:
+    """Refuse proper crossings between non-adjacent edges of the polyline ``pts``."""
+    a, b = pts[:-1], pts[1:]
+    ne = a.shape[0]
+    if ne > max_edges:
+        raise ValueError(f'Meridian: {ne} edges with x decreasing somewhere; cannot check '
+                         f'for self-intersection beyond {max_edges} (give x tail to nose)')
+
+    def orient(p, q, r):
+        return ((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) -
+                (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
+
+    A, B = a[:, None, :], b[:, None, :]
+    C, D = a[None, :, :], b[None, :, :]
+    d1, d2 = orient(A, B, C), orient(A, B, D)
+    d3, d4 = orient(C, D, A), orient(C, D, B)
+    eps = tol * tol
+    cross = (((d1 > eps) & (d2 < -eps)) | ((d1 < -eps) & (d2 > eps))) & \
+        (((d3 > eps) & (d4 < -eps)) | ((d3 < -eps) & (d4 > eps)))
+    i, j = np.nonzero(np.triu(cross, k=2))
+    if i.size:
+        x, r = pts[i[0] + 1]
+        raise ValueError(f'Meridian crosses itself near (x, r) = ({x:.6g}, {r:.6g})')
 
 
 # --------------------------------------------------------------------------------------------
@@ -340,9 +542,9 @@ class Meridian:
         if len(segs) == 0:
             raise ValueError('Meridian segments: got 0 segments, expected at least 1')
         for i, s in enumerate(segs):
-            if not isinstance(s, (LineSegment, EllipseArc)):
+            if not isinstance(s, (LineSegment, EllipseArc, PolylineRun)):
                 raise ValueError(f'Meridian segment {i} is {type(s).__name__}, expected '
-                                 'LineSegment or EllipseArc')
+                                 'LineSegment, EllipseArc or PolylineRun')
         pts = np.array([s.start for s in segs] + [segs[-1].end])
         scale = max(float(np.max(np.abs(pts))), 1e-300)
         for i, s in enumerate(segs):
@@ -359,6 +561,10 @@ class Meridian:
         total = sum(s.length for s in segs)
         if not total > 0.0:
             raise ValueError(f'Meridian total length {total!r} must be > 0')
+        for i, s in enumerate(segs):
+            if s.length < _MIN_SEGMENT * total:
+                raise ValueError(f'Meridian segment {i}: length {s.length:.3g} is below '
+                                 f'{_MIN_SEGMENT:g} of the arc length {total:.6g}')
         xs = [s.start[0] for s in segs] + [segs[-1].end[0]]
         for s in segs:
             if isinstance(s, EllipseArc):
@@ -368,6 +574,7 @@ class Meridian:
         if not segs[-1].end[0] > segs[0].start[0]:
             raise ValueError(f'Meridian must run tail to nose: end x = {segs[-1].end[0]!r} '
                              f'must exceed start x = {segs[0].start[0]!r}')
+        _check_simple(segs, _CONT_TOL * scale)
         self._segments = segs
         self._scale = scale
         self._x_tail = float(min(xs))
@@ -375,14 +582,42 @@ class Meridian:
 
     # -------------------------------------------------------------------- constructors
     @classmethod
-    def from_points(cls, points) -> 'Meridian':
-        """Polyline meridian through ``points`` (array-like (n, 2) of [x, r], tail to nose)."""
+    def from_points(cls, points, *, corner_deg: float = POLYLINE_CORNER_DEG) -> 'Meridian':
+        """
+        Meridian through tabulated ``points`` (array-like (n, 2) of [x, r], tail to nose).
+
+        The polyline is cut at its corners into runs: a point is a corner where it lies on
+        the axis, where the chord direction turns by more than ``corner_deg`` degrees, or
+        where x changes from increasing to constant (or back).  A run of one chord is a
+        :class:`LineSegment`; a longer run (a smooth stretch of the curve) is one
+        :class:`PolylineRun`, panelled by arc length.  So the panel count needed does not
+        grow with the number of points, only with the number of corners (2 panels each at
+        least); sharp corners stay panel boundaries.
+        """
         p = np.asarray(points, dtype=float)
         if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 2:
             raise ValueError(f'Meridian.from_points: points shape {p.shape} must be (n>=2, 2)')
         if not np.all(np.isfinite(p)):
             raise ValueError('Meridian.from_points: points must be finite (got NaN or inf)')
-        return cls([LineSegment(*p[i], *p[i + 1]) for i in range(p.shape[0] - 1)])
+        d = np.diff(p, axis=0)
+        ds = np.hypot(d[:, 0], d[:, 1])
+        if np.any(ds <= 0.0):
+            i = int(np.flatnonzero(ds <= 0.0)[0]) + 1
+            raise ValueError(f'Meridian.from_points: point {i} repeats point {i - 1}')
+        theta = np.arctan2(d[:, 1], d[:, 0])
+        turn = np.abs(np.angle(np.exp(1j * np.diff(theta))))
+        tol = _CONT_TOL * max(float(np.max(np.abs(p))), 1e-300)
+        sx = np.sign(d[:, 0])
+        corner = ((turn > np.radians(corner_deg)) | (sx[1:] != sx[:-1]) |
+                  (np.abs(p[1:-1, 1]) <= tol))
+        cuts = np.concatenate([[0], np.flatnonzero(corner) + 1, [p.shape[0] - 1]])
+        segs: list = []
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            if b - a == 1 or sx[a] == 0.0:
+                segs.append(LineSegment(*p[a], *p[b]))
+            else:
+                segs.append(PolylineRun(p[a:b + 1]))
+        return cls(segs)
 
     @classmethod
     def sphere(cls, a: float, xc: float = 0.0) -> 'Meridian':
@@ -590,12 +825,12 @@ class Meridian:
             r = np.maximum(np.asarray(r, dtype=float), 0.0)
             x[0], r[0] = seg.start
             x[-1], r[-1] = seg.end
-            sm = 0.5 * (s[:-1] + s[1:])
             cols['x1'].append(x[:-1])
             cols['r1'].append(r[:-1])
             cols['x2'].append(x[1:])
             cols['r2'].append(r[1:])
-            cols['kappa'].append(np.asarray(seg.curvature(sm), dtype=float))
+            cols['kappa'].append(np.asarray(seg.mean_curvature(s[:-1], s[1:]),
+                                            dtype=float))
             cols['segment'].append(np.full(nk, k, dtype=int))
         # make the chain exactly continuous and pin axis points to r = 0
         tol = _CONT_TOL * self._scale
