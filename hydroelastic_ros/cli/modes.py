@@ -4,7 +4,8 @@
                        [--wetted-fraction F] [--free-surface none|phi_zero]
                        [--beam euler|timoshenko] [--panels N] [--elements N] [--quiet]
 
-Bad input prints one line naming the problem and exits with status 2.
+Bad input prints one line naming the problem and exits with status 2; an existing output is
+never replaced by a partial one.
 """
 from __future__ import annotations
 
@@ -39,6 +40,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 class _Progress:
+    """Progress lines on stderr with the elapsed time (silent with --quiet)."""
+
     def __init__(self, quiet: bool):
         self.t0 = time.perf_counter()
         self.quiet = quiet
@@ -55,7 +58,7 @@ def run(args: argparse.Namespace) -> dict:
     from ..core.wet_modes import solve_modes
     from ..io.basis import basis_from_result, save_basis
     from ..io.body import load_body
-    from ..io.build import beam_model, fluid_problem
+    from ..io.build import check_solvable
     from ..io.errors import BodyError
     from ..io.report import build_report, table1, table2, write_report
 
@@ -78,8 +81,7 @@ def run(args: argparse.Namespace) -> dict:
     for out in outputs:
         if Path(out).exists() and not args.force:
             raise BodyError(f'{out}: exists; pass --force to overwrite')
-    problem = fluid_problem(body)
-    beam = beam_model(body)
+    problem, beam = check_solvable(body)
     say(f'body {body.name!r}: L = {body.meridian.length:g} m, wetted fraction '
         f'{body.wetted_fraction:g}, free surface {body.free_surface}')
     if beam is None:
@@ -120,6 +122,7 @@ def run(args: argparse.Namespace) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``hydroelastic_modes`` with ``argv``; return the exit status."""
     return run_program('hydroelastic_modes', run, _parser().parse_args(argv))
 
 

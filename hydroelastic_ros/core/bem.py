@@ -68,7 +68,11 @@ from .dofs import RIGID_DOFS
 from .geometry import Meridian, Panels
 
 __all__ = ['AxisymmetricBEM', 'AddedMassResult', 'rigid_added_mass', 'rigid_normal_velocity',
-           'richardson', 'DEFAULT_PANELS', 'ring_kernels']
+           'richardson', 'DEFAULT_PANELS', 'ring_kernels', 'ASSEMBLY_BYTES_PER_PAIR']
+
+#: Peak memory of :meth:`AxisymmetricBEM.assemble` per panel pair (bytes): measured growth of
+#: the peak resident set over 500, 1000 and 2000 panels was 677 to 686 bytes per pair.
+ASSEMBLY_BYTES_PER_PAIR = 700
 
 #: Default panel count for rigid added mass: the sphere is within 0.3 % of 1/2 in every
 #: direction (measured ~0.07 %) and the solve of the 320-panel paper body takes ~0.1 s.
@@ -384,7 +388,10 @@ class AxisymmetricBEM:
             D[np.diag_indices_from(D)] += diag
             self._S[m] = c * g
             self._D[m] = D
-            self._lu[m] = lu_factor(D, check_finite=True)
+            if not np.all(np.isfinite(D)):
+                raise ValueError(f'BEM normal-velocity matrix of mode m = {m} has non-finite '
+                                 'entries (a degenerate panel or meridian)')
+            self._lu[m] = lu_factor(D, check_finite=False)
 
     def influence(self, m: int):
         """(S_m, D_m): potential and normal-velocity influence matrices (copies)."""

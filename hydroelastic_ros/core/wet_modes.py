@@ -1,4 +1,6 @@
-"""Dry and wet natural modes of a free–free beam with fluid added mass (DESIGN.md §3).
+"""
+Dry and wet natural modes of a free–free beam with fluid added mass (doc/design.md §3).
+
 
 K φ = ω² (M + A) φ, dry with A = 0. The beam on its axis with an axisymmetric fluid is
 uncoupled between four DOF groups — bending in x–z (w, ry), bending in x–y (v, rz), axial
@@ -24,7 +26,8 @@ import scipy.linalg as sla
 from scipy.optimize import linear_sum_assignment
 
 from .added_mass import AddedMass, FluidProblem, beam_added_mass, plane_dofs
-from .beam import BeamProperties, LumpedMass, assemble, distributed_mass_matrix, interpolate
+from .beam import BeamProperties, LumpedMass, assemble, distributed_mass_matrix
+from .bem import ASSEMBLY_BYTES_PER_PAIR
 from .dofs import NDOF_NODE, rigid_shapes
 
 KINDS = ('bending_z', 'bending_y', 'axial', 'torsion')
@@ -184,6 +187,33 @@ def ca_distribution(problem: FluidProblem, added: AddedMass, mode: Mode, *,
     return 0.5 * (edges[1:] + edges[:-1]), ca
 
 
+def coarse_panels(problem: FluidProblem, n_panels: int) -> int:
+    """
+    Panel count of the coarse solve for the convergence estimate.
+
+    N/2, but at least 16 and at least 2 per segment of the wetted meridian.
+    """
+    return max(n_panels // 2, 16, 2 * len(problem.wetted.segments))
+
+
+#: Bytes per dense (6n)×(6n) beam matrix held at once during a solve: K, M, A (fine and
+#: coarse), the displaced-mass matrix and the temporaries of the symmetrisation.
+_FE_MATRICES = 8
+
+
+def solve_memory_bytes(n_nodes: int, n_panels: int, *, image: bool = False) -> int:
+    """
+    Estimate the peak memory of :func:`solve_modes` (bytes).
+
+    The dense BEM assembly of ``n_panels`` panels dominates (measured
+    :data:`~.bem.ASSEMBLY_BYTES_PER_PAIR` per panel pair, twice for a free-surface image),
+    plus :data:`_FE_MATRICES` dense beam matrices of 6 ``n_nodes`` DOFs.
+    """
+    bem = ASSEMBLY_BYTES_PER_PAIR * n_panels ** 2 * (2 if image else 1)
+    fe = _FE_MATRICES * 8 * (NDOF_NODE * n_nodes) ** 2
+    return int(bem + fe)
+
+
 def solve_modes(beam: BeamModel, problem: FluidProblem, *, n_panels: int, n_keep: int = 10,
                 progress=None) -> ModalResult:
     """Dry and wet modes of ``beam`` in ``problem``'s fluid (see module docstring)."""
@@ -203,7 +233,7 @@ def solve_modes(beam: BeamModel, problem: FluidProblem, *, n_panels: int, n_keep
     added = beam_added_mass(problem, beam.nodes_x, beam.model, beam.props, n_panels=n_panels,
                             origin_x=x_cg)
     coarse = beam_added_mass(problem, beam.nodes_x, beam.model, beam.props,
-                             n_panels=max(n_panels // 2, 16), origin_x=x_cg)
+                             n_panels=coarse_panels(problem, n_panels), origin_x=x_cg)
     A = added.beam
     line = displaced_line_density(problem, beam.nodes_x)
     Md = distributed_mass_matrix(nodes, line)
@@ -241,9 +271,3 @@ def eigen_residual(K: np.ndarray, B: np.ndarray, mode: Mode) -> float:
     kf = K @ mode.shape
     return float(np.linalg.norm(kf - lam * (B @ mode.shape)) / max(np.linalg.norm(kf), 1e-300))
 
-
-def tip_interpolation(nodes_x: np.ndarray, x: float, model: str,
-                      props: BeamProperties | None) -> dict[str, np.ndarray]:
-    """Interpolation rows of the fields at one station (used by the stepper)."""
-    f = interpolate(nodes_x, np.array([x]), model, props)
-    return {k: v[0] for k, v in f.items()}

@@ -30,11 +30,19 @@ The file describes one slender axisymmetric body::
 Tabulated quantities (``[[x, value], ...]``) use body x (the geometry's x) and are linear
 between points and constant beyond the ends. Every problem raises :class:`BodyError` with a
 one-line message naming the key path and the value.
+
+Physical bounds (:data:`BOUNDS`) are checked before anything is solved: a value outside
+them is not a body this model describes (or it overflows the solve), e.g. a fluid density
+outside 0.1..25,000 kg/m3 or a mass per length outside 1e-6..1e6 kg/m. A ``points:``
+meridian holds 2 to 100,000 points; it is cut at its corners (turns above 20 degrees, points
+on the axis) into smooth runs, each panelled by arc length, so the panel count does not
+depend on how densely the curve is tabulated (:meth:`~..core.geometry.Meridian.from_points`).
 """
 from __future__ import annotations
 
 import hashlib
 import math
+import reprlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -43,12 +51,42 @@ import numpy as np
 import yaml
 
 from ..core.geometry import EllipseArc, LineSegment, Meridian
-from .yaml_load import read_text, safe_load
 from .errors import BodyError
+from .yaml_load import read_text, safe_load
 
 SEGMENT_TYPES = ('flat_end', 'cylinder', 'cone', 'ellipsoidal_cap', 'hemispherical_cap')
 FREE_SURFACE = ('none', 'phi_zero')
 BEAM_MODELS = ('euler', 'timoshenko')
+
+#: Physical bounds (low, high, unit, why) of the body's numbers; see the module docstring.
+BOUNDS = {
+    'density_kg_m3': (0.1, 2.5e4, 'kg/m3', 'gas at depth to liquid metal'),
+    'youngs_modulus_pa': (1e5, 1.2e12, 'Pa', 'soft foam to diamond'),
+    'shear_modulus_pa': (3e4, 6e11, 'Pa', 'soft foam to diamond'),
+    'wall_thickness_m': (1e-6, 100.0, 'm', '1 um foil to solid'),
+    'shear_coefficient': (0.1, 1.0, '', 'Cowper values lie in 0.5..0.9'),
+    'mass_per_length_kg_m': (1e-6, 1e6, 'kg/m', 'a thread to a 10 kt hull per 10 m'),
+    'mass_kg': (1e-6, 1e8, 'kg', 'a lumped mass below 100,000 t'),
+    'EI_Nm2': (1e-6, 1e16, 'N m2', 'a wire to a super-tanker girder'),
+    'GJ_Nm2': (1e-6, 1e16, 'N m2', 'a wire to a super-tanker girder'),
+    'EA_N': (1e-3, 1e15, 'N', 'a wire to a super-tanker girder'),
+    'GA_N': (1e-3, 1e15, 'N', 'a wire to a super-tanker girder'),
+    'x_m': (-1e4, 1e4, 'm', 'a body within 10 km of its origin'),
+    'radius_m': (1e-4, 1e3, 'm', '0.1 mm to 1 km'),
+    'length_m': (1e-4, 2e4, 'm', '0.1 mm to 20 km'),
+    'wetted_fraction': (0.01, 1.0, '', 'at least 1 % of the length wetted'),
+}
+MAX_POINTS = 100_000        # tabulated meridian or property points
+MAX_LUMPED = 10_000         # lumped masses
+MAX_NAME = 100              # characters of the body name
+
+_repr = reprlib.Repr()
+_repr.maxstring, _repr.maxother, _repr.maxlist, _repr.maxdict, _repr.maxlevel = 40, 40, 4, 3, 2
+
+
+def _show(value: Any) -> str:
+    """Short repr of a user's value (bounded, whatever its size or nesting)."""
+    return _repr.repr(value)
 
 
 @dataclass(frozen=True)
@@ -134,15 +172,15 @@ def _replace(obj, **kw):
 
 # --------------------------------------------------------------------------- validation helpers
 
-def _where(path: str) -> str:
-    return path
-
-
 def _number(value: Any, path: str, *, low: float | None = None, high: float | None = None,
             low_open: bool = False, integer: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise BodyError(f'{path}: expected a number, got {value!r}')
-    v = float(value)
+        raise BodyError(f'{path}: expected a number, got {_show(value)}')
+    try:
+        v = float(value)
+    except OverflowError:
+        raise BodyError(f'{path}: expected a finite number, got an integer of '
+                        f'{len(str(abs(value)))} digits') from None
     if not math.isfinite(v):
         raise BodyError(f'{path}: expected a finite number, got {value!r}')
     if integer and v != int(v):
@@ -155,21 +193,43 @@ def _number(value: Any, path: str, *, low: float | None = None, high: float | No
     return v
 
 
-def _fraction(value: Any, path: str) -> float:
-    v = _number(value, path, low=0.0, high=1.0, low_open=True)
+def _physical(value: Any, path: str, quantity: str) -> float:
+    """A number within the physical bounds of ``quantity`` (:data:`BOUNDS`)."""
+    v = _number(value, path)
+    _check_bounds(v, path, quantity)
     return v
+
+
+def _check_bounds(v: float, path: str, quantity: str) -> None:
+    low, high, unit, why = BOUNDS[quantity]
+    if not low <= v <= high:
+        u = f' {unit}' if unit else ''
+        raise BodyError(f'{path}: expected {low:g}..{high:g}{u} ({why}), got {v:g}')
+
+
+def _radius_or_axis(value: Any, path: str) -> float:
+    """A radius that may be 0 (on the axis); otherwise within the radius bounds."""
+    v = _number(value, path)
+    if v != 0.0:
+        _check_bounds(v, path, 'radius_m')
+    return v
+
+
+def _fraction(value: Any, path: str) -> float:
+    return _physical(value, path, 'wetted_fraction')
 
 
 def _choice(value: Any, choices: tuple[str, ...], path: str) -> str:
     if not isinstance(value, str) or value not in choices:
-        raise BodyError(f'{path}: expected one of {"|".join(choices)}, got {value!r}')
+        raise BodyError(f'{path}: expected one of {"|".join(choices)}, got {_show(value)}')
     return value
 
 
 def _mapping(value: Any, path: str, *, required: tuple[str, ...] = (),
              optional: tuple[str, ...] = ()) -> dict:
     if not isinstance(value, dict):
-        raise BodyError(f'{path}: expected a mapping, got {type(value).__name__} {value!r}'[:200])
+        raise BodyError(f'{path}: expected a mapping, got {type(value).__name__} '
+                        f'{_show(value)}')
     for key in value:
         if key not in required and key not in optional:
             allowed = ', '.join(required + optional)
@@ -180,19 +240,24 @@ def _mapping(value: Any, path: str, *, required: tuple[str, ...] = (),
     return value
 
 
-def _tabulated(value: Any, path: str, *, low: float = 0.0, low_open: bool = True) -> Tabulated:
+def _tabulated(value: Any, path: str, quantity: str) -> Tabulated:
     if isinstance(value, (int, float)) and not isinstance(value, bool):
-        return Tabulated.constant(_number(value, path, low=low, low_open=low_open))
+        return Tabulated.constant(_physical(value, path, quantity))
     if not isinstance(value, list) or len(value) < 1:
-        raise BodyError(f'{path}: expected a number or a list of [x, value] pairs, got {value!r}')
+        raise BodyError(f'{path}: expected a number or a list of [x, value] pairs, '
+                        f'got {_show(value)}')
+    if len(value) > MAX_POINTS:
+        raise BodyError(f'{path}: {len(value)} points, expected at most {MAX_POINTS:,}')
     xs, vs = [], []
     for i, pair in enumerate(value):
         if not isinstance(pair, list) or len(pair) != 2:
-            raise BodyError(f'{path}[{i}]: expected [x, value], got {pair!r}')
-        xs.append(_number(pair[0], f'{path}[{i}][0]'))
-        vs.append(_number(pair[1], f'{path}[{i}][1]', low=low, low_open=low_open))
-    if any(b <= a for a, b in zip(xs, xs[1:])):
-        raise BodyError(f'{path}: x must be strictly increasing, got {xs}')
+            raise BodyError(f'{path}[{i}]: expected [x, value], got {_show(pair)}')
+        xs.append(_physical(pair[0], f'{path}[{i}][0]', 'x_m'))
+        vs.append(_physical(pair[1], f'{path}[{i}][1]', quantity))
+    for i in range(1, len(xs)):
+        if not xs[i] > xs[i - 1]:
+            raise BodyError(f'{path}[{i}][0]: x must be strictly increasing, got {xs[i]!r} '
+                            f'after {xs[i - 1]!r}')
     return Tabulated(np.array(xs), np.array(vs))
 
 
@@ -200,33 +265,33 @@ def _tabulated(value: Any, path: str, *, low: float = 0.0, low_open: bool = True
 
 def _segments(spec: list, x0: float, path: str) -> Meridian:
     if not isinstance(spec, list) or not spec:
-        raise BodyError(f'{path}: expected a non-empty list of segments, got {spec!r}')
+        raise BodyError(f'{path}: expected a non-empty list of segments, got {_show(spec)}')
     segs: list = []
     x, r = x0, 0.0
     last = len(spec) - 1
     for i, item in enumerate(spec):
         p = f'{path}[{i}]'
         if not isinstance(item, dict) or 'type' not in item:
-            raise BodyError(f'{p}: expected a mapping with a type, got {item!r}')
+            raise BodyError(f'{p}: expected a mapping with a type, got {_show(item)}')
         kind = _choice(item['type'], SEGMENT_TYPES, f'{p}.type')
         if kind == 'flat_end':
             _mapping(item, p, required=('type',), optional=('radius_m',))
             if r == 0.0:
                 if 'radius_m' not in item:
                     raise BodyError(f'{p}.radius_m: missing (a flat end on the axis needs it)')
-                R = _number(item['radius_m'], f'{p}.radius_m', low=0.0, low_open=True)
+                R = _physical(item['radius_m'], f'{p}.radius_m', 'radius_m')
                 segs.append(LineSegment(x, 0.0, x, R))
                 r = R
             else:
                 if 'radius_m' in item:
-                    _number(item['radius_m'], f'{p}.radius_m', low=0.0, low_open=True)
+                    _physical(item['radius_m'], f'{p}.radius_m', 'radius_m')
                 segs.append(LineSegment(x, r, x, 0.0))
                 r = 0.0
             continue
         if kind == 'cylinder':
             _mapping(item, p, required=('type', 'length_m', 'radius_m'))
-            L = _number(item['length_m'], f'{p}.length_m', low=0.0, low_open=True)
-            R = _number(item['radius_m'], f'{p}.radius_m', low=0.0, low_open=True)
+            L = _physical(item['length_m'], f'{p}.length_m', 'length_m')
+            R = _physical(item['radius_m'], f'{p}.radius_m', 'radius_m')
             if abs(R - r) > 1e-12 * max(R, 1.0):
                 segs.append(LineSegment(x, r, x, R))
             segs.append(LineSegment(x, R, x + L, R))
@@ -234,10 +299,10 @@ def _segments(spec: list, x0: float, path: str) -> Meridian:
         elif kind == 'cone':
             _mapping(item, p, required=('type', 'length_m', 'radius_end_m'),
                      optional=('radius_start_m',))
-            L = _number(item['length_m'], f'{p}.length_m', low=0.0, low_open=True)
-            r1 = _number(item['radius_end_m'], f'{p}.radius_end_m', low=0.0)
+            L = _physical(item['length_m'], f'{p}.length_m', 'length_m')
+            r1 = _radius_or_axis(item['radius_end_m'], f'{p}.radius_end_m')
             if 'radius_start_m' in item:
-                r0 = _number(item['radius_start_m'], f'{p}.radius_start_m', low=0.0)
+                r0 = _radius_or_axis(item['radius_start_m'], f'{p}.radius_start_m')
                 if abs(r0 - r) > 1e-12 * max(r0, 1.0):
                     segs.append(LineSegment(x, r, x, r0))
                 r = r0
@@ -248,12 +313,12 @@ def _segments(spec: list, x0: float, path: str) -> Meridian:
         else:  # caps
             if kind == 'hemispherical_cap':
                 _mapping(item, p, required=('type', 'radius_m'))
-                R = _number(item['radius_m'], f'{p}.radius_m', low=0.0, low_open=True)
+                R = _physical(item['radius_m'], f'{p}.radius_m', 'radius_m')
                 L = R
             else:
                 _mapping(item, p, required=('type', 'length_m', 'radius_m'))
-                L = _number(item['length_m'], f'{p}.length_m', low=0.0, low_open=True)
-                R = _number(item['radius_m'], f'{p}.radius_m', low=0.0, low_open=True)
+                L = _physical(item['length_m'], f'{p}.length_m', 'length_m')
+                R = _physical(item['radius_m'], f'{p}.radius_m', 'radius_m')
             if r == 0.0 and i != last:
                 # tail cap: from the axis up to radius R
                 segs.append(EllipseArc(x + L, L, R, math.pi, math.pi / 2))
@@ -276,14 +341,19 @@ def _segments(spec: list, x0: float, path: str) -> Meridian:
 
 def _points(spec: list, path: str) -> Meridian:
     if not isinstance(spec, list) or len(spec) < 2:
-        raise BodyError(f'{path}: expected at least two [x, r] points, got {spec!r}'[:200])
+        raise BodyError(f'{path}: expected at least two [x, r] points, got {_show(spec)}')
+    if len(spec) > MAX_POINTS:
+        raise BodyError(f'{path}: {len(spec):,} points, expected at most {MAX_POINTS:,}')
     pts = []
     for i, pair in enumerate(spec):
         if not isinstance(pair, list) or len(pair) != 2:
-            raise BodyError(f'{path}[{i}]: expected [x, r], got {pair!r}')
-        xv = _number(pair[0], f'{path}[{i}][0]')
-        rv = _number(pair[1], f'{path}[{i}][1]', low=0.0)
+            raise BodyError(f'{path}[{i}]: expected [x, r], got {_show(pair)}')
+        xv = _physical(pair[0], f'{path}[{i}][0]', 'x_m')
+        rv = _number(pair[1], f'{path}[{i}][1]', low=0.0, high=BOUNDS['radius_m'][1])
         pts.append((xv, rv))
+    # radii below 1e-9 of the largest are on the axis (a CAD export's 1e-17 at the tip)
+    r_axis = 1e-9 * max(r for _, r in pts)
+    pts = [(x, 0.0 if r <= r_axis else r) for x, r in pts]
     for i in range(1, len(pts)):
         (xa, ra), (xb, rb) = pts[i - 1], pts[i]
         if xb < xa:
@@ -310,7 +380,7 @@ def _structure(spec: Any, path: str) -> StructureSpec:
                  optional=('model', 'youngs_modulus_pa', 'poisson_ratio', 'shear_modulus_pa',
                            'wall_thickness_m', 'section', 'shear_coefficient', 'lumped_masses'))
     model = _choice(s.get('model', 'euler'), BEAM_MODELS, f'{path}.model')
-    E = (_number(s['youngs_modulus_pa'], f'{path}.youngs_modulus_pa', low=0.0, low_open=True)
+    E = (_physical(s['youngs_modulus_pa'], f'{path}.youngs_modulus_pa', 'youngs_modulus_pa')
          if 'youngs_modulus_pa' in s else None)
     if 'poisson_ratio' in s and 'shear_modulus_pa' in s:
         raise BodyError(f'{path}: give poisson_ratio or shear_modulus_pa, not both')
@@ -321,40 +391,43 @@ def _structure(spec: Any, path: str) -> StructureSpec:
         if E is None:
             raise BodyError(f'{path}.poisson_ratio: needs youngs_modulus_pa')
         G = E / (2.0 * (1.0 + nu))
+        _check_bounds(G, f'{path}.poisson_ratio (G = E/2(1+nu))', 'shear_modulus_pa')
     elif 'shear_modulus_pa' in s:
-        G = _number(s['shear_modulus_pa'], f'{path}.shear_modulus_pa', low=0.0, low_open=True)
+        G = _physical(s['shear_modulus_pa'], f'{path}.shear_modulus_pa', 'shear_modulus_pa')
     wall = section = None
     if 'wall_thickness_m' in s and 'section' in s:
         raise BodyError(f'{path}: give wall_thickness_m or section, not both')
     if 'wall_thickness_m' in s:
-        wall = _tabulated(s['wall_thickness_m'], f'{path}.wall_thickness_m')
+        wall = _tabulated(s['wall_thickness_m'], f'{path}.wall_thickness_m', 'wall_thickness_m')
         if E is None or G is None:
             raise BodyError(f'{path}.wall_thickness_m: needs youngs_modulus_pa and '
                             f'poisson_ratio (or shear_modulus_pa)')
     elif 'section' in s:
         sec = _mapping(s['section'], f'{path}.section', required=('EI_Nm2', 'EA_N'),
                        optional=('GA_N', 'GJ_Nm2'))
-        section = {k: _tabulated(v, f'{path}.section.{k}') for k, v in sec.items()}
+        section = {k: _tabulated(v, f'{path}.section.{k}', k) for k, v in sec.items()}
         if 'GJ_Nm2' not in section:
             raise BodyError(f'{path}.section.GJ_Nm2: missing required key')
         if model == 'timoshenko' and 'GA_N' not in section:
             raise BodyError(f'{path}.section.GA_N: missing (the timoshenko model needs it)')
     else:
         raise BodyError(f'{path}: give wall_thickness_m or section')
-    kappa = (_number(s['shear_coefficient'], f'{path}.shear_coefficient', low=0.0, high=1.0,
-                     low_open=True) if 'shear_coefficient' in s else None)
-    mass = _tabulated(s['mass_per_length_kg_m'], f'{path}.mass_per_length_kg_m', low=0.0,
-                      low_open=False)
+    kappa = (_physical(s['shear_coefficient'], f'{path}.shear_coefficient', 'shear_coefficient')
+             if 'shear_coefficient' in s else None)
+    mass = _tabulated(s['mass_per_length_kg_m'], f'{path}.mass_per_length_kg_m',
+                      'mass_per_length_kg_m')
     lumped = []
     lm = s.get('lumped_masses', [])
     if not isinstance(lm, list):
-        raise BodyError(f'{path}.lumped_masses: expected a list, got {lm!r}')
+        raise BodyError(f'{path}.lumped_masses: expected a list, got {_show(lm)}')
+    if len(lm) > MAX_LUMPED:
+        raise BodyError(f'{path}.lumped_masses: {len(lm)} entries, expected at most '
+                        f'{MAX_LUMPED:,}')
     for i, item in enumerate(lm):
         p = f'{path}.lumped_masses[{i}]'
         _mapping(item, p, required=('x_m', 'mass_kg'))
-        lumped.append(LumpedMassSpec(_number(item['x_m'], f'{p}.x_m'),
-                                     _number(item['mass_kg'], f'{p}.mass_kg', low=0.0,
-                                             low_open=True)))
+        lumped.append(LumpedMassSpec(_physical(item['x_m'], f'{p}.x_m', 'x_m'),
+                                     _physical(item['mass_kg'], f'{p}.mass_kg', 'mass_kg')))
     return StructureSpec(model=model, youngs_modulus_pa=E, shear_modulus_pa=G,
                          wall_thickness_m=wall, section=section, shear_coefficient=kappa,
                          mass_per_length_kg_m=mass, lumped_masses=tuple(lumped))
@@ -377,21 +450,24 @@ def parse_body(text: str, *, source: str = 'body') -> Body:
                    optional=('name', 'structure', 'immersion', 'mesh'))
     name = top.get('name', 'body')
     if not isinstance(name, str):
-        raise BodyError(f'{source}.name: expected a string, got {name!r}')
+        raise BodyError(f'{source}.name: expected a string, got {_show(name)}')
+    if len(name) > MAX_NAME or not name.isprintable():
+        raise BodyError(f'{source}.name: expected at most {MAX_NAME} printable characters, '
+                        f'got {_show(name)} ({len(name)} characters)')
     fluid = _mapping(top['fluid'], f'{source}.fluid', required=('density_kg_m3',))
-    rho = _number(fluid['density_kg_m3'], f'{source}.fluid.density_kg_m3', low=0.0,
-                  low_open=True)
+    rho = _physical(fluid['density_kg_m3'], f'{source}.fluid.density_kg_m3', 'density_kg_m3')
     geo = _mapping(top['geometry'], f'{source}.geometry', optional=('x_tail_m', 'segments',
                                                                     'points'))
     if ('segments' in geo) == ('points' in geo):
         raise BodyError(f'{source}.geometry: give exactly one of segments or points')
     if 'segments' in geo:
-        x0 = _number(geo.get('x_tail_m', 0.0), f'{source}.geometry.x_tail_m')
+        x0 = _physical(geo.get('x_tail_m', 0.0), f'{source}.geometry.x_tail_m', 'x_m')
         meridian = _segments(geo['segments'], x0, f'{source}.geometry.segments')
     else:
         if 'x_tail_m' in geo:
             raise BodyError(f'{source}.geometry.x_tail_m: not used with points')
         meridian = _points(geo['points'], f'{source}.geometry.points')
+    _check_bounds(meridian.length, f'{source}.geometry: body length', 'length_m')
     structure = (_structure(top['structure'], f'{source}.structure')
                  if top.get('structure') is not None else None)
     if structure is not None:

@@ -1,13 +1,26 @@
-"""From a validated :class:`~.body.Body` to the core's beam and fluid problem objects."""
+"""
+From a validated :class:`~.body.Body` to the core's beam and fluid problem objects.
+
+:func:`check_solvable` is the last gate before a solve: it builds both problems, panels
+the wetted meridian, and refuses a mesh whose estimated memory exceeds
+:func:`memory_budget_bytes`, each as one :class:`~.errors.BodyError` line.
+"""
 from __future__ import annotations
+
+import os
 
 import numpy as np
 
 from ..core.added_mass import FluidProblem
 from ..core.beam import LumpedMass
 from ..core.sections import section_properties, tube_properties
-from ..core.wet_modes import BeamModel
+from ..core.wet_modes import BeamModel, solve_memory_bytes
 from .body import Body
+from .errors import BodyError
+
+#: Fixed cap of the memory a solve may use (bytes); the budget is the smaller of this and
+#: half the physical memory. The default mesh of the paper body needs about 0.2 GB.
+MEMORY_CAP_BYTES = 8 * 1024 ** 3
 
 
 def beam_nodes(body: Body) -> np.ndarray:
@@ -65,3 +78,55 @@ def fluid_problem(body: Body) -> FluidProblem:
     """The added-mass problem of ``body`` at its immersion."""
     return FluidProblem(meridian=body.meridian, rho=body.density_kg_m3,
                         x_waterline=body.x_waterline, free_surface=body.free_surface)
+
+
+def memory_budget_bytes() -> int:
+    """Return the memory a solve may use: min(:data:`MEMORY_CAP_BYTES`, physical / 2)."""
+    try:
+        physical = os.sysconf('SC_PAGE_SIZE') * os.sysconf('SC_PHYS_PAGES')
+    except (ValueError, OSError, AttributeError):
+        physical = 2 * MEMORY_CAP_BYTES
+    return int(min(MEMORY_CAP_BYTES, physical // 2))
+
+
+def check_solvable(body: Body) -> tuple[FluidProblem, BeamModel | None]:
+    """
+    Build the fluid and beam problems of ``body`` and refuse what cannot be solved.
+
+    Returns
+    -------
+    (FluidProblem, BeamModel or None)
+
+    Raises
+    ------
+    BodyError
+        The wetted part is degenerate, the panels are fewer than 2 per meridian segment, the
+        beam properties are out of range, or the estimated memory of the solve exceeds the
+        budget (the message gives both figures).
+
+    """
+    try:
+        problem = fluid_problem(body)
+        wetted = problem.wetted
+    except ValueError as exc:
+        raise BodyError(f'{body.name}: wetted part at fraction {body.wetted_fraction:g}: '
+                        f'{exc}') from None
+    n_seg = len(wetted.segments)
+    if body.panels < 2 * n_seg:
+        raise BodyError(f'mesh.panels: the wetted meridian has {n_seg} segments (corners cut '
+                        f'it), which need at least {2 * n_seg} panels, got {body.panels}')
+    try:
+        wetted.panelize(body.panels)
+        beam = beam_model(body)
+    except ValueError as exc:
+        raise BodyError(f'{body.name}: {exc}') from None
+    n_nodes = beam.nodes_x.size if beam is not None else 0
+    need = solve_memory_bytes(n_nodes, body.panels,
+                              image=problem.free_surface == 'phi_zero'
+                              and problem.x_waterline is not None)
+    budget = memory_budget_bytes()
+    if need > budget:
+        raise BodyError(f'mesh: {body.panels} panels and {max(n_nodes - 1, 0)} elements need '
+                        f'about {need / 1e9:.1f} GB, more than the budget of '
+                        f'{budget / 1e9:.1f} GB; reduce mesh.panels or mesh.elements')
+    return problem, beam
