@@ -1,8 +1,17 @@
-"""Wet modal basis files: ``.npz`` without pickled objects (DESIGN.md §5).
+"""
+Wet modal basis files: ``.npz`` without pickled objects (doc/design.md §5).
 
 Schema ``hydroelastic_basis/1``. All arrays are numeric or fixed-width unicode; the
 provenance is a JSON string. Loading refuses pickles (``allow_pickle=False``), checks every
 key, dtype, shape and finiteness, and raises :class:`BasisError` with one line.
+
+Physics checks (:func:`check_basis`, run on load and before every save): frequencies in
+:data:`FREQ_RANGE_HZ`, masses, density and wetted fraction within physical bounds, the
+structural and added-mass matrices symmetric with a non-negative diagonal (and positive
+semidefinite, checked by eigenvalues up to :data:`_EIG_CHECK_MAX` DOFs), ``mass_kg`` equal to
+the rigid-body mass of the mass matrix, and the wet modes (M + A)-normalised. Saving writes
+a temporary file beside the target and renames it, so a failure never leaves a partial file
+in place of an existing one.
 
 Frames: stations and shapes are in the body frame ``base_link`` (origin at the structural
 centre of mass, x toward the nose); ``x_origin_in_body_file_m`` maps back to the body file.
@@ -12,6 +21,8 @@ Mode shapes are full 6-DOF-per-node vectors (:mod:`..core.dofs`), wet ones norma
 from __future__ import annotations
 
 import json
+import os
+import tempfile
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,11 +31,21 @@ import numpy as np
 
 from .. import __version__
 from ..core.beam import BeamProperties
+from ..core.dofs import rigid_shapes
 from .errors import BasisError
 
 SCHEMA = 'hydroelastic_basis/1'
 PROP_FIELDS = ('EA', 'EIy', 'EIz', 'GAy', 'GAz', 'GJ', 'mass', 'rot_y', 'rot_z', 'polar')
 DEFAULT_DAMPING_RATIO = 0.02
+#: Natural frequencies a basis may hold (Hz): a period above 1000 s is no structure, and
+#: above 10 MHz a beam model of a vehicle hull has long stopped being one.
+FREQ_RANGE_HZ = (1e-3, 1e7)
+#: Structural mass of a body (kg): 1 mg to 10 Mt.
+MASS_RANGE_KG = (1e-6, 1e10)
+#: Fluid density (kg/m3), as in the body file's bounds.
+DENSITY_RANGE = (0.1, 2.5e4)
+#: Largest matrix checked for positive semidefiniteness by its eigenvalues.
+_EIG_CHECK_MAX = 3000
 
 
 @dataclass(frozen=True)
@@ -75,7 +96,15 @@ class Basis:
 
 
 def save_basis(path: str | Path, basis: Basis) -> None:
-    """Write ``basis`` to ``path`` (compressed npz, no object arrays)."""
+    """
+    Write ``basis`` to ``path`` (compressed npz, no object arrays), atomically.
+
+    Raises
+    ------
+    BasisError
+        The basis fails :func:`check_basis`; nothing is written.
+
+    """
     arrays = {
         'schema': np.array(SCHEMA),
         'provenance': np.array(json.dumps(basis.provenance, sort_keys=True)),
@@ -106,10 +135,17 @@ def save_basis(path: str | Path, basis: Basis) -> None:
         'free_surface': np.array(basis.free_surface),
     }
     p = Path(path)
+    check_basis(basis, str(p))
     if p.parent and not p.parent.exists():
         p.parent.mkdir(parents=True, exist_ok=True)
-    with open(p, 'wb') as fh:
-        np.savez_compressed(fh, **arrays)
+    fd, tmp = tempfile.mkstemp(prefix=f'.{p.name}.', suffix='.tmp', dir=p.parent)
+    try:
+        with os.fdopen(fd, 'wb') as fh:
+            np.savez_compressed(fh, **arrays)
+        os.replace(tmp, p)
+    except BaseException:
+        os.unlink(tmp)
+        raise
 
 
 def _get(data, key: str, path: str):
@@ -164,7 +200,8 @@ def load_basis(path: str | Path) -> Basis:
         return _validate(data, str(p), hashlib.sha256(raw).hexdigest())
     except BasisError:
         raise
-    except (ValueError, KeyError, zipfile.BadZipFile, EOFError, OSError) as exc:
+    except (ValueError, KeyError, TypeError, zipfile.BadZipFile, EOFError, OSError,
+            MemoryError, np.linalg.LinAlgError) as exc:
         raise BasisError(f'{p}: corrupt basis file ({type(exc).__name__}: {exc})'[:300]) from None
 
 
@@ -223,17 +260,92 @@ def _validate(data, p: str, sha: str) -> Basis:
         x_origin_in_body_file_m=float(_num(data, 'x_origin_in_body_file_m', p, ())),
         wetted_fraction=float(_num(data, 'wetted_fraction', p, (), positive=True)),
         free_surface=fs, provenance=prov, sha256=sha)
+    check_basis(basis, p)
+    return basis
+
+
+def _in_range(p: str, name: str, values, low: float, high: float, unit: str) -> None:
+    v = np.atleast_1d(np.asarray(values, dtype=float))
+    bad = ~((v >= low) & (v <= high))
+    if np.any(bad):
+        raise BasisError(f'{p}: {name} must lie in {low:g}..{high:g} {unit}, got '
+                         f'{v[bad][0]:.6g}')
+
+
+def _symmetric_psd(p: str, name: str, a: np.ndarray) -> None:
+    scale = float(np.abs(a).max()) if a.size else 0.0
+    if not np.allclose(a, a.T, rtol=1e-8, atol=1e-9 * max(scale, 1e-300)):
+        raise BasisError(f'{p}: {name} is not symmetric')
+    if np.any(np.diag(a) < -1e-12 * scale):
+        raise BasisError(f'{p}: {name} has a negative diagonal entry')
+    if 0 < a.shape[0] <= _EIG_CHECK_MAX:
+        low = float(np.linalg.eigvalsh(a).min())
+        if low < -1e-9 * scale:
+            raise BasisError(f'{p}: {name} is not positive semidefinite (eigenvalue {low:.3g})')
+
+
+def check_basis(basis: Basis, p: str = 'basis') -> None:
+    """
+    Refuse a non-physical or inconsistent basis (see the module docstring).
+
+    Parameters
+    ----------
+    basis : Basis
+        The basis to check.
+    p : str
+        Name of the file, for the message.
+
+    Raises
+    ------
+    BasisError
+        One line naming the array, the value and the expected range.
+
+    """
+    arrays = {f: getattr(basis, f) for f in (
+        'nodes_x', 'mass_matrix', 'added_mass_matrix', 'wet_shapes', 'wet_freq_hz',
+        'dry_shapes', 'dry_freq_hz', 'damping_ratio', 'rigid_added_mass', 'inertia_kgm2',
+        'centre_of_buoyancy_m', 'displaced_line_density')}
+    arrays.update({f: getattr(basis.props, f) for f in PROP_FIELDS})
+    for name, a in arrays.items():
+        if not np.all(np.isfinite(np.asarray(a, dtype=float))):
+            raise BasisError(f'{p}: array {name!r} has non-finite values')
+    scalars = ('mass_kg', 'displaced_mass_kg', 'density_kg_m3', 'x_tail_m', 'x_nose_m',
+               'x_origin_in_body_file_m', 'wetted_fraction')
+    for name in scalars:
+        if not np.isfinite(getattr(basis, name)):
+            raise BasisError(f'{p}: {name} is not finite')
+    nd, k = 6 * basis.nodes_x.size, basis.wet_freq_hz.size
+    if basis.mass_matrix.shape != (nd, nd) or basis.added_mass_matrix.shape != (nd, nd):
+        raise BasisError(f'{p}: mass matrices must be {nd}x{nd} for {basis.nodes_x.size} nodes')
+    if basis.wet_shapes.shape != (nd, k):
+        raise BasisError(f'{p}: wet_shapes has shape {basis.wet_shapes.shape}, expected '
+                         f'{(nd, k)}')
+    _in_range(p, 'wet_freq_hz', basis.wet_freq_hz, *FREQ_RANGE_HZ, 'Hz')
+    _in_range(p, 'dry_freq_hz', basis.dry_freq_hz, *FREQ_RANGE_HZ, 'Hz')
+    _in_range(p, 'mass_kg', basis.mass_kg, *MASS_RANGE_KG, 'kg')
+    _in_range(p, 'density_kg_m3', basis.density_kg_m3, *DENSITY_RANGE, 'kg/m3')
+    _in_range(p, 'wetted_fraction', basis.wetted_fraction, 0.01, 1.0, '')
+    _in_range(p, 'displaced_mass_kg', basis.displaced_mass_kg, 0.0, MASS_RANGE_KG[1], 'kg')
+    _in_range(p, 'displaced_line_density', basis.displaced_line_density, 0.0,
+              MASS_RANGE_KG[1], 'kg/m')
+    _in_range(p, 'nodes_x', basis.nodes_x, -2e4, 2e4, 'm')
     if not basis.x_tail_m < basis.x_nose_m:
         raise BasisError(f'{p}: x_tail_m must be below x_nose_m')
-    if basis.displaced_mass_kg < 0:
-        raise BasisError(f'{p}: displaced_mass_kg must be >= 0')
+    _symmetric_psd(p, 'mass_matrix', basis.mass_matrix)
+    _symmetric_psd(p, 'added_mass_matrix', basis.added_mass_matrix)
+    _symmetric_psd(p, 'inertia_kgm2', basis.inertia_kgm2)
+    _symmetric_psd(p, 'rigid_added_mass', basis.rigid_added_mass)
+    T = rigid_shapes(basis.nodes_x, 0.0)
+    m_rb = float(T[:, 0] @ basis.mass_matrix @ T[:, 0])
+    if not abs(m_rb - basis.mass_kg) <= 1e-6 * max(abs(m_rb), basis.mass_kg):
+        raise BasisError(f'{p}: mass_kg = {basis.mass_kg:.6g} differs from the mass of '
+                         f'mass_matrix ({m_rb:.6g} kg)')
     # the wet modes must be mass-normalised: a cheap consistency check of the whole file
     B = basis.mass_matrix + basis.added_mass_matrix
     gm = np.einsum('ij,ij->j', basis.wet_shapes, B @ basis.wet_shapes)
     if k and not np.allclose(gm, 1.0, rtol=1e-6):
         raise BasisError(f'{p}: wet_shapes are not mass-normalised (max |ψᵀ(M+A)ψ − 1| = '
                          f'{np.max(np.abs(gm - 1)):.2e})')
-    return basis
 
 
 def basis_from_result(result, *, body, damping_ratio: float = DEFAULT_DAMPING_RATIO) -> Basis:
