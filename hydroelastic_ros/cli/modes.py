@@ -22,8 +22,16 @@ from pathlib import Path  # noqa: E402
 from . import run_program
 
 
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose usage errors are one line and status 2, as every input error."""
+
+    def error(self, message: str) -> None:  # noqa: D102 - argparse hook
+        from . import one_line
+        self.exit(2, one_line(f'{self.prog}: {message} (see --help)') + '\n')
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog='hydroelastic_modes', description=__doc__.split('\n')[0])
+    p = _Parser(prog='hydroelastic_modes', description=__doc__.split('\n')[0])
     p.add_argument('body', help='body description (YAML)')
     p.add_argument('-o', '--output', help='basis file to write (.npz); required with a structure')
     p.add_argument('--json', dest='json_path', help='write the JSON report here')

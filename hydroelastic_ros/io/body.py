@@ -65,7 +65,7 @@ BOUNDS = {
     'shear_modulus_pa': (3e4, 6e11, 'Pa', 'soft foam to diamond'),
     'wall_thickness_m': (1e-6, 100.0, 'm', '1 um foil to solid'),
     'shear_coefficient': (0.1, 1.0, '', 'Cowper values lie in 0.5..0.9'),
-    'mass_per_length_kg_m': (1e-6, 1e6, 'kg/m', 'a thread to a 10 kt hull per 10 m'),
+    'mass_per_length_kg_m': (1e-6, 1e6, 'kg/m', 'a thread to 1000 t per metre'),
     'mass_kg': (1e-6, 1e8, 'kg', 'a lumped mass below 100,000 t'),
     'EI_Nm2': (1e-6, 1e16, 'N m2', 'a wire to a super-tanker girder'),
     'GJ_Nm2': (1e-6, 1e16, 'N m2', 'a wire to a super-tanker girder'),
