@@ -24,6 +24,7 @@ import json
 import os
 import tempfile
 import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -192,7 +193,7 @@ def load_basis(path: str | Path) -> Basis:
     import io as _io
     try:
         data = np.load(_io.BytesIO(raw), allow_pickle=False)
-    except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
+    except (ValueError, OSError, zipfile.BadZipFile, EOFError, zlib.error) as exc:
         raise BasisError(f'{p}: not a readable .npz basis file ({type(exc).__name__})') from None
     if not hasattr(data, 'files'):
         raise BasisError(f'{p}: not an .npz archive')
@@ -201,7 +202,7 @@ def load_basis(path: str | Path) -> Basis:
     except BasisError:
         raise
     except (ValueError, KeyError, TypeError, zipfile.BadZipFile, EOFError, OSError,
-            MemoryError, np.linalg.LinAlgError) as exc:
+            MemoryError, zlib.error, np.linalg.LinAlgError) as exc:
         raise BasisError(f'{p}: corrupt basis file ({type(exc).__name__}: {exc})'[:300]) from None
 
 

@@ -52,7 +52,7 @@ import yaml
 
 from ..core.geometry import EllipseArc, LineSegment, Meridian
 from .errors import BodyError
-from .yaml_load import read_text, safe_load
+from .yaml_load import describe, read_text, safe_load
 
 SEGMENT_TYPES = ('flat_end', 'cylinder', 'cone', 'ellipsoidal_cap', 'hemispherical_cap')
 FREE_SURFACE = ('none', 'phi_zero')
@@ -440,10 +440,7 @@ def parse_body(text: str, *, source: str = 'body') -> Body:
     try:
         doc = safe_load(text)
     except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        where = f' at line {mark.line + 1}' if mark is not None else ''
-        raise BodyError(f'{source}: malformed YAML{where}: '
-                        f'{getattr(exc, "problem", None) or exc}') from None
+        raise BodyError(f'{source}: malformed YAML{describe(exc)}') from None
     if doc is None:
         raise BodyError(f'{source}: empty file')
     top = _mapping(doc, source, required=('fluid', 'geometry'),

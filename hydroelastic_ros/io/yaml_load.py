@@ -123,6 +123,18 @@ def _expanded_size(root) -> int:
     return size[id(root)]
 
 
+def describe(exc: yaml.YAMLError) -> str:
+    """One line for a YAML error: `` at line N: problem`` (or ``: problem``)."""
+    mark = getattr(exc, 'problem_mark', None)
+    where = f' at line {mark.line + 1}: ' if mark is not None else ': '
+    if isinstance(exc, yaml.reader.ReaderError):
+        what = f'character #x{exc.character:04x} not allowed (position {exc.position})' \
+            if isinstance(exc.character, int) else str(exc.reason)
+    else:
+        what = getattr(exc, 'problem', None) or str(exc)
+    return where + ' '.join(str(what).split())
+
+
 def safe_load(text: str) -> Any:
     """
     Parse YAML text safely (no arbitrary objects), within the bounds of this module.
