@@ -127,6 +127,6 @@ def check_solvable(body: Body) -> tuple[FluidProblem, BeamModel | None]:
     budget = memory_budget_bytes()
     if need > budget:
         raise BodyError(f'mesh: {body.panels} panels and {max(n_nodes - 1, 0)} elements need '
-                        f'about {need / 1e9:.1f} GB, more than the budget of '
-                        f'{budget / 1e9:.1f} GB; reduce mesh.panels or mesh.elements')
+                        f'about {need / 1e9:.3g} GB, more than the budget of '
+                        f'{budget / 1e9:.3g} GB; reduce mesh.panels or mesh.elements')
     return problem, beam

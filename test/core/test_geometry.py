@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from hydroelastic_ros.core.geometry import EllipseArc, LineSegment, Meridian, Panels
+from hydroelastic_ros.core.geometry import EllipseArc, LineSegment, Meridian, Panels, PolylineRun
 
 PI = np.pi
 
@@ -131,3 +131,69 @@ def test_validation_errors():
         Meridian([])
     with pytest.raises(ValueError, match='cluster'):
         Meridian.sphere(1.0).panelize(20, cluster=2.0)
+
+
+# ------------------------------------------------------------------ tabulated meridians
+def _spheroid_points(n, a, b, uniform='t'):
+    if uniform == 't':
+        t = np.linspace(PI, 0.0, n)
+        p = np.column_stack([a * np.cos(t), b * np.sin(t)])
+    else:
+        x = np.linspace(-a, a, n)
+        p = np.column_stack([x, b * np.sqrt(np.clip(1 - (x / a) ** 2, 0, None))])
+    p[0, 1] = p[-1, 1] = 0.0
+    return p
+
+
+@pytest.mark.parametrize('n', [400, 20_000, 100_000])
+def test_dense_points_are_one_run_panelled_by_arc_length(n):
+    m = Meridian.from_points(_spheroid_points(n, 2.0, 0.4))
+    assert len(m.segments) == 1 and isinstance(m.segments[0], PolylineRun)
+    p = m.panelize(320)                      # the default panel count, whatever n is
+    assert p.n == 320
+    # panel nodes lie on the spheroid (to the chord sagitta of the tabulation)
+    np.testing.assert_allclose((p.x1 / 2.0) ** 2 + (p.r1 / 0.4) ** 2, 1.0, atol=1e-3)
+    exact = 4 / 3 * PI * 2.0 * 0.4 ** 2
+    assert m.volume() == pytest.approx(exact, rel=2e-4 * (400 / n) ** 2 + 1e-12)
+
+
+def test_polyline_run_curvature_of_a_circle():
+    t = np.linspace(PI, 0.0, 801)
+    m = Meridian.from_points(np.column_stack([np.cos(t), np.sin(t)]))
+    p = m.panelize(100, cluster=0.0)
+    inner = p.kappa[5:-5]
+    np.testing.assert_allclose(inner, 1.0, rtol=2e-3)      # kappa = 1/a, convex
+
+
+def test_corners_cut_runs():
+    # flat tail, cylinder, then a tabulated parabolic nose leaving the shoulder at 33 degrees
+    # (a corner); the cylinder is one chord, the nose one run
+    u = np.linspace(0.0, 1.0, 60)
+    nose = np.column_stack([3.0 + 0.5 * u, 0.25 * (1 - u) * (1 - 0.3 * u)])
+    m = Meridian.from_points(np.vstack([[[0, 0], [0, 0.25]], nose]))
+    kinds = [type(s).__name__ for s in m.segments]
+    assert kinds == ['LineSegment', 'LineSegment', 'PolylineRun']
+    assert m.panelize(64).n == 64
+    # a tangent-continuous join is not a corner: cylinder and elliptic nose form one run
+    t = np.linspace(0.5 * PI, 0.0, 40)
+    ell = np.column_stack([3.0 + np.cos(t), 0.25 * np.sin(t)])
+    m2 = Meridian.from_points(np.vstack([[[0, 0], [0, 0.25]], ell]))
+    assert [type(s).__name__ for s in m2.segments] == ['LineSegment', 'PolylineRun']
+
+
+@pytest.mark.parametrize('pts, needle', [
+    ([[0, 0], [1, 0]], 'lies on the axis'),
+    ([[0, 0], [0, 1], [1, 1], [1, 0], [1, .5], [2, .5], [2, 0]], 'touches the axis'),
+    ([[0, 0], [0, 1], [1, 1], [1, .2], [1, .8], [2, .5], [2, 0]], 'folds back'),
+    ([[0, 0], [0, .3], [1, .3], [1.5, 0], [2, .3], [3, 0]], 'touches the axis'),
+    ([[0, 0], [0, 1], [2, 1], [1, 2], [1, 0.5], [3, 0.5], [3, 0]], 'crosses itself'),
+])
+def test_non_simple_meridians_refused(pts, needle):
+    with pytest.raises(ValueError, match=needle):
+        Meridian.from_points(pts)
+
+
+def test_tiny_segment_refused():
+    with pytest.raises(ValueError, match='below'):
+        Meridian([LineSegment(0, 0, 0, 1), LineSegment(0, 1, 1e-9, 1),
+                  LineSegment(1e-9, 1, 1, 1), LineSegment(1, 1, 1, 0)])

@@ -88,3 +88,38 @@ def test_missing_key_truncated_and_garbage(tmp_path):
         load_basis(tmp_path / 'junk.npz')
     with pytest.raises(BasisError, match='no such'):
         load_basis(tmp_path / 'nope.npz')
+
+
+@pytest.mark.parametrize('key,value,needle', [
+    ('wet_freq_hz', lambda v: np.full_like(v, 1e-300), 'wet_freq_hz must lie in'),
+    ('dry_freq_hz', lambda v: v * 1e9, 'dry_freq_hz must lie in'),
+    ('mass_kg', lambda v: v * 1e300, 'mass_kg must lie in'),
+    ('mass_kg', lambda v: v * 1.01, 'differs from the mass of mass_matrix'),
+    ('density_kg_m3', lambda v: np.array(1e308), 'density_kg_m3 must lie in'),
+    ('mass_matrix', lambda v: v - 2 * np.diag(np.diag(v)), 'negative diagonal'),
+    ('added_mass_matrix', lambda v: v + np.triu(np.ones(v.shape), 1), 'not symmetric'),
+    ('inertia_kgm2', lambda v: -v, 'inertia_kgm2'),
+    ('wetted_fraction', lambda v: np.array(1e-300), 'wetted_fraction must lie in'),
+])
+def test_rejects_non_physical_content(tmp_path, key, value, needle):
+    a = _arrays(GOLDEN)
+    a[key] = value(a[key])
+    p = tmp_path / 'bad.npz'
+    _write(p, a)
+    with pytest.raises(BasisError, match=needle) as err:
+        load_basis(p)
+    assert '\n' not in str(err.value)
+
+
+def test_save_refuses_non_physical_and_keeps_existing_file(tmp_path):
+    import dataclasses
+    b = load_basis(GOLDEN)
+    out = tmp_path / 'b.npz'
+    out.write_bytes(b'precious')
+    bad = dataclasses.replace(b, wet_freq_hz=np.full_like(b.wet_freq_hz, 1e-300))
+    with pytest.raises(BasisError, match='wet_freq_hz'):
+        save_basis(out, bad)
+    assert out.read_bytes() == b'precious'
+    assert [p.name for p in tmp_path.iterdir()] == ['b.npz']      # no temporary left
+    save_basis(out, b)
+    assert load_basis(out).n_modes == b.n_modes

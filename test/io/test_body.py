@@ -128,3 +128,67 @@ def test_tabulated_mass_is_piecewise_linear():
     b = parse_body(BASE)
     m = b.structure.mass_per_length_kg_m
     assert np.allclose(m(np.array([-1.0, 0.0, 3.3, 9.0])), [250, 250, 120, 120])
+
+
+# ------------------------------------------------------------------ any meridian
+def _lamb(a, b):
+    e = math.sqrt(1 - (b / a) ** 2)
+    L = math.log((1 + e) / (1 - e))
+    a0 = 2 * (1 - e * e) / e ** 3 * (0.5 * L - e)
+    b0 = 1 / e ** 2 - (1 - e * e) / (2 * e ** 3) * L
+    kp = e ** 4 * (b0 - a0) / ((2 - e * e) * (2 * e * e - (2 - e * e) * (b0 - a0)))
+    return a0 / (2 - a0), b0 / (2 - b0), kp
+
+
+@pytest.mark.parametrize('n', [400, 20_000])
+def test_points_spheroid_at_default_panels_matches_lamb(n):
+    """A prolate spheroid (L/D 5) given as n ``points:`` at the default 320 panels is within
+    0.2 % of Lamb's k1, k2 and k'; the end radii are 1e-17, as in a CAD export."""
+    from hydroelastic_ros.core.added_mass import rigid_added_mass
+    from hydroelastic_ros.io.build import fluid_problem
+    a, b, rho = 2.0, 0.4, 1000.0
+    t = np.linspace(math.pi, 0.0, n)
+    pts = ', '.join(f'[{a * math.cos(v)!r}, {abs(b * math.sin(v))!r}]' for v in t)
+    body = parse_body(f'fluid: {{density_kg_m3: {rho}}}\ngeometry:\n  points: [{pts}]\n')
+    assert body.panels == 320 and len(body.meridian.segments) == 1
+    A = rigid_added_mass(fluid_problem(body), n_panels=body.panels, origin_x=0.0)
+    V = 4 / 3 * math.pi * a * b * b
+    k1, k2, kp = _lamb(a, b)
+    assert A[0, 0] / (rho * V) == pytest.approx(k1, rel=2e-3)
+    assert A[2, 2] / (rho * V) == pytest.approx(k2, rel=2e-3)
+    assert A[4, 4] / (rho * V * (a * a + b * b) / 5) == pytest.approx(kp, rel=2e-3)
+
+
+@pytest.mark.parametrize('text, needle', [
+    ('fluid: {density_kg_m3: 1e308}', 'density_kg_m3: expected 0.1..25000'),
+    ('structure: {youngs_modulus_pa: 1e30}', 'youngs_modulus_pa: expected'),
+    ('structure: {mass_per_length_kg_m: 1e300}', 'mass_per_length_kg_m: expected'),
+    ('structure: {mass_per_length_kg_m: 0}', 'mass_per_length_kg_m: expected'),
+    ('structure: {wall_thickness_m: 1e-300}', 'wall_thickness_m: expected'),
+    ('structure: {shear_coefficient: 1e-300}', 'shear_coefficient: expected 0.1..1'),
+    ('immersion: {wetted_fraction: 1e-9}', 'wetted_fraction: expected 0.01..1'),
+])
+def test_physical_bounds(text, needle):
+    import yaml
+    doc = yaml.safe_load(BASE)
+    for k, v in yaml.safe_load(text).items():
+        doc.setdefault(k, {}).update(v)
+    with pytest.raises(BodyError, match=needle):
+        parse_body(yaml.safe_dump(doc))
+
+
+def test_check_solvable_refuses_beyond_memory_budget(monkeypatch):
+    from hydroelastic_ros.core.bem import ASSEMBLY_BYTES_PER_PAIR
+    from hydroelastic_ros.core.wet_modes import solve_memory_bytes
+    from hydroelastic_ros.io import build
+    body = parse_body(BASE + 'mesh: {elements: 20, panels: 400}\n')
+    n = build.beam_model(body).nodes_x.size
+    need = solve_memory_bytes(n, 400)
+    assert need == ASSEMBLY_BYTES_PER_PAIR * 400 ** 2 + 8 * 8 * (6 * n) ** 2
+    monkeypatch.setattr(build, 'memory_budget_bytes', lambda: need - 1)
+    with pytest.raises(BodyError, match=r'need about 0\.1\d* GB, more than the budget'):
+        build.check_solvable(body)
+    monkeypatch.setattr(build, 'memory_budget_bytes', lambda: need)
+    problem, beam = build.check_solvable(body)
+    assert beam.nodes_x.size == n
+    assert 0 < build.memory_budget_bytes() <= build.MEMORY_CAP_BYTES
