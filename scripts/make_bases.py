@@ -18,17 +18,17 @@ from __future__ import annotations
 
 import argparse
 import os
+from pathlib import Path
 import shutil
 import sys
 import tempfile
-from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from hydroelastic_ros.cli.modes import main as modes_main  # noqa: E402
+from hydroelastic_ros.cli.modes import main as modes_main  # noqa: E402, I100
 from hydroelastic_ros.io.paths import CASE_A, CASE_B, shipped  # noqa: E402
 
 #: Shipped file -> the hydroelastic_modes options that make it.

@@ -14,12 +14,12 @@ import os
 # Small dense problems: one BLAS thread is faster than contending for two cores (measured).
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
-import argparse  # noqa: E402
+import argparse  # noqa: E402, I100
+from pathlib import Path  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
-from pathlib import Path  # noqa: E402
 
-from . import run_program
+from . import run_program  # noqa: E402
 
 
 class _Parser(argparse.ArgumentParser):

@@ -80,5 +80,5 @@ def side_by_side(case_a: dict, case_b: dict, case_b_alt: dict | None = None) -> 
     for name, ref in FIG8_PLATEAU.items():
         p = plateau(A.get(name, {}))
         if p is not None:
-            lines.append(f"{LABEL[name]:<13}{p:>8.3f}|{ref}")
+            lines.append(f'{LABEL[name]:<13}{p:>8.3f}|{ref}')
     return '\n'.join(lines)

@@ -76,7 +76,7 @@ from typing import Iterable
 
 import numpy as np
 
-from .dofs import NDOF_NODE, RX, RY, RZ, U, V, W, rigid_shapes
+from .dofs import NDOF_NODE, rigid_shapes, RX, RY, RZ, U, V, W
 
 __all__ = [
     'MODELS',
@@ -283,8 +283,8 @@ def _check_props(props: BeamProperties | None, n_elem: int, model: str,
                  needed: bool) -> BeamProperties | None:
     if props is None:
         if needed:
-            raise ValueError(f"props is None; model = {model!r} needs BeamProperties "
-                             f"(with GAy, GAz) for the shear parameter")
+            raise ValueError(f'props is None; model = {model!r} needs BeamProperties '
+                             f'(with GAy, GAz) for the shear parameter')
         return None
     if not isinstance(props, BeamProperties):
         raise ValueError(f'props is {type(props).__name__}; expected BeamProperties')
@@ -293,7 +293,7 @@ def _check_props(props: BeamProperties | None, n_elem: int, model: str,
                          f'{n_elem}')
     if model == 'timoshenko' and (props.GAy is None or props.GAz is None):
         raise ValueError("BeamProperties.GAy/GAz is None; model = 'timoshenko' needs the shear "
-                         "stiffness κGA > 0 of both planes")
+                         'stiffness κGA > 0 of both planes')
     return props
 
 
@@ -376,7 +376,7 @@ def _scalar_props(props_e: BeamProperties, model: str) -> dict:
                          f'props.element(e))')
     if model == 'timoshenko' and (props_e.GAy is None or props_e.GAz is None):
         raise ValueError("BeamProperties.GAy/GAz is None; model = 'timoshenko' needs the shear "
-                         "stiffness κGA > 0 of both planes")
+                         'stiffness κGA > 0 of both planes')
     out = {}
     for name in ('EA', 'EIy', 'EIz', 'GAy', 'GAz', 'GJ', 'mass', 'rot_y', 'rot_z', 'polar'):
         a = getattr(props_e, name)

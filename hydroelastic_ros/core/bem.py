@@ -221,6 +221,7 @@ def _assemble(p: Panels, sx1, sr1, sx2, sr2, is_self: bool):
     if is_self:
         selfm[np.arange(n), np.arange(n)] = True
     mats = [np.zeros((n, ns)) for _ in range(4)]
+
     def gauss_fill(mask, n_points):
         """Plain Gauss–Legendre on the source panels of the pairs in ``mask``."""
         i, j = np.nonzero(mask)

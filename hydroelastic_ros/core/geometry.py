@@ -630,7 +630,8 @@ class Meridian:
 
         Two arcs (tail and nose halves) so that the panel distribution is symmetric.
         """
-        return cls([EllipseArc(xc, a, b, np.pi, 0.5 * np.pi), EllipseArc(xc, a, b, 0.5 * np.pi, 0.0)])
+        return cls([EllipseArc(xc, a, b, np.pi, 0.5 * np.pi),
+                    EllipseArc(xc, a, b, 0.5 * np.pi, 0.0)])
 
     @classmethod
     def capsule(cls, radius: float, cyl_length: float, xc: float = 0.0) -> 'Meridian':

@@ -25,8 +25,8 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import linear_sum_assignment
 
-from .added_mass import AddedMass, FluidProblem, beam_added_mass, plane_dofs
-from .beam import BeamProperties, LumpedMass, assemble, distributed_mass_matrix
+from .added_mass import AddedMass, beam_added_mass, FluidProblem, plane_dofs
+from .beam import assemble, BeamProperties, distributed_mass_matrix, LumpedMass
 from .bem import ASSEMBLY_BYTES_PER_PAIR
 from .dofs import NDOF_NODE, rigid_shapes
 
@@ -270,4 +270,3 @@ def eigen_residual(K: np.ndarray, B: np.ndarray, mode: Mode) -> float:
     lam = (2 * np.pi * mode.freq_hz) ** 2
     kf = K @ mode.shape
     return float(np.linalg.norm(kf - lam * (B @ mode.shape)) / max(np.linalg.norm(kf), 1e-300))
-

@@ -20,20 +20,20 @@ Mode shapes are full 6-DOF-per-node vectors (:mod:`..core.dofs`), wet ones norma
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 import json
 import os
+from pathlib import Path
 import tempfile
 import zipfile
 import zlib
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
+from .errors import BasisError
 from .. import __version__
 from ..core.beam import BeamProperties
 from ..core.dofs import rigid_shapes
-from .errors import BasisError
 
 SCHEMA = 'hydroelastic_basis/1'
 PROP_FIELDS = ('EA', 'EIy', 'EIz', 'GAy', 'GAz', 'GJ', 'mass', 'rot_y', 'rot_z', 'polar')

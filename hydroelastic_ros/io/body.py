@@ -16,7 +16,8 @@ The file describes one slender axisymmetric body::
       model: timoshenko                    # euler | timoshenko (default euler, as the paper)
       youngs_modulus_pa: 9.8e9
       poisson_ratio: 0.3                   # or shear_modulus_pa
-      wall_thickness_m: 0.005              # thin-walled tube; or `section:` {EI_Nm2, EA_N, GA_N, GJ_Nm2}
+      wall_thickness_m: 0.005              # thin-walled tube; or `section:`
+                                           #   {EI_Nm2, EA_N, GA_N, GJ_Nm2}
       shear_coefficient: 0.5               # optional; default Cowper's thin-ring value
       mass_per_length_kg_m: 50.0           # number or [[x, m], ...] (piecewise linear)
       lumped_masses: [{x_m: 0.5, mass_kg: 20.0}]
@@ -40,19 +41,19 @@ depend on how densely the curve is tabulated (:meth:`~..core.geometry.Meridian.f
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 import hashlib
 import math
-import reprlib
-from dataclasses import dataclass, field
 from pathlib import Path
+import reprlib
 from typing import Any
 
 import numpy as np
 import yaml
 
-from ..core.geometry import EllipseArc, LineSegment, Meridian
 from .errors import BodyError
 from .yaml_load import describe, read_text, safe_load
+from ..core.geometry import EllipseArc, LineSegment, Meridian
 
 SEGMENT_TYPES = ('flat_end', 'cylinder', 'cone', 'ellipsoidal_cap', 'hemispherical_cap')
 FREE_SURFACE = ('none', 'phi_zero')

@@ -11,12 +11,12 @@ import os
 
 import numpy as np
 
+from .body import Body
+from .errors import BodyError
 from ..core.added_mass import FluidProblem
 from ..core.beam import LumpedMass
 from ..core.sections import section_properties, tube_properties
 from ..core.wet_modes import BeamModel, solve_memory_bytes
-from .body import Body
-from .errors import BodyError
 
 #: Fixed cap of the memory a solve may use (bytes); the budget is the smaller of this and
 #: half the physical memory. The default mesh of the paper body needs about 0.2 GB.

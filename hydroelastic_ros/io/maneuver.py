@@ -59,7 +59,8 @@ def parse_maneuver(text: str, source: str = 'maneuver') -> Maneuver:
     allowed = {'rate_hz', 'duration_s', 'frame_id', 'thrust', 'pulses'}
     for k in doc:
         if k not in allowed:
-            raise ParameterError(f'{source}.{k}: unknown key (allowed: {", ".join(sorted(allowed))})')
+            raise ParameterError(f'{source}.{k}: unknown key '
+                                 f'(allowed: {", ".join(sorted(allowed))})')
     rate = _num(doc.get('rate_hz', 100.0), f'{source}.rate_hz', 0.0)
     dur = _num(doc.get('duration_s', 10.0), f'{source}.duration_s', 0.0)
     frame = doc.get('frame_id', 'base_link')
@@ -72,7 +73,8 @@ def parse_maneuver(text: str, source: str = 'maneuver') -> Maneuver:
     for i, p in enumerate(th):
         if not isinstance(p, list) or len(p) != 2:
             raise ParameterError(f'{source}.thrust[{i}]: expected [t_s, Fx_N], got {p!r}')
-        pts.append([_num(p[0], f'{source}.thrust[{i}][0]'), _num(p[1], f'{source}.thrust[{i}][1]')])
+        pts.append([_num(p[0], f'{source}.thrust[{i}][0]'),
+                    _num(p[1], f'{source}.thrust[{i}][1]')])
     pts = np.array(pts)
     if np.any(np.diff(pts[:, 0]) <= 0):
         raise ParameterError(f'{source}.thrust: times must increase')

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import yaml
 
-from ..core.config import RunConfig, validate
-from .yaml_load import read_text, safe_load
 from .errors import ParameterError
+from .yaml_load import read_text, safe_load
+from ..core.config import RunConfig, validate
 
 NODE_NAME = 'hydroelastic_node'
 ROS_OWN = ('use_sim_time',)

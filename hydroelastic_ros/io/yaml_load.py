@@ -19,8 +19,8 @@ message, so every caller that already reports malformed YAML reports these too):
 """
 from __future__ import annotations
 
-import re
 from pathlib import Path
+import re
 from typing import Any
 
 import yaml
@@ -83,11 +83,11 @@ class SafeLoader12(yaml.SafeLoader):
 
 SafeLoader12.add_implicit_resolver(
     'tag:yaml.org,2002:float',
-    re.compile(r'''^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
                  |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
                  |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
                  |[-+]?\.(?:inf|Inf|INF)
-                 |\.(?:nan|NaN|NAN))$''', re.X),
+                 |\.(?:nan|NaN|NAN))$""", re.X),
     list('-+0123456789.'))
 
 

@@ -11,10 +11,9 @@ import math
 import subprocess
 import sys
 
-import pytest
-
 from hydroelastic_ros.cli import MAX_ERROR_LINE, one_line
 from hydroelastic_ros.cli.modes import main
+import pytest
 
 STRUCTURE = {
     'youngs_modulus_pa': '9.8e9', 'poisson_ratio': '0.3', 'wall_thickness_m': '0.005',
@@ -93,12 +92,12 @@ CASES = {
     'free_surface_bogus': body(immersion='{free_surface: bogus}'),
     # geometry
     'meridian_on_axis': body(geometry=points([(0, 0), (1, 0), (2, 0)])),
-    'meridian_folded': body(geometry=points([(0, 0), (0, 1), (1, 1), (1, .2), (1, .8),
-                                              (2, .5), (2, 0)])),
-    'meridian_double_wall': body(geometry=points([(0, 0), (0, 1), (1, 1), (1, 0), (1, .5),
-                                                   (2, .5), (2, 0)])),
-    'meridian_touches_axis': body(geometry=points([(0, 0), (0, .3), (1, .3), (1.5, 0),
-                                                    (2, .3), (3, 0)])),
+    'meridian_folded': body(geometry=points(
+        [(0, 0), (0, 1), (1, 1), (1, .2), (1, .8), (2, .5), (2, 0)])),
+    'meridian_double_wall': body(geometry=points(
+        [(0, 0), (0, 1), (1, 1), (1, 0), (1, .5), (2, .5), (2, 0)])),
+    'meridian_touches_axis': body(geometry=points(
+        [(0, 0), (0, .3), (1, .3), (1.5, 0), (2, .3), (3, 0)])),
     'meridian_x_decreasing': body(geometry=points([(0, 0), (1, .3), (0.5, .3), (2, 0)])),
     'meridian_one_point': body(geometry=points([(0, 0)])),
     'meridian_triples': body(geometry='\n  points: [[0, 0, 1], [1, 1, 1]]'),
@@ -114,7 +113,8 @@ CASES = {
     'nose_cap_mismatch': body(geometry='\n  segments:\n    - {type: flat_end, radius_m: 0.25}'
                               '\n    - {type: cylinder, length_m: 1, radius_m: 0.25}'
                               '\n    - {type: hemispherical_cap, radius_m: 0.5}'),
-    'segment_radius_1e-300': body(geometry='\n  segments:\n    - {type: flat_end, radius_m: 1e-300}'
+    'segment_radius_1e-300': body(geometry='\n  segments:'
+                                  '\n    - {type: flat_end, radius_m: 1e-300}'
                                   '\n    - {type: cylinder, length_m: 1, radius_m: 1e-300}'),
     # mesh
     'documented_maximum_mesh': body(mesh='{elements: 2000, panels: 8000}'),

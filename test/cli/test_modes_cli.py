@@ -2,14 +2,13 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 import subprocess
 import sys
-from pathlib import Path
-
-import pytest
 
 from hydroelastic_ros.cli.modes import main
 from hydroelastic_ros.io.basis import load_basis
+import pytest
 
 DATA = Path(__file__).resolve().parent.parent / 'data'
 BODY = DATA / 'golden_body.yaml'
@@ -34,7 +33,8 @@ def test_report_schema_and_keys(run):
     assert am['origin'] == 'structural_cg'
     assert am['dofs'] == ['surge', 'sway', 'heave', 'roll', 'pitch', 'yaw']
     assert len(am['matrix']) == 6 and all(len(row) == 6 for row in am['matrix'])
-    assert am['Ca_transverse'] == pytest.approx(am['matrix'][1][1] / r['body']['wetted_displaced_mass_kg'])
+    assert am['Ca_transverse'] == pytest.approx(am['matrix'][1][1]
+                                                / r['body']['wetted_displaced_mass_kg'])
     for k in ('Ca_axial', 'Ca_pitch'):
         assert 0 < am[k] < 1.5
     keys = {'name', 'kind', 'number', 'f_dry_hz', 'f_wet_hz', 'ratio', 'order_dry', 'order_wet',
@@ -66,7 +66,8 @@ def test_console_tables_and_progress(tmp_path):
     assert 'bend_z_1' in r.stdout and 'rigid_sway' in r.stdout
     assert '[' in r.stderr and 'eigen solutions' in r.stderr      # progress lines
     b = load_basis(tmp_path / 'b.npz')
-    assert b.wetted_fraction == 0.6 and b.free_surface == 'phi_zero' and b.beam_model == 'timoshenko'
+    assert b.wetted_fraction == 0.6 and b.free_surface == 'phi_zero'
+    assert b.beam_model == 'timoshenko'
 
 
 def test_fluid_only_body(tmp_path):

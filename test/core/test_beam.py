@@ -5,13 +5,12 @@ or invariant, never with numbers the code printed earlier.
 """
 from __future__ import annotations
 
-import numpy as np
-import pytest
-import scipy.linalg as sla
-
 from hydroelastic_ros.core import beam
 from hydroelastic_ros.core.beam import BeamProperties, LumpedMass
 from hydroelastic_ros.core.dofs import RIGID_DOFS, rigid_shapes
+import numpy as np
+import pytest
+import scipy.linalg as sla
 
 # free-free Euler beam roots of cos(bL) cosh(bL) = 1
 BETA_FREE = np.array([4.730040744862704, 7.853204624095838, 10.995607838001671])
@@ -32,7 +31,7 @@ def circular_section(L: float, slenderness: float, ne: int, *, E=2.1e11, nu=0.3,
                      shear_scale=1.0, rot_scale=1.0) -> tuple[BeamProperties, dict]:
     """Solid circular section with L / r_g = slenderness (r_g = R / 2)."""
     R = 2.0 * L / slenderness
-    A, I = np.pi * R ** 2, np.pi * R ** 4 / 4.0
+    A, I = np.pi * R ** 2, np.pi * R ** 4 / 4.0  # noqa: E741 - the second moment
     G = E / (2.0 * (1.0 + nu))
     kappa = 6.0 * (1.0 + nu) / (7.0 + 6.0 * nu)
     c = dict(EA=E * A, EI=E * I, GA=kappa * G * A * shear_scale, GJ=G * 2 * I, m=rho * A,

@@ -4,15 +4,14 @@ Tolerances (measured values at DEFAULT_PANELS = 320 in brackets):
 sphere 0.3 % [<= 0.05 %], Lamb spheroids 0.5 % [<= 0.04 %], capsule L/D = 20 mid-body strip
 C_a 2 % [~0.1 %], image sphere 0.3 % [<= 0.06 %], hemisphere at a plane 0.1 % [0.03 %].
 """
-import numpy as np
-import pytest
-from scipy.integrate import quad
-
 from hydroelastic_ros.core import bem as B
-from hydroelastic_ros.core.bem import (DEFAULT_PANELS, AxisymmetricBEM, richardson,
+from hydroelastic_ros.core.bem import (AxisymmetricBEM, DEFAULT_PANELS, richardson,
                                        rigid_added_mass, rigid_normal_velocity, ring_kernels)
 from hydroelastic_ros.core.dofs import RIGID_DOFS
 from hydroelastic_ros.core.geometry import Meridian
+import numpy as np
+import pytest
+from scipy.integrate import quad
 
 RHO = 1000.0
 SU, SW, HV, RL, PT, YW = (RIGID_DOFS.index(k) for k in
@@ -102,8 +101,8 @@ def test_lamb_spheroid(ratio):
     assert A[SU, SU] / (RHO * V) == pytest.approx(k1, rel=5e-3)
     assert A[SW, SW] / (RHO * V) == pytest.approx(k2, rel=5e-3)
     assert A[HV, HV] == A[SW, SW]
-    I = RHO * V * (a * a + b * b) / 5
-    assert A[PT, PT] / I == pytest.approx(kp, rel=5e-3)
+    inertia = RHO * V * (a * a + b * b) / 5
+    assert A[PT, PT] / inertia == pytest.approx(kp, rel=5e-3)
     assert A[YW, YW] == A[PT, PT]
 
 
@@ -233,7 +232,7 @@ def test_image_sphere_phi_zero(h):
     # a rigid wall (+ image) raises the added mass instead
     Aw = rigid_added_mass(m, RHO, origin_x=-h, image_plane_x=0.0, image_sign=1.0)
     assert Aw[SU, SU] / A0[SU, SU] == pytest.approx(1 + 3 / 8 * (a / h) ** 3,
-                                                  abs=0.1 * (a / h) ** 6 + 1e-4)
+                                                    abs=0.1 * (a / h) ** 6 + 1e-4)
 
 
 def test_image_sphere_close_is_off_asymptote():

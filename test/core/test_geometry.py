@@ -1,8 +1,8 @@
 """Meridian geometry: closed-form volumes and centroids, clipping, panels, validation."""
+from hydroelastic_ros.core.geometry import EllipseArc, LineSegment, Meridian, Panels
+from hydroelastic_ros.core.geometry import PolylineRun
 import numpy as np
 import pytest
-
-from hydroelastic_ros.core.geometry import EllipseArc, LineSegment, Meridian, Panels, PolylineRun
 
 PI = np.pi
 

@@ -2,14 +2,13 @@
 added mass from one factorisation, and closed-form limits."""
 from __future__ import annotations
 
-import numpy as np
-import pytest
-
 from hydroelastic_ros.core.added_mass import FluidProblem, rigid_added_mass
 from hydroelastic_ros.core.dofs import rigid_shapes
 from hydroelastic_ros.core.wet_modes import eigen_residual, mac_matrix, solve_modes
 from hydroelastic_ros.io.body import parse_body
 from hydroelastic_ros.io.build import beam_model, fluid_problem
+import numpy as np
+import pytest
 
 CAPSULE = """
 fluid: {{density_kg_m3: 1000.0}}

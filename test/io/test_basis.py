@@ -3,12 +3,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-import pytest
-
-from hydroelastic_ros.io.basis import SCHEMA, load_basis, save_basis
+from hydroelastic_ros.io.basis import load_basis, save_basis, SCHEMA
 from hydroelastic_ros.io.errors import BasisError
 from hydroelastic_ros.io.paths import CASE_A, CASE_B, shipped
+import numpy as np
+import pytest
 
 DATA = Path(__file__).resolve().parent.parent / 'data'
 GOLDEN = DATA / 'golden_basis.npz'

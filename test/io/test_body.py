@@ -5,11 +5,10 @@ import math
 import subprocess
 import sys
 
-import numpy as np
-import pytest
-
 from hydroelastic_ros.io.body import parse_body
 from hydroelastic_ros.io.errors import BodyError
+import numpy as np
+import pytest
 
 BASE = """
 fluid: {density_kg_m3: 1000.0}

@@ -3,11 +3,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-import pytest
-
 from hydroelastic_ros.io.errors import ParameterError
 from hydroelastic_ros.io.maneuver import load_maneuver, parse_maneuver
+import numpy as np
+import pytest
 
 DEMO = Path(__file__).resolve().parents[2] / 'config' / 'demo_maneuver.yaml'
 

@@ -5,13 +5,8 @@ typed error (a HydroelasticError), never anything else, on arbitrary and mutated
 from __future__ import annotations
 
 import io
-import zipfile
 from pathlib import Path
-
-import numpy as np
-import pytest
-import yaml
-from hypothesis import given, HealthCheck, settings, strategies as st
+import zipfile
 
 from hydroelastic_ros.io.basis import load_basis
 from hydroelastic_ros.io.body import parse_body
@@ -19,6 +14,10 @@ from hydroelastic_ros.io.errors import HydroelasticError
 from hydroelastic_ros.io.maneuver import parse_maneuver
 from hydroelastic_ros.io.params import parameters_from_yaml
 from hydroelastic_ros.io.yaml_load import safe_load
+from hypothesis import given, HealthCheck, settings, strategies as st
+import numpy as np
+import pytest
+import yaml
 
 DATA = Path(__file__).resolve().parent.parent / 'data'
 BODY_TEXT = (DATA / 'golden_body.yaml').read_text()
