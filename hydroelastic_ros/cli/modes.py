@@ -1,4 +1,5 @@
-"""``hydroelastic_modes``: dry and wet modal basis of a body description.
+"""
+``hydroelastic_modes``: dry and wet modal basis of a body description.
 
     hydroelastic_modes BODY.yaml -o BASIS.npz [--json REPORT.json] [--plots DIR]
                        [--wetted-fraction F] [--free-surface none|phi_zero]

@@ -1,4 +1,5 @@
-"""The seed paper's reference numbers (Tables 1 and 2, Fig. 8 text) and side-by-side tables.
+"""
+The seed paper's reference numbers (Tables 1 and 2, Fig. 8 text) and side-by-side tables.
 
 Source: "Hydroelastic dynamic characteristics of a slender axis-symmetric body", §3
 (cylinder R = 0.25 m with a 0.2 m cone cap, L = 3.3 m, structural mass 612.5 kg).
@@ -37,8 +38,10 @@ def plateau(mode: dict, lo: float = 0.3, hi: float = 0.7) -> float | None:
 
 
 def side_by_side(case_a: dict, case_b: dict, case_b_alt: dict | None = None) -> str:
-    """Our Table 1 and Table 2 beside the paper's (Case B under its free-surface condition;
-    ``case_b_alt`` the other condition, shown in an extra column)."""
+    """
+    Our Table 1 and Table 2 beside the paper's (Case B under its free-surface condition;
+    ``case_b_alt`` the other condition, shown in an extra column).
+    """
     A, B = _modes(case_a), _modes(case_b)
     Bx = _modes(case_b_alt) if case_b_alt else None
     fsb = case_b['body']['free_surface']

@@ -1,4 +1,5 @@
-"""Fluid added mass on the beam degrees of freedom, from one BEM factorisation per Fourier mode.
+"""
+Fluid added mass on the beam degrees of freedom, from one BEM factorisation per Fourier mode.
 
 Every beam DOF j is one right-hand side of the axisymmetric boundary-element problem
 (DESIGN.md §3, formulas.md): the normal velocity on the wetted surface of the unit nodal
@@ -29,7 +30,8 @@ from .geometry import Meridian, Panels
 
 @dataclass(frozen=True)
 class FluidProblem:
-    """Physics inputs of the added-mass problem.
+    """
+    Physics inputs of the added-mass problem.
 
     ``x_waterline`` is the body-x station of the free surface (the wetted part is x ≤ it),
     or None when fully submerged in unbounded fluid. ``free_surface`` is 'none' (only the
@@ -72,8 +74,10 @@ class FluidProblem:
 
 
 def plane_dofs(n_nodes: int) -> dict[str, np.ndarray]:
-    """Global DOF indices of each uncoupled group: bending_z (w, ry), bending_y (v, rz),
-    axial (u), torsion (rx); node-major, translation before rotation."""
+    """
+    Global DOF indices of each uncoupled group: bending_z (w, ry), bending_y (v, rz),
+    axial (u), torsion (rx); node-major, translation before rotation.
+    """
     base = NDOF_NODE * np.arange(n_nodes)
     return {
         'bending_z': np.column_stack([base + W, base + RY]).ravel(),
@@ -116,8 +120,10 @@ def rigid_rhs(panels: Panels, origin_x: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def assemble_rigid(a_surge: float, a_heave_pitch: np.ndarray) -> np.ndarray:
-    """6×6 in RIGID_DOFS order from the surge term and the 2×2 [heave, pitch] block;
-    sway–yaw follows by axisymmetry (sway ↔ heave, yaw ↔ −pitch)."""
+    """
+    6×6 in RIGID_DOFS order from the surge term and the 2×2 [heave, pitch] block;
+    sway–yaw follows by axisymmetry (sway ↔ heave, yaw ↔ −pitch).
+    """
     a = np.zeros((6, 6))
     a[0, 0] = a_surge
     a[2, 2], a[2, 4], a[4, 2], a[4, 4] = (a_heave_pitch[0, 0], a_heave_pitch[0, 1],

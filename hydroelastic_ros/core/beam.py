@@ -1,4 +1,5 @@
-r"""Straight 3-D beam finite elements on the body x axis.
+r"""
+Straight 3-D beam finite elements on the body x axis.
 
 Two-node elements with the six DOFs per node of :mod:`hydroelastic_ros.core.dofs`
 ``(u, v, w, rx, ry, rz)``: axial (u), torsion (rx), bending in the x–y plane (v, rz) and
@@ -68,6 +69,7 @@ Z. Friedman and J. B. Kosmatka (1993), An improved two-node Timoshenko beam fini
 Computers & Structures 47(3):473–481.
 S. M. Han, H. Benaroya and T. Wei (1999), Dynamics of transversely vibrating beams using four
 engineering theories, J. Sound Vib. 225(5):935–988 (closed forms used by the tests).
+
 """
 from __future__ import annotations
 
@@ -137,7 +139,8 @@ def _as_property(name: str, value, n_elem: int | None, *, allow_zero: bool,
 
 @dataclass(frozen=True)
 class BeamProperties:
-    r"""Section properties, constant over each element (arrays of length ``n_elem``).
+    r"""
+    Section properties, constant over each element (arrays of length ``n_elem``).
 
     Parameters
     ----------
@@ -169,6 +172,7 @@ class BeamProperties:
     ValueError
         If a property is not a finite 1-D array of the common length, if EA, EI, GA, GJ,
         mass or polar are not > 0, or if rot_y, rot_z are < 0.
+
     """
 
     EA: np.ndarray
@@ -233,7 +237,8 @@ class BeamProperties:
 
 @dataclass(frozen=True)
 class LumpedMass:
-    """Rigid point mass at a node, with its own rotary inertia about the node [kg, kg·m²].
+    """
+    Rigid point mass at a node, with its own rotary inertia about the node [kg, kg·m²].
 
     ``mass`` adds to u, v, w; ``Ixx``, ``Iyy``, ``Izz`` to rx, ry, rz of ``node``.
     """
@@ -302,7 +307,8 @@ def _check_props(props: BeamProperties | None, n_elem: int, model: str,
 # --------------------------------------------------------------------------------------------
 
 def _bending_shapes(xi: np.ndarray, length: float, phi: float):
-    r"""IIE shape functions of one positive bending plane at ``xi`` in [0, 1].
+    r"""
+    IIE shape functions of one positive bending plane at ``xi`` in [0, 1].
 
     ``length`` and ``phi`` may be scalars or arrays broadcasting with ``xi`` (one value per
     station). Returns ``N, dN, Mr, dMr`` each of shape ``(len(xi), 4)`` for the nodal vector
@@ -390,7 +396,8 @@ def _scalar_props(props_e: BeamProperties, model: str) -> dict:
 
 def element_matrices(length: float, props_e: BeamProperties, model: str = 'euler', *,
                      rotary_inertia: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
-    r"""Local 12×12 stiffness and consistent mass of one element.
+    r"""
+    Local 12×12 stiffness and consistent mass of one element.
 
     DOF order ``[u, v, w, rx, ry, rz]`` of node a, then of node b (see module docstring for
     the formulations).
@@ -412,6 +419,7 @@ def element_matrices(length: float, props_e: BeamProperties, model: str = 'euler
     Ke, Me : ndarray, shape (12, 12)
         Symmetric; Ke is positive semidefinite with the six rigid motions in its null space,
         Me positive definite.
+
     """
     model = _check_model(model)
     L = float(length)
@@ -444,7 +452,8 @@ def _element_dofs(e: int) -> np.ndarray:
 def assemble(nodes_x, props: BeamProperties, model: str = 'euler',
              lumped: Iterable[LumpedMass] = (), *,
              rotary_inertia: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Global stiffness and mass of the free–free beam.
+    """
+    Global stiffness and mass of the free–free beam.
 
     Parameters
     ----------
@@ -463,6 +472,7 @@ def assemble(nodes_x, props: BeamProperties, model: str = 'euler',
     -------
     K, M : ndarray, shape (6n, 6n)
         Dense, symmetric. Global index of (node i, component c) is ``6*i + c``.
+
     """
     model = _check_model(model)
     x = _check_nodes(nodes_x)
@@ -517,7 +527,8 @@ def _locate(x: np.ndarray, x_query) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 def interpolate(nodes_x, x_query, model: str = 'euler',
                 props: BeamProperties | None = None) -> dict[str, np.ndarray]:
-    r"""Matrices mapping the global DOF vector to the fields at stations ``x_query``.
+    r"""
+    Matrices mapping the global DOF vector to the fields at stations ``x_query``.
 
     For a DOF vector q of length 6n, ``out['w'] @ q`` is the deflection w at each station.
     Fields are interpolated with the element's own shape functions: linear for u and rx;
@@ -542,6 +553,7 @@ def interpolate(nodes_x, x_query, model: str = 'euler',
     dict of ndarray, shape (nq, 6n)
         Keys ``'u', 'v', 'w', 'rx', 'ry', 'rz'`` (displacements and section rotations) and
         ``'dv', 'dw'`` (slopes dv/dx, dw/dx).
+
     """
     model = _check_model(model)
     x = _check_nodes(nodes_x)
@@ -571,7 +583,8 @@ def interpolate(nodes_x, x_query, model: str = 'euler',
 
 def point_load_matrix(nodes_x, x: float, model: str = 'euler',
                       props: BeamProperties | None = None) -> np.ndarray:
-    r"""Consistent nodal loads of a wrench applied at station ``x``.
+    r"""
+    Consistent nodal loads of a wrench applied at station ``x``.
 
     The wrench :math:`F = [F_x, F_y, F_z, M_x, M_y, M_z]` (body frame) acts on the section at
     ``x``; its virtual work is :math:`\delta q^T P F` with
@@ -584,6 +597,7 @@ def point_load_matrix(nodes_x, x: float, model: str = 'euler',
     -------
     ndarray, shape (6n, 6)
         Nodal load vector is ``P @ F``.
+
     """
     xv = np.asarray(x, dtype=float)
     if xv.ndim != 0:
@@ -594,7 +608,8 @@ def point_load_matrix(nodes_x, x: float, model: str = 'euler',
 
 def distributed_mass_matrix(nodes_x, line_density, model: str = 'euler',
                             props: BeamProperties | None = None) -> np.ndarray:
-    r"""Consistent translational mass of a line density λ(x) constant per element.
+    r"""
+    Consistent translational mass of a line density λ(x) constant per element.
 
     .. math:: M_\lambda = \sum_e \int_e \lambda_e\,(N_u^T N_u + N_v^T N_v + N_w^T N_w)\,dx
 
@@ -616,6 +631,7 @@ def distributed_mass_matrix(nodes_x, line_density, model: str = 'euler',
     -------
     ndarray, shape (6n, 6n)
         Symmetric positive semidefinite.
+
     """
     model = _check_model(model)
     x = _check_nodes(nodes_x)
@@ -660,7 +676,8 @@ def _check_square(M, nodes_x) -> tuple[np.ndarray, np.ndarray]:
 
 
 def total_mass(M, nodes_x) -> float:
-    """Total translational mass :math:`t^T M t` for the unit rigid translations [kg].
+    """
+    Total translational mass :math:`t^T M t` for the unit rigid translations [kg].
 
     The mean over surge, sway and heave (equal for matrices from :func:`assemble`), so
     lumped masses count.
@@ -671,7 +688,8 @@ def total_mass(M, nodes_x) -> float:
 
 
 def rigid_mass_properties(M, nodes_x) -> tuple[float, float, np.ndarray]:
-    r"""Mass, centre of mass and inertia tensor of the undeformed body from M.
+    r"""
+    Mass, centre of mass and inertia tensor of the undeformed body from M.
 
     With the rigid shapes T of :func:`dofs.rigid_shapes` about the origin, the 6×6 rigid
     mass :math:`M_{rr} = T^T M T` has :math:`M_{rr}[1, 5] = -M_{rr}[2, 4] = m\,x_{cg}`. The
@@ -687,6 +705,7 @@ def rigid_mass_properties(M, nodes_x) -> tuple[float, float, np.ndarray]:
         Centre of mass on the x axis [m].
     inertia : ndarray, shape (3, 3)
         Inertia tensor about the centre of mass, body axes [kg·m²].
+
     """
     A, x = _check_square(M, nodes_x)
     T = rigid_shapes(x)

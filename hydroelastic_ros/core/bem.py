@@ -1,4 +1,5 @@
-r"""Axisymmetric ring-source boundary-element method, circumferential Fourier modes m = 0, 1.
+r"""
+Axisymmetric ring-source boundary-element method, circumferential Fourier modes m = 0, 1.
 
 Potential flow about a body of revolution (axis x, meridian coordinates (x, r), azimuth theta).
 A source density sigma(s, theta) = sigma_m(s) cos(m theta) on the surface gives
@@ -121,7 +122,8 @@ def _psi_rule():
 # kernels
 # --------------------------------------------------------------------------------------------
 def ring_kernels(x, r, nx, nr, xs, rs, flat_self=None):
-    r"""Ring-source kernels for m = 0 and m = 1 (broadcasting arrays).
+    r"""
+    Ring-source kernels for m = 0 and m = 1 (broadcasting arrays).
 
     Parameters
     ----------
@@ -139,6 +141,7 @@ def ring_kernels(x, r, nx, nr, xs, rs, flat_self=None):
     -------
     g0, g1, h0, h1 : ndarray
         g_m = r' I_m and h_m = r' dI_m/dn (normal derivative at the field point).
+
     """
     x, r, nx, nr, xs, rs = np.broadcast_arrays(*(np.asarray(a, dtype=float)
                                                  for a in (x, r, nx, nr, xs, rs)))
@@ -208,8 +211,10 @@ def _pair_integrals(p: Panels, ii, sx1, sr1, sx2, sr2, t, w, self_mask=None):
 
 
 def _assemble(p: Panels, sx1, sr1, sx2, sr2, is_self: bool):
-    """Dense influence integrals G_m[i, j] = int_j r' I_m ds', H_m[i, j] = int_j r' dI_m/dn ds'
-    of source panels (sx1, sr1)-(sx2, sr2) at the collocation points of ``p``."""
+    """
+    Dense influence integrals G_m[i, j] = int_j r' I_m ds', H_m[i, j] = int_j r' dI_m/dn ds'
+    of source panels (sx1, sr1)-(sx2, sr2) at the collocation points of ``p``.
+    """
     n = p.n
     ns = sx1.size
     scx = 0.5 * (sx1 + sx2)
@@ -290,7 +295,8 @@ def _assemble(p: Panels, sx1, sr1, sx2, sr2, is_self: bool):
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class AddedMassResult:
-    """Added-mass matrix from one Fourier mode.
+    """
+    Added-mass matrix from one Fourier mode.
 
     Attributes
     ----------
@@ -303,6 +309,7 @@ class AddedMassResult:
         exact operator is symmetric).
     phi : ndarray (n_panels, k)
         Surface potentials of the k right-hand sides.
+
     """
 
     matrix: np.ndarray
@@ -315,7 +322,8 @@ class AddedMassResult:
 
 
 class AxisymmetricBEM:
-    r"""Ring-source BEM on a panelled meridian, Fourier modes m = 0 and m = 1.
+    r"""
+    Ring-source BEM on a panelled meridian, Fourier modes m = 0 and m = 1.
 
     Parameters
     ----------
@@ -334,6 +342,7 @@ class AxisymmetricBEM:
     Influence matrices of both modes are assembled together on first use (one evaluation
     of K and E serves m = 0 and m = 1); each mode's normal-velocity matrix is LU factorised
     once and cached, so every further right-hand side costs one triangular solve.
+
     """
 
     def __init__(self, panels: Panels, *, image_plane_x: Optional[float] = None,
@@ -418,7 +427,8 @@ class AxisymmetricBEM:
         return lu_solve(self._lu[m], b)
 
     def potentials(self, m: int, normal_velocity) -> np.ndarray:
-        """Surface potential phi_m (n_panels, k) at the collocation points.
+        """
+        Surface potential phi_m (n_panels, k) at the collocation points.
 
         Parameters
         ----------
@@ -427,12 +437,14 @@ class AxisymmetricBEM:
         normal_velocity : array_like (n_panels, k) or (n_panels,)
             Prescribed normal velocity amplitude b_m (into the fluid) at the collocation
             points, one column per right-hand side.
+
         """
         sigma = self.source_strengths(m, normal_velocity)
         return self._S[m] @ sigma
 
     def added_mass(self, m: int, normal_velocity, rho: float) -> AddedMassResult:
-        r"""Added-mass matrix A_ij = -rho c_m \sum_panels phi_i b_j r ds of the columns of
+        r"""
+        Added-mass matrix A_ij = -rho c_m \sum_panels phi_i b_j r ds of the columns of
         ``normal_velocity`` (c_0 = 2 pi, c_1 = pi).
 
         Returns an :class:`AddedMassResult`; ``.matrix`` is symmetrised, ``.asymmetry`` the
@@ -449,7 +461,8 @@ class AxisymmetricBEM:
         return AddedMassResult(matrix=sym, raw=raw, asymmetry=asym, phi=phi)
 
     def panel_added_mass_density(self, m: int, phi_col, b_col, rho: float) -> np.ndarray:
-        r"""Per-panel contributions -rho c_m phi b r ds (shape of ``phi_col * b_col``).
+        r"""
+        Per-panel contributions -rho c_m phi b r ds (shape of ``phi_col * b_col``).
 
         Summed over the panels this is the added-mass entry A_ij for phi_i, b_j; binned along
         x and divided by the bin length it is the sectional added mass (e.g. C_a(x) after
@@ -479,7 +492,8 @@ def _positive(name, value):
 # rigid-body added mass
 # --------------------------------------------------------------------------------------------
 def rigid_normal_velocity(panels: Panels, origin_x: float = 0.0):
-    r"""Normal-velocity right-hand sides of the rigid motions.
+    r"""
+    Normal-velocity right-hand sides of the rigid motions.
 
     Returns ``(b0, b1)``: b0 (n, 1) = [n_x] for surge (m = 0); b1 (n, 2) =
     [n_r, (x - x_o) n_r - r n_x] for unit sway and unit yaw (m = 1, cos theta with theta from
@@ -513,7 +527,8 @@ def rigid_added_mass(meridian_or_panels: Union[Meridian, Panels], rho: float,
                      origin_x: float = 0.0, n_panels: int = DEFAULT_PANELS,
                      image_plane_x: Optional[float] = None,
                      image_sign: float = -1.0) -> np.ndarray:
-    r"""6x6 rigid-body added-mass matrix about (origin_x, 0, 0), order ``dofs.RIGID_DOFS``.
+    r"""
+    6x6 rigid-body added-mass matrix about (origin_x, 0, 0), order ``dofs.RIGID_DOFS``.
 
     Parameters
     ----------
@@ -533,6 +548,7 @@ def rigid_added_mass(meridian_or_panels: Union[Meridian, Panels], rho: float,
     ndarray (6, 6)
         Symmetric.  Surge from m = 0; sway, heave, pitch, yaw from m = 1; roll is 0 (ideal
         fluid).  Under the dofs.py conventions A[heave, pitch] = -A[sway, yaw].
+
     """
     if isinstance(meridian_or_panels, Meridian):
         panels = meridian_or_panels.panelize(n_panels)
@@ -547,7 +563,8 @@ def rigid_added_mass(meridian_or_panels: Union[Meridian, Panels], rho: float,
 
 
 def richardson(a_n, a_n2, order: float = 1.0):
-    r"""Richardson extrapolation from results at N and N/2 panels for error O(N^{-p}):
+    r"""
+    Richardson extrapolation from results at N and N/2 panels for error O(N^{-p}):
 
     .. math:: A_\infty \approx \frac{2^p A_N - A_{N/2}}{2^p - 1}
 

@@ -1,4 +1,5 @@
-r"""Meridian profiles of axisymmetric bodies and their panelisation.
+r"""
+Meridian profiles of axisymmetric bodies and their panelisation.
 
 A body of revolution about the x axis is described by its meridian: a chain of segments in the
 (x, r) half-plane, r >= 0, ordered from the tail to the nose.  Two kinds of segment exist:
@@ -56,7 +57,8 @@ def _finite(name: str, value: float) -> float:
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class LineSegment:
-    """Straight meridian segment from (x0, r0) to (x1, r1).
+    """
+    Straight meridian segment from (x0, r0) to (x1, r1).
 
     A constant-x segment is a flat end disk (or annulus); a constant-r one a cylinder; any
     other a cone frustum.  Arc parameter s runs from 0 at (x0, r0) to :attr:`length`.
@@ -142,7 +144,8 @@ class LineSegment:
 
 @dataclass(frozen=True)
 class EllipseArc:
-    r"""Elliptic meridian arc x = xc + a cos t, r = b sin t, traversed from t0 to t1.
+    r"""
+    Elliptic meridian arc x = xc + a cos t, r = b sin t, traversed from t0 to t1.
 
     Both t0 and t1 must lie in [0, pi] so that r >= 0.  Arc length from t0:
 
@@ -231,8 +234,10 @@ class EllipseArc:
         return self._dir * (-self.a * np.sin(t)) / v, self._dir * (self.b * np.cos(t)) / v
 
     def curvature(self, s):
-        r"""Signed curvature ``kappa = -dtheta/ds``; for travel with t decreasing (the body on
-        the right) kappa = a b / (a^2 sin^2 t + b^2 cos^2 t)^{3/2} > 0 (convex)."""
+        r"""
+        Signed curvature ``kappa = -dtheta/ds``; for travel with t decreasing (the body on
+        the right) kappa = a b / (a^2 sin^2 t + b^2 cos^2 t)^{3/2} > 0 (convex).
+        """
         t = self.t_of_s(s)
         return -self._dir * self.a * self.b / self._speed(t) ** 3
 
@@ -248,7 +253,8 @@ class EllipseArc:
         return float(min(rs)), float(max(rs))
 
     def volume_moments(self) -> Tuple[float, float]:
-        r"""(int pi r^2 dx, int pi r^2 x dx) along the arc, in closed form.
+        r"""
+        (int pi r^2 dx, int pi r^2 x dx) along the arc, in closed form.
 
         With dx = -a sin t dt: int pi r^2 dx = pi a b^2 [F(t0) - F(t1)], F = -cos t + cos^3 t/3,
         and int pi r^2 (x - xc) dx = pi a^2 b^2 [sin^4 t / 4]_{t1}^{t0}.
@@ -283,7 +289,8 @@ class EllipseArc:
 
 @dataclass(frozen=True, eq=False)
 class PolylineRun:
-    r"""Smooth run of a tabulated meridian: chords through ``points`` (m, 2), m >= 3.
+    r"""
+    Smooth run of a tabulated meridian: chords through ``points`` (m, 2), m >= 3.
 
     The run is one meridian segment parametrised by arc length along the chords, so its
     panels are placed by arc length wherever the tabulated points lie (a CAD export of
@@ -474,7 +481,8 @@ def _check_crossings(pts: np.ndarray, tol: float, max_edges: int = 4000) -> None
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Panels:
-    """Flat conical panels on a meridian (all arrays of length n).
+    """
+    Flat conical panels on a meridian (all arrays of length n).
 
     Attributes
     ----------
@@ -491,6 +499,7 @@ class Panels:
         positive where convex), used for the self-induced normal-velocity correction.
     segment : ndarray of int
         Index of the meridian segment each panel belongs to.
+
     """
 
     x1: np.ndarray
@@ -522,7 +531,8 @@ class Panels:
 # meridian
 # --------------------------------------------------------------------------------------------
 class Meridian:
-    """Validated chain of meridian segments, tail to nose.
+    """
+    Validated chain of meridian segments, tail to nose.
 
     Parameters
     ----------
@@ -535,6 +545,7 @@ class Meridian:
     ValueError
         On an empty chain, non-finite values, negative radius, a discontinuity, zero total
         length or zero x extent, or an end station not downstream (x) of the start.
+
     """
 
     def __init__(self, segments: Sequence[Segment]):
@@ -626,7 +637,8 @@ class Meridian:
 
     @classmethod
     def spheroid(cls, a: float, b: float, xc: float = 0.0) -> 'Meridian':
-        """Spheroid with semi-axis ``a`` along x and ``b`` radially (prolate if a > b).
+        """
+        Spheroid with semi-axis ``a`` along x and ``b`` radially (prolate if a > b).
 
         Two arcs (tail and nose halves) so that the panel distribution is symmetric.
         """
@@ -635,8 +647,10 @@ class Meridian:
 
     @classmethod
     def capsule(cls, radius: float, cyl_length: float, xc: float = 0.0) -> 'Meridian':
-        """Cylinder of ``radius`` and length ``cyl_length`` with hemispherical ends, centred
-        at xc; total length cyl_length + 2 radius."""
+        """
+        Cylinder of ``radius`` and length ``cyl_length`` with hemispherical ends, centred
+        at xc; total length cyl_length + 2 radius.
+        """
         if not cyl_length > 0.0:
             raise ValueError(f'capsule cyl_length = {cyl_length!r} must be > 0')
         h = 0.5 * cyl_length
@@ -679,7 +693,8 @@ class Meridian:
         return float(max(s.r_min_max()[1] for s in self._segments))
 
     def volume(self) -> float:
-        r"""Volume V = \oint \pi r^2 dx along the chain (exact for lines and arcs).
+        r"""
+        Volume V = \oint \pi r^2 dx along the chain (exact for lines and arcs).
 
         For an open (clipped) meridian that starts on the axis this is the volume below the
         cut plane (the lid contributes nothing since dx = 0 on it).
@@ -694,7 +709,8 @@ class Meridian:
         return float(sum(s.volume_moments()[1] for s in self._segments) / v)
 
     def radius(self, x):
-        """Outer radius r(x) at stations ``x`` (scalar or array).
+        """
+        Outer radius r(x) at stations ``x`` (scalar or array).
 
         The largest r of any segment covering the station (so a flat end at x gives the
         disk radius); 0 outside [x_tail, x_nose].
@@ -708,7 +724,8 @@ class Meridian:
         return float(out[0]) if xa.ndim == 0 else out.reshape(xa.shape)
 
     def clip(self, x_cut: float) -> 'Meridian':
-        """The part of the chain with x <= x_cut (the wetted part below a free surface at
+        """
+        The part of the chain with x <= x_cut (the wetted part below a free surface at
         x = x_cut), open at the cut (no lid).
 
         The chain is followed from the tail and cut where it first passes x_cut.
@@ -758,8 +775,10 @@ class Meridian:
         return flags
 
     def panel_counts(self, n_panels: int):
-        """Panels per segment: proportional to arc length, at least 2 each (largest
-        remainder rounding so that the total is exactly ``n_panels``)."""
+        """
+        Panels per segment: proportional to arc length, at least 2 each (largest
+        remainder rounding so that the total is exactly ``n_panels``).
+        """
         n_panels = int(n_panels)
         nseg = len(self._segments)
         if n_panels < 2 * nseg:
@@ -783,7 +802,8 @@ class Meridian:
         return counts
 
     def panelize(self, n_panels: int, cluster: float = 0.5) -> Panels:
-        r"""Cut the meridian into ``n_panels`` flat conical panels.
+        r"""
+        Cut the meridian into ``n_panels`` flat conical panels.
 
         Panels are shared among segments by arc length (at least 2 per segment; segment
         ends are always panel boundaries, so a sharp corner is one).  Inside a segment the
@@ -803,6 +823,7 @@ class Meridian:
             Total number of panels, >= 2 per segment.
         cluster : float
             End-clustering blend beta in [0, 1].
+
         """
         if not 0.0 <= cluster <= 1.0:
             raise ValueError(f'panelize cluster = {cluster!r} must lie in [0, 1]')

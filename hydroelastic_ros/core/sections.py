@@ -1,4 +1,5 @@
-"""Cross-section properties of the beam model.
+"""
+Cross-section properties of the beam model.
 
 Thin- or thick-walled circular tube of outer radius r and wall t (the section is solid where
 t ≥ r, e.g. at a cone tip)::
@@ -40,7 +41,8 @@ def cowper_kappa(nu: float, r_outer: np.ndarray, r_inner: np.ndarray) -> np.ndar
 
 def tube_properties(r_outer: np.ndarray, t: np.ndarray, mass: np.ndarray, *, E: float, G: float,
                     kappa: float | np.ndarray | None = None) -> BeamProperties:
-    """Per-element beam properties of circular tubes with a given mass per length.
+    """
+    Per-element beam properties of circular tubes with a given mass per length.
 
     Parameters
     ----------
@@ -50,6 +52,7 @@ def tube_properties(r_outer: np.ndarray, t: np.ndarray, mass: np.ndarray, *, E: 
         Young's and shear modulus (Pa).
     kappa : float or array, optional
         Shear coefficient; default Cowper's value with ν = E/2G − 1.
+
     """
     r = np.maximum(np.asarray(r_outer, dtype=float), 1e-6)
     area, inertia, ri = tube_geometry(r, t)

@@ -85,8 +85,10 @@ class ModalResult:
 
     @property
     def added_mass_convergence(self) -> float:
-        """Relative change of the rigid added-mass diagonal between N/2 and N panels; the
-        Richardson estimate (O(1/N)) differs from the N-panel value by this amount."""
+        """
+        Relative change of the rigid added-mass diagonal between N/2 and N panels; the
+        Richardson estimate (O(1/N)) differs from the N-panel value by this amount.
+        """
         d1, d0 = np.diag(self.added.rigid), np.diag(self.added_coarse.rigid)
         sel = np.abs(d1) > 1e-9 * np.abs(d1).max()
         return float(np.max(np.abs(d1[sel] - d0[sel]) / np.abs(d1[sel])))
@@ -155,7 +157,8 @@ def displaced_line_density(problem: FluidProblem, nodes_x: np.ndarray) -> np.nda
 
 def ca_distribution(problem: FluidProblem, added: AddedMass, mode: Mode, *,
                     n_bins: int = 40) -> tuple[np.ndarray, np.ndarray]:
-    """Sectional added-mass coefficient C_a(x) of a bending mode (the paper's Fig. 8).
+    """
+    Sectional added-mass coefficient C_a(x) of a bending mode (the paper's Fig. 8).
 
     In each bin along x, C_a = ∫ f w dx / ∫ ρπr² w² dx with f the sectional lateral fluid
     force per unit modal acceleration (from the surface pressure −ρφ, cos γ component):

@@ -1,4 +1,5 @@
-"""Body description (YAML) → validated, frozen :class:`Body`.
+"""
+Body description (YAML) → validated, frozen :class:`Body`.
 
 The file describes one slender axisymmetric body::
 

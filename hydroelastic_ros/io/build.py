@@ -24,7 +24,8 @@ MEMORY_CAP_BYTES = 8 * 1024 ** 3
 
 
 def beam_nodes(body: Body) -> np.ndarray:
-    """Uniform nodes over the body length, with a node at every lumped-mass station.
+    """
+    Uniform nodes over the body length, with a node at every lumped-mass station.
 
     A grid node closer than 0.3 spacing to a station (and not an end) is dropped, so
     elements stay between 0.3 and 1.3 times the nominal length.

@@ -1,4 +1,5 @@
-"""Typed errors for everything a user can hand us.
+"""
+Typed errors for everything a user can hand us.
 
 Every error carries a one-line message naming the quantity, the value and what was
 expected; command-line programs print ``str(err)`` and exit with status 2.

@@ -1,4 +1,5 @@
-"""Manoeuvre files: a thrust schedule and lateral pulses → a sampled command sequence.
+"""
+Manoeuvre files: a thrust schedule and lateral pulses → a sampled command sequence.
 
 See ``config/demo_maneuver.yaml`` for the format. :func:`load_maneuver` validates it and
 :func:`sample` returns (times in s from the start, wrenches (n, 6)).

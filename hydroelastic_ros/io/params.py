@@ -1,4 +1,5 @@
-"""ROS 2 parameter files → :class:`~..core.config.RunConfig`.
+"""
+ROS 2 parameter files → :class:`~..core.config.RunConfig`.
 
 Accepts the standard layout of ``--params-file``::
 

@@ -15,8 +15,10 @@ ORDERED_KINDS = ('bending_z', 'axial')
 
 
 def displaced_pitch_inertia(problem: FluidProblem, origin_x: float, n: int = 4000) -> float:
-    """Pitch moment of inertia of the wetted displaced fluid about (origin_x, 0, 0):
-    ∫ ρπr² [(x − x0)² + r²/4] dx (a stack of solid discs)."""
+    """
+    Pitch moment of inertia of the wetted displaced fluid about (origin_x, 0, 0):
+    ∫ ρπr² [(x − x0)² + r²/4] dx (a stack of solid discs).
+    """
     mer = problem.wetted
     x = np.linspace(mer.x_tail, mer.x_nose, n + 1)
     xm = 0.5 * (x[1:] + x[:-1])

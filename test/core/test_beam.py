@@ -1,4 +1,5 @@
-"""Beam finite elements against closed forms, invariants and convergence rates.
+"""
+Beam finite elements against closed forms, invariants and convergence rates.
 
 Tolerances are stated at each assertion; every check compares with an independent closed form
 or invariant, never with numbers the code printed earlier.
@@ -43,7 +44,8 @@ def circular_section(L: float, slenderness: float, ne: int, *, E=2.1e11, nu=0.3,
 
 
 def hinged_timoshenko_exact(EI, GA, rho_a, rho_i, L, n_max) -> np.ndarray:
-    r"""Sorted ω² of the hinged–hinged Timoshenko beam (both spectra).
+    r"""
+    Sorted ω² of the hinged–hinged Timoshenko beam (both spectra).
 
     With w = W sin(kx), θ = Θ cos(kx), k = nπ/L, the equations
     ρA ẅ = κGA (w'' − θ'), ρI θ̈ = EI θ'' + κGA (w' − θ) give the quadratic in ω²
@@ -154,8 +156,10 @@ def test_free_free_euler_bending_both_planes_and_six_zero_modes():
 
 
 def test_free_free_bar_axial_and_torsion():
-    """ω_n = nπ c/L within 0.05 % for n = 1..3 (100 linear elements), and exactly the
-    discrete dispersion ω_h² = (6c²/h²)(1 − cos kh)/(2 + cos kh) to 1e-9."""
+    """
+    ω_n = nπ c/L within 0.05 % for n = 1..3 (100 linear elements), and exactly the
+    discrete dispersion ω_h² = (6c²/h²)(1 − cos kh)/(2 + cos kh) to 1e-9.
+    """
     ne, L = 100, 2.0
     x, p = uniform_euler(ne, L=L)
     K, M = beam.assemble(x, p, 'euler')
@@ -187,8 +191,10 @@ def test_hinged_timoshenko_against_closed_form(slenderness, comps):
 
 
 def test_rayleigh_option_of_euler():
-    """Euler with rotary inertia: hinged ω² = EI k⁴ / (ρA + ρI k²) (Rayleigh beam, Han et
-    al. 1999), first 4 modes within 0.01 % on 40 elements; default Euler ignores ρI."""
+    """
+    Euler with rotary inertia: hinged ω² = EI k⁴ / (ρA + ρI k²) (Rayleigh beam, Han et
+    al. 1999), first 4 modes within 0.01 % on 40 elements; default Euler ignores ρI.
+    """
     ne, L = 40, 1.0
     p, c = circular_section(L, 10.0, ne)
     x = np.linspace(0.0, L, ne + 1)
@@ -234,7 +240,8 @@ def test_convergence_rate_euler():
 
 
 def test_convergence_rate_timoshenko():
-    """Hinged–hinged Timoshenko, mode 1 error vs h.
+    """
+    Hinged–hinged Timoshenko, mode 1 error vs h.
 
     Thick beam (L/r = 10, h ≤ r): the IIE has 2 DOFs per node for 2 fields and converges
     as h² once h is below the shear length; slope in [1.8, 2.3].
@@ -405,10 +412,12 @@ def test_point_load_resultant_about_any_point(model):
 
 @pytest.mark.parametrize('model', ['euler', 'timoshenko'])
 def test_cantilever_static_exact_and_signs(model):
-    """Clamped at x = 0; w, v, section rotations and slopes exact (1e-10 of the tip
+    """
+    Clamped at x = 0; w, v, section rotations and slopes exact (1e-10 of the tip
     deflection) at stations outside the loaded element, for a load between nodes (exact
     Timoshenko statics: w = P/EI (a x²/2 − x³/6) + P x/κGA for x ≤ a); tip moments My, Mz
-    give ry = My x/EI, rz = Mz x/EI (sign conventions of both planes)."""
+    give ry = My x/EI, rz = Mz x/EI (sign conventions of both planes).
+    """
     L, ne = 1.0, 8
     p, c = circular_section(L, 8.0, ne)
     EI, GA = c['EI'], (c['GA'] if model == 'timoshenko' else np.inf)

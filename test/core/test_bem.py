@@ -1,4 +1,5 @@
-"""Axisymmetric ring-source BEM against closed forms.
+"""
+Axisymmetric ring-source BEM against closed forms.
 
 Tolerances (measured values at DEFAULT_PANELS = 320 in brackets):
 sphere 0.3 % [<= 0.05 %], Lamb spheroids 0.5 % [<= 0.04 %], capsule L/D = 20 mid-body strip
@@ -189,11 +190,13 @@ def test_beam_shapes_symmetric_psd():
 
 
 def test_coupling_signs():
-    """Heave-pitch and sway-yaw couplings have opposite signs (dofs.py conventions).
+    """
+    Heave-pitch and sway-yaw couplings have opposite signs (dofs.py conventions).
 
     About the tail (origin_x = 0) all the body lies at x > 0, so a yaw rate moves every
     section in +y: A[sway, yaw] > 0; a pitch rate moves every section in -z:
-    A[heave, pitch] < 0."""
+    A[heave, pitch] < 0.
+    """
     m = Meridian.from_points(PAPER)
     A = rigid_added_mass(m, RHO, origin_x=0.0)
     assert A[SW, YW] > 0 and A[HV, PT] < 0
@@ -213,12 +216,14 @@ def test_coupling_signs():
 # ------------------------------------------------------------------------------ image
 @pytest.mark.parametrize('h', [3.0, 4.0, 6.0])
 def test_image_sphere_phi_zero(h):
-    """Sphere of radius a, centre at depth h below the plane x = 0, phi = 0 on the plane.
+    """
+    Sphere of radius a, centre at depth h below the plane x = 0, phi = 0 on the plane.
 
     The asymptote 1/2 (1 - c (a/h)^3) is truncated at O((a/h)^3); the next image term is
     O((a/h)^6).  Direct BEM values must match within 0.3 % (discretisation dominates); the
     ratio to the free-space BEM value (discretisation cancels) must match within
-    0.1 (a/h)^6 (measured 0.05, 0.045, 0.017 (a/h)^6 for h/a = 3, 4, 6)."""
+    0.1 (a/h)^6 (measured 0.05, 0.045, 0.017 (a/h)^6 for h/a = 3, 4, 6).
+    """
     a = 1.0
     m = Meridian.sphere(a, xc=-h)
     V = m.volume()
@@ -245,8 +250,10 @@ def test_image_sphere_close_is_off_asymptote():
 
 
 def test_hemisphere_at_plane():
-    """Clipped sphere (x <= 0) with an image at x = 0: sway with a wall (+) and surge with
-    phi = 0 (-) are half of the whole sphere's, i.e. C = 1/2 on the hemisphere volume."""
+    """
+    Clipped sphere (x <= 0) with an image at x = 0: sway with a wall (+) and surge with
+    phi = 0 (-) are half of the whole sphere's, i.e. C = 1/2 on the hemisphere volume.
+    """
     hemi = Meridian.sphere(1.0).clip(0.0)
     V = hemi.volume()
     Aw = rigid_added_mass(hemi, RHO, image_plane_x=0.0, image_sign=1.0)

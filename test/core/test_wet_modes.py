@@ -1,5 +1,7 @@
-"""Dry and wet modes: eigen residuals, orthogonality, classification, consistency of the
-added mass from one factorisation, and closed-form limits."""
+"""
+Dry and wet modes: eigen residuals, orthogonality, classification, consistency of the
+added mass from one factorisation, and closed-form limits.
+"""
 from __future__ import annotations
 
 from hydroelastic_ros.core.added_mass import FluidProblem, rigid_added_mass
@@ -95,8 +97,10 @@ def test_dry_uniform_free_free_beam(capsule):
 
 
 def test_slender_wet_ratio_near_strip_theory_and_above_it():
-    """L/D = 30: the first wet/dry ratio lies within 3 % of the strip value
-    [1 + ρπr²/m]^−½ and above it (3-D end relief lowers the added mass)."""
+    """
+    L/D = 30: the first wet/dry ratio lies within 3 % of the strip value
+    [1 + ρπr²/m]^−½ and above it (3-D end relief lowers the added mass).
+    """
     r, m = 0.05, 12.0
     body = parse_body(CAPSULE.format(r=r, lc=3.0 - 2 * r, m=m, ne=40, np_=320))
     res = solve_modes(beam_model(body), fluid_problem(body), n_panels=body.panels, n_keep=2)
@@ -132,9 +136,11 @@ def test_mac_matrix_identity():
 
 @pytest.mark.parametrize('ka', [0.25, 0.5])
 def test_sectional_ca_of_a_travelling_wave_matches_bessel_closed_form(ka):
-    """On a long capsule, a bending wave w = cos kx has the 2-D-in-x sectional coefficient of
+    """
+    On a long capsule, a bending wave w = cos kx has the 2-D-in-x sectional coefficient of
     an infinite cylinder, C_a = K1(ka) / (ka |K1'(ka)|) (potential φ ∝ K1(kr) cos θ cos kx);
-    the binned C_a(x) of :func:`ca_distribution` at mid-body matches it within 1 %."""
+    the binned C_a(x) of :func:`ca_distribution` at mid-body matches it within 1 %.
+    """
     from scipy.special import kv, kvp
     from hydroelastic_ros.core.added_mass import beam_added_mass
     from hydroelastic_ros.core.wet_modes import Mode, ca_distribution
