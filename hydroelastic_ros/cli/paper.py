@@ -39,8 +39,10 @@ def plateau(mode: dict, lo: float = 0.3, hi: float = 0.7) -> float | None:
 
 def side_by_side(case_a: dict, case_b: dict, case_b_alt: dict | None = None) -> str:
     """
-    Our Table 1 and Table 2 beside the paper's (Case B under its free-surface condition;
-    ``case_b_alt`` the other condition, shown in an extra column).
+    Return our Table 1 and Table 2 beside the paper's.
+
+    Case B is under its free-surface condition; ``case_b_alt`` is the other condition,
+    shown in an extra column.
     """
     A, B = _modes(case_a), _modes(case_b)
     Bx = _modes(case_b_alt) if case_b_alt else None

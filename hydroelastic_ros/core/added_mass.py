@@ -2,7 +2,7 @@
 Fluid added mass on the beam degrees of freedom, from one BEM factorisation per Fourier mode.
 
 Every beam DOF j is one right-hand side of the axisymmetric boundary-element problem
-(DESIGN.md §3, formulas.md): the normal velocity on the wetted surface of the unit nodal
+(doc/design.md §3 and §7): the normal velocity on the wetted surface of the unit nodal
 shape function. With n = (n_x, n_r) the outward normal, r the surface radius and the DOF
 layout of :mod:`.dofs`, the cos γ amplitude of the normal velocity is
 
@@ -75,8 +75,10 @@ class FluidProblem:
 
 def plane_dofs(n_nodes: int) -> dict[str, np.ndarray]:
     """
-    Global DOF indices of each uncoupled group: bending_z (w, ry), bending_y (v, rz),
-    axial (u), torsion (rx); node-major, translation before rotation.
+    Return the global DOF indices of each uncoupled group.
+
+    Groups: bending_z (w, ry), bending_y (v, rz), axial (u), torsion (rx); node-major,
+    translation before rotation.
     """
     base = NDOF_NODE * np.arange(n_nodes)
     return {
@@ -121,8 +123,9 @@ def rigid_rhs(panels: Panels, origin_x: float) -> tuple[np.ndarray, np.ndarray]:
 
 def assemble_rigid(a_surge: float, a_heave_pitch: np.ndarray) -> np.ndarray:
     """
-    6×6 in RIGID_DOFS order from the surge term and the 2×2 [heave, pitch] block;
-    sway–yaw follows by axisymmetry (sway ↔ heave, yaw ↔ −pitch).
+    Assemble the 6×6 in RIGID_DOFS order from surge and the 2×2 [heave, pitch] block.
+
+    Sway–yaw follows by axisymmetry (sway ↔ heave, yaw ↔ −pitch).
     """
     a = np.zeros((6, 6))
     a[0, 0] = a_surge
@@ -181,7 +184,7 @@ def _asymmetry(res) -> float:
 
 
 def rigid_added_mass(problem: FluidProblem, *, n_panels: int, origin_x: float) -> np.ndarray:
-    """The 6×6 rigid added mass alone (no structure), about (origin_x, 0, 0)."""
+    """Return the 6×6 rigid added mass alone (no structure), about (origin_x, 0, 0)."""
     bem, panels = problem.solver(n_panels)
     b0, b1 = rigid_rhs(panels, origin_x)
     a0 = _matrix(bem.added_mass(0, b0, problem.rho))

@@ -202,14 +202,14 @@ class BeamProperties:
 
     @property
     def n_elem(self) -> int:
-        """Number of elements the properties describe."""
+        """Return the number of elements the properties describe."""
         return int(self.EA.size)
 
     @classmethod
     def uniform(cls, n_elem: int, *, EA: float, EIy: float, EIz: float, GJ: float, mass: float,
                 polar: float, GAy: float | None = None, GAz: float | None = None,
                 rot_y: float = 0.0, rot_z: float = 0.0) -> 'BeamProperties':
-        """Same scalar properties on each of ``n_elem`` elements (see the class docstring)."""
+        """Give the same scalar properties to each of ``n_elem`` elements (see the class)."""
         if int(n_elem) != n_elem or n_elem < 1:
             raise ValueError(f'n_elem = {n_elem!r}; expected an integer >= 1')
         n = int(n_elem)
@@ -545,6 +545,7 @@ def interpolate(nodes_x, x_query, model: str = 'euler',
         Stations with ``nodes_x[0] <= x <= nodes_x[-1]`` (a relative tolerance of 1e-9 of
         the beam length is allowed and clipped).
     model : {'euler', 'timoshenko'}
+        Beam theory.
     props : BeamProperties, optional
         Needed for Timoshenko (shear parameter Φ of each element); ignored for Euler.
 
@@ -621,9 +622,11 @@ def distributed_mass_matrix(nodes_x, line_density, model: str = 'euler',
     Parameters
     ----------
     nodes_x : array_like, shape (n,)
+        Node stations [m].
     line_density : array_like, shape (n - 1,)
         λ per element [kg/m], finite and >= 0.
     model : {'euler', 'timoshenko'}
+        Beam theory.
     props : BeamProperties, optional
         Needed for Timoshenko (shape functions depend on Φ).
 

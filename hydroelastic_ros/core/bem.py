@@ -212,8 +212,10 @@ def _pair_integrals(p: Panels, ii, sx1, sr1, sx2, sr2, t, w, self_mask=None):
 
 def _assemble(p: Panels, sx1, sr1, sx2, sr2, is_self: bool):
     """
-    Dense influence integrals G_m[i, j] = int_j r' I_m ds', H_m[i, j] = int_j r' dI_m/dn ds'
-    of source panels (sx1, sr1)-(sx2, sr2) at the collocation points of ``p``.
+    Return the dense influence integrals of source panels at the collocation points.
+
+    G_m[i, j] = int_j r' I_m ds', H_m[i, j] = int_j r' dI_m/dn ds' of source panels
+    (sx1, sr1)-(sx2, sr2) at the collocation points of ``p``.
     """
     n = p.n
     ns = sx1.size
@@ -444,8 +446,9 @@ class AxisymmetricBEM:
 
     def added_mass(self, m: int, normal_velocity, rho: float) -> AddedMassResult:
         r"""
-        Added-mass matrix A_ij = -rho c_m \sum_panels phi_i b_j r ds of the columns of
-        ``normal_velocity`` (c_0 = 2 pi, c_1 = pi).
+        Return the added-mass matrix of the columns of ``normal_velocity``.
+
+        A_ij = -rho c_m \sum_panels phi_i b_j r ds (c_0 = 2 pi, c_1 = pi).
 
         Returns an :class:`AddedMassResult`; ``.matrix`` is symmetrised, ``.asymmetry`` the
         relative asymmetry of the raw matrix.
@@ -564,7 +567,7 @@ def rigid_added_mass(meridian_or_panels: Union[Meridian, Panels], rho: float,
 
 def richardson(a_n, a_n2, order: float = 1.0):
     r"""
-    Richardson extrapolation from results at N and N/2 panels for error O(N^{-p}):
+    Extrapolate from results at N and N/2 panels for an error O(N^{-p}) (Richardson).
 
     .. math:: A_\infty \approx \frac{2^p A_N - A_{N/2}}{2^p - 1}
 

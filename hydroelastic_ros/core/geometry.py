@@ -93,7 +93,7 @@ class LineSegment:
         return self.x0 + u * (self.x1 - self.x0), self.r0 + u * (self.r1 - self.r0)
 
     def tangent(self, s):
-        """Unit tangent (t_x, t_r) in the direction of travel (constant on a line)."""
+        """Return the unit tangent in the direction of travel (constant on a line)."""
         s = np.asarray(s, dtype=float)
         ell = self.length
         return (np.full_like(s, (self.x1 - self.x0) / ell),
@@ -124,12 +124,12 @@ class LineSegment:
         return float(v), float(m)
 
     def split_at_x(self, x_cut: float) -> 'LineSegment':
-        """The part of the segment from its start to the station x = x_cut."""
+        """Return the part of the segment from its start to the station x = x_cut."""
         u = (x_cut - self.x0) / (self.x1 - self.x0)
         return LineSegment(self.x0, self.r0, float(x_cut), self.r0 + u * (self.r1 - self.r0))
 
     def radius_at(self, x: np.ndarray) -> np.ndarray:
-        """r at stations x inside the segment's x range, -inf elsewhere (vectorised)."""
+        """Return r at stations x inside the segment's x range, -inf elsewhere."""
         out = np.full(x.shape, -np.inf)
         lo, hi = min(self.x0, self.x1), max(self.x0, self.x1)
         tol = _CONT_TOL * max(1.0, abs(lo), abs(hi))
@@ -228,15 +228,17 @@ class EllipseArc:
         return self.xc + self.a * np.cos(t), np.maximum(self.b * np.sin(t), 0.0)
 
     def tangent(self, s):
-        """Unit tangent (t_x, t_r) in the direction of travel."""
+        """Return the unit tangent in the direction of travel."""
         t = self.t_of_s(s)
         v = self._speed(t)
         return self._dir * (-self.a * np.sin(t)) / v, self._dir * (self.b * np.cos(t)) / v
 
     def curvature(self, s):
         r"""
-        Signed curvature ``kappa = -dtheta/ds``; for travel with t decreasing (the body on
-        the right) kappa = a b / (a^2 sin^2 t + b^2 cos^2 t)^{3/2} > 0 (convex).
+        Signed curvature ``kappa = -dtheta/ds``.
+
+        For travel with t decreasing (the body on the right)
+        kappa = a b / (a^2 sin^2 t + b^2 cos^2 t)^{3/2} > 0 (convex).
         """
         t = self.t_of_s(s)
         return -self._dir * self.a * self.b / self._speed(t) ** 3
@@ -273,7 +275,7 @@ class EllipseArc:
         return np.arccos(np.clip((np.asarray(x, dtype=float) - self.xc) / self.a, -1.0, 1.0))
 
     def split_at_x(self, x_cut: float) -> 'EllipseArc':
-        """The part of the arc from its start to the station x = x_cut."""
+        """Return the part of the arc from its start to the station x = x_cut."""
         return EllipseArc(self.xc, self.a, self.b, self.t0, float(self._t_at_x(x_cut)))
 
     def radius_at(self, x: np.ndarray) -> np.ndarray:
@@ -346,7 +348,7 @@ class PolylineRun:
                 np.interp(s, self._s, self.points[:, 1]))
 
     def tangent(self, s):
-        """Unit tangent of the chord holding ``s`` (the first or last chord at the ends)."""
+        """Return the unit tangent of the chord holding ``s`` (first or last at the ends)."""
         s = np.asarray(s, dtype=float)
         k = np.clip(np.searchsorted(self._s, s, side='right') - 1, 0, self._s.size - 2)
         d = np.diff(self.points, axis=0)[k]
@@ -384,7 +386,7 @@ class PolylineRun:
         return float(v), float(m)
 
     def split_at_x(self, x_cut: float) -> Segment:
-        """The part of the run from its start to the station x = x_cut."""
+        """Return the part of the run from its start to the station x = x_cut."""
         x, r = self.points[:, 0], self.points[:, 1]
         sign = 1.0 if x[-1] > x[0] else -1.0
         k = int(np.searchsorted(sign * x, sign * x_cut, side='left'))
@@ -399,7 +401,7 @@ class PolylineRun:
         return PolylineRun(pts)
 
     def radius_at(self, x: np.ndarray) -> np.ndarray:
-        """r at stations x inside the run's x range, -inf elsewhere (vectorised)."""
+        """Return r at stations x inside the run's x range, -inf elsewhere."""
         out = np.full(x.shape, -np.inf)
         xs, rs = self.points[:, 0], self.points[:, 1]
         if xs[0] > xs[-1]:
@@ -438,7 +440,7 @@ def _check_simple(segs, tol: float) -> None:
 
 
 def _outline(segs) -> np.ndarray:
-    """The meridian as a polyline: end points of lines, 33 points per arc, run points."""
+    """Return the meridian as a polyline: end points of lines, 33 points per arc, run points."""
     out = [np.array([segs[0].start])]
     for s in segs:
         if isinstance(s, PolylineRun):
@@ -648,8 +650,9 @@ class Meridian:
     @classmethod
     def capsule(cls, radius: float, cyl_length: float, xc: float = 0.0) -> 'Meridian':
         """
-        Cylinder of ``radius`` and length ``cyl_length`` with hemispherical ends, centred
-        at xc; total length cyl_length + 2 radius.
+        Cylinder of ``radius`` and length ``cyl_length`` with hemispherical ends.
+
+        Centred at xc; total length cyl_length + 2 radius.
         """
         if not cyl_length > 0.0:
             raise ValueError(f'capsule cyl_length = {cyl_length!r} must be > 0')
@@ -675,7 +678,7 @@ class Meridian:
 
     @property
     def length(self) -> float:
-        """x extent x_nose - x_tail."""
+        """Return the x extent x_nose - x_tail."""
         return self._x_nose - self._x_tail
 
     @property
@@ -684,7 +687,7 @@ class Meridian:
 
     @property
     def closed(self) -> bool:
-        """True when both ends lie on the axis (r = 0)."""
+        """Return True when both ends lie on the axis (r = 0)."""
         tol = _CONT_TOL * self._scale
         return abs(self._segments[0].start[1]) <= tol and abs(self._segments[-1].end[1]) <= tol
 
@@ -725,8 +728,9 @@ class Meridian:
 
     def clip(self, x_cut: float) -> 'Meridian':
         """
-        The part of the chain with x <= x_cut (the wetted part below a free surface at
-        x = x_cut), open at the cut (no lid).
+        Return the part of the chain with x <= x_cut, open at the cut (no lid).
+
+        That is the wetted part below a free surface at x = x_cut.
 
         The chain is followed from the tail and cut where it first passes x_cut.
         """
@@ -776,8 +780,9 @@ class Meridian:
 
     def panel_counts(self, n_panels: int):
         """
-        Panels per segment: proportional to arc length, at least 2 each (largest
-        remainder rounding so that the total is exactly ``n_panels``).
+        Return the panels per segment: proportional to arc length, at least 2 each.
+
+        Largest-remainder rounding makes the total exactly ``n_panels``.
         """
         n_panels = int(n_panels)
         nseg = len(self._segments)

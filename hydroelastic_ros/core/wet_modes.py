@@ -1,7 +1,6 @@
 """
 Dry and wet natural modes of a free–free beam with fluid added mass (doc/design.md §3).
 
-
 K φ = ω² (M + A) φ, dry with A = 0. The beam on its axis with an axisymmetric fluid is
 uncoupled between four DOF groups — bending in x–z (w, ry), bending in x–y (v, rz), axial
 (u) and torsion (rx) — so each group is solved on its own: the classification is exact and
@@ -86,8 +85,9 @@ class ModalResult:
     @property
     def added_mass_convergence(self) -> float:
         """
-        Relative change of the rigid added-mass diagonal between N/2 and N panels; the
-        Richardson estimate (O(1/N)) differs from the N-panel value by this amount.
+        Relative change of the rigid added-mass diagonal between N/2 and N panels.
+
+        The Richardson estimate (O(1/N)) differs from the N-panel value by this amount.
         """
         d1, d0 = np.diag(self.added.rigid), np.diag(self.added_coarse.rigid)
         sel = np.abs(d1) > 1e-9 * np.abs(d1).max()

@@ -153,7 +153,7 @@ class Body:
 
     def with_immersion(self, *, wetted_fraction: float | None = None,
                        free_surface: str | None = None) -> 'Body':
-        """A copy with another immersion (validated as in the file)."""
+        """Return a copy with another immersion (validated as in the file)."""
         f = self.wetted_fraction if wetted_fraction is None else _fraction(wetted_fraction,
                                                                            'wetted_fraction')
         s = self.free_surface if free_surface is None else _choice(free_surface, FREE_SURFACE,
@@ -196,7 +196,7 @@ def _number(value: Any, path: str, *, low: float | None = None, high: float | No
 
 
 def _physical(value: Any, path: str, quantity: str) -> float:
-    """A number within the physical bounds of ``quantity`` (:data:`BOUNDS`)."""
+    """Return a number within the physical bounds of ``quantity`` (:data:`BOUNDS`)."""
     v = _number(value, path)
     _check_bounds(v, path, quantity)
     return v
@@ -210,7 +210,7 @@ def _check_bounds(v: float, path: str, quantity: str) -> None:
 
 
 def _radius_or_axis(value: Any, path: str) -> float:
-    """A radius that may be 0 (on the axis); otherwise within the radius bounds."""
+    """Return a radius that may be 0 (on the axis), otherwise within the radius bounds."""
     v = _number(value, path)
     if v != 0.0:
         _check_bounds(v, path, 'radius_m')

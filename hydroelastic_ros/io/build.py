@@ -53,7 +53,7 @@ def _element_mean(f, nodes: np.ndarray) -> np.ndarray:
 
 
 def beam_model(body: Body) -> BeamModel | None:
-    """The beam finite-element model of ``body`` (None without a structure block)."""
+    """Return the beam finite-element model of ``body`` (None without a structure block)."""
     s = body.structure
     if s is None:
         return None
@@ -76,7 +76,7 @@ def beam_model(body: Body) -> BeamModel | None:
 
 
 def fluid_problem(body: Body) -> FluidProblem:
-    """The added-mass problem of ``body`` at its immersion."""
+    """Return the added-mass problem of ``body`` at its immersion."""
     return FluidProblem(meridian=body.meridian, rho=body.density_kg_m3,
                         x_waterline=body.x_waterline, free_surface=body.free_surface)
 

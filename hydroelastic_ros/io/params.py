@@ -32,7 +32,7 @@ def _matches(key: str, node_name: str) -> bool:
 
 def parameters_from_yaml(text: str, *, source: str = 'parameters',
                          node_name: str = NODE_NAME) -> dict:
-    """The merged ``ros__parameters`` mapping for ``node_name`` (raises ParameterError)."""
+    """Return the merged ``ros__parameters`` mapping for ``node_name`` (raises ParameterError)."""
     try:
         doc = safe_load(text)
     except yaml.YAMLError as exc:

@@ -9,7 +9,7 @@ CASE_B = 'paper_case_b.npz'
 
 
 def default_basis_path() -> Path:
-    """The shipped Case A basis of the paper body (fully submerged)."""
+    """Return the shipped Case A basis of the paper body (fully submerged)."""
     return DATA_DIR / CASE_A
 
 

@@ -16,8 +16,9 @@ ORDERED_KINDS = ('bending_z', 'axial')
 
 def displaced_pitch_inertia(problem: FluidProblem, origin_x: float, n: int = 4000) -> float:
     """
-    Pitch moment of inertia of the wetted displaced fluid about (origin_x, 0, 0):
-    ∫ ρπr² [(x − x0)² + r²/4] dx (a stack of solid discs).
+    Return the pitch moment of inertia of the wetted displaced fluid about origin_x.
+
+    ∫ ρπr² [(x − x0)² + r²/4] dx about (origin_x, 0, 0) (a stack of solid discs).
     """
     mer = problem.wetted
     x = np.linspace(mer.x_tail, mer.x_nose, n + 1)
@@ -35,7 +36,7 @@ def order_numbers(modes) -> dict[str, int]:
 
 def build_report(body, problem: FluidProblem, *, rigid: np.ndarray, origin: str,
                  origin_x: float, result=None) -> dict:
-    """The report dictionary; ``result`` is the ModalResult (None without a structure)."""
+    """Return the report dictionary; ``result`` is the ModalResult (None without a structure)."""
     rho = problem.rho
     vol = float(problem.meridian.volume())
     wvol = problem.wetted_volume
@@ -110,7 +111,7 @@ def write_report(path: str | Path, report: dict) -> None:
 
 
 def table1(report: dict) -> str:
-    """The paper's Table 1 form: dry/wet frequency, order number and ratio."""
+    """Return the paper's Table 1 form: dry/wet frequency, order number and ratio."""
     rows = [m for m in report['modes'] if m['kind'] in ('bending_z', 'axial', 'torsion')]
     rows.sort(key=lambda m: (m['kind'] != 'bending_z', m['kind'], m['number']))
     out = [f"{'mode':<12}{'f_dry Hz':>10}{'order':>7}{'f_wet Hz':>10}{'order':>7}{'ratio':>8}"]
@@ -123,7 +124,7 @@ def table1(report: dict) -> str:
 
 
 def table2(report: dict) -> str:
-    """The paper's Table 2 form: generalized masses and added-mass coefficients."""
+    """Return the paper's Table 2 form: generalized masses and added-mass coefficients."""
     out = [f"{'mode':<13}{'M_dry kg':>11}{'M_wet kg':>11}{'M_a kg':>10}{'C_a':>7}"]
     for m in report['modes']:
         if m['kind'] == 'torsion' or m['name'] == 'rigid_roll':

@@ -157,6 +157,8 @@ def test_free_free_euler_bending_both_planes_and_six_zero_modes():
 
 def test_free_free_bar_axial_and_torsion():
     """
+    Check free-free bar frequencies against the continuum and the discrete dispersion.
+
     ω_n = nπ c/L within 0.05 % for n = 1..3 (100 linear elements), and exactly the
     discrete dispersion ω_h² = (6c²/h²)(1 − cos kh)/(2 + cos kh) to 1e-9.
     """
@@ -192,7 +194,9 @@ def test_hinged_timoshenko_against_closed_form(slenderness, comps):
 
 def test_rayleigh_option_of_euler():
     """
-    Euler with rotary inertia: hinged ω² = EI k⁴ / (ρA + ρI k²) (Rayleigh beam, Han et
+    Check Euler with rotary inertia against the Rayleigh beam.
+
+    Hinged ω² = EI k⁴ / (ρA + ρI k²) (Rayleigh beam, Han et
     al. 1999), first 4 modes within 0.01 % on 40 elements; default Euler ignores ρI.
     """
     ne, L = 40, 1.0
@@ -413,6 +417,8 @@ def test_point_load_resultant_about_any_point(model):
 @pytest.mark.parametrize('model', ['euler', 'timoshenko'])
 def test_cantilever_static_exact_and_signs(model):
     """
+    Check exact cantilever statics and signs.
+
     Clamped at x = 0; w, v, section rotations and slopes exact (1e-10 of the tip
     deflection) at stations outside the loaded element, for a load between nodes (exact
     Timoshenko statics: w = P/EI (a x²/2 − x³/6) + P x/κGA for x ≤ a); tip moments My, Mz

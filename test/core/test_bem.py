@@ -251,6 +251,8 @@ def test_image_sphere_close_is_off_asymptote():
 
 def test_hemisphere_at_plane():
     """
+    Check a hemisphere at a plane against half the sphere's added mass.
+
     Clipped sphere (x <= 0) with an image at x = 0: sway with a wall (+) and surge with
     phi = 0 (-) are half of the whole sphere's, i.e. C = 1/2 on the hemisphere volume.
     """

@@ -1,6 +1,8 @@
 """
-Dry and wet modes: eigen residuals, orthogonality, classification, consistency of the
-added mass from one factorisation, and closed-form limits.
+Dry and wet modes.
+
+Eigen residuals, orthogonality, classification, consistency of the added mass from one
+factorisation, and closed-form limits.
 """
 from __future__ import annotations
 
@@ -98,6 +100,8 @@ def test_dry_uniform_free_free_beam(capsule):
 
 def test_slender_wet_ratio_near_strip_theory_and_above_it():
     """
+    Check a slender body's first wet/dry ratio against strip theory.
+
     L/D = 30: the first wet/dry ratio lies within 3 % of the strip value
     [1 + ρπr²/m]^−½ and above it (3-D end relief lowers the added mass).
     """
@@ -137,6 +141,8 @@ def test_mac_matrix_identity():
 @pytest.mark.parametrize('ka', [0.25, 0.5])
 def test_sectional_ca_of_a_travelling_wave_matches_bessel_closed_form(ka):
     """
+    Check the sectional C_a of a travelling wave against the Bessel closed form.
+
     On a long capsule, a bending wave w = cos kx has the 2-D-in-x sectional coefficient of
     an infinite cylinder, C_a = K1(ka) / (ka |K1'(ka)|) (potential φ ∝ K1(kr) cos θ cos kx);
     the binned C_a(x) of :func:`ca_distribution` at mid-body matches it within 1 %.

@@ -142,8 +142,10 @@ def _lamb(a, b):
 @pytest.mark.parametrize('n', [400, 20_000])
 def test_points_spheroid_at_default_panels_matches_lamb(n):
     """
-    A prolate spheroid (L/D 5) given as n ``points:`` at the default 320 panels is within
-    0.2 % of Lamb's k1, k2 and k'; the end radii are 1e-17, as in a CAD export.
+    Check a tabulated prolate spheroid against Lamb's coefficients.
+
+    The spheroid (L/D 5) is given as n ``points:`` at the default 320 panels; k1, k2 and
+    k' must lie within 0.2 %. The end radii are 1e-17, as in a CAD export.
     """
     from hydroelastic_ros.core.added_mass import rigid_added_mass
     from hydroelastic_ros.io.build import fluid_problem

@@ -1,6 +1,8 @@
 """
-Property tests: the body parser and the basis loader either load or raise the package's own
-typed error (a HydroelasticError), never anything else, on arbitrary and mutated input.
+Property tests of the body parser, the other YAML readers and the basis loader.
+
+On arbitrary and mutated input each either loads or raises the package's own typed error
+(a HydroelasticError), never anything else.
 """
 from __future__ import annotations
 
