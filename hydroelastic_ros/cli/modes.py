@@ -1,10 +1,12 @@
-"""``hydroelastic_modes``: dry and wet modal basis of a body description.
+"""
+``hydroelastic_modes``: dry and wet modal basis of a body description.
 
     hydroelastic_modes BODY.yaml -o BASIS.npz [--json REPORT.json] [--plots DIR]
                        [--wetted-fraction F] [--free-surface none|phi_zero]
                        [--beam euler|timoshenko] [--panels N] [--elements N] [--quiet]
 
-Bad input prints one line naming the problem and exits with status 2.
+Bad input prints one line naming the problem and exits with status 2; an existing output is
+never replaced by a partial one.
 """
 from __future__ import annotations
 
@@ -13,16 +15,24 @@ import os
 # Small dense problems: one BLAS thread is faster than contending for two cores (measured).
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
-import argparse  # noqa: E402
+import argparse  # noqa: E402, I100
+from pathlib import Path  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
-from pathlib import Path  # noqa: E402
 
-from . import run_program
+from . import run_program  # noqa: E402
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose usage errors are one line and status 2, as every input error."""
+
+    def error(self, message: str) -> None:  # noqa: D102 - argparse hook
+        from . import one_line
+        self.exit(2, one_line(f'{self.prog}: {message} (see --help)') + '\n')
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog='hydroelastic_modes', description=__doc__.split('\n')[0])
+    p = _Parser(prog='hydroelastic_modes', description=__doc__.split('\n')[0])
     p.add_argument('body', help='body description (YAML)')
     p.add_argument('-o', '--output', help='basis file to write (.npz); required with a structure')
     p.add_argument('--json', dest='json_path', help='write the JSON report here')
@@ -39,6 +49,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 class _Progress:
+    """Progress lines on stderr with the elapsed time (silent with --quiet)."""
+
     def __init__(self, quiet: bool):
         self.t0 = time.perf_counter()
         self.quiet = quiet
@@ -55,7 +67,7 @@ def run(args: argparse.Namespace) -> dict:
     from ..core.wet_modes import solve_modes
     from ..io.basis import basis_from_result, save_basis
     from ..io.body import load_body
-    from ..io.build import beam_model, fluid_problem
+    from ..io.build import check_solvable
     from ..io.errors import BodyError
     from ..io.report import build_report, table1, table2, write_report
 
@@ -78,8 +90,7 @@ def run(args: argparse.Namespace) -> dict:
     for out in outputs:
         if Path(out).exists() and not args.force:
             raise BodyError(f'{out}: exists; pass --force to overwrite')
-    problem = fluid_problem(body)
-    beam = beam_model(body)
+    problem, beam = check_solvable(body)
     say(f'body {body.name!r}: L = {body.meridian.length:g} m, wetted fraction '
         f'{body.wetted_fraction:g}, free surface {body.free_surface}')
     if beam is None:
@@ -120,6 +131,7 @@ def run(args: argparse.Namespace) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``hydroelastic_modes`` with ``argv``; return the exit status."""
     return run_program('hydroelastic_modes', run, _parser().parse_args(argv))
 
 

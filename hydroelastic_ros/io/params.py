@@ -1,4 +1,5 @@
-"""ROS 2 parameter files → :class:`~..core.config.RunConfig`.
+"""
+ROS 2 parameter files → :class:`~..core.config.RunConfig`.
 
 Accepts the standard layout of ``--params-file``::
 
@@ -14,9 +15,9 @@ from pathlib import Path
 
 import yaml
 
-from ..core.config import RunConfig, validate
-from .yaml_load import read_text, safe_load
 from .errors import ParameterError
+from .yaml_load import read_text, safe_load
+from ..core.config import RunConfig, validate
 
 NODE_NAME = 'hydroelastic_node'
 ROS_OWN = ('use_sim_time', 'start_type_description_service')   # parameters rclpy declares
@@ -31,7 +32,7 @@ def _matches(key: str, node_name: str) -> bool:
 
 def parameters_from_yaml(text: str, *, source: str = 'parameters',
                          node_name: str = NODE_NAME) -> dict:
-    """The merged ``ros__parameters`` mapping for ``node_name`` (raises ParameterError)."""
+    """Return the merged ``ros__parameters`` mapping for ``node_name`` (raises ParameterError)."""
     try:
         doc = safe_load(text)
     except yaml.YAMLError as exc:
