@@ -24,9 +24,9 @@ with a warning. The output is written under a temporary name and renamed only wh
 succeeds: a failing run leaves an existing OUTPUT (``--force``) untouched.
 
 Memory is bounded by the input's size, not its time span: the run is stepped a window at a
-time. A run longer than :data:`MAX_IDLE_S` past the last command, or longer than
-:data:`MAX_SPAN_S_PER_MESSAGE` per input message (a stray log time, e.g. 1e18 ns), is
-refused unless ``--duration`` asks for it.
+time. A run longer than :data:`MAX_SHORT_S` and than :data:`MAX_SPAN_S_PER_MESSAGE` per
+message of the input (a stray log time, e.g. 1e18 ns; a live recording holds hundreds of
+messages per second) is refused unless ``--duration`` asks for it.
 """
 from __future__ import annotations
 
@@ -44,7 +44,7 @@ from ..io.recording import METADATA_NAME, parse_run_metadata, run_metadata
 __all__ = ['METADATA_NAME', 'main', 'replay']
 
 _WINDOW_ROWS = 1024      # publish steps encoded and written per batch (bounded memory)
-MAX_IDLE_S = 3600.0      # the longest run past the last command without --duration
+MAX_SHORT_S = 3600.0     # a run this long needs no messages to support it
 MAX_SPAN_S_PER_MESSAGE = 60.0
 
 
@@ -149,13 +149,11 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
     else:
         t_end = t_last
         span_s = (t_end - t0) * 1e-9
-        idle_s = (t_end - commands[-1][0]) * 1e-9
         n_msgs = report.messages
-        if idle_s > MAX_IDLE_S or span_s > max(MAX_IDLE_S, MAX_SPAN_S_PER_MESSAGE * n_msgs):
+        if span_s > max(MAX_SHORT_S, MAX_SPAN_S_PER_MESSAGE * n_msgs):
             raise RecordingError(
-                f'{src}: the run would span {span_s:.6g} s ({idle_s:.6g} s past the last '
-                f'command) for {n_msgs} messages; a stray log time? pass --duration to replay '
-                f'that long')
+                f'stray log time? {src.name} would replay {span_s:.3g} s for {n_msgs} '
+                f'messages; pass --duration to replay that long')
     k_end = runner.steps_due(t_end)
     wall0 = time.perf_counter()
     out_topics = {name: f'/{name}' for name in OUTPUT_TYPES}
