@@ -34,9 +34,11 @@ setup(
     },
     # plain-C block stepper loaded with ctypes by hydroelastic_ros/core/fast.py (no PyInit:
     # never imported as a Python module); -ffp-contract=off keeps a*b+c unfused on every
-    # target (GCC fuses by default on aarch64), so the rigid part matches Python's floats
+    # target (GCC fuses by default on aarch64), so the rigid part matches Python's floats.
+    # _blockstep_layout.h is generated from core/block_layout.py (a test compares them)
     ext_modules=[Extension('hydroelastic_ros.core._blockstep',
                            sources=['hydroelastic_ros/core/_blockstep.c'],
+                           depends=['hydroelastic_ros/core/_blockstep_layout.h'],
                            extra_compile_args=['-O2', '-ffp-contract=off'])],
     zip_safe=False,
     maintainer='hydroelastic_ros maintainers',

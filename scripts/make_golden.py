@@ -5,8 +5,9 @@
 Writes golden_basis.npz (from golden_body.yaml), golden_input.mcap (3 s of commands: a
 thrust ramp, lateral pulses, one NaN command, one beyond the force limit, one in a foreign
 frame, and a gap longer than the command timeout) and golden_expected.npz (the replay
-output as arrays). Only rerun this when a change of the numbers is intended, and say why in
-the commit.
+output as arrays). ``--expected-only`` keeps the basis and the input and rewrites only
+golden_expected.npz (a change of the stepper), printing the largest change of each output.
+Only rerun this when a change of the numbers is intended, and say why in the commit.
 """
 from __future__ import annotations
 
@@ -64,12 +65,17 @@ def arrays(path: Path) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument('--basis-only', action='store_true')
+    ap.add_argument('--expected-only', action='store_true',
+                    help='keep golden_basis.npz and golden_input.mcap')
     args = ap.parse_args()
-    rc = modes_main([str(HERE / 'golden_body.yaml'), '-o', str(HERE / 'golden_basis.npz'),
-                     '--force', '-q'])
-    if rc or args.basis_only:
-        return rc
-    write_input(HERE / 'golden_input.mcap')
+    if not args.expected_only:
+        rc = modes_main([str(HERE / 'golden_body.yaml'), '-o', str(HERE / 'golden_basis.npz'),
+                         '--force', '-q'])
+        if rc or args.basis_only:
+            return rc
+        write_input(HERE / 'golden_input.mcap')
+    old = HERE / 'golden_expected.npz'
+    before = dict(np.load(old, allow_pickle=False)) if old.is_file() else {}
     from hydroelastic_ros.cli.replay import main as replay_main
     out = HERE / 'golden_output.tmp.mcap'
     rc = replay_main([str(HERE / 'golden_input.mcap'), '-o', str(out), '--basis',
@@ -77,8 +83,15 @@ def main() -> int:
                       str(HERE / 'golden_params.yaml'), '--force'])
     if rc:
         return rc
-    np.savez(HERE / 'golden_expected.npz', **arrays(out))
+    new = arrays(out)
+    np.savez(HERE / 'golden_expected.npz', **new)
     out.unlink()
+    for name in sorted(set(before) & set(new)):
+        a, b = np.asarray(before[name]), np.asarray(new[name])
+        if a.shape == b.shape and a.dtype.kind == 'f':
+            print(f'{name}: max |new - old| = {np.max(np.abs(b - a), initial=0.0):.3e}')
+        elif a.shape != b.shape or not np.array_equal(a, b):
+            print(f'{name}: changed (shape {a.shape} -> {b.shape})')
     return 0
 
 

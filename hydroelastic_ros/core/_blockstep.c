@@ -2,14 +2,18 @@
  * Compiled block stepper of the coupled rigid-elastic model (see stepper.py, rigid.py,
  * zoh.py). Plain C99, no Python headers: loaded through ctypes by fast.py.
  *
- * hydro_block_step advances n steps of dt with one held wrench, in place on
+ * block_step advances n steps of dt with one held wrench, in place on
  * p[3], q[4] = [x, y, z, w], nu[6], eta[k], eta_dot[k]. Per step, exactly as
  * Stepper.step:
  *
- *   1. rigid.rk4_step with tau = Stepper.body_wrench(wrench): classical RK4 of
- *      [p, q, nu] with rigid._kin / rigid._nu_dot transcribed expression by expression
- *      (C evaluates + - * left to right like Python, so with floating-point contraction
- *      off the rigid part is bit-identical to the Python floats), then q /= |q|;
+ *   1. rigid.rkmk4_step with tau = Stepper.body_wrench(wrench): the 4th-order
+ *      Runge-Kutta-Munthe-Kaas scheme of rigid._rkmk4, the attitude moved by exact
+ *      exponentials q0 (x) exp(u/2), p and nu by the classical RK4 stages, the rates of
+ *      rigid._pos_rate / rigid._nu_dot transcribed expression by expression (C evaluates
+ *      + - * left to right like Python, sin/cos/sqrt are the same libm calls, so with
+ *      floating-point contraction off the rigid part is bit-identical to the Python
+ *      floats). It never fails: a zero or non-finite attitude, or a rate that overflows,
+ *      gives NaN, as in Python;
  *   2. gen = psi_thrust @ wrench (+ psi_gravity @ the mean of g_body at the start and the
  *      end attitude of the step, when gravity > 0), g_body = row 2 of rotation_matrix(q)
  *      times (-g);
@@ -21,40 +25,18 @@
  * gemv); they are summed here left to right in a fixed order, so results are
  * deterministic. Build without -ffast-math and with -ffp-contract=off.
  *
- * Coefficient vector coef (doubles), offsets below; k = number of retained modes:
- *   [0] dt  [1] g (modal gravity, m/s^2)  [2] W = m g  [3] B = rho V g  [4..6] r_b
- *   [7] thrust point x  [8..43] M (6x6 row-major)  [44..79] M^-1  [80..115] D_l
- *   [116..121] quadratic damping d  [122..] psi_thrust (k x 6), psi_gravity (k x 3),
- *   d11, p12, g1, p21, d22, g2 (k each).
- * flags: bit 0 linear damping present, bit 1 quadratic damping present, bit 2 rigid
- * restoring (W != 0 or B != 0), bit 3 modal gravity (g > 0).
- *
- * Returns the number of steps completed: n, or the index of the first step whose
- * start-of-step quaternion has a squared norm that is not > 0 (zero or NaN), where
- * rk4_step raises; the state is then left as it was at the start of that step.
+ * The coefficient offsets, flag bits and argument structs are declared once, in
+ * block_layout.py, and come from the header generated from it; hydro_layout() exports the
+ * values this library was compiled with, and fast.py refuses to load it if they differ.
  */
 #if defined(__clang__)
 #pragma STDC FP_CONTRACT OFF
 #endif
 
+#include <float.h>
 #include <math.h>
 
-#define C_DT 0
-#define C_G 1
-#define C_W 2
-#define C_B 3
-#define C_RB 4
-#define C_XT 7
-#define C_M 8
-#define C_MI 44
-#define C_DL 80
-#define C_DQ 116
-#define C_MODAL 122
-
-#define F_DL 1
-#define F_DQ 2
-#define F_RESTORE 4
-#define F_MODAL_GRAVITY 8
+#include "_blockstep_layout.h"
 
 #if defined(_WIN32)
 #define HYDRO_EXPORT __declspec(dllexport)
@@ -62,30 +44,62 @@
 #define HYDRO_EXPORT __attribute__((visibility("default")))
 #endif
 
-/* ABI version of hydro_block_step and of the coefficient layout. */
-HYDRO_EXPORT int hydro_blockstep_abi(void) { return 1; }
-
-/* rates of s = [p(3), q(4), nu(6)]: rigid._kin and rigid._nu_dot */
-static void rates(const double *c, int flags, const double *s, const double *t, double *k)
+/* The layout this library was compiled with (block_layout.layout_values order): writes at
+ * most n values to out and returns how many there are. */
+HYDRO_EXPORT long long hydro_layout(long long *out, long long n)
 {
-    const double qx = s[3], qy = s[4], qz = s[5], qw = s[6];
-    const double u = s[7], v = s[8], w = s[9], p = s[10], q = s[11], r = s[12];
+    static const long long v[HYDRO_LAYOUT_COUNT] = HYDRO_LAYOUT_VALUES;
+    long long i;
+    for (i = 0; i < n && i < HYDRO_LAYOUT_COUNT; ++i)
+        out[i] = v[i];
+    return HYDRO_LAYOUT_COUNT;
+}
+
+/* rigid._qmul_exp: q (x) exp(th/2), renormalised; NaN for a non-finite th */
+static void qmul_exp(const double *q, double tx, double ty, double tz, double *out)
+{
+    const double qx = q[0], qy = q[1], qz = q[2], qw = q[3];
+    double ex, ey, ez, ew, x, y, z, w, n2, inv;
+    const double a = sqrt(tx * tx + ty * ty + tz * tz);
+    if (a == 0.0) {
+        ex = 0.0; ey = 0.0; ez = 0.0; ew = 1.0;
+    } else if (!(a <= DBL_MAX)) {
+        ex = NAN; ey = NAN; ez = NAN; ew = NAN;
+    } else {
+        const double half = 0.5 * a;
+        const double s = sin(half) / a;
+        ex = s * tx; ey = s * ty; ez = s * tz; ew = cos(half);
+    }
+    x = qw * ex + qx * ew + qy * ez - qz * ey;
+    y = qw * ey - qx * ez + qy * ew + qz * ex;
+    z = qw * ez + qx * ey - qy * ex + qz * ew;
+    w = qw * ew - qx * ex - qy * ey - qz * ez;
+    n2 = x * x + y * y + z * z + w * w;
+    inv = n2 > 0.0 ? 1.0 / sqrt(n2) : NAN;
+    out[0] = x * inv;
+    out[1] = y * inv;
+    out[2] = z * inv;
+    out[3] = w * inv;
+}
+
+/* rates at attitude qa[4], velocity n[6]: rigid._pos_rate (pd[3]) and rigid._nu_dot (nd[6]) */
+static void rates(const double *c, long long flags, const double *qa, const double *n,
+                  const double *t, double *pd, double *nd)
+{
+    const double qx = qa[0], qy = qa[1], qz = qa[2], qw = qa[3];
+    const double u = n[0], v = n[1], w = n[2], p = n[3], q = n[4], r = n[5];
     const double *M = c + C_M, *Mi = c + C_MI;
     double f0, f1, f2, f3, f4, f5;
     double h0, h1, h2, h3, h4, h5;
-    /* _kin */
+    /* _pos_rate */
     {
         const double sc = 2.0 / (qx * qx + qy * qy + qz * qz + qw * qw);
         const double xx = qx * qx, yy = qy * qy, zz = qz * qz;
         const double xy = qx * qy, xz = qx * qz, yz = qy * qz;
         const double xw = qx * qw, yw = qy * qw, zw = qz * qw;
-        k[0] = (1.0 - sc * (yy + zz)) * u + sc * (xy - zw) * v + sc * (xz + yw) * w;
-        k[1] = sc * (xy + zw) * u + (1.0 - sc * (xx + zz)) * v + sc * (yz - xw) * w;
-        k[2] = sc * (xz - yw) * u + sc * (yz + xw) * v + (1.0 - sc * (xx + yy)) * w;
-        k[3] = 0.5 * (qw * p + qy * r - qz * q);
-        k[4] = 0.5 * (qw * q + qz * p - qx * r);
-        k[5] = 0.5 * (qw * r + qx * q - qy * p);
-        k[6] = -0.5 * (qx * p + qy * q + qz * r);
+        pd[0] = (1.0 - sc * (yy + zz)) * u + sc * (xy - zw) * v + sc * (xz + yw) * w;
+        pd[1] = sc * (xy + zw) * u + (1.0 - sc * (xx + zz)) * v + sc * (yz - xw) * w;
+        pd[2] = sc * (xz - yw) * u + sc * (yz + xw) * v + (1.0 - sc * (xx + yy)) * w;
     }
     /* _nu_dot */
     h0 = M[0] * u + M[1] * v + M[2] * w + M[3] * p + M[4] * q + M[5] * r;
@@ -133,37 +147,95 @@ static void rates(const double *c, int flags, const double *s, const double *t, 
         f4 += B * (rb[2] * kx - rb[0] * kz);
         f5 += B * (rb[0] * ky - rb[1] * kx);
     }
-    k[7] = Mi[0] * f0 + Mi[1] * f1 + Mi[2] * f2 + Mi[3] * f3 + Mi[4] * f4 + Mi[5] * f5;
-    k[8] = Mi[6] * f0 + Mi[7] * f1 + Mi[8] * f2 + Mi[9] * f3 + Mi[10] * f4 + Mi[11] * f5;
-    k[9] = Mi[12] * f0 + Mi[13] * f1 + Mi[14] * f2 + Mi[15] * f3 + Mi[16] * f4
-           + Mi[17] * f5;
-    k[10] = Mi[18] * f0 + Mi[19] * f1 + Mi[20] * f2 + Mi[21] * f3 + Mi[22] * f4
+    nd[0] = Mi[0] * f0 + Mi[1] * f1 + Mi[2] * f2 + Mi[3] * f3 + Mi[4] * f4 + Mi[5] * f5;
+    nd[1] = Mi[6] * f0 + Mi[7] * f1 + Mi[8] * f2 + Mi[9] * f3 + Mi[10] * f4 + Mi[11] * f5;
+    nd[2] = Mi[12] * f0 + Mi[13] * f1 + Mi[14] * f2 + Mi[15] * f3 + Mi[16] * f4
+            + Mi[17] * f5;
+    nd[3] = Mi[18] * f0 + Mi[19] * f1 + Mi[20] * f2 + Mi[21] * f3 + Mi[22] * f4
             + Mi[23] * f5;
-    k[11] = Mi[24] * f0 + Mi[25] * f1 + Mi[26] * f2 + Mi[27] * f3 + Mi[28] * f4
+    nd[4] = Mi[24] * f0 + Mi[25] * f1 + Mi[26] * f2 + Mi[27] * f3 + Mi[28] * f4
             + Mi[29] * f5;
-    k[12] = Mi[30] * f0 + Mi[31] * f1 + Mi[32] * f2 + Mi[33] * f3 + Mi[34] * f4
+    nd[5] = Mi[30] * f0 + Mi[31] * f1 + Mi[32] * f2 + Mi[33] * f3 + Mi[34] * f4
             + Mi[35] * f5;
 }
 
-HYDRO_EXPORT long long hydro_block_step(long long n, int k, int flags, const double *coef,
-                                        const double *wrench, double *p, double *q,
-                                        double *nu, double *eta, double *eta_dot)
+/* rigid._rkmk4: one step of [p, q, nu] in place */
+static void rkmk4(const double *c, long long flags, const double *tau, double *p, double *q,
+                  double *nu)
 {
-    const double dt = coef[C_DT];
+    const double dt = c[C_DT];
     const double h2 = 0.5 * dt;
     const double h6 = dt / 6.0;
+    const double c3 = dt * dt / 8.0;
+    const double c5 = dt * dt / 12.0;
+    double q0[4], qs[4], ns[6];
+    double pd1[3], pd2[3], pd3[3], pd4[3], nd1[6], nd2[6], nd3[6], nd4[6];
+    double w1[3], w2[3], w3[3], w4[3], th[3];
+    double n2, inv;
+    int i;
+    n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
+    if (!(n2 > 0.0 && n2 <= DBL_MAX)) {
+        /* zero or non-finite attitude: an invalid state, NaN (rigid._NAN13) */
+        for (i = 0; i < 3; ++i) p[i] = NAN;
+        for (i = 0; i < 4; ++i) q[i] = NAN;
+        for (i = 0; i < 6; ++i) nu[i] = NAN;
+        return;
+    }
+    inv = 1.0 / sqrt(n2);
+    for (i = 0; i < 4; ++i) q0[i] = q[i] * inv;
+    /* stage 1 */
+    rates(c, flags, q0, nu, tau, pd1, nd1);
+    for (i = 0; i < 3; ++i) w1[i] = nu[3 + i];
+    /* stage 2: u2 = k1 / 2 */
+    for (i = 0; i < 6; ++i) ns[i] = nu[i] + h2 * nd1[i];
+    qmul_exp(q0, h2 * w1[0], h2 * w1[1], h2 * w1[2], qs);
+    rates(c, flags, qs, ns, tau, pd2, nd2);
+    for (i = 0; i < 3; ++i) w2[i] = ns[3 + i];
+    /* stage 3: u3 = k2 / 2 + [k1, k2] / 8 */
+    for (i = 0; i < 6; ++i) ns[i] = nu[i] + h2 * nd2[i];
+    qmul_exp(q0, h2 * w2[0] + c3 * (w1[1] * w2[2] - w1[2] * w2[1]),
+             h2 * w2[1] + c3 * (w1[2] * w2[0] - w1[0] * w2[2]),
+             h2 * w2[2] + c3 * (w1[0] * w2[1] - w1[1] * w2[0]), qs);
+    rates(c, flags, qs, ns, tau, pd3, nd3);
+    for (i = 0; i < 3; ++i) w3[i] = ns[3 + i];
+    /* stage 4: u4 = k3 */
+    for (i = 0; i < 6; ++i) ns[i] = nu[i] + dt * nd3[i];
+    qmul_exp(q0, dt * w3[0], dt * w3[1], dt * w3[2], qs);
+    rates(c, flags, qs, ns, tau, pd4, nd4);
+    for (i = 0; i < 3; ++i) w4[i] = ns[3 + i];
+    /* update: (k1 + 2 k2 + 2 k3 + k4) / 6 + [k1, k4] / 12 */
+    for (i = 0; i < 3; ++i)
+        p[i] = p[i] + h6 * (pd1[i] + 2.0 * (pd2[i] + pd3[i]) + pd4[i]);
+    for (i = 0; i < 6; ++i)
+        nu[i] = nu[i] + h6 * (nd1[i] + 2.0 * (nd2[i] + nd3[i]) + nd4[i]);
+    for (i = 0; i < 3; ++i)
+        th[i] = h6 * (w1[i] + 2.0 * (w2[i] + w3[i]) + w4[i]);
+    qmul_exp(q0, th[0] + c5 * (w1[1] * w4[2] - w1[2] * w4[1]),
+             th[1] + c5 * (w1[2] * w4[0] - w1[0] * w4[2]),
+             th[2] + c5 * (w1[0] * w4[1] - w1[1] * w4[0]), q);
+}
+
+/* n steps of Stepper.step with the held wrench of b, in place on the state of b */
+static void block_step(const hydro_block *b, long long n)
+{
+    const double *coef = b->coef;
+    const double *wrench = b->wrench;
+    const long long k = b->k, flags = b->flags;
+    double *p = b->p, *q = b->q, *nu = b->nu, *eta = b->eta, *eta_dot = b->eta_dot;
     const double ming = -coef[C_G];
-    const double *pt = coef + C_MODAL;          /* psi_thrust (k x 6) */
-    const double *pg = pt + 6 * (long)k;        /* psi_gravity (k x 3) */
-    const double *d11 = pg + 3 * (long)k;
-    const double *p12 = d11 + k;
-    const double *g1 = p12 + k;
-    const double *p21 = g1 + k;
-    const double *d22 = p21 + k;
-    const double *g2 = d22 + k;
+    const double *modal = coef + C_MODAL;
+    const double *pt = modal + K_PSI_THRUST * k;     /* psi_thrust (k x 6) */
+    const double *pg = modal + K_PSI_GRAVITY * k;    /* psi_gravity (k x 3) */
+    const double *d11 = modal + K_D11 * k;
+    const double *p12 = modal + K_P12 * k;
+    const double *g1 = modal + K_G1 * k;
+    const double *p21 = modal + K_P21 * k;
+    const double *d22 = modal + K_D22 * k;
+    const double *g2 = modal + K_G2 * k;
+    const int grav = (flags & F_MODAL_GRAVITY) != 0;
     double tau[6];
-    long long step;
-    int i, j;
+    long long step, i;
+    int j;
 
     /* Stepper.body_wrench: [F, M + r_t x F] with r_t = (x_t, 0, 0), as np.cross */
     {
@@ -178,37 +250,15 @@ HYDRO_EXPORT long long hydro_block_step(long long n, int k, int flags, const dou
     }
 
     for (step = 0; step < n; ++step) {
-        double y[13], ys[13], k1[13], k2[13], k3[13], k4[13];
-        double n2, inv;
-        n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
-        if (!(n2 > 0.0))
-            return step;            /* rk4_step raises: non-zero finite quaternion */
-
-        /* 1. rigid body: RK4 of [p, q, nu] with tau held */
         double gs0 = 0.0, gs1 = 0.0, gs2 = 0.0;
-        const int grav = (flags & F_MODAL_GRAVITY) != 0;
         if (grav) {
             const double x = q[0], yq = q[1], z = q[2], w = q[3];
             gs0 = 2.0 * (x * z - yq * w) * ming;
             gs1 = 2.0 * (yq * z + x * w) * ming;
             gs2 = (1.0 - 2.0 * (x * x + yq * yq)) * ming;
         }
-        for (i = 0; i < 3; ++i) y[i] = p[i];
-        for (i = 0; i < 4; ++i) y[3 + i] = q[i];
-        for (i = 0; i < 6; ++i) y[7 + i] = nu[i];
-        rates(coef, flags, y, tau, k1);
-        for (i = 0; i < 13; ++i) ys[i] = y[i] + h2 * k1[i];
-        rates(coef, flags, ys, tau, k2);
-        for (i = 0; i < 13; ++i) ys[i] = y[i] + h2 * k2[i];
-        rates(coef, flags, ys, tau, k3);
-        for (i = 0; i < 13; ++i) ys[i] = y[i] + dt * k3[i];
-        rates(coef, flags, ys, tau, k4);
-        for (i = 0; i < 13; ++i)
-            y[i] = y[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
-        inv = 1.0 / sqrt(y[3] * y[3] + y[4] * y[4] + y[5] * y[5] + y[6] * y[6]);
-        for (i = 0; i < 3; ++i) p[i] = y[i];
-        for (i = 0; i < 4; ++i) q[i] = y[3 + i] * inv;
-        for (i = 0; i < 6; ++i) nu[i] = y[7 + i];
+        /* 1. rigid body */
+        rkmk4(coef, flags, tau, p, q, nu);
 
         /* 2. modal loads (gravity at the mean of start and end attitude) and the ZOH */
         {
@@ -220,39 +270,31 @@ HYDRO_EXPORT long long hydro_block_step(long long n, int k, int flags, const dou
                 gb2 = 0.5 * (gs2 + (1.0 - 2.0 * (x * x + yq * yq)) * ming);
             }
             for (i = 0; i < k; ++i) {
-                const double *a = pt + 6 * (long)i;
+                const double *a = pt + 6 * i;
                 const double e = eta[i], ed = eta_dot[i];
                 double gen = a[0] * wrench[0];
                 for (j = 1; j < 6; ++j)
                     gen += a[j] * wrench[j];
                 if (grav) {
-                    const double *b = pg + 3 * (long)i;
-                    gen = gen + (b[0] * gb0 + b[1] * gb1 + b[2] * gb2);
+                    const double *bg = pg + 3 * i;
+                    gen = gen + (bg[0] * gb0 + bg[1] * gb1 + bg[2] * gb2);
                 }
                 eta[i] = d11[i] * e + p12[i] * ed + g1[i] * gen + e;
                 eta_dot[i] = p21[i] * e + d22[i] * ed + g2[i] * gen + ed;
             }
         }
     }
-    return n;
 }
 
 /*
  * Compact entry point for ctypes (two arguments: each ctypes argument costs ~0.15 us,
- * about what 0.5 step of C costs). The block holds the pointers of hydro_block_step.
+ * about what 0.5 step of C costs). Returns n (the step cannot fail).
  */
-typedef struct {
-    long long k;
-    long long flags;
-    const double *coef;
-    const double *wrench;
-    double *p, *q, *nu, *eta, *eta_dot;
-} hydro_block;
-
 HYDRO_EXPORT long long hydro_block_run(const hydro_block *b, long long n)
 {
-    return hydro_block_step(n, (int)b->k, (int)b->flags, b->coef, b->wrench, b->p, b->q,
-                            b->nu, b->eta, b->eta_dot);
+    if (n > 0)
+        block_step(b, n);
+    return n > 0 ? n : 0;
 }
 
 /*
@@ -260,15 +302,8 @@ HYDRO_EXPORT long long hydro_block_run(const hydro_block *b, long long n)
  * j = a->first, a->first + a->stride, ... < a->n, into a->rec (one row of 13 + 2k doubles per
  * record: p[3], q[4], nu[6], eta[k], eta_dot[k]), so that a replay stretch with one held
  * wrench is one call (two pointer arguments, as hydro_block_run). The steps are taken in
- * sub-blocks of hydro_block_step, which gives the same numbers as any other split. Returns
- * the number of steps completed (n, or the step at which a quaternion became invalid; the
- * rows recorded up to there are valid).
+ * sub-blocks of block_step, which gives the same numbers as any other split. Returns n.
  */
-typedef struct {
-    long long n, first, stride;
-    double *rec;
-} hydro_record_args;
-
 HYDRO_EXPORT long long hydro_block_record(const hydro_block *b, const hydro_record_args *a)
 {
     const long long k = b->k, n = a->n;
@@ -277,7 +312,7 @@ HYDRO_EXPORT long long hydro_block_record(const hydro_block *b, const hydro_reco
     long long j = 0, next = a->first < 0 ? 0 : a->first, i;
     double *rec = a->rec;
     while (j < n) {
-        long long to, done;
+        long long to;
         if (j == next) {
             double *row = rec;
             for (i = 0; i < 3; ++i) row[i] = b->p[i];
@@ -289,10 +324,7 @@ HYDRO_EXPORT long long hydro_block_record(const hydro_block *b, const hydro_reco
             next += stride;
         }
         to = next < n ? next : n;
-        done = hydro_block_step(to - j, (int)b->k, (int)b->flags, b->coef, b->wrench, b->p,
-                                b->q, b->nu, b->eta, b->eta_dot);
-        if (done != to - j)
-            return j + done;
+        block_step(b, to - j);
         j = to;
     }
     return n;

@@ -1,23 +1,41 @@
-"""Run-time configuration shared by the node and the replay: one table of parameters.
+"""
+Run-time configuration shared by the node and the replay: one table of parameters.
 
 Each :class:`ParamSpec` carries the name, type, default, range, read-only flag and the
 description that the node turns into a ROS ``ParameterDescriptor`` and that
-``config/node.yaml`` documents. Defaults that depend on the basis (thrust point at the
-tail, tip station at the nose) are ``None`` here and resolved when the basis is known.
+``config/node.yaml`` documents. Defaults that depend on the basis are resolved when the
+basis is known (doc/design.md §5): the thrust point (``None``: the tail), the tip station
+(``None``: the nose) and the command clamps (``0``: derived from the body by
+:func:`body_limits`).
 
 :func:`validate` turns a plain mapping into a frozen :class:`RunConfig`, rejecting unknown
-keys and out-of-range values with a message that names the parameter, the value and the
-expected range.
+keys and out-of-range values with a ``ValueError`` that names the parameter, the value and
+the expected range. The checks shared with the node live here once: :func:`check_value`
+(one parameter), :func:`step_ns` (whole nanoseconds per step) and :func:`check_station`
+(a body-x station inside the body).
 """
 from __future__ import annotations
 
+import array
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
+
+import numpy as np
+
+# Derived command clamps (doc/design.md §5): max_force_n = FORCE_BODY_WEIGHTS · m g₀ with the
+# structural mass m and standard gravity g₀ (whatever gravity_mps2 is); max_torque_nm = that
+# force times the body length L, the largest moment such a force has about the origin when
+# applied anywhere on the body.
+FORCE_BODY_WEIGHTS = 4.0
+STANDARD_GRAVITY = 9.80665
+_MAX_REPR = 80
 
 
 @dataclass(frozen=True)
 class ParamSpec:
+    """Name, type, default, range and description of one run-time parameter."""
+
     name: str
     kind: str                 # 'double', 'int', 'bool', 'string', 'double_array'
     default: Any
@@ -64,10 +82,12 @@ SPECS: tuple[ParamSpec, ...] = (
               '(N s^2/m^2, N m s^2/rad^2)', 0.0, 1e9, read_only=True, length=6),
     ParamSpec('command_timeout_s', 'double', 0.5, 'A command older than this falls back to '
               'zero wrench (s)', 0.001, 3600.0),
-    ParamSpec('max_force_n', 'double', 1.0e5, 'Commanded force components are clamped to '
-              '+/- this (N)', 0.0, 1e9),
-    ParamSpec('max_torque_nm', 'double', 1.0e5, 'Commanded torque components are clamped to '
-              '+/- this (N m)', 0.0, 1e9),
+    ParamSpec('max_force_n', 'double', 0.0, 'Commanded force components are clamped to '
+              '+/- this (N); 0 = derived from the body: 4 x its structural weight m g '
+              '(standard g), above any thruster or fin', 0.0, 1e9),
+    ParamSpec('max_torque_nm', 'double', 0.0, 'Commanded torque components are clamped to '
+              '+/- this (N m); 0 = derived from the body: the derived max_force_n times the '
+              'body length', 0.0, 1e9),
     ParamSpec('world_frame', 'string', 'world', 'Frame id of the world (ENU)', read_only=True),
     ParamSpec('body_frame', 'string', 'base_link', 'Frame id of the body (FLU); cmd_wrench '
               'must carry it (or an empty frame_id)', read_only=True),
@@ -96,8 +116,8 @@ class RunConfig:
     linear_damping: tuple[float, ...] = (0.0,) * 6
     quadratic_damping: tuple[float, ...] = (0.0,) * 6
     command_timeout_s: float = 0.5
-    max_force_n: float = 1.0e5
-    max_torque_nm: float = 1.0e5
+    max_force_n: float = 0.0
+    max_torque_nm: float = 0.0
     world_frame: str = 'world'
     body_frame: str = 'base_link'
     record_path: str = ''
@@ -105,11 +125,16 @@ class RunConfig:
 
     @property
     def dt(self) -> float:
+        """Integration step (s)."""
         return 1.0 / self.integration_rate_hz
 
     def as_dict(self) -> dict:
-        """JSON-able mapping of every set value (what a recording stores as ``parameters``;
-        :func:`validate` of it gives this configuration back)."""
+        """
+        JSON-able mapping of every set value.
+
+        What a recording stores as ``parameters``; :func:`validate` of it gives this
+        configuration back.
+        """
         out = {}
         for name in config_fields():
             v = getattr(self, name)
@@ -119,68 +144,155 @@ class RunConfig:
 
     @property
     def steps_per_publish(self) -> int:
+        """Integration steps per published output."""
         return int(round(self.integration_rate_hz / self.publish_rate_hz))
 
 
+def _short(value: Any) -> str:
+    """``repr(value)`` cut to a length that keeps an error message on one short line."""
+    try:
+        text = repr(value)
+    except Exception:                       # a repr that fails still gives a message
+        text = f'<{type(value).__name__}>'
+    return text if len(text) <= _MAX_REPR else text[:_MAX_REPR - 3] + '...'
+
+
+def _sequence(value: Any) -> list | None:
+    """The items of a list, tuple, ``array.array`` or 1-D numpy array; None otherwise."""
+    if isinstance(value, (list, tuple)):
+        return list(value)
+    if isinstance(value, array.array):
+        return value.tolist()
+    if isinstance(value, np.ndarray) and value.ndim == 1:
+        return value.tolist()
+    return None
+
+
 def check_value(spec: ParamSpec, value: Any) -> Any:
-    """Validate one value against its spec; return it normalised, or raise ValueError."""
+    """
+    Validate one value against its spec and return it normalised.
+
+    Any value either comes back as the declared type (``float``, ``int``, ``bool``,
+    ``str`` or a tuple of floats) inside the declared range, or raises ``ValueError`` whose
+    message starts with the parameter name; never another exception. Double arrays accept a
+    list, tuple, ``array.array`` (what rclpy hands a set-parameters callback) or a 1-D
+    numpy array.
+    """
     n = spec.name
     if value is None and spec.default is None:
         return None
     if spec.kind == 'string':
         if not isinstance(value, str):
-            raise ValueError(f'{n}: expected a string, got {value!r}')
+            raise ValueError(f'{n}: expected a string, got {_short(value)}')
         if n.endswith('_frame') and (not value or any(c.isspace() for c in value)):
-            raise ValueError(f'{n}: expected a non-empty frame id without spaces, got {value!r}')
+            raise ValueError(f'{n}: expected a non-empty frame id without spaces, got '
+                             f'{_short(value)}')
         return value
     if spec.kind == 'bool':
         if not isinstance(value, bool):
-            raise ValueError(f'{n}: expected true or false, got {value!r}')
+            raise ValueError(f'{n}: expected true or false, got {_short(value)}')
         return value
     if spec.kind == 'double_array':
-        if not isinstance(value, (list, tuple)):
-            raise ValueError(f'{n}: expected a list of numbers, got {value!r}')
-        if spec.length is not None and len(value) != spec.length:
-            raise ValueError(f'{n}: expected {spec.length} numbers, got {len(value)}')
+        items = _sequence(value)
+        if items is None:
+            raise ValueError(f'{n}: expected a list of numbers, got {_short(value)}')
+        if spec.length is not None and len(items) != spec.length:
+            raise ValueError(f'{n}: expected {spec.length} numbers, got {len(items)}')
         return tuple(_number(ParamSpec(f'{n}[{i}]', 'double', 0.0, '', spec.low, spec.high), v)
-                     for i, v in enumerate(value))
+                     for i, v in enumerate(items))
     if spec.kind == 'int':
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ValueError(f'{n}: expected an integer, got {value!r}')
+            raise ValueError(f'{n}: expected an integer, got {_short(value)}')
         return int(_number(spec, value))
     return _number(spec, value)
 
 
 def _number(spec: ParamSpec, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f'{spec.name}: expected a number, got {value!r}')
-    v = float(value)
+        raise ValueError(f'{spec.name}: expected a number, got {_short(value)}')
+    try:
+        v = float(value)
+    except OverflowError:                   # an int beyond the double range
+        v = math.inf
     if not math.isfinite(v):
-        raise ValueError(f'{spec.name}: expected a finite number, got {value!r}')
+        raise ValueError(f'{spec.name}: expected a finite number, got {_short(value)}')
     if (spec.low is not None and v < spec.low) or (spec.high is not None and v > spec.high):
-        raise ValueError(f'{spec.name}: {value!r} is out of range [{spec.low:g}, {spec.high:g}]')
+        raise ValueError(f'{spec.name}: {_short(value)} is out of range '
+                         f'[{spec.low:g}, {spec.high:g}]')
     return v
 
 
+def step_ns(rate_hz: float) -> int:
+    """
+    Whole nanoseconds per integration step at ``rate_hz``.
+
+    Raises ``ValueError`` naming ``integration_rate_hz`` unless 1e9/rate is a whole number
+    of nanoseconds (to 1e-6 ns), so that step times t0 + k·dt are exact integers.
+    """
+    dt = 1e9 / rate_hz
+    if not math.isfinite(dt) or abs(dt - round(dt)) > 1e-6 or round(dt) < 1:
+        raise ValueError(f'integration_rate_hz: {rate_hz:g} Hz is not a whole number of '
+                         f'nanoseconds per step (1e9/rate = {dt:g})')
+    return int(round(dt))
+
+
+def check_station(name: str, x: float, nodes_x) -> float:
+    """
+    A body-x station (m) inside the body, clipped onto the beam ends.
+
+    ``nodes_x`` are the beam nodes (body frame, ascending). A station more than 1e-9 m
+    outside ``[nodes_x[0], nodes_x[-1]]`` raises ``ValueError`` naming ``name``; one within
+    that tolerance is clipped onto the end.
+    """
+    ends = np.asarray(nodes_x, dtype=float)
+    lo, hi = float(ends[0]), float(ends[-1])
+    x = float(x)
+    if not lo - 1e-9 <= x <= hi + 1e-9:
+        raise ValueError(f'{name}: {x:g} m is outside the body [{lo:g}, {hi:g}] m '
+                         f'(body frame)')
+    return min(max(x, lo), hi)
+
+
+def body_limits(mass_kg: float, length_m: float) -> tuple[float, float]:
+    """
+    Command clamps derived from the body: ``(max_force_n, max_torque_nm)``.
+
+    ``F = FORCE_BODY_WEIGHTS · m · g₀`` (4 structural body weights at standard gravity: AUV
+    and torpedo propulsors and fins deliver well under one, a launch booster a few) and
+    ``T = F · L``, the largest moment of such a force applied anywhere on a body of length
+    ``L`` about its centre of mass.
+    """
+    force = FORCE_BODY_WEIGHTS * float(mass_kg) * STANDARD_GRAVITY
+    return force, force * float(length_m)
+
+
+def resolve_body_limits(cfg: RunConfig, mass_kg: float, length_m: float) -> RunConfig:
+    """``cfg`` with a ``max_force_n`` / ``max_torque_nm`` of 0 replaced by :func:`body_limits`."""
+    force, torque = body_limits(mass_kg, length_m)
+    return replace(cfg, max_force_n=cfg.max_force_n or force,
+                   max_torque_nm=cfg.max_torque_nm or torque)
+
+
 def validate(values: dict[str, Any], *, allow: tuple[str, ...] = ()) -> RunConfig:
-    """A :class:`RunConfig` from a mapping of parameter names; unknown names are errors
-    unless listed in ``allow`` (e.g. ROS's own ``use_sim_time``), kept in ``extra``."""
+    """
+    A :class:`RunConfig` from a mapping of parameter names.
+
+    Unknown names are errors unless listed in ``allow`` (e.g. ROS's own ``use_sim_time``),
+    kept in ``extra``. Every error is a ``ValueError`` naming the parameter.
+    """
     kw: dict[str, Any] = {}
     extra: dict[str, Any] = {}
     for name, value in values.items():
         if name in allow:
             extra[name] = value
             continue
-        spec = SPEC_BY_NAME.get(name)
+        spec = SPEC_BY_NAME.get(name) if isinstance(name, str) else None
         if spec is None:
             known = ', '.join(sorted(SPEC_BY_NAME))
-            raise ValueError(f'{name}: unknown parameter (known: {known})')
+            raise ValueError(f'{_short(name)}: unknown parameter (known: {known})')
         kw[name] = check_value(spec, value)
     cfg = RunConfig(**kw, extra=extra)
-    dt_ns = 1e9 / cfg.integration_rate_hz
-    if abs(dt_ns - round(dt_ns)) > 1e-6:
-        raise ValueError(f'integration_rate_hz: {cfg.integration_rate_hz:g} Hz is not a whole '
-                         f'number of nanoseconds per step (1e9/rate = {dt_ns:g})')
+    step_ns(cfg.integration_rate_hz)
     ratio = cfg.integration_rate_hz / cfg.publish_rate_hz
     if cfg.publish_rate_hz > cfg.integration_rate_hz or abs(ratio - round(ratio)) > 1e-9:
         raise ValueError(f'publish_rate_hz: {cfg.publish_rate_hz:g} must divide '
@@ -189,4 +301,5 @@ def validate(values: dict[str, Any], *, allow: tuple[str, ...] = ()) -> RunConfi
 
 
 def config_fields() -> tuple[str, ...]:
+    """Names of the parameters held by :class:`RunConfig` (all but ``extra``)."""
     return tuple(f.name for f in fields(RunConfig) if f.name != 'extra')

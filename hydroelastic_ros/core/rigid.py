@@ -35,13 +35,14 @@ solve operator built from it once.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
 __all__ = ['RigidBodyModel', 'mass_matrix', 'coriolis_rb', 'coriolis_added', 'damping',
-           'restoring', 'kinematics', 'accelerations', 'rk4_step', 'kinetic_energy',
+           'restoring', 'kinematics', 'accelerations', 'rkmk4_step', 'kinetic_energy',
            'munk_moment', 'skew']
 
 STANDARD_GRAVITY = 9.80665
@@ -275,14 +276,19 @@ def kinematics(q, nu) -> tuple[np.ndarray, np.ndarray]:
     return np.array(pd), np.array(qd)
 
 
-def _kin(qx, qy, qz, qw, u, v, w, p, q, r):
+def _pos_rate(qx, qy, qz, qw, u, v, w):
+    """``ṗ = R(q/|q|) ν₁`` in floats (the C stepper transcribes this expression by expression)."""
     s = 2.0 / (qx * qx + qy * qy + qz * qz + qw * qw)
     xx, yy, zz = qx * qx, qy * qy, qz * qz
     xy, xz, yz = qx * qy, qx * qz, qy * qz
     xw, yw, zw = qx * qw, qy * qw, qz * qw
-    pd = ((1.0 - s * (yy + zz)) * u + s * (xy - zw) * v + s * (xz + yw) * w,
-          s * (xy + zw) * u + (1.0 - s * (xx + zz)) * v + s * (yz - xw) * w,
-          s * (xz - yw) * u + s * (yz + xw) * v + (1.0 - s * (xx + yy)) * w)
+    return ((1.0 - s * (yy + zz)) * u + s * (xy - zw) * v + s * (xz + yw) * w,
+            s * (xy + zw) * u + (1.0 - s * (xx + zz)) * v + s * (yz - xw) * w,
+            s * (xz - yw) * u + s * (yz + xw) * v + (1.0 - s * (xx + yy)) * w)
+
+
+def _kin(qx, qy, qz, qw, u, v, w, p, q, r):
+    pd = _pos_rate(qx, qy, qz, qw, u, v, w)
     qd = (0.5 * (qw * p + qy * r - qz * q),
           0.5 * (qw * q + qz * p - qx * r),
           0.5 * (qw * r + qx * q - qy * p),
@@ -375,13 +381,111 @@ def accelerations(model: RigidBodyModel, q, nu, tau) -> np.ndarray:
                             _floats('tau', tau, 6)))
 
 
-def rk4_step(model: RigidBodyModel, p, q, nu, tau, dt: float
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Advance ``(p, q, ν)`` by ``dt`` with classical RK4, ``τ`` held over the step.
+def _qexp(tx: float, ty: float, tz: float) -> tuple[float, float, float, float]:
+    """Unit quaternion ``exp(θ/2)`` ``[x, y, z, w]`` of the rotation vector θ (rad).
 
-    The 13-component state ``[p, q, ν]`` is integrated as one ODE, ``q`` is renormalised at
-    the end of the step (``R`` is evaluated from ``q/|q|`` at every stage). Global error is
-    O(dt⁴).
+    ``(sin(|θ|/2) θ/|θ|, cos(|θ|/2))``: unit norm to round-off for every finite θ, the
+    identity at θ = 0, and NaN (never an exception) for a non-finite θ.
+    """
+    a = math.sqrt(tx * tx + ty * ty + tz * tz)
+    if a == 0.0:
+        return (0.0, 0.0, 0.0, 1.0)
+    if not a <= _FLOAT_MAX:                 # inf or NaN: math.sin would raise
+        return (math.nan, math.nan, math.nan, math.nan)
+    half = 0.5 * a
+    s = math.sin(half) / a
+    return (s * tx, s * ty, s * tz, math.cos(half))
+
+
+def _qmul_exp(qx, qy, qz, qw, tx, ty, tz):
+    """``q ⊗ exp(θ/2)``, renormalised (NaN, never an exception, if it is not finite)."""
+    ex, ey, ez, ew = _qexp(tx, ty, tz)
+    x = qw * ex + qx * ew + qy * ez - qz * ey
+    y = qw * ey - qx * ez + qy * ew + qz * ex
+    z = qw * ez + qx * ey - qy * ex + qz * ew
+    w = qw * ew - qx * ex - qy * ey - qz * ez
+    n2 = x * x + y * y + z * z + w * w
+    inv = 1.0 / math.sqrt(n2) if n2 > 0.0 else math.nan
+    return x * inv, y * inv, z * inv, w * inv
+
+
+_FLOAT_MAX = sys.float_info.max
+_NAN13 = (math.nan,) * 13
+
+
+def _rkmk4(fast, y, t, dt):
+    """One RKMK4 step of ``y = [p, q, ν]`` (13 floats), see :func:`rkmk4_step`."""
+    qx, qy, qz, qw = y[3], y[4], y[5], y[6]
+    n2 = qx * qx + qy * qy + qz * qz + qw * qw
+    if not 0.0 < n2 <= _FLOAT_MAX:
+        return _NAN13                       # zero or non-finite attitude: an invalid state
+    inv = 1.0 / math.sqrt(n2)
+    q0 = (qx * inv, qy * inv, qz * inv, qw * inv)
+    p0, n0 = y[0:3], y[7:13]
+    h2 = 0.5 * dt
+    h6 = dt / 6.0
+    c3 = dt * dt / 8.0
+    c5 = dt * dt / 12.0
+
+    def rates(q, nu):
+        return _pos_rate(*q, nu[0], nu[1], nu[2]), _nu_dot(fast, *q, *nu, t)
+
+    # stage 1 at y0
+    pd1, nd1 = rates(q0, n0)
+    w1 = n0[3:6]
+    # stage 2: u2 = ½ k1
+    n2s = [a + h2 * b for a, b in zip(n0, nd1)]
+    q2 = _qmul_exp(*q0, h2 * w1[0], h2 * w1[1], h2 * w1[2])
+    pd2, nd2 = rates(q2, n2s)
+    w2 = n2s[3:6]
+    # stage 3: u3 = ½ k2 + (1/8) [k1, k2] (right-trivialised: the cross product)
+    n3s = [a + h2 * b for a, b in zip(n0, nd2)]
+    q3 = _qmul_exp(*q0, h2 * w2[0] + c3 * (w1[1] * w2[2] - w1[2] * w2[1]),
+                   h2 * w2[1] + c3 * (w1[2] * w2[0] - w1[0] * w2[2]),
+                   h2 * w2[2] + c3 * (w1[0] * w2[1] - w1[1] * w2[0]))
+    pd3, nd3 = rates(q3, n3s)
+    w3 = n3s[3:6]
+    # stage 4: u4 = k3
+    n4s = [a + dt * b for a, b in zip(n0, nd3)]
+    q4 = _qmul_exp(*q0, dt * w3[0], dt * w3[1], dt * w3[2])
+    pd4, nd4 = rates(q4, n4s)
+    w4 = n4s[3:6]
+    # update: v = (k1 + 2 k2 + 2 k3 + k4)/6 + (1/12) [k1, k4]
+    p1 = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in
+          zip(p0, pd1, pd2, pd3, pd4)]
+    n1 = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in
+          zip(n0, nd1, nd2, nd3, nd4)]
+    th = [h6 * (b1 + 2.0 * (b2 + b3) + b4) for b1, b2, b3, b4 in zip(w1, w2, w3, w4)]
+    q1 = _qmul_exp(*q0, th[0] + c5 * (w1[1] * w4[2] - w1[2] * w4[1]),
+                   th[1] + c5 * (w1[2] * w4[0] - w1[0] * w4[2]),
+                   th[2] + c5 * (w1[0] * w4[1] - w1[1] * w4[0]))
+    return (*p1, *q1, *n1)
+
+
+def rkmk4_step(model: RigidBodyModel, p, q, nu, tau, dt: float
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Advance ``(p, q, ν)`` by ``dt`` with a 4th-order Lie-group scheme, ``τ`` held.
+
+    Runge–Kutta–Munthe-Kaas of order 4 with two commutators (Munthe-Kaas 1999; Hairer,
+    Lubich & Wanner, *Geometric Numerical Integration*, 2nd ed., §IV.8.2) on
+    SO(3) × R³ × R⁶. The attitude is never summed: every stage and the update move it by
+    an exact exponential, ``q_i = q₀ ⊗ exp(½ u_i)``, with the body rotation vectors
+
+    .. math::
+
+        u_2 = \\tfrac{h}{2}\\omega_1,\\quad
+        u_3 = \\tfrac{h}{2}\\omega_2 + \\tfrac{h^2}{8}\\,\\omega_1\\times\\omega_2,\\quad
+        u_4 = h\\,\\omega_3,\\quad
+        \\Theta = \\tfrac{h}{6}(\\omega_1 + 2\\omega_2 + 2\\omega_3 + \\omega_4)
+                 + \\tfrac{h^2}{12}\\,\\omega_1\\times\\omega_4,
+
+    (the commutator signs of the right-trivialised ``q̇ = ½ q ⊗ (ω, 0)``), ``q₁ = q₀ ⊗
+    exp(½ Θ)``; ``p`` and ``ν`` take the classical RK4 stages and weights. ``q`` is a unit
+    quaternion to round-off by construction at any rotation rate (renormalised each step
+    against the drift of rounding); there is no rate at which the update fails. A zero or
+    non-finite quaternion at the start of the step, or a rate that overflows, gives
+    non-finite values, never an exception. Global error is O(dt⁴).
 
     Parameters
     ----------
@@ -389,7 +493,7 @@ def rk4_step(model: RigidBodyModel, p, q, nu, tau, dt: float
     p : array_like, shape (3,)
         Position of the origin in ``world`` (m).
     q : array_like, shape (4,)
-        Quaternion ``[x, y, z, w]``, body → world.
+        Quaternion ``[x, y, z, w]``, body → world (normalised at the start of the step).
     nu : array_like, shape (6,)
         Body velocity ``[u, v, w, p, q, r]``.
     tau : array_like, shape (6,)
@@ -403,27 +507,9 @@ def rk4_step(model: RigidBodyModel, p, q, nu, tau, dt: float
     """
     if not dt > 0.0 or not math.isfinite(dt):
         raise ValueError(f'dt must be a positive finite time step in s, got {dt!r}')
-    fast = model._fast
     y = _floats('p', p, 3) + _floats('q', q, 4) + _floats('nu', nu, 6)
-    t = _floats('tau', tau, 6)
-    n2 = y[3] * y[3] + y[4] * y[4] + y[5] * y[5] + y[6] * y[6]
-    if not n2 > 0.0:
-        raise ValueError(f'q must be a non-zero finite quaternion [x, y, z, w], got {y[3:7]}')
-    h2 = 0.5 * dt
-
-    def rates(s):
-        pd, qd = _kin(*s[3:13])
-        return (*pd, *qd, *_nu_dot(fast, *s[3:13], t))
-
-    k1 = rates(y)
-    k2 = rates([a + h2 * b for a, b in zip(y, k1)])
-    k3 = rates([a + h2 * b for a, b in zip(y, k2)])
-    k4 = rates([a + dt * b for a, b in zip(y, k3)])
-    h6 = dt / 6.0
-    y = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4)]
-    inv = 1.0 / math.sqrt(y[3] * y[3] + y[4] * y[4] + y[5] * y[5] + y[6] * y[6])
-    return (np.array(y[0:3]), np.array([y[3] * inv, y[4] * inv, y[5] * inv, y[6] * inv]),
-            np.array(y[7:13]))
+    y = _rkmk4(model._fast, y, _floats('tau', tau, 6), dt)
+    return np.array(y[0:3]), np.array(y[3:7]), np.array(y[7:13])
 
 
 def kinetic_energy(model: RigidBodyModel, nu) -> float:

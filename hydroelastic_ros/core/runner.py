@@ -16,7 +16,8 @@ from typing import Callable
 import numpy as np
 
 from .commands import CommandPolicy
-from .stepper import Outputs, State, Stepper
+from .state import Outputs, State
+from .stepper import Stepper
 
 
 def step_ns(rate_hz: float) -> int:

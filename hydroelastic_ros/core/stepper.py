@@ -1,12 +1,14 @@
-"""The coupled rigid–elastic stepper (DESIGN.md §4): a pure function of basis, config, inputs.
+"""
+The coupled rigid–elastic stepper (doc/design.md §4): a pure function of basis, config, inputs.
 
 Coordinates: rigid pose (p in ``world`` ENU, unit quaternion q = [x, y, z, w], body→world)
 and body velocity ν = [v, ω] of ``base_link`` (FLU, origin at the structural cg); wet
 elastic modal coordinates η, η̇.
 
 * Rigid body — Fossen's form with the rigid added mass inside the mass matrix:
-  (M_RB + A_rr) ν̇ + C_RB(ν)ν + C_A(ν)ν + D(ν)ν + g(q) = τ, integrated by RK4 with τ held
-  over the step (:mod:`.rigid`). τ is the commanded wrench moved from the thrust point
+  (M_RB + A_rr) ν̇ + C_RB(ν)ν + C_A(ν)ν + D(ν)ν + g(q) = τ, integrated by a 4th-order
+  Lie-group Runge–Kutta scheme (RKMK4, exact exponential-map attitude updates, so it cannot
+  fail at any rotation rate) with τ held over the step (:func:`.rigid.rkmk4_step`). τ is the commanded wrench moved from the thrust point
   (x_t, 0, 0) to the origin: M_o = M + r_t × F.
 * Elastic modes — because the wet modes are (M + A)-orthogonal to the rigid shapes, the body
   frame is a mean axis and the modal equations decouple from the rigid accelerations:
@@ -16,46 +18,25 @@ elastic modal coordinates η, η̇.
   the wetted volume (−M_ρ·T·g_b, M_ρ the consistent mass matrix of the displaced line
   density), with g_b = Rᵀ(0, 0, −g) held at the mean of its start- and end-of-step values.
 
-Inputs are held over each step, so the state after k steps is a deterministic function of the
+State and outputs are the records of :mod:`.state`; ``State`` and ``Outputs`` are also
+importable from here. Inputs are held over each step, so the state after k steps is a deterministic function of the
 basis, the configuration and the sequence of held commands; numpy reductions are evaluated
 in a fixed order, so the same inputs give bit-identical outputs.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from .beam import distributed_mass_matrix, interpolate, point_load_matrix
-from .config import RunConfig
-from .dofs import NDOF_NODE, U, V, W, rigid_shapes
-from .rigid import RigidBodyModel, rk4_step
+from . import fast
+from .beam import assemble, distributed_mass_matrix, interpolate, point_load_matrix
+from .config import check_station, resolve_body_limits, RunConfig
+from .dofs import NDOF_NODE, rigid_shapes, U, V, W
+from .rigid import RigidBodyModel, rkmk4_step
+from .state import Outputs, State
 from .zoh import ModalZOH
 
-
-@dataclass(frozen=True)
-class State:
-    """Full state after ``step`` integration steps (time t = t0 + step·dt)."""
-
-    step: int
-    p: np.ndarray        # (3,) world
-    q: np.ndarray        # (4,) [x, y, z, w]
-    nu: np.ndarray       # (6,) body velocity [u, v, w, p, q, r]
-    eta: np.ndarray      # (k,)
-    eta_dot: np.ndarray  # (k,)
-
-
-@dataclass(frozen=True)
-class Outputs:
-    """What one state exposes to the outside world."""
-
-    p: np.ndarray
-    q: np.ndarray
-    nu: np.ndarray
-    eta: np.ndarray
-    eta_dot: np.ndarray
-    generalized_force: np.ndarray
-    tip_deflection: np.ndarray   # (3,) body frame, m: (u, v, w) at the tip station
+__all__ = ['Stepper', 'State', 'Outputs', 'quaternion_from_rpy', 'rotation_matrix',
+           'select_modes', 'inertia_relief_flexibility', 'residual_flexibility']
 
 
 def quaternion_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
@@ -107,21 +88,11 @@ def inertia_relief_flexibility(K: np.ndarray, B: np.ndarray, T: np.ndarray,
 def residual_flexibility(basis, psi: np.ndarray, omega: np.ndarray,
                          loads: np.ndarray) -> np.ndarray:
     """Deflection of ``loads`` not carried by the retained modes: G_IR f − Ψ Ω⁻² Ψᵀ f."""
-    from .beam import assemble
     K, _ = assemble(np.asarray(basis.nodes_x, dtype=float), basis.props, basis.beam_model)
     B = basis.mass_matrix + basis.added_mass_matrix
     T = rigid_shapes(np.asarray(basis.nodes_x, dtype=float), 0.0)
     full = inertia_relief_flexibility(K, B, T, loads)
     return full - psi @ ((psi.T @ loads) / (omega ** 2)[:, None])
-
-
-def _fast_path(stepper):
-    """The compiled block stepper for ``stepper`` (see :mod:`.fast`), or None."""
-    try:
-        from . import fast
-    except ImportError:
-        return None
-    return fast.block_stepper(stepper)
 
 
 class Stepper:
@@ -136,18 +107,12 @@ class Stepper:
     def __init__(self, basis, config: RunConfig):
         self.basis = basis
         self.config = config
-        self.dt = config.dt
+        self.dt = self.config.dt
         x = np.asarray(basis.nodes_x, dtype=float)
-        self.thrust_x = float(basis.x_tail_m if config.thrust_point_x is None
-                              else config.thrust_point_x)
-        self.tip_x = float(basis.x_nose_m if config.tip_station_x is None
-                           else config.tip_station_x)
-        for name, v in (('thrust_point_x', self.thrust_x), ('tip_station_x', self.tip_x)):
-            if not x[0] - 1e-9 <= v <= x[-1] + 1e-9:
-                raise ValueError(f'{name}: {v:g} m is outside the body '
-                                 f'[{x[0]:g}, {x[-1]:g}] m (body frame)')
-        self.thrust_x = float(np.clip(self.thrust_x, x[0], x[-1]))
-        self.tip_x = float(np.clip(self.tip_x, x[0], x[-1]))
+        self.thrust_x = check_station('thrust_point_x', basis.x_tail_m if config.thrust_point_x
+                                      is None else config.thrust_point_x, x)
+        self.tip_x = check_station('tip_station_x', basis.x_nose_m if config.tip_station_x
+                                   is None else config.tip_station_x, x)
         keep = select_modes(basis.wet_freq_hz, max_modes=config.max_modes,
                             max_frequency_hz=config.max_mode_frequency_hz)
         self.mode_index = keep
@@ -182,7 +147,6 @@ class Stepper:
         self._resid = residual_flexibility(basis, psi, self.omega, load_cols)      # (6n, 9)
         self.set_tip_station(self.tip_x)
         self.station_x = x
-        self.station_rows = None
         self.rigid = RigidBodyModel(
             mass=basis.mass_kg, inertia=np.asarray(basis.inertia_kgm2, dtype=float),
             added_mass=np.asarray(basis.rigid_added_mass, dtype=float),
@@ -191,15 +155,29 @@ class Stepper:
             gravity=g, displaced_mass=basis.displaced_mass_kg if g > 0 else 0.0,
             r_b=np.asarray(basis.centre_of_buoyancy_m, dtype=float))
         self._rt = np.array([self.thrust_x, 0.0, 0.0])
-        self._fast = _fast_path(self)
+        self._fast = fast.block_stepper(self)
+
+    @property
+    def config(self) -> RunConfig:
+        """
+        The run configuration, with the body-derived defaults resolved.
+
+        Assigning a configuration (the node does, on a parameter change) resolves a
+        ``max_force_n`` / ``max_torque_nm`` of 0 from the basis again
+        (:func:`.config.resolve_body_limits`: structural mass and body length), so
+        ``stepper.config`` always holds the clamps that apply.
+        """
+        return self._config
+
+    @config.setter
+    def config(self, cfg: RunConfig) -> None:
+        x = np.asarray(self.basis.nodes_x, dtype=float)
+        self._config = resolve_body_limits(cfg, float(self.basis.mass_kg), float(x[-1] - x[0]))
 
     def set_tip_station(self, x_tip: float) -> None:
         """Move the tip-deflection station (body x, m); the state is unaffected."""
         x = np.asarray(self.basis.nodes_x, dtype=float)
-        if not x[0] - 1e-9 <= x_tip <= x[-1] + 1e-9:
-            raise ValueError(f'tip_station_x: {x_tip:g} m is outside the body '
-                             f'[{x[0]:g}, {x[-1]:g}] m (body frame)')
-        self.tip_x = float(np.clip(x_tip, x[0], x[-1]))
+        self.tip_x = check_station('tip_station_x', x_tip, x)
         f = interpolate(x, np.array([self.tip_x]), self.basis.beam_model, self.basis.props)
         tip_interp = np.vstack([f['u'][0], f['v'][0], f['w'][0]])                 # (3, 6n)
         self.tip_rows = tip_interp @ self.psi                                      # (3, k)
@@ -211,9 +189,11 @@ class Stepper:
     # ------------------------------------------------------------------ state
     @property
     def n_modes(self) -> int:
+        """Number of retained wet elastic modes k."""
         return int(self.omega.size)
 
     def initial_state(self) -> State:
+        """State at step 0: configured pose at rest, modes in static equilibrium."""
         c = self.config
         rpy = np.radians(np.asarray(c.initial_rpy_deg, dtype=float))
         q0 = quaternion_from_rpy(*rpy)
@@ -270,8 +250,8 @@ class Stepper:
         exactly (the ZOH is exact for it).
         """
         wrench = np.asarray(wrench, dtype=float)
-        p, q, nu = rk4_step(self.rigid, state.p, state.q, state.nu, self.body_wrench(wrench),
-                            self.dt)
+        p, q, nu = rkmk4_step(self.rigid, state.p, state.q, state.nu,
+                              self.body_wrench(wrench), self.dt)
         gen = self.psi_thrust @ wrench
         if self.config.gravity_mps2 > 0:
             ming = -self.config.gravity_mps2

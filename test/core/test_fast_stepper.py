@@ -11,7 +11,8 @@ import pytest
 from hydroelastic_ros.core import fast
 from hydroelastic_ros.core.config import validate
 from hydroelastic_ros.core.runner import Runner
-from hydroelastic_ros.core.stepper import State, Stepper
+from hydroelastic_ros.core.state import State
+from hydroelastic_ros.core.stepper import Stepper
 from hydroelastic_ros.io.basis import load_basis
 from hydroelastic_ros.io.paths import default_basis_path
 

@@ -14,7 +14,7 @@ from scipy.linalg import solve
 from hydroelastic_ros.core import rigid
 from hydroelastic_ros.core.rigid import (RigidBodyModel, accelerations, coriolis_added,
                                          coriolis_rb, damping, kinematics, kinetic_energy,
-                                         mass_matrix, munk_moment, restoring, rk4_step)
+                                         mass_matrix, munk_moment, restoring, rkmk4_step)
 
 MASS = 100.0
 INERTIA = np.diag([2.0, 30.0, 30.0])
@@ -44,7 +44,7 @@ def model(**kw) -> RigidBodyModel:
 def simulate(mdl, nu0, tau, dt, steps, q0=Q0, p0=(0.0, 0.0, 0.0)):
     p, q, nu = np.array(p0, float), np.array(q0, float), np.array(nu0, float)
     for _ in range(steps):
-        p, q, nu = rk4_step(mdl, p, q, nu, tau, dt)
+        p, q, nu = rkmk4_step(mdl, p, q, nu, tau, dt)
     return p, q, nu
 
 
@@ -190,7 +190,7 @@ def test_hydrostatic_pitch_restoring_and_oscillation_frequency():
     p, q, nu = np.zeros(3), np.array([0.0, math.sin(th0 / 2), 0.0, math.cos(th0 / 2)]), np.zeros(6)
     ts, ths = [], []
     for k in range(int(T / dt)):
-        p, q, nu = rk4_step(mdl, p, q, nu, np.zeros(6), dt)
+        p, q, nu = rkmk4_step(mdl, p, q, nu, np.zeros(6), dt)
         ts.append((k + 1) * dt)
         ths.append(2 * math.atan2(q[1], q[3]))
     ths = np.array(ths)
@@ -228,7 +228,7 @@ def test_quaternion_stays_unit_and_pure_yaw_heading():
     p, q, nu = np.zeros(3), np.array([0.1, -0.2, 0.3, 0.9]) / np.linalg.norm([0.1, -0.2, 0.3, 0.9]), NU0 * 2
     worst = 0.0
     for _ in range(5000):
-        p, q, nu = rk4_step(mdl, p, q, nu, np.array([5.0, 0, 0, 1.0, 0, 0]), 2e-3)
+        p, q, nu = rkmk4_step(mdl, p, q, nu, np.array([5.0, 0, 0, 1.0, 0, 0]), 2e-3)
         worst = max(worst, abs(float(q @ q) - 1.0))
     print(f'max | |q|² - 1 | over 5000 steps: {worst:.1e}')
     assert worst < 1e-12
@@ -258,7 +258,7 @@ def test_damping_dissipates():
     e = [kinetic_energy(mdl, NU0)]
     p, q, nu = np.zeros(3), Q0, NU0
     for _ in range(200):
-        p, q, nu = rk4_step(mdl, p, q, nu, np.zeros(6), 1e-2)
+        p, q, nu = rkmk4_step(mdl, p, q, nu, np.zeros(6), 1e-2)
         e.append(kinetic_energy(mdl, nu))
     assert np.all(np.diff(e) < 0)
 
@@ -284,9 +284,9 @@ def test_invalid_model_names_the_quantity(kw, word):
 def test_invalid_state_inputs():
     mdl = model()
     with pytest.raises(ValueError, match='nu'):
-        rk4_step(mdl, np.zeros(3), Q0, np.zeros(5), np.zeros(6), 1e-3)
+        rkmk4_step(mdl, np.zeros(3), Q0, np.zeros(5), np.zeros(6), 1e-3)
     with pytest.raises(ValueError, match='dt'):
-        rk4_step(mdl, np.zeros(3), Q0, np.zeros(6), np.zeros(6), 0.0)
+        rkmk4_step(mdl, np.zeros(3), Q0, np.zeros(6), np.zeros(6), 0.0)
     with pytest.raises(ValueError, match='q'):
         accelerations(mdl, np.zeros(4), np.zeros(6), np.zeros(6))
     with pytest.raises(dataclasses.FrozenInstanceError):

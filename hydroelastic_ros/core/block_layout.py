@@ -1,0 +1,242 @@
+"""
+The C-visible layout of the compiled block stepper, declared once.
+
+Everything that ``_blockstep.c`` and :mod:`.fast` must agree on is declared here and only
+here:
+
+* the coefficient vector: a head of scalars and matrices at fixed offsets, then per-mode
+  arrays at offsets that are multiples of the number of modes k (:data:`HEAD`,
+  :data:`PER_MODE`), packed by :meth:`CoefficientLayout.pack`;
+* the flag bits (:data:`FLAGS`);
+* the two argument structs ``hydro_block`` and ``hydro_record_args`` (:data:`STRUCTS`),
+  from which the :mod:`ctypes` classes are built.
+
+The C side includes ``_blockstep_layout.h``, generated from this declaration by
+:func:`c_header` (``python -m hydroelastic_ros.core.block_layout`` rewrites it; a test fails
+when the file and the declaration differ). The compiled library also exports the values it
+was built with (``hydro_layout``: sizes, field offsets, coefficient offsets and flags, in the
+order of :func:`layout_values`); :mod:`.fast` refuses to load a library whose values differ
+from the ones computed here, and the Python stepper runs instead. A stale or mismatched
+build is thus an error message, never a silent misreading of memory.
+
+Core layer: numpy and ctypes only.
+"""
+from __future__ import annotations
+
+import ctypes
+import os
+import sys
+
+import numpy as np
+
+__all__ = ['HEAD', 'PER_MODE', 'FLAGS', 'STRUCTS', 'CoefficientLayout', 'LAYOUT',
+           'ctypes_struct', 'layout_values', 'c_header', 'HEADER_NAME', 'header_path']
+
+# (name, number of doubles), in order; offsets follow from the sizes
+HEAD: tuple[tuple[str, int], ...] = (
+    ('DT', 1),       # step (s)
+    ('G', 1),        # gravity of the modal loads (m/s^2), 0 = none
+    ('W', 1),        # weight m g (N)
+    ('B', 1),        # buoyancy rho V g (N)
+    ('RB', 3),       # centre of buoyancy (m, body frame)
+    ('XT', 1),       # thrust point x (m, body frame)
+    ('M', 36),       # M_RB + M_A, row-major
+    ('MI', 36),      # its inverse
+    ('DL', 36),      # linear damping D_l
+    ('DQ', 6),       # quadratic damping d
+)
+# (name, doubles per mode), in order, after the head: an array of k * width doubles each
+PER_MODE: tuple[tuple[str, int], ...] = (
+    ('PSI_THRUST', 6),   # psi_thrust (k x 6, row-major)
+    ('PSI_GRAVITY', 3),  # psi_gravity (k x 3)
+    ('D11', 1), ('P12', 1), ('G1', 1), ('P21', 1), ('D22', 1), ('G2', 1),   # ModalZOH
+)
+# flag bits of hydro_block.flags
+FLAGS: tuple[tuple[str, int], ...] = (
+    ('DL', 1),             # linear damping present
+    ('DQ', 2),             # quadratic damping present
+    ('RESTORE', 4),        # rigid restoring (W != 0 or B != 0)
+    ('MODAL_GRAVITY', 8),  # modal gravity and buoyancy loads (g > 0)
+)
+# C types of the struct fields: (C declaration, ctypes type)
+_CTYPES = {'i64': ('long long', ctypes.c_longlong),
+           'in': ('const double *', ctypes.c_void_p),
+           'inout': ('double *', ctypes.c_void_p)}
+STRUCTS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
+    ('hydro_block', (('k', 'i64'), ('flags', 'i64'), ('coef', 'in'), ('wrench', 'in'),
+                     ('p', 'inout'), ('q', 'inout'), ('nu', 'inout'), ('eta', 'inout'),
+                     ('eta_dot', 'inout'))),
+    ('hydro_record_args', (('n', 'i64'), ('first', 'i64'), ('stride', 'i64'),
+                           ('rec', 'inout'))),
+)
+HEADER_NAME = '_blockstep_layout.h'
+
+
+class CoefficientLayout:
+    """
+    Offsets of the coefficient vector of the compiled stepper, and its packing.
+
+    ``offset[name]`` is the index of a head entry (``HEAD``); ``mode_offset[name]`` the
+    multiple of k, counted from ``head_size``, at which a per-mode array starts
+    (``PER_MODE``); ``flag[name]`` a flag bit (``FLAGS``).
+    """
+
+    def __init__(self, head=HEAD, per_mode=PER_MODE, flags=FLAGS) -> None:
+        self.head, self.per_mode, self.flags = tuple(head), tuple(per_mode), tuple(flags)
+        self.offset, self.width = {}, {}
+        at = 0
+        for name, n in self.head:
+            self.offset[name], self.width[name] = at, n
+            at += n
+        self.head_size = at
+        self.mode_offset, self.mode_width = {}, {}
+        at = 0
+        for name, n in self.per_mode:
+            self.mode_offset[name], self.mode_width[name] = at, n
+            at += n
+        self.per_mode_size = at
+        self.flag = dict(self.flags)
+
+    def size(self, k: int) -> int:
+        """Number of doubles of the coefficient vector for k retained modes."""
+        return self.head_size + self.per_mode_size * int(k)
+
+    def pack(self, stepper) -> tuple[np.ndarray, int]:
+        """
+        Coefficient vector and flags of one :class:`~.stepper.Stepper`.
+
+        Returns ``(coef, flags)``: ``coef`` a read-only contiguous float64 array of
+        :meth:`size` doubles, ``flags`` the OR of the bits that apply.
+        """
+        M, Mi, Dl, dq, W, B, rb = stepper.rigid._fast
+        zoh = stepper.zoh
+        k = int(stepper.n_modes)
+        g = float(stepper.config.gravity_mps2)
+        flags = 0
+        if Dl is not None:
+            flags |= self.flag['DL']
+        if dq is not None:
+            flags |= self.flag['DQ']
+        if W != 0.0 or B != 0.0:
+            flags |= self.flag['RESTORE']
+        if g > 0:
+            flags |= self.flag['MODAL_GRAVITY']
+        head = {'DT': [float(stepper.dt)], 'G': [g], 'W': [W], 'B': [B], 'RB': rb,
+                'XT': [float(stepper.thrust_x)], 'M': M, 'MI': Mi,
+                'DL': Dl if Dl is not None else [0.0] * 36,
+                'DQ': dq if dq is not None else [0.0] * 6}
+        modes = {'PSI_THRUST': stepper.psi_thrust, 'PSI_GRAVITY': stepper.psi_gravity,
+                 'D11': zoh._d11, 'P12': zoh._p12, 'G1': zoh._g1, 'P21': zoh._p21,
+                 'D22': zoh._d22, 'G2': zoh._g2}
+        coef = np.zeros(self.size(k))
+        for name, n in self.head:
+            coef[self.offset[name]:self.offset[name] + n] = np.asarray(head[name], dtype=float)
+        for name, n in self.per_mode:
+            at = self.head_size + self.mode_offset[name] * k
+            coef[at:at + n * k] = np.asarray(modes[name], dtype=np.float64).reshape(k * n)
+        coef.setflags(write=False)
+        return coef, flags
+
+
+LAYOUT = CoefficientLayout()
+
+
+def ctypes_struct(name: str, structs=STRUCTS) -> type:
+    """The :class:`ctypes.Structure` of the struct ``name`` of :data:`STRUCTS`."""
+    fields = dict(structs)[name]
+    return type(name, (ctypes.Structure,),
+                {'_fields_': [(f, _CTYPES[t][1]) for f, t in fields],
+                 '__doc__': f'``{name}`` of _blockstep_layout.h (generated).'})
+
+
+def layout_values(layout: CoefficientLayout = LAYOUT, structs=STRUCTS
+                  ) -> list[tuple[str, str, int]]:
+    """
+    The layout as ``(name, C expression, value)`` in the order ``hydro_layout`` exports.
+
+    Values are what Python computes: ctypes sizes and field offsets of the structs, the
+    coefficient offsets, the per-mode offsets and the flag bits; the C expressions are what
+    the compiler evaluates for the same quantities.
+    """
+    out = [('sizeof(double)', 'sizeof(double)', ctypes.sizeof(ctypes.c_double)),
+           ('sizeof(long long)', 'sizeof(long long)', ctypes.sizeof(ctypes.c_longlong)),
+           ('sizeof(void *)', 'sizeof(void *)', ctypes.sizeof(ctypes.c_void_p))]
+    for sname, fields in structs:
+        cls = ctypes_struct(sname, structs)
+        out.append((f'sizeof({sname})', f'sizeof({sname})', ctypes.sizeof(cls)))
+        for f, _ in fields:
+            out.append((f'offsetof({sname}, {f})', f'offsetof({sname}, {f})',
+                        getattr(cls, f).offset))
+    for name, _ in layout.head:
+        out.append((f'C_{name}', f'C_{name}', layout.offset[name]))
+    out.append(('C_MODAL', 'C_MODAL', layout.head_size))
+    for name, _ in layout.per_mode:
+        out.append((f'K_{name}', f'K_{name}', layout.mode_offset[name]))
+    out.append(('K_STRIDE', 'K_STRIDE', layout.per_mode_size))
+    for name, bit in layout.flags:
+        out.append((f'F_{name}', f'F_{name}', bit))
+    return out
+
+
+def c_header(layout: CoefficientLayout = LAYOUT, structs=STRUCTS) -> str:
+    """Text of ``_blockstep_layout.h`` for this declaration."""
+    lines = ['/*',
+             ' * Generated from hydroelastic_ros/core/block_layout.py by',
+             ' *   python -m hydroelastic_ros.core.block_layout',
+             ' * Do not edit: change the declaration there and regenerate (a test compares).',
+             ' *',
+             ' * Coefficient vector (doubles): the head at offsets C_*, then for k modes the',
+             ' * per-mode arrays at coef + C_MODAL + K_* * k (K_STRIDE doubles per mode).',
+             ' */',
+             '#ifndef HYDRO_BLOCKSTEP_LAYOUT_H',
+             '#define HYDRO_BLOCKSTEP_LAYOUT_H',
+             '',
+             '#include <stddef.h>',
+             '']
+    for name, n in layout.head:
+        lines.append(f'#define C_{name} {layout.offset[name]}   /* {n} */')
+    lines.append(f'#define C_MODAL {layout.head_size}')
+    lines.append('')
+    for name, n in layout.per_mode:
+        lines.append(f'#define K_{name} {layout.mode_offset[name]}   /* {n} per mode */')
+    lines.append(f'#define K_STRIDE {layout.per_mode_size}')
+    lines.append('')
+    for name, bit in layout.flags:
+        lines.append(f'#define F_{name} {bit}')
+    for sname, fields in structs:
+        lines += ['', 'typedef struct {']
+        lines += [f'    {_CTYPES[t][0]}{"" if _CTYPES[t][0].endswith("*") else " "}{f};'
+                  for f, t in fields]
+        lines.append(f'}} {sname};')
+    values = layout_values(layout, structs)
+    lines += ['', '/* the values hydro_layout() exports, checked by fast.py at load time */',
+              '#define HYDRO_LAYOUT_COUNT ' + str(len(values)),
+              '#define HYDRO_LAYOUT_VALUES { \\']
+    lines += [f'    (long long)({expr}), \\' for _, expr, _ in values]
+    lines += ['}', '', '#endif']
+    return '\n'.join(lines) + '\n'
+
+
+def header_path() -> str:
+    """Path of ``_blockstep_layout.h`` next to this file."""
+    return os.path.join(os.path.dirname(os.path.abspath(__file__)), HEADER_NAME)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Write ``_blockstep_layout.h`` from the declaration (``--check``: compare only)."""
+    argv = sys.argv[1:] if argv is None else argv
+    text = c_header()
+    path = header_path()
+    if '--check' in argv:
+        with open(path, encoding='utf-8') as fh:
+            same = fh.read() == text
+        print(f'{path}: {"up to date" if same else "differs from the declaration"}')
+        return 0 if same else 1
+    with open(path, 'w', encoding='utf-8') as fh:
+        fh.write(text)
+    print(f'wrote {path}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
