@@ -1,4 +1,5 @@
-"""Stepper throughput and accuracy: compiled vs pure Python, and against scipy's DOP853.
+"""
+Stepper throughput and accuracy: compiled vs pure Python, and against scipy's DOP853.
 
     .venv/bin/python bench/bench_stepper.py [--quick] [--seconds S]
 
@@ -29,22 +30,21 @@
 from __future__ import annotations
 
 import argparse
+from contextlib import contextmanager
 import os
+from pathlib import Path
 import sys
 import tempfile
 import time
-from contextlib import contextmanager
-from pathlib import Path
-
-import numpy as np
-from scipy.integrate import solve_ivp
 
 from hydroelastic_ros.core import fast, rigid
 from hydroelastic_ros.core.config import validate
 from hydroelastic_ros.core.runner import Runner
-from hydroelastic_ros.core.stepper import Stepper, rotation_matrix
+from hydroelastic_ros.core.stepper import rotation_matrix, Stepper
 from hydroelastic_ros.io.basis import load_basis
 from hydroelastic_ros.io.paths import default_basis_path
+import numpy as np
+from scipy.integrate import solve_ivp
 
 GROUPS = ('p', 'q', 'nu', 'eta', 'eta_dot')
 # bench (b): the manoeuvre's vehicle has hydrodynamic damping (the default configuration
@@ -286,7 +286,7 @@ def bench_ode(basis, seconds: float, repeat: int, sweep) -> None:
           f'its distance to rtol 1e-12: {fmt(e_ref)}')
     print(f'round-off floor (10x that, >= 1e-13; errors below it count as equal): {fmt(floor)}')
     e_c = errors(trj, ref, k)
-    print(f'\nerrors vs reference (max over segment ends, relative to max |x_ref|):')
+    print('\nerrors vs reference (max over segment ends, relative to max |x_ref|):')
     print(f'  stepper dt=1 ms (compiled)   {fmt(e_c)}')
     print(f'  stepper dt=1 ms (python)     {fmt(errors(trj_p, ref, k))}')
     print(f'  stepper dt=1/8 ms            {fmt(errors(trj8, ref, k))}')
@@ -317,15 +317,15 @@ def bench_ode(basis, seconds: float, repeat: int, sweep) -> None:
     if ok:
         rtol, t_d, nf, e_d = min(ok, key=lambda r: r[1])
         print(f'speed ratio at equal or better accuracy (cheapest DOP853 with every error '
-              f'<= the stepper\'s: rtol {rtol:.0e}): {t_d / t_c:9.0f}x compiled, '
+              f"<= the stepper's: rtol {rtol:.0e}): {t_d / t_c:9.0f}x compiled, "
               f'{t_d / t_p:.1f}x python')
     else:
         print('no DOP853 run of the sweep was as inaccurate as the stepper in every group '
               '(the ratios above are then lower bounds at equal accuracy)')
-    print('note: the stepper\'s eta/eta_dot error is its hold of the body-frame gravity/'
+    print("note: the stepper's eta/eta_dot error is its hold of the body-frame gravity/"
           'buoyancy load at the mean of its start- and end-of-step values (O(dt^2): compare the '
           'dt/8 row; with gravity 0 the ZOH is exact and it vanishes to round-off); the rigid '
-          'part is RK4 at round-off level')
+          'part is RKMK4 (4th-order Lie-group RK) at round-off level')
 
 
 def main(argv=None) -> int:
@@ -335,8 +335,7 @@ def main(argv=None) -> int:
     ap.add_argument('--skip-ode', action='store_true')
     args = ap.parse_args(argv)
     if not fast.available():
-        print(f'compiled stepper unavailable ({fast._lib_error or fast.ENV_DISABLE + " set"})',
-              file=sys.stderr)
+        print(f'compiled stepper unavailable ({fast.unavailable_reason()})', file=sys.stderr)
         return 1
     basis = load_basis(default_basis_path())
     repeat = 2 if args.quick else 5

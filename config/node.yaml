@@ -65,11 +65,14 @@ hydroelastic_node:
     # A command older than this falls back to zero wrench (s). double [0.001, 3600], writable.
     command_timeout_s: 0.5
 
-    # Commanded force components are clamped to +/- this (N). double [0, 1e+09], writable.
-    max_force_n: 100000.0
+    # Commanded force components are clamped to +/- this (N); 0 = derived from the body: 4 x
+    # its structural weight m g (standard g), above any thruster or fin. double [0, 1e+09],
+    # writable.
+    max_force_n: 0.0
 
-    # Commanded torque components are clamped to +/- this (N m). double [0, 1e+09], writable.
-    max_torque_nm: 100000.0
+    # Commanded torque components are clamped to +/- this (N m); 0 = derived from the body:
+    # the derived max_force_n times the body length. double [0, 1e+09], writable.
+    max_torque_nm: 0.0
 
     # Frame id of the world (ENU). string, read-only.
     world_frame: "world"

@@ -12,10 +12,8 @@ Only rerun this when a change of the numbers is intended, and say why in the com
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
-
-import numpy as np
+import sys
 
 HERE = Path(__file__).resolve().parent.parent / 'test' / 'data'
 sys.path.insert(0, str(HERE.parent.parent))
@@ -23,6 +21,7 @@ sys.path.insert(0, str(HERE.parent.parent))
 from hydroelastic_ros.cli.modes import main as modes_main  # noqa: E402
 from hydroelastic_ros.io.mcap_io import McapWriter, read_messages  # noqa: E402
 from hydroelastic_ros.io.messages import output_arrays, wrench_message  # noqa: E402
+import numpy as np  # noqa: E402
 
 T0 = 1_700_000_000_000_000_000
 

@@ -17,8 +17,8 @@ the expected range. The checks shared with the node live here once: :func:`check
 from __future__ import annotations
 
 import array
-import math
 from dataclasses import dataclass, field, fields, replace
+import math
 from typing import Any
 
 import numpy as np

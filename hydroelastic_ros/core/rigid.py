@@ -34,9 +34,9 @@ solve operator built from it once.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 import math
 import sys
-from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
@@ -155,8 +155,8 @@ class RigidBodyModel:
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         m = _scalar('mass', self.mass, 0.0, strict=True)
-        I = _symmetric('inertia', _matrix('inertia', self.inertia, (3, 3)))
-        eig = np.linalg.eigvalsh(I)
+        Ig = _symmetric('inertia', _matrix('inertia', self.inertia, (3, 3)))
+        eig = np.linalg.eigvalsh(Ig)
         if eig.min() <= 0.0:
             raise ValueError(f'inertia must be positive definite, got eigenvalues {eig.tolist()}')
         A = _symmetric('added_mass', _matrix('added_mass', self.added_mass, (6, 6)))
@@ -171,7 +171,7 @@ class RigidBodyModel:
             raise ValueError(f'quadratic_damping must be >= 0, got {dq.tolist()}')
         Mrb = np.zeros((6, 6))
         Mrb[:3, :3] = m * np.eye(3)
-        Mrb[3:, 3:] = I
+        Mrb[3:, 3:] = Ig
         M = Mrb + A
         try:
             c, low = cho_factor(M, lower=True)
@@ -181,7 +181,7 @@ class RigidBodyModel:
         L = np.tril(c)
         Minv = cho_solve((c, low), np.eye(6))
         Minv = 0.5 * (Minv + Minv.T)
-        for name, val in (('mass', m), ('inertia', _readonly(I)), ('added_mass', _readonly(A)),
+        for name, val in (('mass', m), ('inertia', _readonly(Ig)), ('added_mass', _readonly(A)),
                           ('displaced_mass', rho_v), ('gravity', g), ('r_b', _readonly(rb)),
                           ('linear_damping', _readonly(Dl)),
                           ('quadratic_damping', _readonly(dq)), ('M', _readonly(M)),

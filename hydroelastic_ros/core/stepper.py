@@ -8,8 +8,9 @@ elastic modal coordinates η, η̇.
 * Rigid body — Fossen's form with the rigid added mass inside the mass matrix:
   (M_RB + A_rr) ν̇ + C_RB(ν)ν + C_A(ν)ν + D(ν)ν + g(q) = τ, integrated by a 4th-order
   Lie-group Runge–Kutta scheme (RKMK4, exact exponential-map attitude updates, so it cannot
-  fail at any rotation rate) with τ held over the step (:func:`.rigid.rkmk4_step`). τ is the commanded wrench moved from the thrust point
-  (x_t, 0, 0) to the origin: M_o = M + r_t × F.
+  fail at any rotation rate) with τ held over the step (:func:`.rigid.rkmk4_step`). τ is
+  the commanded wrench moved from the thrust point (x_t, 0, 0) to the origin:
+  M_o = M + r_t × F.
 * Elastic modes — because the wet modes are (M + A)-orthogonal to the rigid shapes, the body
   frame is a mean axis and the modal equations decouple from the rigid accelerations:
   η̈_k + 2ζ_kω_k η̇_k + ω_k² η_k = ψ_kᵀ f, advanced by their exact zero-order-hold transition
@@ -19,9 +20,10 @@ elastic modal coordinates η, η̇.
   density), with g_b = Rᵀ(0, 0, −g) held at the mean of its start- and end-of-step values.
 
 State and outputs are the records of :mod:`.state`; ``State`` and ``Outputs`` are also
-importable from here. Inputs are held over each step, so the state after k steps is a deterministic function of the
-basis, the configuration and the sequence of held commands; numpy reductions are evaluated
-in a fixed order, so the same inputs give bit-identical outputs.
+importable from here. Inputs are held over each step, so the state after k steps is a
+deterministic function of the basis, the configuration and the sequence of held commands;
+numpy reductions are evaluated in a fixed order, so the same inputs give bit-identical
+outputs.
 """
 from __future__ import annotations
 
@@ -255,7 +257,8 @@ class Stepper:
         gen = self.psi_thrust @ wrench
         if self.config.gravity_mps2 > 0:
             ming = -self.config.gravity_mps2
-            g_body = 0.5 * (rotation_matrix(state.q)[2, :] * ming + rotation_matrix(q)[2, :] * ming)
+            g_body = 0.5 * (rotation_matrix(state.q)[2, :] * ming
+                            + rotation_matrix(q)[2, :] * ming)
             gen = gen + self.psi_gravity @ g_body
         eta, eta_dot = self.zoh.step(state.eta, state.eta_dot, gen)
         return State(step=state.step + 1, p=p, q=q, nu=nu, eta=eta, eta_dot=eta_dot)

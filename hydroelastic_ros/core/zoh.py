@@ -30,8 +30,8 @@ and in terms of them (formulas.md, "Exact zero-order hold"; for ζ < 1, ``√x =
 """
 from __future__ import annotations
 
-import math
 from fractions import Fraction
+import math
 
 import numpy as np
 

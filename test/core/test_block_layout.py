@@ -9,15 +9,14 @@ from __future__ import annotations
 import ctypes
 import logging
 
-import numpy as np
-import pytest
-
 from hydroelastic_ros.core import block_layout as bl
 from hydroelastic_ros.core import fast
 from hydroelastic_ros.core.config import validate
 from hydroelastic_ros.core.stepper import Stepper
 from hydroelastic_ros.io.basis import load_basis
 from hydroelastic_ros.io.paths import default_basis_path
+import numpy as np
+import pytest
 
 
 @pytest.fixture(scope='module')

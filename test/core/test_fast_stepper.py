@@ -5,9 +5,6 @@ import subprocess
 import sys
 import threading
 
-import numpy as np
-import pytest
-
 from hydroelastic_ros.core import fast
 from hydroelastic_ros.core.config import validate
 from hydroelastic_ros.core.runner import Runner
@@ -15,6 +12,8 @@ from hydroelastic_ros.core.state import State
 from hydroelastic_ros.core.stepper import Stepper
 from hydroelastic_ros.io.basis import load_basis
 from hydroelastic_ros.io.paths import default_basis_path
+import numpy as np
+import pytest
 
 FIELDS = ('p', 'q', 'nu', 'eta', 'eta_dot')
 TOL = 1e-12
@@ -140,7 +139,10 @@ def test_runner_matches_python(basis, monkeypatch):
     def outputs(st):
         r = Runner(st)
         res = []
-        cb = lambda k, t, o: res.append((k, o.p.copy(), o.eta.copy(), o.generalized_force))  # noqa: E731
+
+        def cb(k, t, o):
+            res.append((k, o.p.copy(), o.eta.copy(), o.generalized_force))
+
         for i, (w, n) in enumerate(schedule(1.5, 1000.0, seed=3)[:12]):
             r.submit('base_link', w, r.t_of(r.state.step) + 333_333 * (i % 3))
             r.advance_to(r.state.step + n, cb)

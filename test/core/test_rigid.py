@@ -7,14 +7,13 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from hydroelastic_ros.core import rigid
+from hydroelastic_ros.core.rigid import (accelerations, coriolis_added, coriolis_rb, damping,
+                                         kinematics, kinetic_energy, mass_matrix, munk_moment,
+                                         restoring, RigidBodyModel, rkmk4_step)
 import numpy as np
 import pytest
 from scipy.linalg import solve
-
-from hydroelastic_ros.core import rigid
-from hydroelastic_ros.core.rigid import (RigidBodyModel, accelerations, coriolis_added,
-                                         coriolis_rb, damping, kinematics, kinetic_energy,
-                                         mass_matrix, munk_moment, restoring, rkmk4_step)
 
 MASS = 100.0
 INERTIA = np.diag([2.0, 30.0, 30.0])
@@ -79,7 +78,9 @@ def test_kinetic_energy_conserved_and_a_non_skew_c_a_is_not():
 
     def run(c_a, steps=2000, dt=1e-3):
         nu_ = NU0.copy()
-        f = lambda x: solve(M, -(coriolis_rb(mdl, x) + c_a(x)) @ x, assume_a='pos')
+
+        def f(x):
+            return solve(M, -(coriolis_rb(mdl, x) + c_a(x)) @ x, assume_a='pos')
         for _ in range(steps):
             k1 = f(nu_)
             k2 = f(nu_ + 0.5 * dt * k1)
@@ -225,7 +226,8 @@ def test_convergence_order_four():
 
 def test_quaternion_stays_unit_and_pure_yaw_heading():
     mdl = _full_model()
-    p, q, nu = np.zeros(3), np.array([0.1, -0.2, 0.3, 0.9]) / np.linalg.norm([0.1, -0.2, 0.3, 0.9]), NU0 * 2
+    q0 = np.array([0.1, -0.2, 0.3, 0.9])
+    p, q, nu = np.zeros(3), q0 / np.linalg.norm(q0), NU0 * 2
     worst = 0.0
     for _ in range(5000):
         p, q, nu = rkmk4_step(mdl, p, q, nu, np.array([5.0, 0, 0, 1.0, 0, 0]), 2e-3)
@@ -254,7 +256,8 @@ def test_damping_dissipates():
     mdl = model(linear_damping=np.diag([1.0, 2, 3, 0.1, 0.2, 0.3]),
                 quadratic_damping=[5.0, 5, 5, 1, 1, 1])
     D = damping(mdl, NU0)
-    np.testing.assert_allclose(np.diag(D), [1 + 5, 2 + 1.5, 3 + 1, 0.1 + 0.5, 0.2 + 0.2, 0.3 + 0.3])
+    np.testing.assert_allclose(np.diag(D),
+                               [1 + 5, 2 + 1.5, 3 + 1, 0.1 + 0.5, 0.2 + 0.2, 0.3 + 0.3])
     e = [kinetic_energy(mdl, NU0)]
     p, q, nu = np.zeros(3), Q0, NU0
     for _ in range(200):

@@ -9,9 +9,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-import pytest
-
 from hydroelastic_ros.core import fast
 from hydroelastic_ros.core.config import validate
 from hydroelastic_ros.core.rigid import kinetic_energy, RigidBodyModel, rkmk4_step
@@ -20,6 +17,8 @@ from hydroelastic_ros.core.state import State
 from hydroelastic_ros.core.stepper import rotation_matrix, Stepper
 from hydroelastic_ros.io.basis import load_basis
 from hydroelastic_ros.io.paths import default_basis_path
+import numpy as np
+import pytest
 
 FIELDS = ('p', 'q', 'nu', 'eta', 'eta_dot')
 

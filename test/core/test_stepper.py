@@ -1,19 +1,18 @@
 """The coupled stepper against closed forms and an independent static FE solve."""
 from __future__ import annotations
 
-import numpy as np
-import pytest
-
 from hydroelastic_ros.core.beam import interpolate, point_load_matrix
 from hydroelastic_ros.core.config import validate
 from hydroelastic_ros.core.dofs import rigid_shapes
 from hydroelastic_ros.core.runner import Runner
-from hydroelastic_ros.core.stepper import Stepper, rotation_matrix, select_modes
+from hydroelastic_ros.core.stepper import rotation_matrix, select_modes, Stepper
 from hydroelastic_ros.core.wet_modes import solve_modes
 from hydroelastic_ros.io.basis import basis_from_result, load_basis
 from hydroelastic_ros.io.body import parse_body
 from hydroelastic_ros.io.build import beam_model, fluid_problem
 from hydroelastic_ros.io.paths import default_basis_path
+import numpy as np
+import pytest
 
 
 @pytest.fixture(scope='module')

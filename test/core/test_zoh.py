@@ -3,12 +3,11 @@ from __future__ import annotations
 
 from decimal import Decimal, localcontext
 
+from hydroelastic_ros.core.zoh import ModalZOH, zoh_transition
 import numpy as np
 import pytest
 from scipy.linalg import expm
 from scipy.signal import cont2discrete
-
-from hydroelastic_ros.core.zoh import ModalZOH, zoh_transition
 
 ZETAS = [0.0, 0.05, 0.7, 1.0 - 1e-9, 1.0, 1.0 + 1e-9, 1.3, np.sqrt(2.0), 2.0, 7.0, 60.0]
 OMEGAS = [1e-3, 0.5, 6.0, 2 * np.pi * 50.0, 2 * np.pi * 400.0]
@@ -71,9 +70,11 @@ def test_matches_scipy_expm_and_cont2discrete(dt):
     (300.0, np.sqrt(2.0) * (1 + 1e-9), 1e-3), (2.0, 30.0, 1e-3), (2.0, 1.2, 1e-5),
     (1e-2, 1e3, 1e-2), (100.0, 0.3, 3e-2), (100.0, 1.0, 3e-2), (100.0, 5.0, 3e-2)])
 def test_componentwise_accuracy_near_critical_and_small_omega_dt(w, z, dt):
-    """Γ to 1e-14 relative per component, Φ to 1e-15 in the energy scaling, against 45-digit arithmetic.
+    """
+    Γ to 1e-14 relative per component, Φ to 1e-15 in the energy scaling.
 
-    A textbook ``Γ₁ = (1 - Φ₁₁)/ω²`` loses ~log10(1/(ωT)²) digits here (8 at ωT = 1e-4).
+    Against 45-digit arithmetic. A textbook ``Γ₁ = (1 - Φ₁₁)/ω²`` loses ~log10(1/(ωT)²)
+    digits here (8 at ωT = 1e-4).
     """
     Phi, Gamma = zoh_transition([w], [z], dt)
     Pr, Gr = _reference_decimal(w, z, dt)
