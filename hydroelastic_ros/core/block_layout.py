@@ -98,7 +98,7 @@ class CoefficientLayout:
         self.flag = dict(self.flags)
 
     def size(self, k: int) -> int:
-        """Number of doubles of the coefficient vector for k retained modes."""
+        """Return the number of doubles of the coefficient vector for k retained modes."""
         return self.head_size + self.per_mode_size * int(k)
 
     def pack(self, stepper) -> tuple[np.ndarray, int]:
@@ -142,7 +142,7 @@ LAYOUT = CoefficientLayout()
 
 
 def ctypes_struct(name: str, structs=STRUCTS) -> type:
-    """The :class:`ctypes.Structure` of the struct ``name`` of :data:`STRUCTS`."""
+    """Build the :class:`ctypes.Structure` of the struct ``name`` of :data:`STRUCTS`."""
     fields = dict(structs)[name]
     return type(name, (ctypes.Structure,),
                 {'_fields_': [(f, _CTYPES[t][1]) for f, t in fields],
@@ -152,7 +152,7 @@ def ctypes_struct(name: str, structs=STRUCTS) -> type:
 def layout_values(layout: CoefficientLayout = LAYOUT, structs=STRUCTS
                   ) -> list[tuple[str, str, int]]:
     """
-    The layout as ``(name, C expression, value)`` in the order ``hydro_layout`` exports.
+    List the layout as ``(name, C expression, value)`` in the order ``hydro_layout`` exports.
 
     Values are what Python computes: ctypes sizes and field offsets of the structs, the
     coefficient offsets, the per-mode offsets and the flag bits; the C expressions are what

@@ -1,4 +1,5 @@
-"""Command policy shared by the node and the replay, so that both treat inputs the same way.
+"""
+Command policy shared by the node and the replay, so that both treat inputs the same way.
 
 * A wrench with any NaN or Inf component is **rejected**: the previously held command stays
   in force (and is still subject to the timeout). Counted as ``rejected_nonfinite``.
@@ -79,7 +80,7 @@ class CommandPolicy:
         self._timed_out = False
 
     def effective(self, t: float) -> np.ndarray:
-        """The wrench in force over the step starting at step time ``t``."""
+        """Return the wrench in force over the step starting at step time ``t``."""
         if self._held_time is None:
             return np.zeros(6)
         if t - self._held_time > self.command_timeout_s + 1e-12:

@@ -158,7 +158,7 @@ def _short(value: Any) -> str:
 
 
 def _sequence(value: Any) -> list | None:
-    """The items of a list, tuple, ``array.array`` or 1-D numpy array; None otherwise."""
+    """Return the items of a list, tuple, ``array.array`` or 1-D numpy array; None otherwise."""
     if isinstance(value, (list, tuple)):
         return list(value)
     if isinstance(value, array.array):
@@ -238,7 +238,7 @@ def step_ns(rate_hz: float) -> int:
 
 def check_station(name: str, x: float, nodes_x) -> float:
     """
-    A body-x station (m) inside the body, clipped onto the beam ends.
+    Check that a body-x station (m) lies inside the body; return it clipped onto the ends.
 
     ``nodes_x`` are the beam nodes (body frame, ascending). A station more than 1e-9 m
     outside ``[nodes_x[0], nodes_x[-1]]`` raises ``ValueError`` naming ``name``; one within
@@ -275,7 +275,7 @@ def resolve_body_limits(cfg: RunConfig, mass_kg: float, length_m: float) -> RunC
 
 def validate(values: dict[str, Any], *, allow: tuple[str, ...] = ()) -> RunConfig:
     """
-    A :class:`RunConfig` from a mapping of parameter names.
+    Build a :class:`RunConfig` from a mapping of parameter names.
 
     Unknown names are errors unless listed in ``allow`` (e.g. ROS's own ``use_sim_time``),
     kept in ``extra``. Every error is a ``ValueError`` naming the parameter.

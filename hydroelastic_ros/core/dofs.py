@@ -1,7 +1,8 @@
-"""Degree-of-freedom layout shared by the beam, the fluid coupling, the modes and the stepper.
+"""
+Degree-of-freedom layout shared by the beam, the fluid coupling, the modes and the stepper.
 
 Body frame ``base_link`` is FLU (x toward the nose, y left, z up), origin at the structural
-centre of mass of the undeformed body (DESIGN.md §2). Beam nodes sit on the x axis.
+centre of mass of the undeformed body (doc/design.md §2). Beam nodes sit on the x axis.
 
 Each node carries six DOFs, in this order::
 
@@ -37,7 +38,8 @@ def dof(node: int, component: int) -> int:
 
 
 def rigid_shapes(nodes_x: np.ndarray, origin_x: float = 0.0) -> np.ndarray:
-    """Nodal displacement of the six unit rigid motions about ``(origin_x, 0, 0)``.
+    """
+    Nodal displacement of the six unit rigid motions about ``(origin_x, 0, 0)``.
 
     Returns an ``(6 * n_nodes, 6)`` array; column j is the nodal field of unit rigid motion
     ``RIGID_DOFS[j]`` (unit translation in m, unit small rotation in rad).

@@ -99,7 +99,7 @@ def check_layout(lib, expected: list[tuple[str, str, int]] | None = None) -> Non
 
 
 def load_library():
-    """The loaded :class:`ctypes.CDLL` (cached), or None if missing, unloadable or refused."""
+    """Load the :class:`ctypes.CDLL` (cached); None if if missing, unloadable or refused."""
     global _lib, _lib_error
     with _lock:
         if _lib is not None or _lib_error is not None:
@@ -135,12 +135,12 @@ def unavailable_reason() -> str | None:
 
 
 def disabled() -> bool:
-    """True when ``HYDROELASTIC_PURE_PYTHON`` asks for the pure-Python stepper."""
+    """Tell whether ``HYDROELASTIC_PURE_PYTHON`` asks for the pure-Python stepper."""
     return os.environ.get(ENV_DISABLE, '').strip().lower() in ('1', 'true', 'yes', 'on')
 
 
 def available() -> bool:
-    """True when the compiled stepper can be used (library loaded and not disabled)."""
+    """Tell whether the compiled stepper can be used (library loaded and not disabled)."""
     return not disabled() and load_library() is not None
 
 
@@ -216,7 +216,7 @@ class BlockStepper:
                      eta=out[13:13 + k], eta_dot=out[13 + k:])
 
     def __call__(self, state: State, wrench, n: int) -> State:
-        """The state after ``n`` steps with ``wrench`` held (``state`` itself if n <= 0)."""
+        """Return the state after ``n`` steps with ``wrench`` held (``state`` itself if n <= 0)."""
         n = int(n)
         if n <= 0:
             return state
@@ -259,7 +259,7 @@ class BlockStepper:
 
 
 def record_rows(n: int, first: int, stride: int) -> int:
-    """Number of recorded states j = first, first + stride, ... < n."""
+    """Count the recorded states j = first, first + stride, ... < n."""
     first = max(int(first), 0)
     return max(0, -(-(int(n) - first) // int(stride))) if n > first else 0
 

@@ -1,6 +1,6 @@
 """Six-DOF rigid body with added mass inside the mass matrix (Fossen's form).
 
-Equations of motion (DESIGN.md §4; Fossen 2011, *Handbook of Marine Craft Hydrodynamics and
+Equations of motion (doc/design.md §4; Fossen 2011, *Handbook of Marine Craft Hydrodynamics and
 Motion Control*, eqs. 6.43, 6.51):
 
 .. math::
@@ -8,14 +8,14 @@ Motion Control*, eqs. 6.43, 6.51):
     (M_{RB} + M_A)\\,\\dot\\nu + C_{RB}(\\nu)\\nu + C_A(\\nu)\\nu + D(\\nu)\\nu + g(q) = \\tau,
     \\qquad \\dot p = R(q)\\,\\nu_1, \\qquad \\dot q = \\tfrac12\\, q \\otimes (\\nu_2, 0).
 
-Conventions (dofs.py, DESIGN.md §2): position ``p`` in ``world`` (ENU, z up); unit quaternion
+Conventions (dofs.py, doc/design.md §2): position ``p`` in ``world`` (ENU, z up); unit quaternion
 ``q = [x, y, z, w]`` (ROS order) rotating ``base_link`` vectors into ``world``; body velocity
 ``ν = [u, v, w, p, q, r] = [ν₁, ν₂]`` in ``base_link`` (FLU) whose origin is the structural
 centre of mass, so ``M_RB = diag(m I₃, I_g)``. ``M_A`` is the 6×6 added mass about that
 origin, in the order of ``dofs.RIGID_DOFS``.
 
 For any symmetric 6×6 ``M = [[M₁₁, M₁₂], [M₂₁, M₂₂]]`` the skew-symmetric Coriolis–centripetal
-matrix is (formulas.md, "Rigid body with added mass")
+matrix is (doc/design.md §7, "Rigid body with added mass")
 
 .. math::
 
@@ -27,7 +27,7 @@ where ``h = M ν`` is the generalized momentum. ``C_RB`` is this with ``M_RB`` (
 with ``r_g = 0``), ``C_A`` with ``M_A`` (eq. 6.51). Because ``νᵀC(ν)ν = 0`` neither does work,
 and with ``D = 0``, ``g = 0``, ``τ = 0`` the kinetic energy ``½ νᵀ(M_RB + M_A)ν`` is conserved.
 
-Hot path: :func:`rk4_step` and :func:`accelerations` evaluate the right-hand side in plain
+Hot path: :func:`rkmk4_step` and :func:`accelerations` evaluate the right-hand side in plain
 Python floats (no numpy temporaries or scipy calls in the loop) using data cached on the
 model at construction, including the Cholesky factor of the constant ``M_RB + M_A`` and the
 solve operator built from it once.

@@ -1,6 +1,6 @@
 """Exact zero-order-hold transition of damped modal oscillators.
 
-Each wet elastic mode obeys (DESIGN.md §4)
+Each wet elastic mode obeys (doc/design.md §4)
 
 .. math:: \\ddot q + 2\\zeta\\omega\\dot q + \\omega^2 q = u,
 
@@ -19,7 +19,7 @@ Notation used below (all dimensionless): ``r = ω T``, ``a = ζ r``, ``E = exp(-
 * ``C(x) = cos √x``  (``cosh √-x`` for ``x < 0``),
 * ``S(x) = sin √x / √x``  (``sinh √-x / √-x`` for ``x < 0``; ``S(0) = 1``),
 
-and in terms of them (formulas.md, "Exact zero-order hold"; for ζ < 1, ``√x = ω_d T``)
+and in terms of them (doc/design.md §7, "Exact zero-order hold"; for ζ < 1, ``√x = ω_d T``)
 
 .. math::
 
