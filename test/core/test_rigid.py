@@ -7,14 +7,13 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from hydroelastic_ros.core import rigid
+from hydroelastic_ros.core.rigid import (accelerations, coriolis_added, coriolis_rb, damping,
+                                         kinematics, kinetic_energy, mass_matrix, munk_moment,
+                                         restoring, RigidBodyModel, rkmk4_step)
 import numpy as np
 import pytest
 from scipy.linalg import solve
-
-from hydroelastic_ros.core import rigid
-from hydroelastic_ros.core.rigid import (RigidBodyModel, accelerations, coriolis_added,
-                                         coriolis_rb, damping, kinematics, kinetic_energy,
-                                         mass_matrix, munk_moment, restoring, rk4_step)
 
 MASS = 100.0
 INERTIA = np.diag([2.0, 30.0, 30.0])
@@ -44,7 +43,7 @@ def model(**kw) -> RigidBodyModel:
 def simulate(mdl, nu0, tau, dt, steps, q0=Q0, p0=(0.0, 0.0, 0.0)):
     p, q, nu = np.array(p0, float), np.array(q0, float), np.array(nu0, float)
     for _ in range(steps):
-        p, q, nu = rk4_step(mdl, p, q, nu, tau, dt)
+        p, q, nu = rkmk4_step(mdl, p, q, nu, tau, dt)
     return p, q, nu
 
 
@@ -79,7 +78,9 @@ def test_kinetic_energy_conserved_and_a_non_skew_c_a_is_not():
 
     def run(c_a, steps=2000, dt=1e-3):
         nu_ = NU0.copy()
-        f = lambda x: solve(M, -(coriolis_rb(mdl, x) + c_a(x)) @ x, assume_a='pos')
+
+        def f(x):
+            return solve(M, -(coriolis_rb(mdl, x) + c_a(x)) @ x, assume_a='pos')
         for _ in range(steps):
             k1 = f(nu_)
             k2 = f(nu_ + 0.5 * dt * k1)
@@ -190,7 +191,7 @@ def test_hydrostatic_pitch_restoring_and_oscillation_frequency():
     p, q, nu = np.zeros(3), np.array([0.0, math.sin(th0 / 2), 0.0, math.cos(th0 / 2)]), np.zeros(6)
     ts, ths = [], []
     for k in range(int(T / dt)):
-        p, q, nu = rk4_step(mdl, p, q, nu, np.zeros(6), dt)
+        p, q, nu = rkmk4_step(mdl, p, q, nu, np.zeros(6), dt)
         ts.append((k + 1) * dt)
         ths.append(2 * math.atan2(q[1], q[3]))
     ths = np.array(ths)
@@ -225,10 +226,11 @@ def test_convergence_order_four():
 
 def test_quaternion_stays_unit_and_pure_yaw_heading():
     mdl = _full_model()
-    p, q, nu = np.zeros(3), np.array([0.1, -0.2, 0.3, 0.9]) / np.linalg.norm([0.1, -0.2, 0.3, 0.9]), NU0 * 2
+    q0 = np.array([0.1, -0.2, 0.3, 0.9])
+    p, q, nu = np.zeros(3), q0 / np.linalg.norm(q0), NU0 * 2
     worst = 0.0
     for _ in range(5000):
-        p, q, nu = rk4_step(mdl, p, q, nu, np.array([5.0, 0, 0, 1.0, 0, 0]), 2e-3)
+        p, q, nu = rkmk4_step(mdl, p, q, nu, np.array([5.0, 0, 0, 1.0, 0, 0]), 2e-3)
         worst = max(worst, abs(float(q @ q) - 1.0))
     print(f'max | |q|² - 1 | over 5000 steps: {worst:.1e}')
     assert worst < 1e-12
@@ -254,11 +256,12 @@ def test_damping_dissipates():
     mdl = model(linear_damping=np.diag([1.0, 2, 3, 0.1, 0.2, 0.3]),
                 quadratic_damping=[5.0, 5, 5, 1, 1, 1])
     D = damping(mdl, NU0)
-    np.testing.assert_allclose(np.diag(D), [1 + 5, 2 + 1.5, 3 + 1, 0.1 + 0.5, 0.2 + 0.2, 0.3 + 0.3])
+    np.testing.assert_allclose(np.diag(D),
+                               [1 + 5, 2 + 1.5, 3 + 1, 0.1 + 0.5, 0.2 + 0.2, 0.3 + 0.3])
     e = [kinetic_energy(mdl, NU0)]
     p, q, nu = np.zeros(3), Q0, NU0
     for _ in range(200):
-        p, q, nu = rk4_step(mdl, p, q, nu, np.zeros(6), 1e-2)
+        p, q, nu = rkmk4_step(mdl, p, q, nu, np.zeros(6), 1e-2)
         e.append(kinetic_energy(mdl, nu))
     assert np.all(np.diff(e) < 0)
 
@@ -284,9 +287,9 @@ def test_invalid_model_names_the_quantity(kw, word):
 def test_invalid_state_inputs():
     mdl = model()
     with pytest.raises(ValueError, match='nu'):
-        rk4_step(mdl, np.zeros(3), Q0, np.zeros(5), np.zeros(6), 1e-3)
+        rkmk4_step(mdl, np.zeros(3), Q0, np.zeros(5), np.zeros(6), 1e-3)
     with pytest.raises(ValueError, match='dt'):
-        rk4_step(mdl, np.zeros(3), Q0, np.zeros(6), np.zeros(6), 0.0)
+        rkmk4_step(mdl, np.zeros(3), Q0, np.zeros(6), np.zeros(6), 0.0)
     with pytest.raises(ValueError, match='q'):
         accelerations(mdl, np.zeros(4), np.zeros(6), np.zeros(6))
     with pytest.raises(dataclasses.FrozenInstanceError):
