@@ -31,17 +31,10 @@ from typing import Callable
 import numpy as np
 
 from .commands import CommandPolicy
+from .config import step_ns
+from .fast import advance_record
 from .state import Outputs, State
 from .stepper import Stepper
-
-
-def step_ns(rate_hz: float) -> int:
-    """Whole nanoseconds per step, or ValueError."""
-    dt = 1e9 / rate_hz
-    if abs(dt - round(dt)) > 1e-6:
-        raise ValueError(f'integration_rate_hz: {rate_hz:g} Hz is not a whole number of '
-                         f'nanoseconds per step (1e9/rate = {dt:g})')
-    return int(round(dt))
 
 
 @dataclass(frozen=True)
@@ -207,7 +200,6 @@ class Runner:
         """Step until ``state.step == k_end`` and return the states of the publish steps not
         yet emitted in [current, k_end) as opaque stretches for :meth:`collect_outputs`
         (which must see every stretch once; until then :attr:`peak_tip` lags)."""
-        from .fast import advance_record
         st = self.stepper
         spp = self.spp
         out = []

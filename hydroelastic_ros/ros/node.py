@@ -61,7 +61,6 @@ from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import Trigger
 
-from ..cli.replay import METADATA_NAME
 from ..core.config import check_value, RunConfig, SPEC_BY_NAME, SPECS, validate
 from ..core.runner import Runner
 from ..core.stepper import Stepper
@@ -72,6 +71,7 @@ from ..io.mcap_io import McapWriter
 from ..io.messages import COMMAND_TYPE, OUTPUTS
 from ..io.params import NODE_NAME, ROS_OWN
 from ..io.paths import default_basis_path
+from ..io.recording import METADATA_NAME, RESET_METADATA_NAME
 
 DIAG_PERIOD_S = 1.0
 FLUSH_PERIOD_S = 0.25
@@ -160,7 +160,8 @@ class HydroelasticNode(Node):
             self.stepper = Stepper(self.basis, cfg)
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
-        self.cfg = replace(cfg, thrust_point_x=self.stepper.thrust_x,
+        # the stepper resolves the stations and the clamps derived from the body
+        self.cfg = replace(self.stepper.config, thrust_point_x=self.stepper.thrust_x,
                            tip_station_x=self.stepper.tip_x)
         self.stepper.config = self.cfg
         self._declare(self.cfg)
@@ -318,9 +319,8 @@ class HydroelasticNode(Node):
         ticks); ``initial_position`` and ``initial_rpy_deg`` at the next reset. A replay of a
         recording made before them does not reproduce them: they are logged.
         """
-        cfg = replace(self.cfg, **changes)
-        self.cfg = cfg
-        self.stepper.config = cfg
+        self.stepper.config = replace(self.cfg, **changes)
+        cfg = self.cfg = self.stepper.config          # with the clamps resolved
         if self.runner is not None:
             pol = self.runner.policy
             pol.command_timeout_s = cfg.command_timeout_s
@@ -409,7 +409,7 @@ class HydroelasticNode(Node):
                 f'the state went non-finite; reset to the initial state at '
                 f'{r.epoch_t_ns} ns (nothing non-finite was published; {total} so far)')
         if self.writer is not None:
-            self.writer.add_metadata(f'{METADATA_NAME}.reset', {
+            self.writer.add_metadata(RESET_METADATA_NAME, {
                 't_ns': str(r.epoch_t_ns), 'epoch': str(r.epoch), 'reason': 'nonfinite'})
 
     def _emit(self, k: int, t_ns: int, out) -> None:
@@ -476,7 +476,7 @@ class HydroelasticNode(Node):
         self.emitted_step = -1
         self.pending_latency.clear()
         if self.writer is not None:   # a replay does not reproduce requested resets
-            self.writer.add_metadata(f'{METADATA_NAME}.reset', {
+            self.writer.add_metadata(RESET_METADATA_NAME, {
                 't_ns': str(t), 'epoch': str(self.runner.epoch), 'reason': reason})
         return t
 

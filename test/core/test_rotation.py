@@ -149,7 +149,7 @@ def test_issue_roll_torque_spin_up_does_not_raise(basis, torque, seconds):
     The body spins up without bound (no damping). Once |ω| dt passes the explicit stability
     bound of the 4th-order stages (≈ 2.8, at ~2,800 rad/s at 1 kHz, reached after 0.11 s
     and 11 s here), the gyroscopic coupling of the velocity equations diverges: the step
-    then returns non-finite values (the Runner's reset policy takes over), never raises.
+    then returns non-finite values and the Runner's reset policy takes over; nothing raises.
     Up to there every output attitude is a unit quaternion.
     """
     cfg = validate({'max_force_n': 1e5, 'max_torque_nm': 1e5, 'command_timeout_s': 3600.0})
@@ -166,7 +166,8 @@ def test_issue_roll_torque_spin_up_does_not_raise(basis, torque, seconds):
     finite = np.all(np.isfinite(q), axis=1)
     assert finite[0] and np.nanmax(np.abs(rate)) > 2000.0        # it did spin up
     np.testing.assert_allclose(np.sum(q[finite] ** 2, axis=1), 1.0, atol=1e-14)
-    assert not np.all(np.isfinite(r.state.nu))                    # and then diverged
+    # and then diverged: the Runner's policy reset it to the initial state, finite again
+    assert r.nonfinite_resets == 1 and np.all(np.isfinite(r.state.nu))
 
 
 def test_roll_spin_up_python_and_compiled_agree(basis):
