@@ -63,12 +63,12 @@ class Fin:
 
     @property
     def aspect_ratio(self) -> float:
-        """Span² / area."""
+        """Return the aspect ratio, span² / area."""
         return self.span_m ** 2 / self.area_m2
 
     @property
     def normal(self) -> np.ndarray:
-        """Unit normal of the fin plane in the body frame (its lift direction)."""
+        """Return the unit normal of the fin plane in the body frame (its lift direction)."""
         phi = math.radians(self.roll_deg)
         return np.array([0.0, -math.sin(phi), math.cos(phi)])
 
