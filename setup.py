@@ -1,4 +1,5 @@
-"""ament_python package definition for hydroelastic_ros.
+"""
+ament_python package definition for hydroelastic_ros.
 
 A plain ``pip install .`` pulls only numerical PyPI packages; the ROS wheels are the
 ``ros`` extra, so that ``colcon build`` inside a real ROS install never pulls ROS from PyPI.

@@ -1,4 +1,5 @@
-"""``hydroelastic_replay`` throughput: multiples of real time, and where the time goes.
+"""
+``hydroelastic_replay`` throughput: multiples of real time, and where the time goes.
 
     .venv/bin/python bench/bench_replay.py [--seconds S] [--repeat N]
 
@@ -164,7 +165,8 @@ def per_message(cfg, basis, tmp: Path, n: int = 400) -> dict:
 
 
 class LibraryRowsWriter:
-    """The replay's writer calls, each message handed to ``mcap.writer.Writer`` (baseline).
+    """
+    The replay's writer calls, each message handed to ``mcap.writer.Writer`` (baseline).
 
     Same chunk size as McapWriter, no compression, all indexes, CRCs on, the same schema and
     channel records and sequence numbers: only the framing differs.

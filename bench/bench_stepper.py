@@ -78,8 +78,10 @@ def make_stepper(basis, params, python: bool) -> Stepper:
 
 
 def manoeuvre(seconds: float, rate_hz: float = 20.0):
-    """Commands [(t_s, wrench)] at ``rate_hz``: surge thrust with a slow pulse, sway, heave,
-    pitch and yaw moments (a weaving, pitching run)."""
+    """
+    Commands [(t_s, wrench)] at ``rate_hz``: surge thrust with a slow pulse, sway, heave,
+    pitch and yaw moments (a weaving, pitching run).
+    """
     out = []
     for i in range(int(round(seconds * rate_hz))):
         t = i / rate_hz

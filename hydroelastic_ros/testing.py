@@ -1,4 +1,5 @@
-"""Launch-free testing of ``hydroelastic_node`` for users' regression suites.
+"""
+Launch-free testing of ``hydroelastic_node`` for users' regression suites.
 
 ``from hydroelastic_ros.testing import running_node`` — see
 :mod:`hydroelastic_ros.ros.testing` for the documentation and an example::

@@ -1,4 +1,5 @@
-"""Regenerate the replay regression data in test/data.
+"""
+Regenerate the replay regression data in test/data.
 
     python scripts/make_golden.py
 

@@ -1,4 +1,5 @@
-"""Six-DOF rigid body with added mass inside the mass matrix (Fossen's form).
+"""
+Six-DOF rigid body with added mass inside the mass matrix (Fossen's form).
 
 Equations of motion (doc/design.md §4; Fossen 2011, *Handbook of Marine Craft Hydrodynamics and
 Motion Control*, eqs. 6.43, 6.51):
@@ -101,7 +102,8 @@ def _readonly(arr: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True, kw_only=True, eq=False)
 class RigidBodyModel:
-    """Inertia, damping and hydrostatics of the rigid body, validated at construction.
+    """
+    Inertia, damping and hydrostatics of the rigid body, validated at construction.
 
     Parameters
     ----------
@@ -214,7 +216,8 @@ def mass_matrix(model: RigidBodyModel) -> np.ndarray:
 
 
 def coriolis_rb(model: RigidBodyModel, nu) -> np.ndarray:
-    """Rigid-body Coriolis–centripetal matrix, Fossen (2011) eq. 6.43 with ``r_g = 0``.
+    """
+    Rigid-body Coriolis–centripetal matrix, Fossen (2011) eq. 6.43 with ``r_g = 0``.
 
     .. math:: C_{RB}(\\nu) = \\begin{bmatrix} 0 & -m S(\\nu_1) \\\\ -m S(\\nu_1) &
               -S(I_g \\nu_2) \\end{bmatrix}
@@ -225,7 +228,8 @@ def coriolis_rb(model: RigidBodyModel, nu) -> np.ndarray:
 
 
 def coriolis_added(model: RigidBodyModel, nu) -> np.ndarray:
-    """Added-mass Coriolis–centripetal matrix, Fossen (2011) eq. 6.51.
+    """
+    Added-mass Coriolis–centripetal matrix, Fossen (2011) eq. 6.51.
 
     .. math:: C_A(\\nu) = \\begin{bmatrix} 0 & -S(A_{11}\\nu_1 + A_{12}\\nu_2) \\\\
               -S(A_{11}\\nu_1 + A_{12}\\nu_2) & -S(A_{21}\\nu_1 + A_{22}\\nu_2) \\end{bmatrix}
@@ -248,7 +252,8 @@ def _body_up(qx: float, qy: float, qz: float, qw: float) -> tuple[float, float, 
 
 
 def restoring(model: RigidBodyModel, q) -> np.ndarray:
-    """Generalized restoring force ``g(q)`` (left-hand side, about the origin).
+    """
+    Generalized restoring force ``g(q)`` (left-hand side, about the origin).
 
     With ``k = Rᵀ e_z`` the world vertical in body axes, weight ``W = m g`` at the origin
     (the centre of mass) and buoyancy ``B = ρV g`` at ``r_b``:
@@ -267,7 +272,8 @@ def restoring(model: RigidBodyModel, q) -> np.ndarray:
 
 
 def kinematics(q, nu) -> tuple[np.ndarray, np.ndarray]:
-    """``ṗ = R(q) ν₁`` (world) and ``q̇ = ½ q ⊗ (ν₂, 0)`` in ``[x, y, z, w]`` order.
+    """
+    ``ṗ = R(q) ν₁`` (world) and ``q̇ = ½ q ⊗ (ν₂, 0)`` in ``[x, y, z, w]`` order.
 
     ``R(q)`` is evaluated as ``R(q/|q|)`` so the position rate is a true rotation of ``ν₁``.
     """
@@ -355,7 +361,8 @@ def _floats(name: str, value, n: int) -> list:
 
 
 def accelerations(model: RigidBodyModel, q, nu, tau) -> np.ndarray:
-    """Body acceleration ``ν̇ = M⁻¹(τ - C_RB(ν)ν - C_A(ν)ν - D(ν)ν - g(q))``.
+    """
+    Body acceleration ``ν̇ = M⁻¹(τ - C_RB(ν)ν - C_A(ν)ν - D(ν)ν - g(q))``.
 
     ``M⁻¹`` is applied through the solve operator ``L⁻ᵀL⁻¹`` of the Cholesky factor of the
     constant ``M`` (computed once at model construction, never per call).
@@ -382,7 +389,8 @@ def accelerations(model: RigidBodyModel, q, nu, tau) -> np.ndarray:
 
 
 def _qexp(tx: float, ty: float, tz: float) -> tuple[float, float, float, float]:
-    """Unit quaternion ``exp(θ/2)`` ``[x, y, z, w]`` of the rotation vector θ (rad).
+    """
+    Unit quaternion ``exp(θ/2)`` ``[x, y, z, w]`` of the rotation vector θ (rad).
 
     ``(sin(|θ|/2) θ/|θ|, cos(|θ|/2))``: unit norm to round-off for every finite θ, the
     identity at θ = 0, and NaN (never an exception) for a non-finite θ.
@@ -519,7 +527,8 @@ def kinetic_energy(model: RigidBodyModel, nu) -> float:
 
 
 def munk_moment(model: RigidBodyModel, nu) -> np.ndarray:
-    """Moment part of ``-C_A(ν)ν``: ``-(ν₁ × (A₁₁ν₁ + A₁₂ν₂) + ν₂ × (A₂₁ν₁ + A₂₂ν₂))``.
+    """
+    Moment part of ``-C_A(ν)ν``: ``-(ν₁ × (A₁₁ν₁ + A₁₂ν₂) + ν₂ × (A₂₁ν₁ + A₂₂ν₂))``.
 
     For pure ``u``, ``w`` on a body with diagonal ``A₁₁`` this is the pitch moment
     ``M = (A₃₃ - A₁₁) u w`` (about +y of FLU). With ``A₃₃ > A₁₁`` (slender body) and

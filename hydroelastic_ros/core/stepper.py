@@ -61,8 +61,10 @@ def rotation_matrix(q: np.ndarray) -> np.ndarray:
 
 def select_modes(freq_hz: np.ndarray, *, max_modes: int = 0,
                  max_frequency_hz: float = 0.0) -> np.ndarray:
-    """Indices of the retained wet modes: lowest frequencies first, truncated by count
-    and/or frequency, returned in ascending basis order."""
+    """
+    Indices of the retained wet modes: lowest frequencies first, truncated by count
+    and/or frequency, returned in ascending basis order.
+    """
     order = np.argsort(freq_hz, kind='stable')
     if max_frequency_hz > 0:
         order = order[freq_hz[order] <= max_frequency_hz]
@@ -73,7 +75,8 @@ def select_modes(freq_hz: np.ndarray, *, max_modes: int = 0,
 
 def inertia_relief_flexibility(K: np.ndarray, B: np.ndarray, T: np.ndarray,
                                loads: np.ndarray) -> np.ndarray:
-    """Static deflection of a free body under ``loads`` (columns) with inertia relief.
+    """
+    Static deflection of a free body under ``loads`` (columns) with inertia relief.
 
     K u = f − B T a with a = (TᵀBT)⁻¹ Tᵀ f (the rigid acceleration the loads give the body
     of mass B), and the mean-axis condition Tᵀ B u = 0; solved as one augmented system.
@@ -98,7 +101,8 @@ def residual_flexibility(basis, psi: np.ndarray, omega: np.ndarray,
 
 
 class Stepper:
-    """Precomputed coupled stepper for one basis and configuration.
+    """
+    Precomputed coupled stepper for one basis and configuration.
 
     Parameters
     ----------
@@ -212,7 +216,8 @@ class Stepper:
 
     def output_loads(self, q: np.ndarray, eta: np.ndarray,
                      wrench: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Generalized force ψᵀ f and tip deflection of m states at once.
+        """
+        Generalized force ψᵀ f and tip deflection of m states at once.
 
         ``q`` (m, 4), ``eta`` (m, k), ``wrench`` (m, 6): the modal loads of the commanded
         wrench, gravity and buoyancy at attitude q, and the tip deflection of the retained
@@ -244,7 +249,8 @@ class Stepper:
         return self.output_loads(q, np.zeros((1, self.n_modes)), wrench)[0][0]
 
     def step(self, state: State, wrench: np.ndarray) -> State:
-        """Advance one step of ``self.dt`` with ``wrench`` held (body frame, thrust point).
+        """
+        Advance one step of ``self.dt`` with ``wrench`` held (body frame, thrust point).
 
         The rigid update does not depend on η, so it goes first; the modal load of gravity
         and buoyancy, which turns with the body during the step, is then held at the mean of
@@ -273,8 +279,10 @@ class Stepper:
         return state
 
     def outputs(self, state: State, wrench: np.ndarray) -> Outputs:
-        """Outputs of ``state``; ``wrench`` is the command held over the next step (its
-        generalized force is reported with the state, as the input that acts on it)."""
+        """
+        Outputs of ``state``; ``wrench`` is the command held over the next step (its
+        generalized force is reported with the state, as the input that acts on it).
+        """
         gen, tip = self.output_loads(state.q, state.eta, wrench)
         return Outputs(p=state.p, q=state.q, nu=state.nu, eta=state.eta,
                        eta_dot=state.eta_dot, generalized_force=gen[0], tip_deflection=tip[0])

@@ -1,4 +1,5 @@
-"""Exact zero-order-hold transition of damped modal oscillators.
+"""
+Exact zero-order-hold transition of damped modal oscillators.
 
 Each wet elastic mode obeys (doc/design.md §4)
 
@@ -112,7 +113,8 @@ def _one_minus_s(x: np.ndarray) -> np.ndarray:
 
 
 def zoh_transition(omega, zeta, dt) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation of ``q̈ + 2ζω q̇ + ω² q = u``, per mode.
+    """
+    Exact zero-order-hold discretisation of ``q̈ + 2ζω q̇ + ω² q = u``, per mode.
 
     Parameters
     ----------
@@ -235,7 +237,8 @@ def zoh_transition(omega, zeta, dt) -> tuple[np.ndarray, np.ndarray]:
 
 
 class ModalZOH:
-    """Exact ZOH stepper for a fixed set of modes and a fixed step ``dt``.
+    """
+    Exact ZOH stepper for a fixed set of modes and a fixed step ``dt``.
 
     ``Φ`` and ``Γ`` (:func:`zoh_transition`) are computed once. A step is applied in
     increment form,
@@ -290,7 +293,8 @@ class ModalZOH:
         self._tmp = np.empty(self.n)
 
     def _match_determinant(self) -> None:
-        """Retouch ``Φ₁₂`` and ``Φ₂₁`` by a few ulp so that the determinant of the applied
+        """
+        Retouch ``Φ₁₂`` and ``Φ₂₁`` by a few ulp so that the determinant of the applied
         map equals ``exp(-2ζωT)`` (Liouville; exactly 1 when undamped) to ~1e-18.
 
         For ``ωT`` near or above 1 the rounding of the stored coefficients leaves a
@@ -323,7 +327,8 @@ class ModalZOH:
             self._p12[k], self._p21[k] = choice
 
     def step(self, q, qd, u, out=None) -> tuple[np.ndarray, np.ndarray]:
-        """Advance all modes by one hold interval.
+        """
+        Advance all modes by one hold interval.
 
         No validation here (it runs at 1 kHz): call :meth:`check_state` once on the first
         inputs.
@@ -363,8 +368,10 @@ class ModalZOH:
         return qn, qdn
 
     def check_state(self, q, qd, u) -> None:
-        """Raise ``ValueError`` unless ``q``, ``qd`` are finite of shape (n,) and ``u`` is
-        finite of shape (n,) or a scalar."""
+        """
+        Raise ``ValueError`` unless ``q``, ``qd`` are finite of shape (n,) and ``u`` is
+        finite of shape (n,) or a scalar.
+        """
         for name, v, shapes in (('q', q, ((self.n,),)), ('qd', qd, ((self.n,),)),
                                 ('u', u, ((self.n,), ()))):
             arr = np.asarray(v, dtype=float)

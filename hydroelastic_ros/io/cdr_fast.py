@@ -1,4 +1,5 @@
-"""Fixed-layout CDR encoders for the output messages and for WrenchStamped.
+"""
+Fixed-layout CDR encoders for the output messages and for WrenchStamped.
 
 The messages that :mod:`.messages` produces have a layout fixed by their strings (frame ids,
 mode names) and sequence lengths: only the stamp and the float64 values change from one
@@ -182,8 +183,10 @@ class OutputEncoder:
         self.sizes = {name: fx.size for name, fx in self._fixed.items()}
 
     def encode(self, t_ns: int, out) -> dict[str, bytes]:
-        """{topic: CDR bytes} of one stepper output (an object with the attributes named in
-        the table: p, q, nu, eta, eta_dot, generalized_force, tip_deflection)."""
+        """
+        {topic: CDR bytes} of one stepper output (an object with the attributes named in
+        the table: p, q, nu, eta, eta_dot, generalized_force, tip_deflection).
+        """
         sec, nsec = _sec_nsec(t_ns)
         res = {}
         for name, fx in self._fixed.items():
@@ -199,9 +202,11 @@ class OutputEncoder:
 
     def encode_many(self, t_ns, p, q, nu, eta, eta_dot, generalized_force,
                     tip_deflection) -> dict[str, np.ndarray]:
-        """{topic: (N, L_topic) uint8} for N outputs given as arrays (t_ns (N,), p (N, 3),
+        """
+        {topic: (N, L_topic) uint8} for N outputs given as arrays (t_ns (N,), p (N, 3),
         q (N, 4), nu (N, 6), eta / eta_dot / generalized_force (N, k), tip (N, 3));
-        ``bytes(result[topic][i])`` equals ``encode(t_ns[i], output i)[topic]``."""
+        ``bytes(result[topic][i])`` equals ``encode(t_ns[i], output i)[topic]``.
+        """
         sec, nsec = stamps(t_ns)
         n = sec.shape[0]
         k = self.k
@@ -284,7 +289,8 @@ _CDR_LE = (b'\x00\x01', b'\x00\x03')        # CDR / PL_CDR little-endian encapsu
 
 
 def decode_wrench(data: bytes) -> tuple[str, np.ndarray, int] | None:
-    """(frame_id, [Fx, Fy, Fz, Mx, My, Mz], header stamp ns) of a CDR WrenchStamped, or None
+    """
+    (frame_id, [Fx, Fy, Fz, Mx, My, Mz], header stamp ns) of a CDR WrenchStamped, or None
     when the bytes are not a little-endian XCDR1 WrenchStamped of consistent length (the
     caller then falls back to the general decoder, which reports the error).
 

@@ -266,7 +266,8 @@ class McapWriter:
     # -- topics ------------------------------------------------------------------------------
     def add_topic(self, topic: str, msg_type: str, qos: Any = None, *,
                   definition: Optional[str] = None, type_hash: Optional[str] = None) -> None:
-        """Register ``topic`` with ``msg_type`` (``pkg/msg/Type``).
+        """
+        Register ``topic`` with ``msg_type`` (``pkg/msg/Type``).
 
         ``qos``: None (``DEFAULT_QOS``), a mapping overriding some of its keys, or a list of
         such mappings (several offered profiles).  ``definition``/``type_hash`` supply the
@@ -365,15 +366,18 @@ class McapWriter:
 
     def write_raw_many(self, topic: str, datas, log_times_ns,
                        publish_times_ns=None) -> None:
-        """Write N pre-encoded messages on one topic, in order: ``datas`` is an (N, L) uint8
+        """
+        Write N pre-encoded messages on one topic, in order: ``datas`` is an (N, L) uint8
         array (fixed length L) or a sequence of N bytes-like objects; times are sequences or
         arrays of N integers (publish times default to the log times). Equivalent to N calls
-        of :meth:`write_raw`, except that the chunk age is checked once, at the end."""
+        of :meth:`write_raw`, except that the chunk age is checked once, at the end.
+        """
         self.write_raw_rows([topic], [datas], log_times_ns, publish_times_ns)
 
     def write_raw_rows(self, topics: Sequence[str], datas: Sequence[Any], log_times_ns,
                        publish_times_ns=None, *, interleave: Optional[Sequence] = None) -> None:
-        """Write N rows of pre-encoded messages: row i is ``datas[0][i]`` on ``topics[0]``,
+        """
+        Write N rows of pre-encoded messages: row i is ``datas[0][i]`` on ``topics[0]``,
         then ``datas[1][i]`` on ``topics[1]``, ..., all with log time ``log_times_ns[i]``
         (and publish time ``publish_times_ns[i]``, default the log time).  Each ``datas[j]``
         is an (N, L_j) uint8 array or a sequence of N bytes-like objects.
@@ -616,9 +620,11 @@ class McapWriter:
             self._close_chunk()
 
     def _add_block(self, blob, cids: np.ndarray, lens: np.ndarray, logs: np.ndarray) -> None:
-        """Append complete message records (``blob``, in file order; channel ids, record
+        """
+        Append complete message records (``blob``, in file order; channel ids, record
         lengths and log times per message), closing chunks by size exactly as message by
-        message."""
+        message.
+        """
         n = int(lens.shape[0])
         if n == 0:
             return
@@ -727,7 +733,8 @@ class McapWriter:
         self._open_since = None
 
     def flush(self) -> None:
-        """Close the open chunk if it is older than ``max_chunk_age_s`` (call from a timer).
+        """
+        Close the open chunk if it is older than ``max_chunk_age_s`` (call from a timer).
 
         Cheap when there is nothing to do; use :meth:`close_chunk` to close it regardless.
         """
@@ -758,8 +765,10 @@ class McapWriter:
                                               struct.pack('<QQ', offset, len(rec)) + _pstr(name)))
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
-        """Write a Metadata record now (closing the open chunk first, so that it survives a
-        crash); ``data`` maps strings to strings."""
+        """
+        Write a Metadata record now (closing the open chunk first, so that it survives a
+        crash); ``data`` maps strings to strings.
+        """
         if name == BAG_METADATA_NAME:
             raise RecordingError(f'{self.path}: metadata name {name!r} is reserved for rosbag2')
         items = {str(k): str(v) for k, v in data.items()}
@@ -792,8 +801,11 @@ class McapWriter:
         return b''.join(out), pos, b''.join(offsets)
 
     def finish(self) -> None:
-        """Close the open chunk, write the rosbag2 metadata record and the summary, close the
-        file.  Idempotent."""
+        """
+        Close the open chunk, write the rosbag2 metadata record and the summary, close the file.
+
+        Idempotent.
+        """
         with self._lock:
             if self._finished:
                 return

@@ -185,9 +185,11 @@ def output_messages(t_ns: int, out, mode_names: Sequence[str], *, world: str,
 
 
 def output_arrays(decoded_by_topic: dict[str, list]) -> dict[str, np.ndarray]:
-    """Named arrays of decoded output messages ({topic: [message, ...]}), for comparisons
+    """
+    Named arrays of decoded output messages ({topic: [message, ...]}), for comparisons
     and plots: ``t_ns``, ``t``, ``eta``, ``eta_dot``, ``generalized_force``, ``tip``,
-    ``position``, ``orientation`` [x, y, z, w], ``twist``, ``pose_position``."""
+    ``position``, ``orientation`` [x, y, z, w], ``twist``, ``pose_position``.
+    """
     res: dict[str, np.ndarray] = {}
     for o in OUTPUTS:
         msgs = decoded_by_topic.get(o.name, [])

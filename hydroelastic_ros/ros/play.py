@@ -1,4 +1,5 @@
-"""Play a manoeuvre file as ``cmd_wrench`` commands (a separate command process for demos).
+"""
+Play a manoeuvre file as ``cmd_wrench`` commands (a separate command process for demos).
 
     python -m hydroelastic_ros.ros.play config/demo_maneuver.yaml [--topic cmd_wrench]
                                         [--wait-for-subscriber 10]

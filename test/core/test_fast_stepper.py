@@ -51,8 +51,10 @@ def _compiled_enabled(monkeypatch):
 
 
 def schedule(seconds: float, rate_hz: float, seed: int = 7):
-    """(wrench, n_steps) segments: surge thrust with lateral forces and moments, changing
-    every 1..250 steps, with zero-wrench coasting segments."""
+    """
+    (wrench, n_steps) segments: surge thrust with lateral forces and moments, changing
+    every 1..250 steps, with zero-wrench coasting segments.
+    """
     rng = np.random.default_rng(seed)
     total = int(round(seconds * rate_hz))
     segs, done = [], 0

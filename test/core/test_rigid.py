@@ -1,4 +1,5 @@
-"""Fossen 6-DOF rigid body with added mass: closed forms, invariants and convergence.
+"""
+Fossen 6-DOF rigid body with added mass: closed forms, invariants and convergence.
 
 Conventions: FLU body frame at the centre of mass, ENU world, q = [x, y, z, w].
 """
@@ -23,9 +24,11 @@ Q0 = np.array([0.0, 0.0, 0.0, 1.0])
 
 
 def spheroid_added_mass(coupled: bool = True) -> np.ndarray:
-    """Spheroid-like M_A: A11 ≠ A22 = A33, A44 = 0, A55 = A66, and (if coupled) the
+    """
+    Spheroid-like M_A: A11 ≠ A22 = A33, A44 = 0, A55 = A66, and (if coupled) the
     sway–yaw / heave–pitch couplings of an origin off the centre of the fluid body
-    (A35 = -A26 by the body's symmetry about x)."""
+    (A35 = -A26 by the body's symmetry about x).
+    """
     A = np.diag([A11, A22, A22, 0.0, A55, A55])
     if coupled:
         A[1, 5] = A[5, 1] = A26
@@ -54,7 +57,8 @@ def test_core_imports_numpy_scipy_only():
 
 
 def test_kinetic_energy_conserved_and_a_non_skew_c_a_is_not():
-    """No damping, no gravity: T = ½νᵀMν constant under RK4 to < 1e-9 over 10 s, dt = 1 ms.
+    """
+    No damping, no gravity: T = ½νᵀMν constant under RK4 to < 1e-9 over 10 s, dt = 1 ms.
 
     Bound: RK4 global error ~ C (Ω dt)⁴ Ω t with Ω ~ |ν₂| + |M⁻¹||h| ~ 1 s⁻¹ here, so
     ~1e-12·10 = 1e-11 for the state; the energy error is of the same order; 1e-9 leaves two
@@ -176,9 +180,11 @@ def test_munk_moment_closed_form(u, w):
 
 
 def test_hydrostatic_pitch_restoring_and_oscillation_frequency():
-    """Neutral buoyancy, r_b = (0, 0, z_b): moment -ρVg z_b sin θ and small-angle frequency
+    """
+    Neutral buoyancy, r_b = (0, 0, z_b): moment -ρVg z_b sin θ and small-angle frequency
     √(ρVg z_b/(I_yy + A55)) (A35 = 0 here; with heave–pitch coupling the inertia would be
-    I_yy + A55 - A35²/(m + A33))."""
+    I_yy + A55 - A35²/(m + A33)).
+    """
     g, zb = 9.80665, 0.05
     mdl = model(added_mass=spheroid_added_mass(coupled=False), gravity=g, r_b=[0, 0, zb])
     B = MASS * g

@@ -78,8 +78,10 @@ def test_truncation_by_count_and_frequency(basis):
 
 
 def test_free_vibration_peaks_at_wet_frequencies(basis):
-    """A 1 ms lateral pulse at the tail, then free vibration: the FFT of the tip deflection
-    peaks at the first three wet x–z bending frequencies within 0.5 %."""
+    """
+    A 1 ms lateral pulse at the tail, then free vibration: the FFT of the tip deflection
+    peaks at the first three wet x–z bending frequencies within 0.5 %.
+    """
     st = make(basis, modal_damping_ratio=0.0, max_mode_frequency_hz=400.0)
     n = 20000                                   # 20 s at 1 kHz: 0.05 Hz bins
     pulse = np.array([0, 0, 5000.0, 0, 0, 0])
@@ -104,8 +106,10 @@ def test_free_vibration_peaks_at_wet_frequencies(basis):
 
 
 def test_inertia_relief_matches_direct_static_solve(basis):
-    """Steady lateral force at the tail, damped: the tip deflection converges to the static
-    inertia-relief solution of the same beam, solved directly (not from modes)."""
+    """
+    Steady lateral force at the tail, damped: the tip deflection converges to the static
+    inertia-relief solution of the same beam, solved directly (not from modes).
+    """
     st = make(basis, modal_damping_ratio=0.3)
     F = np.array([0.0, 0.0, 2000.0, 0.0, 0.0, 0.0])
     s = st.advance(st.initial_state(), F, 3000)            # 3 s, ζ = 0.3
@@ -175,9 +179,11 @@ def test_added_mass_twenty_times_structural_mass_is_stable():
 
 
 def test_convergence_order_in_dt(basis):
-    """Rigid states converge at RK4's 4th order; the modal states, whose gravity input turns
+    """
+    Rigid states converge at RK4's 4th order; the modal states, whose gravity input turns
     with the body within a step and is held at its start/end mean, at least at 2nd order
-    (the commanded wrench is held exactly). Reference: 1/16 of the finest dt."""
+    (the commanded wrench is held exactly). Reference: 1/16 of the finest dt.
+    """
     def final(rate):
         st = Stepper(basis, validate({'gravity_mps2': 9.80665, 'integration_rate_hz': rate,
                                       'publish_rate_hz': 50.0, 'max_mode_frequency_hz': 0.0}))
@@ -216,8 +222,10 @@ def test_gravity_in_body_frame():
 
 @pytest.mark.parametrize('pure', [False, True])
 def test_batched_collection_equals_step_by_step_emission(basis, monkeypatch, pure):
-    """Runner.advance_collect (the replay's batched path) gives exactly the outputs that
-    advance_to/emit_current give (the node's path), compiled and pure Python."""
+    """
+    Runner.advance_collect (the replay's batched path) gives exactly the outputs that
+    advance_to/emit_current give (the node's path), compiled and pure Python.
+    """
     if pure:
         monkeypatch.setenv('HYDROELASTIC_PURE_PYTHON', '1')
     cfg = validate({'gravity_mps2': 9.80665, 'command_timeout_s': 0.05,
@@ -255,8 +263,10 @@ def test_batched_collection_equals_step_by_step_emission(basis, monkeypatch, pur
 
 
 def test_moving_the_tip_station_equals_configuring_it(basis):
-    """The node moves tip_station_x at run time with set_tip_station: the same tip rows and
-    static-correction rows as a stepper configured with that station."""
+    """
+    The node moves tip_station_x at run time with set_tip_station: the same tip rows and
+    static-correction rows as a stepper configured with that station.
+    """
     a = make(basis, gravity_mps2=9.80665)
     b = make(basis, gravity_mps2=9.80665, tip_station_x=0.3)
     a.set_tip_station(0.3)

@@ -88,7 +88,8 @@ def test_componentwise_accuracy_near_critical_and_small_omega_dt(w, z, dt):
 
 
 def _oscillator_exact(w, z, q0, v0, u, t):
-    """Free + forced response over one hold by the modal (eigenvalue) decomposition.
+    """
+    Free + forced response over one hold by the modal (eigenvalue) decomposition.
 
     Independent of the closed form under test: roots of s² + 2ζω s + ω² in complex
     arithmetic, q = u/ω² + c₁e^{λ₁t} + c₂e^{λ₂t}. Not used at ζ = 1 exactly.
@@ -140,7 +141,8 @@ def test_unconditionally_stable_at_ten_periods_per_step():
 
 @pytest.mark.slow
 def test_undamped_energy_constant_over_a_million_steps():
-    """½(q̇² + ω²q²) to 1e-10 relative over 10⁶ steps at dt = 1 ms (ωT from 0.004 to 2.7).
+    """
+    ½(q̇² + ω²q²) to 1e-10 relative over 10⁶ steps at dt = 1 ms (ωT from 0.004 to 2.7).
 
     Round-off alone is ~1e-16 per step: a determinant error of that size would drift by
     ~1e-10 (secular); the stepper keeps it to ~1e-18 (see ModalZOH), leaving the random
@@ -172,8 +174,10 @@ def test_dc_gain_preserved(z):
 
 @pytest.mark.parametrize('z', [0.0, 0.05, 1.0, 1.0 + 1e-7, 2.5])
 def test_poles_are_exp_lambda_dt(z):
-    """Trace and determinant of Φ are those of exp(λ dt) (works at the double pole ζ = 1);
-    distinct poles are also compared directly."""
+    """
+    Trace and determinant of Φ are those of exp(λ dt) (works at the double pole ζ = 1);
+    distinct poles are also compared directly.
+    """
     w, dt = np.array([1.0, 40.0, 900.0]), 1e-3
     Phi, _ = zoh_transition(w, np.full(3, z), dt)
     for k in range(3):

@@ -1,4 +1,5 @@
-"""MCAP recordings: rosbag2 compatibility, exact CDR, crash safety, damaged files.
+"""
+MCAP recordings: rosbag2 compatibility, exact CDR, crash safety, damaged files.
 
 Independent checks: the plain ``mcap`` / ``mcap_ros2`` readers, rclpy's deserializer and
 real message classes (imported inside the tests only), a CDR size walker over the rclpy
@@ -234,9 +235,11 @@ def test_round_trip_with_independent_readers(tmp_path):
 
 
 def test_exact_cdr_lengths_and_serialize_message_junk(tmp_path):
-    """Stored CDR is exactly as long as the CDR walker says; rclpy's serialize_message is
+    """
+    Stored CDR is exactly as long as the CDR walker says; rclpy's serialize_message is
     not: its padding bytes are uninitialised and it appends bytes after a trailing empty
-    sequence (measured here, see the assertions)."""
+    sequence (measured here, see the assertions).
+    """
     rclpy_ser = pytest.importorskip('rclpy.serialization')
     from mcap_ros2._dynamic import serialize_dynamic
 
@@ -595,8 +598,10 @@ def test_flush_closes_old_chunk(tmp_path):
 # ---- the fast path: pre-encoded rows (write_raw_rows / write_raw_many) ---------------------
 
 def _mcap_writer_reference(path, calls, chunk_size):
-    """The same file through the mcap library's Writer, closing chunks where McapWriter does
-    (byte-identity reference for the hand-packed records)."""
+    """
+    The same file through the mcap library's Writer, closing chunks where McapWriter does
+    (byte-identity reference for the hand-packed records).
+    """
     from mcap.writer import CompressionType, IndexType, Writer
     with open(path, 'wb') as f:
         w = Writer(f, chunk_size=2 ** 62, compression=CompressionType.NONE,
