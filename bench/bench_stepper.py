@@ -79,8 +79,9 @@ def make_stepper(basis, params, python: bool) -> Stepper:
 
 def manoeuvre(seconds: float, rate_hz: float = 20.0):
     """
-    Commands [(t_s, wrench)] at ``rate_hz``: surge thrust with a slow pulse, sway, heave,
-    pitch and yaw moments (a weaving, pitching run).
+    Return the commands [(t_s, wrench)] of a weaving, pitching run at ``rate_hz``.
+
+    Surge thrust with a slow pulse, sway, heave, pitch and yaw moments.
     """
     out = []
     for i in range(int(round(seconds * rate_hz))):

@@ -1,4 +1,4 @@
-"""
+r"""
 Six-DOF rigid body with added mass inside the mass matrix (Fossen's form).
 
 Equations of motion (doc/design.md §4; Fossen 2011, *Handbook of Marine Craft Hydrodynamics and
@@ -6,8 +6,8 @@ Motion Control*, eqs. 6.43, 6.51):
 
 .. math::
 
-    (M_{RB} + M_A)\\,\\dot\\nu + C_{RB}(\\nu)\\nu + C_A(\\nu)\\nu + D(\\nu)\\nu + g(q) = \\tau,
-    \\qquad \\dot p = R(q)\\,\\nu_1, \\qquad \\dot q = \\tfrac12\\, q \\otimes (\\nu_2, 0).
+    (M_{RB} + M_A)\,\dot\nu + C_{RB}(\nu)\nu + C_A(\nu)\nu + D(\nu)\nu + g(q) = \tau,
+    \qquad \dot p = R(q)\,\nu_1, \qquad \dot q = \tfrac12\, q \otimes (\nu_2, 0).
 
 Conventions (dofs.py, doc/design.md §2): position ``p`` in ``world`` (ENU, z up); unit quaternion
 ``q = [x, y, z, w]`` (ROS order) rotating ``base_link`` vectors into ``world``; body velocity
@@ -20,8 +20,8 @@ matrix is (doc/design.md §7, "Rigid body with added mass")
 
 .. math::
 
-    C(\\nu) = \\begin{bmatrix} 0 & -S(M_{11}\\nu_1 + M_{12}\\nu_2) \\\\
-               -S(M_{11}\\nu_1 + M_{12}\\nu_2) & -S(M_{21}\\nu_1 + M_{22}\\nu_2) \\end{bmatrix},
+    C(\nu) = \begin{bmatrix} 0 & -S(M_{11}\nu_1 + M_{12}\nu_2) \\
+               -S(M_{11}\nu_1 + M_{12}\nu_2) & -S(M_{21}\nu_1 + M_{22}\nu_2) \end{bmatrix},
 
 with ``S(a) b = a × b``; applied to ``ν`` it gives ``C(ν)ν = [ν₂ × h₁, ν₁ × h₁ + ν₂ × h₂]``
 where ``h = M ν`` is the generalized momentum. ``C_RB`` is this with ``M_RB`` (Fossen eq. 6.43
@@ -139,6 +139,7 @@ class RigidBodyModel:
     ValueError
         On a wrong shape, a non-finite entry, an asymmetric inertia or added mass, or a
         total mass matrix that is not positive definite.
+
     """
 
     mass: float
@@ -216,11 +217,11 @@ def mass_matrix(model: RigidBodyModel) -> np.ndarray:
 
 
 def coriolis_rb(model: RigidBodyModel, nu) -> np.ndarray:
-    """
+    r"""
     Rigid-body Coriolis–centripetal matrix, Fossen (2011) eq. 6.43 with ``r_g = 0``.
 
-    .. math:: C_{RB}(\\nu) = \\begin{bmatrix} 0 & -m S(\\nu_1) \\\\ -m S(\\nu_1) &
-              -S(I_g \\nu_2) \\end{bmatrix}
+    .. math:: C_{RB}(\nu) = \begin{bmatrix} 0 & -m S(\nu_1) \\ -m S(\nu_1) &
+              -S(I_g \nu_2) \end{bmatrix}
 
     Skew-symmetric for every ``ν`` (shape (6,)).
     """
@@ -228,11 +229,11 @@ def coriolis_rb(model: RigidBodyModel, nu) -> np.ndarray:
 
 
 def coriolis_added(model: RigidBodyModel, nu) -> np.ndarray:
-    """
+    r"""
     Added-mass Coriolis–centripetal matrix, Fossen (2011) eq. 6.51.
 
-    .. math:: C_A(\\nu) = \\begin{bmatrix} 0 & -S(A_{11}\\nu_1 + A_{12}\\nu_2) \\\\
-              -S(A_{11}\\nu_1 + A_{12}\\nu_2) & -S(A_{21}\\nu_1 + A_{22}\\nu_2) \\end{bmatrix}
+    .. math:: C_A(\nu) = \begin{bmatrix} 0 & -S(A_{11}\nu_1 + A_{12}\nu_2) \\
+              -S(A_{11}\nu_1 + A_{12}\nu_2) & -S(A_{21}\nu_1 + A_{22}\nu_2) \end{bmatrix}
 
     Skew-symmetric; it carries the Munk moment (:func:`munk_moment`).
     """
@@ -252,13 +253,13 @@ def _body_up(qx: float, qy: float, qz: float, qw: float) -> tuple[float, float, 
 
 
 def restoring(model: RigidBodyModel, q) -> np.ndarray:
-    """
+    r"""
     Generalized restoring force ``g(q)`` (left-hand side, about the origin).
 
     With ``k = Rᵀ e_z`` the world vertical in body axes, weight ``W = m g`` at the origin
     (the centre of mass) and buoyancy ``B = ρV g`` at ``r_b``:
 
-    .. math:: g(q) = -\\begin{bmatrix} (B - W)\\,k \\\\ B\\, r_b \\times k \\end{bmatrix}.
+    .. math:: g(q) = -\begin{bmatrix} (B - W)\,k \\ B\, r_b \times k \end{bmatrix}.
 
     For a pure pitch θ and ``r_b = (0, 0, z_b)`` the moment part is ``+B z_b sin θ``, i.e. a
     restoring moment ``-B z_b sin θ`` on the right-hand side.
@@ -370,6 +371,7 @@ def accelerations(model: RigidBodyModel, q, nu, tau) -> np.ndarray:
     Parameters
     ----------
     model : RigidBodyModel
+        The rigid body (mass matrix, damping, hydrostatics).
     q : array_like, shape (4,)
         Attitude quaternion ``[x, y, z, w]`` (body → world); normalised internally.
     nu : array_like, shape (6,)
@@ -380,6 +382,7 @@ def accelerations(model: RigidBodyModel, q, nu, tau) -> np.ndarray:
     Returns
     -------
     nu_dot : ndarray, shape (6,)
+
     """
     qq = _floats('q', q, 4)
     if qq[0] ** 2 + qq[1] ** 2 + qq[2] ** 2 + qq[3] ** 2 == 0.0:
@@ -390,7 +393,7 @@ def accelerations(model: RigidBodyModel, q, nu, tau) -> np.ndarray:
 
 def _qexp(tx: float, ty: float, tz: float) -> tuple[float, float, float, float]:
     """
-    Unit quaternion ``exp(θ/2)`` ``[x, y, z, w]`` of the rotation vector θ (rad).
+    Return the unit quaternion ``exp(θ/2)`` ``[x, y, z, w]`` of the rotation vector θ (rad).
 
     ``(sin(|θ|/2) θ/|θ|, cos(|θ|/2))``: unit norm to round-off for every finite θ, the
     identity at θ = 0, and NaN (never an exception) for a non-finite θ.
@@ -472,7 +475,7 @@ def _rkmk4(fast, y, t, dt):
 
 def rkmk4_step(model: RigidBodyModel, p, q, nu, tau, dt: float
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """
+    r"""
     Advance ``(p, q, ν)`` by ``dt`` with a 4th-order Lie-group scheme, ``τ`` held.
 
     Runge–Kutta–Munthe-Kaas of order 4 with two commutators (Munthe-Kaas 1999; Hairer,
@@ -482,11 +485,11 @@ def rkmk4_step(model: RigidBodyModel, p, q, nu, tau, dt: float
 
     .. math::
 
-        u_2 = \\tfrac{h}{2}\\omega_1,\\quad
-        u_3 = \\tfrac{h}{2}\\omega_2 + \\tfrac{h^2}{8}\\,\\omega_1\\times\\omega_2,\\quad
-        u_4 = h\\,\\omega_3,\\quad
-        \\Theta = \\tfrac{h}{6}(\\omega_1 + 2\\omega_2 + 2\\omega_3 + \\omega_4)
-                 + \\tfrac{h^2}{12}\\,\\omega_1\\times\\omega_4,
+        u_2 = \tfrac{h}{2}\omega_1,\quad
+        u_3 = \tfrac{h}{2}\omega_2 + \tfrac{h^2}{8}\,\omega_1\times\omega_2,\quad
+        u_4 = h\,\omega_3,\quad
+        \Theta = \tfrac{h}{6}(\omega_1 + 2\omega_2 + 2\omega_3 + \omega_4)
+                 + \tfrac{h^2}{12}\,\omega_1\times\omega_4,
 
     (the commutator signs of the right-trivialised ``q̇ = ½ q ⊗ (ω, 0)``), ``q₁ = q₀ ⊗
     exp(½ Θ)``; ``p`` and ``ν`` take the classical RK4 stages and weights. ``q`` is a unit
@@ -498,6 +501,7 @@ def rkmk4_step(model: RigidBodyModel, p, q, nu, tau, dt: float
     Parameters
     ----------
     model : RigidBodyModel
+        The rigid body (mass matrix, damping, hydrostatics).
     p : array_like, shape (3,)
         Position of the origin in ``world`` (m).
     q : array_like, shape (4,)
@@ -512,6 +516,7 @@ def rkmk4_step(model: RigidBodyModel, p, q, nu, tau, dt: float
     Returns
     -------
     p, q, nu : ndarray, shapes (3,), (4,), (6,)
+
     """
     if not dt > 0.0 or not math.isfinite(dt):
         raise ValueError(f'dt must be a positive finite time step in s, got {dt!r}')

@@ -62,8 +62,9 @@ def rotation_matrix(q: np.ndarray) -> np.ndarray:
 def select_modes(freq_hz: np.ndarray, *, max_modes: int = 0,
                  max_frequency_hz: float = 0.0) -> np.ndarray:
     """
-    Indices of the retained wet modes: lowest frequencies first, truncated by count
-    and/or frequency, returned in ascending basis order.
+    Return the indices of the retained wet modes, in ascending basis order.
+
+    The lowest frequencies are retained first, truncated by count and/or frequency.
     """
     order = np.argsort(freq_hz, kind='stable')
     if max_frequency_hz > 0:
@@ -76,7 +77,7 @@ def select_modes(freq_hz: np.ndarray, *, max_modes: int = 0,
 def inertia_relief_flexibility(K: np.ndarray, B: np.ndarray, T: np.ndarray,
                                loads: np.ndarray) -> np.ndarray:
     """
-    Static deflection of a free body under ``loads`` (columns) with inertia relief.
+    Return the static deflection of a free body under ``loads`` (columns) with inertia relief.
 
     K u = f − B T a with a = (TᵀBT)⁻¹ Tᵀ f (the rigid acceleration the loads give the body
     of mass B), and the mean-axis condition Tᵀ B u = 0; solved as one augmented system.
@@ -108,6 +109,7 @@ class Stepper:
     ----------
     basis : hydroelastic_ros.io.basis.Basis (duck-typed: core does not import io)
     config : RunConfig
+
     """
 
     def __init__(self, basis, config: RunConfig):
@@ -166,7 +168,7 @@ class Stepper:
     @property
     def config(self) -> RunConfig:
         """
-        The run configuration, with the body-derived defaults resolved.
+        Return the run configuration, with the body-derived defaults resolved.
 
         Assigning a configuration (the node does, on a parameter change) resolves a
         ``max_force_n`` / ``max_torque_nm`` of 0 from the basis again
@@ -195,7 +197,7 @@ class Stepper:
     # ------------------------------------------------------------------ state
     @property
     def n_modes(self) -> int:
-        """Number of retained wet elastic modes k."""
+        """Return the number of retained wet elastic modes k."""
         return int(self.omega.size)
 
     def initial_state(self) -> State:
@@ -280,8 +282,10 @@ class Stepper:
 
     def outputs(self, state: State, wrench: np.ndarray) -> Outputs:
         """
-        Outputs of ``state``; ``wrench`` is the command held over the next step (its
-        generalized force is reported with the state, as the input that acts on it).
+        Return the outputs of ``state``.
+
+        ``wrench`` is the command held over the next step (its generalized force is reported
+        with the state, as the input that acts on it).
         """
         gen, tip = self.output_loads(state.q, state.eta, wrench)
         return Outputs(p=state.p, q=state.q, nu=state.nu, eta=state.eta,

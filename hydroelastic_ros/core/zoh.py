@@ -1,9 +1,9 @@
-"""
+r"""
 Exact zero-order-hold transition of damped modal oscillators.
 
 Each wet elastic mode obeys (doc/design.md §4)
 
-.. math:: \\ddot q + 2\\zeta\\omega\\dot q + \\omega^2 q = u,
+.. math:: \ddot q + 2\zeta\omega\dot q + \omega^2 q = u,
 
 with the generalized force ``u`` held constant over a step of length ``T``. With state
 ``x = [q, q̇]`` the exact discrete map is ``x[k+1] = Φ x[k] + Γ u[k]`` with ``Φ = exp(A T)``
@@ -24,8 +24,8 @@ and in terms of them (doc/design.md §7, "Exact zero-order hold"; for ζ < 1, ``
 
 .. math::
 
-    Φ = E \\begin{bmatrix} C + a S & T S \\\\ -ω r S & C - a S \\end{bmatrix}, \\qquad
-    Γ = \\begin{bmatrix} (1 - Φ_{11})/ω^2 \\\\ E\\,T S \\end{bmatrix}.
+    Φ = E \begin{bmatrix} C + a S & T S \\ -ω r S & C - a S \end{bmatrix}, \qquad
+    Γ = \begin{bmatrix} (1 - Φ_{11})/ω^2 \\ E\,T S \end{bmatrix}.
 
 ``1 - Φ₁₁`` is evaluated without cancellation (see :func:`zoh_transition`).
 """
@@ -154,6 +154,7 @@ def zoh_transition(omega, zeta, dt) -> tuple[np.ndarray, np.ndarray]:
       when ``p₂ < 1``.
 
     Series are truncated where their terms are below double-precision rounding.
+
     """
     w, z = _as_modes(omega, zeta)
     T = _as_dt(dt)
@@ -237,7 +238,7 @@ def zoh_transition(omega, zeta, dt) -> tuple[np.ndarray, np.ndarray]:
 
 
 class ModalZOH:
-    """
+    r"""
     Exact ZOH stepper for a fixed set of modes and a fixed step ``dt``.
 
     ``Φ`` and ``Γ`` (:func:`zoh_transition`) are computed once. A step is applied in
@@ -245,8 +246,8 @@ class ModalZOH:
 
     .. math::
 
-        q^+ = q + \\big[(Φ_{11} - 1)\\, q + Φ_{12}\\, \\dot q + Γ_1 u\\big], \\qquad
-        \\dot q^+ = \\dot q + \\big[Φ_{21}\\, q + (Φ_{22} - 1)\\, \\dot q + Γ_2 u\\big],
+        q^+ = q + \big[(Φ_{11} - 1)\, q + Φ_{12}\, \dot q + Γ_1 u\big], \qquad
+        \dot q^+ = \dot q + \big[Φ_{21}\, q + (Φ_{22} - 1)\, \dot q + Γ_2 u\big],
 
     with the diagonal increments taken from the exact identities ``Φ - I = A ∫₀ᵀ e^{As} ds``:
     ``Φ₁₁ - 1 = -ω² Γ₁`` and ``Φ₂₂ - 1 = -(ω² Γ₁ + 2ζω Γ₂)``, both free of cancellation.
@@ -268,6 +269,7 @@ class ModalZOH:
     Gamma : ndarray, shape (n, 2)
         As returned by :func:`zoh_transition` (read-only). The applied ``Φ₁₂``, ``Φ₂₁`` may
         differ from ``Phi`` by a few ulp (see ``_match_determinant``).
+
     """
 
     __slots__ = ('omega', 'zeta', 'dt', 'n', 'Phi', 'Gamma', '_d11', '_p12', '_p21', '_d22',
@@ -294,8 +296,10 @@ class ModalZOH:
 
     def _match_determinant(self) -> None:
         """
-        Retouch ``Φ₁₂`` and ``Φ₂₁`` by a few ulp so that the determinant of the applied
-        map equals ``exp(-2ζωT)`` (Liouville; exactly 1 when undamped) to ~1e-18.
+        Retouch ``Φ₁₂`` and ``Φ₂₁`` by a few ulp to match the determinant of the applied map.
+
+        The determinant then equals ``exp(-2ζωT)`` (Liouville; exactly 1 when undamped) to
+        ~1e-18.
 
         For ``ωT`` near or above 1 the rounding of the stored coefficients leaves a
         determinant error of order 1e-16, i.e. a secular drift of the undamped energy of that
@@ -346,6 +350,7 @@ class ModalZOH:
         Returns
         -------
         q_new, qd_new : ndarray, shape (n,)
+
         """
         if out is None:
             qn = np.empty(self.n)
@@ -369,8 +374,9 @@ class ModalZOH:
 
     def check_state(self, q, qd, u) -> None:
         """
-        Raise ``ValueError`` unless ``q``, ``qd`` are finite of shape (n,) and ``u`` is
-        finite of shape (n,) or a scalar.
+        Raise ``ValueError`` unless the inputs of :meth:`step` are finite and of the right shape.
+
+        ``q``, ``qd`` must be finite of shape (n,) and ``u`` finite of shape (n,) or a scalar.
         """
         for name, v, shapes in (('q', q, ((self.n,),)), ('qd', qd, ((self.n,),)),
                                 ('u', u, ((self.n,), ()))):

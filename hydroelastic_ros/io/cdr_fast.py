@@ -184,8 +184,10 @@ class OutputEncoder:
 
     def encode(self, t_ns: int, out) -> dict[str, bytes]:
         """
-        {topic: CDR bytes} of one stepper output (an object with the attributes named in
-        the table: p, q, nu, eta, eta_dot, generalized_force, tip_deflection).
+        Return {topic: CDR bytes} of one stepper output.
+
+        The output is an object with the attributes named in the table: p, q, nu, eta,
+        eta_dot, generalized_force, tip_deflection.
         """
         sec, nsec = _sec_nsec(t_ns)
         res = {}
@@ -203,9 +205,11 @@ class OutputEncoder:
     def encode_many(self, t_ns, p, q, nu, eta, eta_dot, generalized_force,
                     tip_deflection) -> dict[str, np.ndarray]:
         """
-        {topic: (N, L_topic) uint8} for N outputs given as arrays (t_ns (N,), p (N, 3),
-        q (N, 4), nu (N, 6), eta / eta_dot / generalized_force (N, k), tip (N, 3));
-        ``bytes(result[topic][i])`` equals ``encode(t_ns[i], output i)[topic]``.
+        Return {topic: (N, L_topic) uint8} for N outputs given as arrays.
+
+        The arrays are t_ns (N,), p (N, 3), q (N, 4), nu (N, 6), eta / eta_dot /
+        generalized_force (N, k), tip (N, 3); ``bytes(result[topic][i])`` equals
+        ``encode(t_ns[i], output i)[topic]``.
         """
         sec, nsec = stamps(t_ns)
         n = sec.shape[0]
@@ -260,7 +264,7 @@ _CACHE: dict = {}
 
 
 def output_encoder(mode_names: Sequence[str], *, world: str, body: str) -> OutputEncoder:
-    """A cached :class:`OutputEncoder`."""
+    """Return a cached :class:`OutputEncoder`."""
     key = (tuple(str(n) for n in mode_names), str(world), str(body))
     enc = _CACHE.get(key)
     if enc is None:
@@ -290,8 +294,9 @@ _CDR_LE = (b'\x00\x01', b'\x00\x03')        # CDR / PL_CDR little-endian encapsu
 
 def decode_wrench(data: bytes) -> tuple[str, np.ndarray, int] | None:
     """
-    (frame_id, [Fx, Fy, Fz, Mx, My, Mz], header stamp ns) of a CDR WrenchStamped, or None
-    when the bytes are not a little-endian XCDR1 WrenchStamped of consistent length (the
+    Return (frame_id, [Fx, Fy, Fz, Mx, My, Mz], header stamp ns) of a CDR WrenchStamped.
+
+    None when the bytes are not a little-endian XCDR1 WrenchStamped of consistent length (the
     caller then falls back to the general decoder, which reports the error).
 
     Layout after the 4-byte encapsulation header (offsets relative to it): stamp sec (int32),

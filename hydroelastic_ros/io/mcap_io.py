@@ -72,7 +72,7 @@ _OP_METADATA, _OP_DATA_END = 0x0C, 0x0F
 
 
 def _plain(obj: Any) -> Any:
-    """numpy arrays/scalars and tuples -> plain python lists/numbers."""
+    """Convert numpy arrays/scalars and tuples -> plain python lists/numbers."""
     if isinstance(obj, dict):
         return {k: _plain(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -367,17 +367,21 @@ class McapWriter:
     def write_raw_many(self, topic: str, datas, log_times_ns,
                        publish_times_ns=None) -> None:
         """
-        Write N pre-encoded messages on one topic, in order: ``datas`` is an (N, L) uint8
-        array (fixed length L) or a sequence of N bytes-like objects; times are sequences or
-        arrays of N integers (publish times default to the log times). Equivalent to N calls
-        of :meth:`write_raw`, except that the chunk age is checked once, at the end.
+        Write N pre-encoded messages on one topic, in order.
+
+        ``datas`` is an (N, L) uint8 array (fixed length L) or a sequence of N bytes-like
+        objects; times are sequences or arrays of N integers (publish times default to the
+        log times). Equivalent to N calls of :meth:`write_raw`, except that the chunk age is
+        checked once, at the end.
         """
         self.write_raw_rows([topic], [datas], log_times_ns, publish_times_ns)
 
     def write_raw_rows(self, topics: Sequence[str], datas: Sequence[Any], log_times_ns,
                        publish_times_ns=None, *, interleave: Optional[Sequence] = None) -> None:
         """
-        Write N rows of pre-encoded messages: row i is ``datas[0][i]`` on ``topics[0]``,
+        Write N rows of pre-encoded messages.
+
+        Row i is ``datas[0][i]`` on ``topics[0]``,
         then ``datas[1][i]`` on ``topics[1]``, ..., all with log time ``log_times_ns[i]``
         (and publish time ``publish_times_ns[i]``, default the log time).  Each ``datas[j]``
         is an (N, L_j) uint8 array or a sequence of N bytes-like objects.
@@ -621,9 +625,10 @@ class McapWriter:
 
     def _add_block(self, blob, cids: np.ndarray, lens: np.ndarray, logs: np.ndarray) -> None:
         """
-        Append complete message records (``blob``, in file order; channel ids, record
-        lengths and log times per message), closing chunks by size exactly as message by
-        message.
+        Append complete message records, closing chunks by size exactly as message by message.
+
+        ``blob`` holds them in file order; channel ids, record lengths and log times are
+        given per message.
         """
         n = int(lens.shape[0])
         if n == 0:
@@ -766,8 +771,9 @@ class McapWriter:
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """
-        Write a Metadata record now (closing the open chunk first, so that it survives a
-        crash); ``data`` maps strings to strings.
+        Write a Metadata record now; ``data`` maps strings to strings.
+
+        The open chunk is closed first, so that the record survives a crash.
         """
         if name == BAG_METADATA_NAME:
             raise RecordingError(f'{self.path}: metadata name {name!r} is reserved for rosbag2')

@@ -40,7 +40,7 @@ class Frames:
     body: str
 
     def of(self, which: str) -> str:
-        """The frame id of ``'world'`` or ``'body'``."""
+        """Return the frame id of ``'world'`` or ``'body'``."""
         return self.world if which == 'world' else self.body
 
 
@@ -186,9 +186,10 @@ def output_messages(t_ns: int, out, mode_names: Sequence[str], *, world: str,
 
 def output_arrays(decoded_by_topic: dict[str, list]) -> dict[str, np.ndarray]:
     """
-    Named arrays of decoded output messages ({topic: [message, ...]}), for comparisons
-    and plots: ``t_ns``, ``t``, ``eta``, ``eta_dot``, ``generalized_force``, ``tip``,
-    ``position``, ``orientation`` [x, y, z, w], ``twist``, ``pose_position``.
+    Return named arrays of decoded output messages ({topic: [message, ...]}).
+
+    For comparisons and plots: ``t_ns``, ``t``, ``eta``, ``eta_dot``, ``generalized_force``,
+    ``tip``, ``position``, ``orientation`` [x, y, z, w], ``twist``, ``pose_position``.
     """
     res: dict[str, np.ndarray] = {}
     for o in OUTPUTS:
