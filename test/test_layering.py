@@ -1,6 +1,7 @@
 """
-Imports go one way: core never imports rclpy, message packages, yaml or mcap; io never
-imports rclpy or message packages.
+Imports go one way: core never imports rclpy, message packages, yaml or mcap.
+
+io never imports rclpy or message packages.
 """
 from __future__ import annotations
 

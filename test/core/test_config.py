@@ -1,6 +1,8 @@
 """
-Run-time parameters (core/config.py): property tests of check_value / validate, the shared
-checks (step_ns, check_station) and the body-derived command clamps.
+Run-time parameters (core/config.py).
+
+Property tests of check_value / validate, the shared checks (step_ns, check_station) and the
+body-derived command clamps.
 """
 from __future__ import annotations
 
@@ -99,7 +101,7 @@ def test_validate_returns_a_config_or_raises_value_error(mapping):
 
 
 def test_rclpy_array_value_is_accepted():
-    """rclpy hands a DOUBLE_ARRAY to a set-parameters callback as array('d', ...)."""
+    """An rclpy set-parameters callback is handed a DOUBLE_ARRAY as array('d', ...)."""
     spec = SPEC_BY_NAME['initial_position']
     assert check_value(spec, array.array('d', [1.0, 2.0, -3.0])) == (1.0, 2.0, -3.0)
 

@@ -52,8 +52,10 @@ def _compiled_enabled(monkeypatch):
 
 def schedule(seconds: float, rate_hz: float, seed: int = 7):
     """
-    (wrench, n_steps) segments: surge thrust with lateral forces and moments, changing
-    every 1..250 steps, with zero-wrench coasting segments.
+    Return (wrench, n_steps) segments of a varied manoeuvre.
+
+    Surge thrust with lateral forces and moments, changing every 1..250 steps, with
+    zero-wrench coasting segments.
     """
     rng = np.random.default_rng(seed)
     total = int(round(seconds * rate_hz))
@@ -174,7 +176,7 @@ def test_deterministic_bit_identical(basis):
 
 
 def test_block_split_does_not_matter(basis):
-    """n steps in one call equal the same steps split over calls, bit for bit."""
+    """Taking n steps in one call equals the same steps split over calls, bit for bit."""
     st = Stepper(basis, validate(MANOEUVRE))
     w = np.array([900.0, 30.0, -60.0, 5.0, 40.0, -25.0])
     one = st.advance(st.initial_state(), w, 500)
@@ -283,7 +285,7 @@ def _with(s: State, **kw) -> State:
 
 
 def _both(st, s, w, n):
-    """(result or exception) of the compiled and the Python path."""
+    """Return (result or exception) of the compiled and the Python path."""
     res = []
     for fn in (lambda: st.advance(s, w, n), lambda: run_python(st, [(w, n)], state=s)):
         try:

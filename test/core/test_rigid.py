@@ -25,9 +25,10 @@ Q0 = np.array([0.0, 0.0, 0.0, 1.0])
 
 def spheroid_added_mass(coupled: bool = True) -> np.ndarray:
     """
-    Spheroid-like M_A: A11 ≠ A22 = A33, A44 = 0, A55 = A66, and (if coupled) the
-    sway–yaw / heave–pitch couplings of an origin off the centre of the fluid body
-    (A35 = -A26 by the body's symmetry about x).
+    Return a spheroid-like M_A: A11 ≠ A22 = A33, A44 = 0, A55 = A66.
+
+    If coupled, also the sway–yaw / heave–pitch couplings of an origin off the centre of the
+    fluid body (A35 = -A26 by the body's symmetry about x).
     """
     A = np.diag([A11, A22, A22, 0.0, A55, A55])
     if coupled:
@@ -181,9 +182,10 @@ def test_munk_moment_closed_form(u, w):
 
 def test_hydrostatic_pitch_restoring_and_oscillation_frequency():
     """
-    Neutral buoyancy, r_b = (0, 0, z_b): moment -ρVg z_b sin θ and small-angle frequency
-    √(ρVg z_b/(I_yy + A55)) (A35 = 0 here; with heave–pitch coupling the inertia would be
-    I_yy + A55 - A35²/(m + A33)).
+    Neutral buoyancy, r_b = (0, 0, z_b): moment -ρVg z_b sin θ and small-angle frequency.
+
+    The frequency is √(ρVg z_b/(I_yy + A55)) (A35 = 0 here; with heave–pitch coupling the
+    inertia would be I_yy + A55 - A35²/(m + A33)).
     """
     g, zb = 9.80665, 0.05
     mdl = model(added_mass=spheroid_added_mass(coupled=False), gravity=g, r_b=[0, 0, zb])

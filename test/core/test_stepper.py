@@ -79,8 +79,10 @@ def test_truncation_by_count_and_frequency(basis):
 
 def test_free_vibration_peaks_at_wet_frequencies(basis):
     """
-    A 1 ms lateral pulse at the tail, then free vibration: the FFT of the tip deflection
-    peaks at the first three wet x–z bending frequencies within 0.5 %.
+    A 1 ms lateral pulse at the tail, then free vibration: peaks at the wet frequencies.
+
+    The FFT of the tip deflection peaks at the first three wet x–z bending frequencies within
+    0.5 %.
     """
     st = make(basis, modal_damping_ratio=0.0, max_mode_frequency_hz=400.0)
     n = 20000                                   # 20 s at 1 kHz: 0.05 Hz bins
@@ -107,8 +109,10 @@ def test_free_vibration_peaks_at_wet_frequencies(basis):
 
 def test_inertia_relief_matches_direct_static_solve(basis):
     """
-    Steady lateral force at the tail, damped: the tip deflection converges to the static
-    inertia-relief solution of the same beam, solved directly (not from modes).
+    Steady lateral force at the tail, damped: the tip converges to the inertia-relief solution.
+
+    The tip deflection converges to the static inertia-relief solution of the same beam,
+    solved directly (not from modes).
     """
     st = make(basis, modal_damping_ratio=0.3)
     F = np.array([0.0, 0.0, 2000.0, 0.0, 0.0, 0.0])
@@ -180,9 +184,10 @@ def test_added_mass_twenty_times_structural_mass_is_stable():
 
 def test_convergence_order_in_dt(basis):
     """
-    Rigid states converge at RK4's 4th order; the modal states, whose gravity input turns
-    with the body within a step and is held at its start/end mean, at least at 2nd order
-    (the commanded wrench is held exactly). Reference: 1/16 of the finest dt.
+    Rigid states converge at RK4's 4th order, the modal states at least at 2nd order.
+
+    The modal states' gravity input turns with the body within a step and is held at its
+    start/end mean (the commanded wrench is held exactly). Reference: 1/16 of the finest dt.
     """
     def final(rate):
         st = Stepper(basis, validate({'gravity_mps2': 9.80665, 'integration_rate_hz': rate,
@@ -223,8 +228,10 @@ def test_gravity_in_body_frame():
 @pytest.mark.parametrize('pure', [False, True])
 def test_batched_collection_equals_step_by_step_emission(basis, monkeypatch, pure):
     """
-    Runner.advance_collect (the replay's batched path) gives exactly the outputs that
-    advance_to/emit_current give (the node's path), compiled and pure Python.
+    Runner.advance_collect (the replay's batched path) equals advance_to/emit_current.
+
+    It gives exactly the outputs that advance_to/emit_current give (the node's path),
+    compiled and pure Python.
     """
     if pure:
         monkeypatch.setenv('HYDROELASTIC_PURE_PYTHON', '1')
@@ -264,6 +271,8 @@ def test_batched_collection_equals_step_by_step_emission(basis, monkeypatch, pur
 
 def test_moving_the_tip_station_equals_configuring_it(basis):
     """
+    Moving the tip station with set_tip_station equals configuring the stepper with it.
+
     The node moves tip_station_x at run time with set_tip_station: the same tip rows and
     static-correction rows as a stepper configured with that station.
     """

@@ -24,7 +24,7 @@ def _augmented(w, z, dt):
 
 
 def _reference_decimal(w, z, dt, digits=45):
-    """exp of the augmented 3×3 matrix by Taylor series in 45-digit decimal arithmetic."""
+    """Compute exp of the augmented 3×3 matrix by Taylor series in 45-digit decimal arithmetic."""
     with localcontext() as ctx:
         ctx.prec = digits
         W, Z, T = Decimal(float(w)), Decimal(float(z)), Decimal(float(dt))
@@ -175,8 +175,9 @@ def test_dc_gain_preserved(z):
 @pytest.mark.parametrize('z', [0.0, 0.05, 1.0, 1.0 + 1e-7, 2.5])
 def test_poles_are_exp_lambda_dt(z):
     """
-    Trace and determinant of Φ are those of exp(λ dt) (works at the double pole ζ = 1);
-    distinct poles are also compared directly.
+    Trace and determinant of Φ are those of exp(λ dt) (works at the double pole ζ = 1).
+
+    Distinct poles are also compared directly.
     """
     w, dt = np.array([1.0, 40.0, 900.0]), 1e-3
     Phi, _ = zoh_transition(w, np.full(3, z), dt)

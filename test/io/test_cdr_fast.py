@@ -1,6 +1,8 @@
 """
-cdr_fast: byte-identical to mcap_ros2's encoder of the io.messages dicts, batched and one
-at a time; round trip through rclpy's deserializer into the real message classes.
+cdr_fast: byte-identical to mcap_ros2's encoder of the io.messages dicts.
+
+Batched and one at a time; round trip through rclpy's deserializer into the real message
+classes.
 """
 from __future__ import annotations
 

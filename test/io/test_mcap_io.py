@@ -236,9 +236,10 @@ def test_round_trip_with_independent_readers(tmp_path):
 
 def test_exact_cdr_lengths_and_serialize_message_junk(tmp_path):
     """
-    Stored CDR is exactly as long as the CDR walker says; rclpy's serialize_message is
-    not: its padding bytes are uninitialised and it appends bytes after a trailing empty
-    sequence (measured here, see the assertions).
+    Stored CDR is exactly as long as the CDR walker says; rclpy's serialize_message is not.
+
+    Its padding bytes are uninitialised and it appends bytes after a trailing empty sequence
+    (measured here, see the assertions).
     """
     rclpy_ser = pytest.importorskip('rclpy.serialization')
     from mcap_ros2._dynamic import serialize_dynamic
@@ -599,8 +600,9 @@ def test_flush_closes_old_chunk(tmp_path):
 
 def _mcap_writer_reference(path, calls, chunk_size):
     """
-    The same file through the mcap library's Writer, closing chunks where McapWriter does
-    (byte-identity reference for the hand-packed records).
+    Write the same file through the mcap library's Writer, closing chunks where McapWriter does.
+
+    A byte-identity reference for the hand-packed records.
     """
     from mcap.writer import CompressionType, IndexType, Writer
     with open(path, 'wb') as f:
