@@ -25,16 +25,14 @@ stepper and with the pure-Python loop (HYDROELASTIC_PURE_PYTHON=1). Printed:
 from __future__ import annotations
 
 import argparse
+from argparse import Namespace
 import os
+from pathlib import Path
 import sys
 import tempfile
 import time
-from argparse import Namespace
-from pathlib import Path
 
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
-
-import numpy as np  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -45,9 +43,11 @@ from hydroelastic_ros.core.stepper import Stepper  # noqa: E402
 from hydroelastic_ros.io.basis import load_basis  # noqa: E402
 from hydroelastic_ros.io.cdr_fast import encode_wrench, output_encoder  # noqa: E402
 from hydroelastic_ros.io.mcap_io import McapWriter  # noqa: E402
-from hydroelastic_ros.io.messages import COMMAND_TYPE, OUTPUT_TYPES, output_messages  # noqa: E402
+from hydroelastic_ros.io.messages import (  # noqa: E402
+    COMMAND_TYPE, output_messages, OUTPUT_TYPES)
 from hydroelastic_ros.io.params import load_params  # noqa: E402
 from hydroelastic_ros.io.paths import default_basis_path  # noqa: E402
+import numpy as np  # noqa: E402
 
 T0 = 1_700_000_000_000_000_000
 
@@ -150,7 +150,8 @@ def per_message(cfg, basis, tmp: Path, n: int = 400) -> dict:
         for (tn, _), d in zip(outs, dicts):
             for k, v in d.items():
                 w.write('/' + k, v, tn)
-        res['McapWriter.write (dict: encode + record) per message'] = (time.perf_counter() - t) / (4 * n)
+        res['McapWriter.write (dict: encode + record) per message'] = (
+            (time.perf_counter() - t) / (4 * n))
         t = time.perf_counter()
         for (tn, _), d in zip(outs, raw):
             for k, v in d.items():
@@ -367,9 +368,11 @@ def main(argv=None) -> int:
             sp = split(cmds, cfg, basis, tmp, rep)
             tot = sp['step'] + sp['encode'] + sp['write']
             print(f'  split: stepping+outputs {sp["step"] * 1e3:.2f} ms '
-                  f'({sp["step"] / sp["steps"] * 1e6:.3f} us/step), encode {sp["encode"] * 1e3:.2f} ms '
+                  f'({sp["step"] / sp["steps"] * 1e6:.3f} us/step), '
+                  f'encode {sp["encode"] * 1e3:.2f} ms '
                   f'({sp["encode"] / (4 * sp["rows"]) * 1e6:.3f} us/msg), write '
-                  f'{sp["write"] * 1e3:.2f} ms ({sp["write"] / (4 * sp["rows"]) * 1e6:.3f} us/msg); '
+                  f'{sp["write"] * 1e3:.2f} ms '
+                  f'({sp["write"] / (4 * sp["rows"]) * 1e6:.3f} us/msg); '
                   f'sum {tot * 1e3:.2f} ms = {sp["steps"] * cfg.dt / tot:.0f}x real time')
         os.environ.pop('HYDROELASTIC_PURE_PYTHON', None)
         print('per message (before: the dict path):')

@@ -1,12 +1,11 @@
 """flake8 over the package, the ament_python way (ament_flake8's configuration, line length 99)."""
-import pytest
-
 from ament_flake8.main import main_with_errors
+import pytest
 
 
 @pytest.mark.flake8
 @pytest.mark.linter
-@pytest.mark.xfail(strict=False, reason="lint sweep of issue 7 in progress")
+@pytest.mark.xfail(strict=False, reason='lint sweep of issue 7 in progress')
 def test_flake8():
     rc, errors = main_with_errors(argv=[])
     assert rc == 0, 'Found %d code style errors / warnings:\n' % len(errors) + '\n'.join(errors)

@@ -1,11 +1,10 @@
 """PEP 257 docstring conventions, the ament_python way (ament_pep257's defaults)."""
-import pytest
-
 from ament_pep257.main import main
+import pytest
 
 
 @pytest.mark.linter
-@pytest.mark.xfail(strict=False, reason="lint sweep of issue 7 in progress")
+@pytest.mark.xfail(strict=False, reason='lint sweep of issue 7 in progress')
 @pytest.mark.pep257
 def test_pep257():
     rc = main(argv=['.', 'test'])

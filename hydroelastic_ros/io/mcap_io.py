@@ -29,28 +29,27 @@ No rclpy or ROS message package is imported here; plain-data messages are CDR-en
 """
 from __future__ import annotations
 
+from array import array
 import os
+from pathlib import Path
 import re
 import secrets
 import struct
 import sys
 import threading
 import time
-import zlib
-from array import array
-from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
-
-import numpy as np
+import zlib
 
 from hydroelastic_ros.io.cdr_dict import check_fields, encoder_for, parse_definitions
 from hydroelastic_ros.io.errors import RecordingError
 from hydroelastic_ros.io.mcap_reader import (
-    ReadReport, RecordedMessage, RecordingTruncatedWarning, list_topics, read_messages)
+    list_topics, read_messages, ReadReport, RecordedMessage, RecordingTruncatedWarning)
 from hydroelastic_ros.io.msgdefs import SCHEMAS, TYPE_HASHES
 from hydroelastic_ros.io.rosbag2 import (
     BAG_METADATA_NAME, bag_metadata_yaml, DEFAULT_QOS, MESSAGE_ENCODING, PROFILE, qos_profiles,
     qos_yaml, SCHEMA_ENCODING, TIME_MAX)
+import numpy as np
 
 __all__ = [
     'DEFAULT_CHUNK_SIZE', 'DEFAULT_QOS', 'McapWriter', 'ReadReport', 'RecordedMessage',
@@ -156,9 +155,11 @@ class McapWriter:
         self.atomic = bool(atomic)
         self._part: Optional[Path] = None
         if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
-            raise RecordingError(f'{self.path}: chunk_size must be a positive integer, got {chunk_size!r}')
+            raise RecordingError(
+                f'{self.path}: chunk_size must be a positive integer, got {chunk_size!r}')
         if max_chunk_age_s is not None and not (max_chunk_age_s > 0):
-            raise RecordingError(f'{self.path}: max_chunk_age_s must be > 0 or None, got {max_chunk_age_s!r}')
+            raise RecordingError(
+                f'{self.path}: max_chunk_age_s must be > 0 or None, got {max_chunk_age_s!r}')
         self.chunk_size = chunk_size
         self.max_chunk_age_s = None if max_chunk_age_s is None else float(max_chunk_age_s)
         try:
@@ -174,7 +175,8 @@ class McapWriter:
             raise RecordingError(f'{self.path}: file exists; refusing to overwrite '
                                  f'(pass overwrite=True)') from None
         except OSError as err:
-            raise RecordingError(f'{self.path}: cannot create recording: {err.strerror or err}') from None
+            raise RecordingError(
+                f'{self.path}: cannot create recording: {err.strerror or err}') from None
         self._lock = threading.RLock()
         self._topics: dict[str, _Topic] = {}
         self._schemas: dict[str, int] = {}
@@ -277,8 +279,10 @@ class McapWriter:
             self._check_open()
             if not isinstance(topic, str) or not topic or any(c.isspace() for c in topic):
                 raise RecordingError(f'{self.path}: invalid topic name {topic!r}')
-            if not isinstance(msg_type, str) or not re.fullmatch(r'[A-Za-z]\w*/msg/[A-Za-z]\w*', msg_type):
-                raise RecordingError(f'{self.path}: message type {msg_type!r} is not of the form pkg/msg/Type')
+            if (not isinstance(msg_type, str)
+                    or not re.fullmatch(r'[A-Za-z]\w*/msg/[A-Za-z]\w*', msg_type)):
+                raise RecordingError(
+                    f'{self.path}: message type {msg_type!r} is not of the form pkg/msg/Type')
             if topic in self._topics:
                 if self._topics[topic].msg_type != msg_type:
                     raise RecordingError(f'{self.path}: topic {topic} already added with type '
@@ -286,8 +290,9 @@ class McapWriter:
                 return
             if definition is None:
                 if msg_type not in SCHEMAS:
-                    raise RecordingError(f'{self.path}: no shipped definition for {msg_type}; supported: '
-                                         f'{list(SUPPORTED_TYPES)} (or pass definition=)')
+                    raise RecordingError(f'{self.path}: no shipped definition for {msg_type}; '
+                                         f'supported: {list(SUPPORTED_TYPES)} '
+                                         '(or pass definition=)')
                 definition = SCHEMAS[msg_type]
                 type_hash = TYPE_HASHES[msg_type] if type_hash is None else type_hash
             profiles = qos_profiles(qos)
@@ -357,7 +362,8 @@ class McapWriter:
     def _raw_bytes(self, topic: str, data) -> bytes:
         if type(data) is not bytes:
             if not isinstance(data, (bytes, bytearray, memoryview)):
-                raise RecordingError(f'{self.path}: {topic}: write_raw needs bytes, got {type(data).__name__}')
+                raise RecordingError(
+                    f'{self.path}: {topic}: write_raw needs bytes, got {type(data).__name__}')
             data = bytes(data)
         if len(data) < 4 or data[0] != 0 or data[1] > 1:
             raise RecordingError(f'{self.path}: {topic}: data does not start with a CDR '
@@ -402,7 +408,8 @@ class McapWriter:
         m = len(ts)
         logs = self._times(log_times_ns, 'log_time_ns')
         n = int(logs.shape[0])
-        pubs = logs if publish_times_ns is None else self._times(publish_times_ns, 'publish_time_ns')
+        pubs = (logs if publish_times_ns is None
+                else self._times(publish_times_ns, 'publish_time_ns'))
         if pubs.shape != logs.shape:
             raise RecordingError(f'{self.path}: {pubs.shape[0]} publish times for {n} log times')
         if len(datas) != m:
@@ -451,7 +458,8 @@ class McapWriter:
         for r in rec_lens:
             pos.append(p)
             p += r
-        tmpl = b''.join(_REC_HEAD.pack(_OP_MESSAGE, 22 + lens[j]) + struct.pack('<H', ts[j].channel_id)
+        tmpl = b''.join(_REC_HEAD.pack(_OP_MESSAGE, 22 + lens[j])
+                        + struct.pack('<H', ts[j].channel_id)
                         + bytes(20 + lens[j]) for j in range(m))
         names, formats, offsets = [], [], []
         for j in range(m):
@@ -562,7 +570,8 @@ class McapWriter:
                     raise RecordingError(f'{self.path}: time stamps must be in [0, 2^64) ns')
                 return np.array(iv, dtype=np.uint64)
             if a.min() < 0:
-                raise RecordingError(f'{self.path}: time stamps must be in [0, 2^64) ns, got {int(a.min())}')
+                raise RecordingError(
+                    f'{self.path}: time stamps must be in [0, 2^64) ns, got {int(a.min())}')
             return a.astype(np.uint64)
         raise RecordingError(f'{self.path}: {name} must be integers (ns), got {a.dtype}')
 
@@ -583,7 +592,8 @@ class McapWriter:
                                  f'{log_time_ns}, {publish_time_ns}')
         return log_time_ns, publish_time_ns
 
-    def _add(self, t: _Topic, data: bytes, log_time_ns: int, publish_time_ns: Optional[int]) -> None:
+    def _add(self, t: _Topic, data: bytes, log_time_ns: int,
+             publish_time_ns: Optional[int]) -> None:
         log_time_ns, publish_time_ns = self._check_times(log_time_ns, publish_time_ns)
         with self._lock:
             self._check_open()
@@ -694,7 +704,8 @@ class McapWriter:
             raise RecordingError(f'{self.path}: {name} must be an integer number of ns, '
                                  f'got {value!r}') from None
         if iv != value:
-            raise RecordingError(f'{self.path}: {name} must be an integer number of ns, got {value!r}')
+            raise RecordingError(
+                f'{self.path}: {name} must be an integer number of ns, got {value!r}')
         return iv
 
     def _write_chunk(self) -> None:
@@ -746,7 +757,8 @@ class McapWriter:
         with self._lock:
             if self._finished or self._open_since is None:
                 return
-            if self.max_chunk_age_s is None or time.monotonic() - self._open_since >= self.max_chunk_age_s:
+            if (self.max_chunk_age_s is None
+                    or time.monotonic() - self._open_since >= self.max_chunk_age_s):
                 self._close_chunk()
 
     def close_chunk(self) -> None:
@@ -789,7 +801,8 @@ class McapWriter:
 
     def _summary(self, summary_start: int) -> bytes:
         groups = []
-        stats = struct.pack('<QHIIIIQQ', self._count, len(self._schema_recs), len(self._channel_recs),
+        stats = struct.pack('<QHIIIIQQ', self._count, len(self._schema_recs),
+                            len(self._channel_recs),
                             0, self._metadata_count, len(self._chunk_indexes),
                             self._t_min if self._count else 0, self._t_max if self._count else 0)
         stats += _U32.pack(10 * len(self._chan_counts)) + b''.join(
@@ -825,7 +838,8 @@ class McapWriter:
                 groups, offset_start, offsets = self._summary(summary_start)
                 summary = groups + offsets
                 crc = zlib.crc32(summary)
-                crc = zlib.crc32(struct.pack('<BQQQ', _OP_FOOTER, 20, summary_start, offset_start), crc)
+                crc = zlib.crc32(
+                    struct.pack('<BQQQ', _OP_FOOTER, 20, summary_start, offset_start), crc)
                 self._emit(summary)
                 self._emit(struct.pack('<BQQQI', _OP_FOOTER, 20, summary_start, offset_start, crc))
                 self._emit(_MAGIC)
@@ -847,4 +861,3 @@ class McapWriter:
     def _check_open(self) -> None:
         if self._finished:
             raise RecordingError(f'{self.path}: writer is finished')
-

@@ -1,16 +1,15 @@
 """hydroelastic_replay: golden regression, summary, and bad input (one line, exit 2)."""
 from __future__ import annotations
 
+from pathlib import Path
 import subprocess
 import sys
-from pathlib import Path
-
-import numpy as np
-import pytest
 
 from hydroelastic_ros.cli.replay import main as replay_main
 from hydroelastic_ros.io.mcap_io import McapWriter, read_messages
 from hydroelastic_ros.io.messages import output_arrays, wrench_message
+import numpy as np
+import pytest
 
 DATA = Path(__file__).resolve().parent.parent / 'data'
 GOLDEN = ['--basis', str(DATA / 'golden_basis.npz'), '--params', str(DATA / 'golden_params.yaml')]

@@ -2,18 +2,17 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 import subprocess
 import sys
-from pathlib import Path
-
-import numpy as np
-import pytest
 
 from hydroelastic_ros.cli import replay as replay_cli
 from hydroelastic_ros.io.mcap_io import McapWriter, read_messages
 from hydroelastic_ros.io.messages import wrench_message
 from hydroelastic_ros.io.msgdefs import SCHEMAS
 from hydroelastic_ros.io.recording import METADATA_NAME
+import numpy as np
+import pytest
 
 DATA = Path(__file__).resolve().parent.parent / 'data'
 GOLDEN = ['--basis', str(DATA / 'golden_basis.npz'), '--params', str(DATA / 'golden_params.yaml')]

@@ -1,14 +1,13 @@
 """The runner's reset epochs and its non-finite policy, on the node's and the replay's paths."""
 from __future__ import annotations
 
-import numpy as np
-import pytest
-
 from hydroelastic_ros.core.config import validate
 from hydroelastic_ros.core.runner import Runner
 from hydroelastic_ros.core.stepper import Stepper
 from hydroelastic_ros.io.basis import load_basis
 from hydroelastic_ros.io.paths import default_basis_path
+import numpy as np
+import pytest
 
 
 @pytest.fixture(scope='module')

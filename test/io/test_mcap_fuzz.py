@@ -8,19 +8,18 @@ replay must succeed or fail with a HydroelasticError, never anything else.
 """
 from __future__ import annotations
 
-import warnings
 from argparse import Namespace
 from pathlib import Path
-
-import numpy as np
-import pytest
+import warnings
 
 from hydroelastic_ros.io.errors import HydroelasticError, RecordingError
 from hydroelastic_ros.io.mcap_io import list_topics, McapWriter, read_messages
 from hydroelastic_ros.io.msgdefs import SCHEMAS
+import numpy as np
+import pytest
 
 hypothesis = pytest.importorskip('hypothesis')
-from hypothesis import given, HealthCheck, settings, strategies as st  # noqa: E402
+from hypothesis import given, HealthCheck, settings, strategies as st  # noqa: E402, I100
 
 DATA = Path(__file__).resolve().parent.parent / 'data'
 WRENCH = 'geometry_msgs/msg/WrenchStamped'
