@@ -8,20 +8,20 @@ from __future__ import annotations
 
 import types
 
-import numpy as np
-import pytest
-
-from hydroelastic_ros.io.cdr_fast import (OutputEncoder, WrenchEncoder, encode_outputs,
-                                          encode_wrench, output_encoder)
-from hydroelastic_ros.io.messages import (COMMAND_TYPE, OUTPUT_TYPES, output_messages,
+from hydroelastic_ros.io.cdr_fast import (encode_outputs, encode_wrench, output_encoder,
+                                          OutputEncoder, WrenchEncoder)
+from hydroelastic_ros.io.messages import (COMMAND_TYPE, output_messages, OUTPUT_TYPES,
                                           wrench_message)
 from hydroelastic_ros.io.msgdefs import SCHEMAS
+import numpy as np
+import pytest
 
 pytest.importorskip('mcap_ros2')
 
 
 def _encoder(msg_type):
-    from mcap_ros2._dynamic import serialize_dynamic
+    # mcap_ros2's encoder is private API: skip this module, rather than fail, if it moves
+    serialize_dynamic = pytest.importorskip('mcap_ros2._dynamic').serialize_dynamic
     return serialize_dynamic(msg_type, SCHEMAS[msg_type])[msg_type]
 
 
@@ -167,6 +167,7 @@ def test_decode_wrench_equals_the_general_decoder():
     for frame in ('', 'a', 'base_link', 'x' * 13):
         raw = encode_wrench(123_456_789_012, [1.0, -2.0, 3.5, 0.0, 1e300, -0.0], frame)
         f, w, t = decode_wrench(raw)
-        assert f == frame and t == 123_456_789_012 and list(w) == [1.0, -2.0, 3.5, 0.0, 1e300, -0.0]
+        assert (f == frame and t == 123_456_789_012
+                and list(w) == [1.0, -2.0, 3.5, 0.0, 1e300, -0.0])
         assert decode_wrench(raw[:-1]) is None and decode_wrench(raw + b'\0' * 8) is None
     assert decode_wrench(b'\x01\x00\x00\x00' + b'\0' * 60) is None      # big-endian: fallback

@@ -8,24 +8,24 @@ classes' field types, and the ``.msg``/``.json`` files of the installed ROS shar
 from __future__ import annotations
 
 import importlib.util
+import io
 import json
 import os
+from pathlib import Path
 import signal
 import struct
 import subprocess
 import sys
 import textwrap
 import time
-from pathlib import Path
-
-import pytest
-import yaml
 
 from hydroelastic_ros.io import mcap_io
 from hydroelastic_ros.io.errors import RecordingError
 from hydroelastic_ros.io.mcap_io import (
-    McapWriter, ReadReport, RecordingTruncatedWarning, list_topics, read_messages)
+    list_topics, McapWriter, read_messages, ReadReport, RecordingTruncatedWarning)
 from hydroelastic_ros.io.msgdefs import SCHEMAS, TYPE_HASHES
+import pytest
+import yaml
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -39,7 +39,8 @@ def _cov(k):
 SAMPLES = {
     '/cmd_wrench': ('geometry_msgs/msg/WrenchStamped', {
         'header': HDR,
-        'wrench': {'force': {'x': 1.5, 'y': -2.0, 'z': 3.25}, 'torque': {'x': 0.1, 'y': 0.2, 'z': -0.3}}}),
+        'wrench': {'force': {'x': 1.5, 'y': -2.0, 'z': 3.25},
+                   'torque': {'x': 0.1, 'y': 0.2, 'z': -0.3}}}),
     '/odom': ('nav_msgs/msg/Odometry', {
         'header': {'stamp': {'sec': 5, 'nanosec': 7}, 'frame_id': 'world'},
         'child_frame_id': 'base_link',
@@ -76,7 +77,8 @@ SAMPLES = {
 
 
 def _gen_module():
-    spec = importlib.util.spec_from_file_location('gen_msgdefs', REPO / 'scripts' / 'gen_msgdefs.py')
+    spec = importlib.util.spec_from_file_location('gen_msgdefs',
+                                                  REPO / 'scripts' / 'gen_msgdefs.py')
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
@@ -230,8 +232,24 @@ def test_round_trip_with_independent_readers(tmp_path):
         _compare(expected, rec.decode(), rec.topic)      # our reader's decoder
         assert rec.decoded is rec.decoded
     assert report.complete and not report.truncated and report.messages == len(SAMPLES)
-    assert report.metadata['rosbag2']['serialized_metadata'] == meta[0].metadata['serialized_metadata']
+    assert (report.metadata['rosbag2']['serialized_metadata']
+            == meta[0].metadata['serialized_metadata'])
     assert list_topics(path) == {t: v[0] for t, v in SAMPLES.items()}
+
+
+def _mcap_ros2_encode(msg_type, message):
+    """Return the CDR bytes mcap_ros2's (public) ROS 2 writer stores for ``message``."""
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType
+    from mcap_ros2.writer import Writer
+    buf = io.BytesIO()
+    writer = Writer(buf, compression=CompressionType.NONE)
+    schema = writer.register_msgdef(msg_type, SCHEMAS[msg_type])
+    writer.write_message('/oracle', schema, message, log_time=0)
+    writer.finish()
+    buf.seek(0)
+    (_, _, stored), = make_reader(buf).iter_messages()
+    return stored.data
 
 
 def test_exact_cdr_lengths_and_serialize_message_junk(tmp_path):
@@ -242,7 +260,7 @@ def test_exact_cdr_lengths_and_serialize_message_junk(tmp_path):
     (measured here, see the assertions).
     """
     rclpy_ser = pytest.importorskip('rclpy.serialization')
-    from mcap_ros2._dynamic import serialize_dynamic
+    pytest.importorskip('mcap_ros2.writer')
 
     path = _write_samples(tmp_path / 'len.mcap')
     extra = {}
@@ -251,8 +269,7 @@ def test_exact_cdr_lengths_and_serialize_message_junk(tmp_path):
         real = rclpy_ser.deserialize_message(rec.data, cls)
         assert len(rec.data) == 4 + _cdr_payload_size(real), rec.topic
         # re-encode the decoded message: byte-identical
-        enc = serialize_dynamic(rec.msg_type, SCHEMAS[rec.msg_type])[rec.msg_type]
-        assert enc(rec.decode()) == rec.data, rec.topic
+        assert _mcap_ros2_encode(rec.msg_type, rec.decode()) == rec.data, rec.topic
         theirs = rclpy_ser.serialize_message(real)
         extra[rec.topic] = len(theirs) - len(rec.data)
         assert rclpy_ser.deserialize_message(theirs, cls) == real
@@ -288,18 +305,21 @@ def test_schemas_match_installed_share_and_hashes():
         pytest.skip('no ROS share directory with message definitions installed')
     assert set(SCHEMAS) == set(gen.TYPES) == set(TYPE_HASHES)
     for msg_type in gen.TYPES:
-        assert SCHEMAS[msg_type] == gen.full_text(msg_type, share_dirs), f'{msg_type}: stale msgdefs.py'
+        assert SCHEMAS[msg_type] == gen.full_text(msg_type, share_dirs), (
+            f'{msg_type}: stale msgdefs.py')
         pkg, _, name = msg_type.split('/')
         jpath = next(Path(d) / pkg / 'msg' / f'{name}.json' for d in share_dirs
                      if (Path(d) / pkg / 'msg' / f'{name}.json').is_file())
-        hashes = {h['type_name']: h['hash_string'] for h in json.loads(jpath.read_text())['type_hashes']}
+        hashes = {h['type_name']: h['hash_string']
+                  for h in json.loads(jpath.read_text())['type_hashes']}
         assert TYPE_HASHES[msg_type] == hashes[msg_type]
         assert TYPE_HASHES[msg_type].startswith('RIHS01_') and len(TYPE_HASHES[msg_type]) == 71
     # structure of one text, spelled out
     text = SCHEMAS['geometry_msgs/msg/WrenchStamped']
     sep = '\n' + '=' * 80 + '\nMSG: '
     assert [part.split('\n', 1)[0] for part in text.split(sep)[1:]] == [
-        'geometry_msgs/Wrench', 'geometry_msgs/Vector3', 'std_msgs/Header', 'builtin_interfaces/Time']
+        'geometry_msgs/Wrench', 'geometry_msgs/Vector3', 'std_msgs/Header',
+        'builtin_interfaces/Time']
     # the committed file is what the generator writes now
     assert gen.render(share_dirs) == (REPO / 'hydroelastic_ros' / 'io' / 'msgdefs.py').read_text()
 
@@ -307,7 +327,8 @@ def test_schemas_match_installed_share_and_hashes():
 def test_io_layer_imports_no_ros():
     code = ('import sys, hydroelastic_ros.io.mcap_io; '
             'bad = [m for m in sys.modules if m.split(".")[0] in '
-            '("rclpy", "geometry_msgs", "nav_msgs", "sensor_msgs", "std_msgs", "rosidl_runtime_py")]; '
+            '("rclpy", "geometry_msgs", "nav_msgs", "sensor_msgs", "std_msgs", '
+            '"rosidl_runtime_py")]; '
             'print(bad); sys.exit(1 if bad else 0)')
     r = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stdout + r.stderr
@@ -415,7 +436,7 @@ def test_write_speed(tmp_path):
     assert result['/odom'] < 400 and result['/modal_state'] < 400
 
 
-_CHILD = textwrap.dedent('''
+_CHILD = textwrap.dedent("""
     import sys, time
     from hydroelastic_ros.io.mcap_io import McapWriter
     w = McapWriter(sys.argv[1], max_chunk_age_s=0.5)
@@ -431,7 +452,7 @@ _CHILD = textwrap.dedent('''
             print('started', flush=True)
         i += 1
         time.sleep(0.0005)
-''')
+""")
 
 
 def test_crash_safety_sigkill(tmp_path):
@@ -480,7 +501,8 @@ def test_crash_safety_sigkill(tmp_path):
     with open(path, 'rb') as f:
         with pytest.raises(McapError):
             list(make_reader(f).iter_messages())
-    assert list_topics(path, on_warning=warned.append) == {'/tip_deflection': 'geometry_msgs/msg/Vector3Stamped'}
+    assert list_topics(path, on_warning=warned.append) == {
+        '/tip_deflection': 'geometry_msgs/msg/Vector3Stamped'}
 
 
 def _chunked_file(tmp_path, n=300):
@@ -492,7 +514,8 @@ def _chunked_file(tmp_path, n=300):
     from mcap.reader import make_reader
     with open(path, 'rb') as f:
         summary = make_reader(f).get_summary()
-    chunks = sorted((c.chunk_start_offset, c.chunk_length, c.message_start_time, c.message_end_time)
+    chunks = sorted((c.chunk_start_offset, c.chunk_length, c.message_start_time,
+                     c.message_end_time)
                     for c in summary.chunk_indexes)
     assert len(chunks) >= 5
     return path, chunks, n
@@ -545,7 +568,8 @@ def test_corrupt_chunk_and_bad_files(tmp_path):
     (tmp_path / 'text.mcap').write_text('hello, not a recording\n')
     (tmp_path / 'magic_only.mcap').write_bytes(b'\x89MCAP0\r\n')
     cases = {'empty.mcap': 'empty file', 'garbage.mcap': 'not an MCAP file',
-             'text.mcap': 'not an MCAP file', 'magic_only.mcap': 'truncated inside the MCAP header',
+             'text.mcap': 'not an MCAP file',
+             'magic_only.mcap': 'truncated inside the MCAP header',
              'missing.mcap': 'no such recording', '.': 'directory'}
     for name, pattern in cases.items():
         with pytest.raises(RecordingError, match=pattern) as info:
@@ -642,7 +666,6 @@ def _mcap_writer_reference(path, calls, chunk_size):
 
 def _fast_and_dict_files(tmp_path, chunk_size=5000, seed=0):
     np = pytest.importorskip('numpy')
-    rng = np.random.default_rng(seed)
     rows = ['/odom', '/pose', '/modal_state', '/tip_deflection']
     enc = {}
     paths = {}
@@ -665,14 +688,16 @@ def _fast_and_dict_files(tmp_path, chunk_size=5000, seed=0):
             for it in range(40):
                 n = int(r2.integers(0, 9))
                 logs = list(range(t, t + n))
-                ins_rows = sorted(int(x) for x in r2.integers(0, n + 1, size=int(r2.integers(0, 3))))
+                ins_rows = sorted(int(x) for x in
+                                  r2.integers(0, n + 1, size=int(r2.integers(0, 3))))
                 ins = [(r, '/cmd_wrench', enc['/cmd_wrench'], t + r, t + r + 7) for r in ins_rows]
                 t += n + 1
                 if mode == 'fast':
                     blocks = [np.frombuffer(enc[tp] * n, np.uint8).reshape(n, len(enc[tp]))
                               if j % 2 == 0 else [enc[tp]] * n for j, tp in enumerate(rows)]
                     w.write_raw_rows(rows, blocks, logs, interleave=ins)
-                    w.write_raw_many('/tip_deflection', [enc['/tip_deflection']] * 2, [t, t], [1, 2])
+                    w.write_raw_many('/tip_deflection', [enc['/tip_deflection']] * 2,
+                                     [t, t], [1, 2])
                 else:
                     k = 0
                     for i in range(n + 1):
@@ -690,11 +715,13 @@ def _fast_and_dict_files(tmp_path, chunk_size=5000, seed=0):
                 tt = 0
                 for it in range(40):
                     n = int(r2.integers(0, 9))
-                    ins_rows = sorted(int(x) for x in r2.integers(0, n + 1, size=int(r2.integers(0, 3))))
+                    ins_rows = sorted(int(x) for x in
+                                      r2.integers(0, n + 1, size=int(r2.integers(0, 3))))
                     k = 0
                     for i in range(n + 1):
                         while k < len(ins_rows) and ins_rows[k] == i:
-                            calls.append(('msg', '/cmd_wrench', enc['/cmd_wrench'], tt + i, tt + i + 7))
+                            calls.append(('msg', '/cmd_wrench', enc['/cmd_wrench'],
+                                          tt + i, tt + i + 7))
                             k += 1
                         if i < n:
                             for tp in rows:
@@ -725,7 +752,8 @@ def test_fast_rows_identical_to_per_message_and_to_mcap_writer(tmp_path):
         for schema, channel, message, decoded in reader.iter_decoded_messages():
             _compare(SAMPLES[channel.topic][1], decoded, channel.topic)
             n += 1
-        assert n == summary.statistics.message_count == sum(summary.statistics.channel_message_counts.values())
+        assert n == summary.statistics.message_count == sum(
+            summary.statistics.channel_message_counts.values())
     with open(fast, 'rb') as f:
         assert sum(1 for _ in StreamReader(f).records) > n
     seqs = {}
@@ -788,5 +816,6 @@ def test_fast_rows_crash_safety_by_size_and_age(tmp_path):
 
 def test_writer_output_is_deterministic(tmp_path):
     fast, _, _ = _fast_and_dict_files(tmp_path)
-    again, _, _ = _fast_and_dict_files(tmp_path / 'again' if (tmp_path / 'again').mkdir() is None else None)
+    again, _, _ = _fast_and_dict_files(
+        tmp_path / 'again' if (tmp_path / 'again').mkdir() is None else None)
     assert fast.read_bytes() == again.read_bytes()
