@@ -113,8 +113,8 @@ class HullHydrodynamics:
                 raise ValueError(f'hydrodynamics: {name} must be a finite 1-D array')
             object.__setattr__(self, name, a)
         n = self.strip_x_m.size
-        if any(getattr(self, k).size != n for k in ('strip_length_m', 'strip_diameter_m',
-                                                      'strip_cdc')):
+        if any(getattr(self, k).size != n
+               for k in ('strip_length_m', 'strip_diameter_m', 'strip_cdc')):
             raise ValueError('hydrodynamics: the strip arrays must have one length')
         if np.any(self.strip_length_m <= 0) or np.any(self.strip_diameter_m < 0) or \
                 np.any(self.strip_cdc < 0):
