@@ -5,7 +5,13 @@ a whole number of nanoseconds). A command stamped t (receipt time live, log time
 recording) takes effect at the first step boundary at or after it,
 k_e = ⌈(t − t0) / dt_ns⌉, and is held from there (zero-order hold); the live node records it
 with log time t_{k_e}, so that a replay reproduces the live run step for step.
-Outputs are produced at every ``steps_per_publish``-th step, starting with step 0.
+Outputs are produced at every *output step*: every ``steps_per_publish``-th step, starting
+with step 0, and, when the runner is built with ``publish_on_command=True``, also every step at
+which an accepted command takes effect (:meth:`Runner.is_output_step`). The node's path
+(:meth:`Runner.advance_to`, :meth:`Runner.emit_current`) and the replay's
+(:meth:`Runner.advance_states`, :meth:`Runner.collect_outputs`) emit the same output steps,
+each once, with the same numbers. A command stamped at a step whose output was already emitted
+takes effect at the next boundary (:meth:`Runner.effect_time`); the live node records it so.
 
 Resets. The runner counts *epochs*: a run starts in epoch 0, and every reset starts a new one
 at a known time :attr:`Runner.epoch_t_ns`; every output stamped at or after it belongs to the
@@ -26,7 +32,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, replace
-from typing import Callable
+from typing import Callable, Mapping
 
 import numpy as np
 
@@ -76,6 +82,17 @@ class Collected:
 
 
 EVENTS_KEPT = 1000      # the last resets listed in Runner.events (all are counted)
+PUBLISH_ON_COMMAND_KEY = 'publish_on_command'   # key of the recording's metadata record
+
+
+def publish_on_command_of(metadata: Mapping[str, str]) -> bool:
+    """
+    Return the output-step rule a recording was made with.
+
+    ``metadata`` is the recording's ``hydroelastic_ros`` metadata record; a recording without
+    the key (older, or not from the node) used publish steps only.
+    """
+    return str(metadata.get(PUBLISH_ON_COMMAND_KEY, 'false')).lower() == 'true'
 
 
 @dataclass(frozen=True)
@@ -108,8 +125,10 @@ class Applied:
 class Runner:
     """Steps a :class:`Stepper` through time with held commands and an output cadence."""
 
-    def __init__(self, stepper: Stepper, *, t0_ns: int = 0):
+    def __init__(self, stepper: Stepper, *, t0_ns: int = 0, publish_on_command: bool = False):
         cfg = stepper.config
+        self.publish_on_command = bool(publish_on_command)
+        self._command_step = -1          # the last step at which a command took effect
         self.stepper = stepper
         self.dt_ns = step_ns(cfg.integration_rate_hz)
         self.spp = cfg.steps_per_publish
@@ -140,6 +159,46 @@ class Runner:
         """Index of the last step boundary at or before ``now_ns``."""
         return max((int(now_ns) - self.t0_ns) // self.dt_ns, 0)
 
+    # ----------------------------------------------------------------- output steps
+    @property
+    def emitted_step(self) -> int:
+        """The last step whose output was emitted in this epoch (-1: none yet)."""
+        return self._emitted
+
+    def is_output_step(self, k: int) -> bool:
+        """
+        Tell whether step ``k`` has an output: a publish step, or a command step.
+
+        A command step is a step at which an accepted command takes effect, when the runner
+        publishes on commands. This is the one rule of the node and the replay.
+        """
+        if k % self.spp == 0:
+            return True
+        return self.publish_on_command and (
+            k == self._command_step or bool(self._pending and self._pending[0][0] == k))
+
+    def next_output_step(self) -> int:
+        """Return the first output step at or after the current step not yet emitted."""
+        k = self.state.step
+        if k == self._emitted:
+            k += 1
+        nxt = -(-k // self.spp) * self.spp
+        if self.publish_on_command and self._pending:
+            nxt = min(nxt, max(self._pending[0][0], k))
+        return nxt
+
+    def effect_time(self, t_ns: int) -> int:
+        """
+        Return the time from which a command received at ``t_ns`` can take effect.
+
+        That is ``t_ns`` itself, unless the output of its step boundary was already emitted
+        with the previous command: then the command takes effect at the next boundary (just
+        after the last emitted step), and the live node records it with that time.
+        """
+        if self.step_at_or_after(t_ns) <= self._emitted:
+            return self.t_of(self._emitted) + 1
+        return int(t_ns)
+
     # ----------------------------------------------------------------- inputs
     def submit(self, frame_id: str, wrench, t_ns: int) -> Applied:
         """Validate a command received at ``t_ns`` and schedule it for its step boundary
@@ -155,6 +214,7 @@ class Runner:
         while self._pending and self._pending[0][0] <= k:
             _, w = self._pending.popleft()
             self.policy.hold(w, t)
+            self._command_step = k
 
     def current_wrench(self) -> np.ndarray:
         k = self.state.step
@@ -167,7 +227,7 @@ class Runner:
 
     def advance_to(self, k_end: int,
                    on_output: Callable[[int, int, Outputs], None] | None = None) -> int:
-        """Step until ``state.step == k_end``. Before leaving each publish step k, its output
+        """Step until ``state.step == k_end``. Before leaving each output step k, its output
         is passed to ``on_output(k, t_ns, outputs)`` (once per step). The output of a step
         therefore reflects every command that takes effect at or before it, provided those
         were submitted before the step is left. Returns the number of steps taken."""
@@ -203,7 +263,7 @@ class Runner:
         return self.collect_outputs(self.advance_states(k_end))
 
     def advance_states(self, k_end: int) -> list:
-        """Step until ``state.step == k_end`` and return the states of the publish steps not
+        """Step until ``state.step == k_end`` and return the states of the output steps not
         yet emitted in [current, k_end) as opaque stretches for :meth:`collect_outputs`
         (which must see every stretch once; until then :attr:`peak_tip` lags)."""
         from .fast import advance_record
@@ -212,7 +272,17 @@ class Runner:
         out = []
         while self.state.step < k_end:
             k = self.state.step
+            due = k != self._emitted and self.is_output_step(k)
+            if due and not state_is_finite(self.state):
+                # the non-finite policy, before this step's commands apply (as emit_current)
+                self._nonfinite_reset(k)
+            extra = due and k % spp != 0      # a command step off the publish grid
             w = self.current_wrench()
+            if extra:                        # a command step: its output, from the state
+                s0 = self.state
+                out.append((k, np.concatenate([s0.p, s0.q, s0.nu, s0.eta, s0.eta_dot])[None],
+                            np.asarray(w, dtype=float)))
+                self._emitted = k
             stop = k_end
             if self._pending:
                 stop = min(stop, max(self._pending[0][0], k + 1))
@@ -284,9 +354,9 @@ class Runner:
         return k
 
     def emit_current(self, on_output: Callable[[int, int, Outputs], None]) -> bool:
-        """Emit the current step's output if it is a publish step not yet emitted."""
+        """Emit the current step's output if it is an output step not yet emitted."""
         k = self.state.step
-        if k % self.spp != 0 or k == self._emitted:
+        if k == self._emitted or not self.is_output_step(k):
             return False
         if not state_is_finite(self.state):     # the non-finite policy (module docstring)
             self._nonfinite_reset(k)
@@ -311,6 +381,7 @@ class Runner:
         self.policy.reset()
         self.peak_tip = 0.0
         self._emitted = -1
+        self._command_step = -1
         self._new_epoch(t_new, 'request')
         return t_new
 
