@@ -105,6 +105,13 @@ class ResetEvent:
     reason: str
 
 
+def _nan_state(step: int, n_modes: int) -> State:
+    """Return a state of NaN at ``step``: what a diverged integration holds."""
+    nan = np.full(13 + 2 * n_modes, np.nan)
+    return State(step=int(step), p=nan[0:3], q=nan[3:7], nu=nan[7:13], eta=nan[13:13 + n_modes],
+                 eta_dot=nan[13 + n_modes:])
+
+
 def state_is_finite(state: State) -> bool:
     """True when every number of the state (pose, velocity, modal coordinates) is finite."""
     return bool(np.isfinite(state.p).all() and np.isfinite(state.q).all()
@@ -245,9 +252,46 @@ class Runner:
             k_to = self._timeout_step()
             if k_to is not None and k_to > k:
                 stop = min(stop, k_to)
-            self.state = self.stepper.advance(self.state, w, stop - k)
+            self.state = self._advance(self.state, w, stop - k)
             n += stop - k
         return n
+
+    def _advance(self, state: State, w: np.ndarray, n: int) -> State:
+        """
+        Advance ``n`` steps; a diverged state comes back non-finite instead of raising.
+
+        The stepper refuses to step from a non-finite attitude (ValueError). The stretch is
+        then stepped again one step at a time (the same numbers) up to its first non-finite
+        state, and the state at its end is all NaN: the non-finite policy of the next output
+        step resets it, as if the NaN had propagated.
+        """
+        try:
+            return self.stepper.advance(state, w, n)
+        except ValueError:
+            return _nan_state(state.step + n, self.stepper.n_modes)
+
+    def _advance_record(self, state: State, w: np.ndarray, n: int, first: int
+                        ) -> tuple[State, np.ndarray]:
+        """:func:`.fast.advance_record` with the divergence rule of :meth:`_advance`."""
+        from .fast import advance_record, record_rows
+        try:
+            return advance_record(self.stepper, state, w, n, first, self.spp)
+        except ValueError:
+            pass
+        rows = np.full((record_rows(n, first, self.spp), 13 + 2 * self.stepper.n_modes),
+                       np.nan)
+        s, j = state, 0
+        for i in range(n):                  # rows hold the states at offsets first + spp·m
+            if i >= first and (i - first) % self.spp == 0:
+                if not state_is_finite(s):
+                    break
+                rows[j] = np.concatenate([s.p, s.q, s.nu, s.eta, s.eta_dot])
+                j += 1
+            try:
+                s = self.stepper.advance(s, w, 1)
+            except ValueError:
+                break
+        return _nan_state(state.step + n, self.stepper.n_modes), rows
 
     def advance_collect(self, k_end: int) -> Collected:
         """:meth:`advance_to` ``(k_end, on_output)`` with the outputs returned as arrays
@@ -266,8 +310,6 @@ class Runner:
         """Step until ``state.step == k_end`` and return the states of the output steps not
         yet emitted in [current, k_end) as opaque stretches for :meth:`collect_outputs`
         (which must see every stretch once; until then :attr:`peak_tip` lags)."""
-        from .fast import advance_record
-        st = self.stepper
         spp = self.spp
         out = []
         while self.state.step < k_end:
@@ -292,7 +334,7 @@ class Runner:
             first = -(-k // spp) * spp
             if first == k and k == self._emitted:
                 first += spp
-            end, rows = advance_record(st, self.state, w, stop - k, first - k, spp)
+            end, rows = self._advance_record(self.state, w, stop - k, first - k)
             bad = ~np.isfinite(rows).all(axis=1)
             if bad.any():                   # the non-finite policy (module docstring)
                 j = int(np.argmax(bad))

@@ -2,6 +2,7 @@
 ``hydroelastic_node``: the coupled rigid-elastic stepper behind ROS 2 topics.
 
     hydroelastic_node [--tick publish|step] [--executor events|single]
+                      [--publish-on-command auto|on|off]
                       --ros-args [--params-file node.yaml] [-p name:=value] [-r __ns:=/veh1]
 
 The node wires; :class:`~hydroelastic_ros.core.runner.Runner` computes (doc/design.md §5).
@@ -14,13 +15,23 @@ step k stamped t_k = t0 + k dt) and ``/diagnostics`` at 1 Hz; service ``~/reset`
 The outputs are published as CDR bytes from the fixed-layout encoders of
 :mod:`..io.cdr_fast`, the same bytes the recording and the replay write.
 
-Timing. Step k is due at t_k on the node clock (wall time, or /clock with ``use_sim_time``).
-Each tick computes ``steps_due(now)`` and advances to it, so late ticks catch up and nothing
-drifts. By default one timer ticks at the publish rate and takes ``steps_per_publish`` steps per
-tick (``--tick step``: a timer at the integration rate, one step per tick); with sim time the
-node steps on every /clock message instead. A command takes effect at the first step boundary
-after its receipt; it is recorded with log time = that step's time and publish time = receipt
-time, so that ``hydroelastic_replay`` reproduces the live run step for step.
+Threads (doc/realtime.md). Step k is due at t_k on the node clock (wall time, or /clock with
+``use_sim_time``). A dedicated stepping thread steps and publishes; the rclpy executor thread
+only runs the subscriptions, the services, the parameter callbacks and the 1 Hz diagnostics.
+The stepping thread sleeps to absolute deadlines: the time of the next output step
+(:meth:`~..core.runner.Runner.next_output_step`; ``--tick step``: of every integration step),
+or, with sim time, until the next /clock message, which drives each step. At each wake-up it
+advances to ``steps_due(now)``, so a late wake-up catches up and nothing drifts.
+
+Commands. The executor's callback only puts the raw message and its receipt time into a
+single latest-wins slot and wakes the stepping thread, which takes it before stepping: the
+command takes effect at the first step boundary at or after its receipt, and is recorded with
+log time = that step's time and publish time = receipt time, so that ``hydroelastic_replay``
+reproduces the live run step for step. With ``--publish-on-command on`` (the default with the
+wall clock; ``auto`` turns it off with /clock, where the clock's cadence sets the latency) the
+output of the step at which a command takes effect is published at once, not at the next
+publish step: the runner's output-step rule, which the recording names and the replay follows.
+Parameter changes and ``~/reset`` take the stepping lock, so they land between steps.
 
 Resets. ``~/reset`` starts a new epoch (see :mod:`..core.runner`): its reply, /diagnostics
 (``reset_epoch``, ``epoch_start_ns``) and the recording (a ``hydroelastic_ros.reset`` metadata
@@ -42,6 +53,7 @@ import json
 import math
 import signal
 import sys
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -63,10 +75,10 @@ from std_srvs.srv import Trigger
 
 from ..cli.replay import METADATA_NAME
 from ..core.config import check_value, RunConfig, SPEC_BY_NAME, SPECS, validate
-from ..core.runner import Runner
+from ..core.runner import PUBLISH_ON_COMMAND_KEY, Runner
 from ..core.stepper import Stepper
 from ..io.basis import load_basis
-from ..io.cdr_fast import output_encoder
+from ..io.cdr_fast import decode_wrench, output_encoder
 from ..io.errors import HydroelasticError, ParameterError
 from ..io.mcap_io import McapWriter
 from ..io.messages import COMMAND_TYPE, OUTPUTS
@@ -77,6 +89,8 @@ DIAG_PERIOD_S = 1.0
 FLUSH_PERIOD_S = 0.25
 WARN_PERIOD_S = 1.0
 LATENCY_KEPT = 1000          # commands in the latency statistics
+SWITCH_INTERVAL_S = 0.0005   # GIL hand-over bound: the stepping thread waits at most this long
+JOIN_TIMEOUT_S = 5.0
 PENDING_KEPT = 10_000        # commands waiting for their first published effect
 
 _PTYPE = {'double': Parameter.Type.DOUBLE, 'int': Parameter.Type.INTEGER,
@@ -148,10 +162,14 @@ def _stamp(msg_stamp, t_ns: int) -> None:
 class HydroelasticNode(Node):
     """The live node (see the module docstring). Raises HydroelasticError at start-up."""
 
-    def __init__(self, *, tick: str = 'publish', node_name: str = NODE_NAME, **kwargs):
+    def __init__(self, *, tick: str = 'publish', publish_on_command: str = 'auto',
+                 node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, automatically_declare_parameters_from_overrides=False,
                          **kwargs)
         self.throttle = Throttle()
+        # the stepping lock: held by the stepping thread for a whole tick, taken by the
+        # executor for parameter changes, ~/reset and the diagnostics snapshot
+        self._lock = threading.Lock()
         cfg = self._config_from_overrides()
         basis_path = cfg.basis_file or str(default_basis_path())
         self.basis = load_basis(basis_path)          # BasisError on a bad file
@@ -167,6 +185,8 @@ class HydroelasticNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.sim_time = bool(self.get_parameter('use_sim_time').value)
         self.tick_mode = tick
+        self.publish_on_command = (publish_on_command == 'on'
+                                   or (publish_on_command == 'auto' and not self.sim_time))
         self.spp = self.cfg.steps_per_publish
         self._warn_aliasing()
 
@@ -209,30 +229,37 @@ class HydroelasticNode(Node):
         self.pending_latency: deque = deque(maxlen=PENDING_KEPT)   # (t_effect_ns, wall_ns)
         self.window = self._window_start()
 
+        # the command slot (latest wins) and the stepping thread's wake-up
+        self._slot_lock = threading.Lock()
+        self._slot: tuple[bytes, int, int] | None = None   # (raw, receipt node time, wall)
+        self.commands_superseded = 0     # replaced in the slot before the thread took them
+        self._wake = threading.Event()
+        self._stop = threading.Event()
+        self.fatal: HydroelasticError | None = None        # raised by main()
+        period = 1.0 / (self.cfg.publish_rate_hz if tick == 'publish'
+                        else self.cfg.integration_rate_hz)
+        self.tick_period_ns = int(round(period * 1e9))
+        self.expected_steps = self.spp if tick == 'publish' else 1
+
         self.create_subscription(WrenchStamped, 'cmd_wrench', self._on_command,
                                  QoSProfile(depth=100), raw=True)
         self.create_service(Trigger, '~/reset', self._on_reset)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAG_PERIOD_S, self._publish_diagnostics, clock=steady)
-        if self.writer is not None:
-            self.create_timer(FLUSH_PERIOD_S, self.writer.flush, clock=steady)
-        self.tick_period_ns: int | None = None
-        self.expected_steps: int | None = None
         if self.sim_time:
             self.create_subscription(
                 ClockMsg, '/clock', self._on_clock,
                 QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
         else:
             self._start(self.get_clock().now().nanoseconds)
-            period = 1.0 / (self.cfg.publish_rate_hz if tick == 'publish'
-                            else self.cfg.integration_rate_hz)
-            self.tick_period_ns = int(round(period * 1e9))
-            self.expected_steps = self.spp if tick == 'publish' else 1
-            self.create_timer(period, self._on_timer)
+        self.stepping_thread = threading.Thread(target=self._run, name='hydroelastic_stepping',
+                                                daemon=True)
+        self.stepping_thread.start()
         self.get_logger().info(
             f'basis {self.basis.identity} ({self.stepper.n_modes} modes), '
             f'{self.cfg.integration_rate_hz:g} Hz integration, {self.cfg.publish_rate_hz:g} Hz '
-            f'publish, tick={tick}, clock={"/clock" if self.sim_time else "wall"}'
+            f'publish, tick={tick}, publish_on_command={str(self.publish_on_command).lower()}, '
+            f'clock={"/clock" if self.sim_time else "wall"}'
             + (f', recording {self.cfg.record_path}' if self.writer else ''))
 
     # ------------------------------------------------------------ parameters
@@ -301,21 +328,25 @@ class HydroelasticNode(Node):
                 changes[p.name] = check_value(spec, parameter_value(spec, p.value))
             except ValueError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
-        if 'tip_station_x' in changes:
-            try:
-                self.stepper.set_tip_station(changes['tip_station_x'])
-            except ValueError as exc:
-                return SetParametersResult(successful=False, reason=str(exc))
-        if changes:
+        if not changes:
+            return SetParametersResult(successful=True)
+        with self._lock:         # between two ticks of the stepping thread: never in a step
+            if 'tip_station_x' in changes:
+                try:
+                    self.stepper.set_tip_station(changes['tip_station_x'])
+                except ValueError as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
             self._apply_changes(changes)
+        self._wake.set()
         return SetParametersResult(successful=True)
 
     def _apply_changes(self, changes: dict) -> None:
         """
         Apply run-time changes of the writable parameters.
 
-        They take effect at the next step boundary (the executor runs this callback between
-        ticks); ``initial_position`` and ``initial_rpy_deg`` at the next reset. A replay of a
+        They take effect at the next step boundary (the caller holds the stepping lock, so the
+        stepping thread is between two ticks); ``initial_position`` and ``initial_rpy_deg`` at
+        the next reset. A replay of a
         recording made before them does not reproduce them: they are logged.
         """
         cfg = replace(self.cfg, **changes)
@@ -332,7 +363,8 @@ class HydroelasticNode(Node):
     def _start(self, t0_ns: int) -> None:
         if self.runner is not None:
             self.nonfinite_before += self.runner.nonfinite_resets
-        self.runner = Runner(self.stepper, t0_ns=t0_ns)
+        self.runner = Runner(self.stepper, t0_ns=t0_ns,
+                             publish_on_command=self.publish_on_command)
         self.emitted_step = -1
         self.nonfinite_seen = self.nonfinite_before
         self.pending_latency.clear()
@@ -344,32 +376,70 @@ class HydroelasticNode(Node):
                 'basis_file': str(self.cfg.basis_file),
                 'basis_sha256': self.basis.sha256,
                 'parameters': json.dumps(self.cfg.as_dict()),
+                PUBLISH_ON_COMMAND_KEY: str(self.publish_on_command).lower(),
                 'clock': 'sim' if self.sim_time else 'wall'})
 
     def _on_clock(self, msg) -> None:
-        t = int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
-        self.sim_now_ns = t
-        if self.runner is None:
-            self._start(t)
-        self._tick(t, expected=None)
+        self.sim_now_ns = int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
+        self._wake.set()
 
     def _now_ns(self) -> int | None:
         if self.sim_time:
             return self.sim_now_ns
         return self.get_clock().now().nanoseconds
 
-    def _on_timer(self) -> None:
-        self._tick(self.get_clock().now().nanoseconds, expected=self.expected_steps)
+    # ------------------------------------------------------------ the stepping thread
+    def _run(self) -> None:
+        """Tick, then sleep to the next deadline (or /clock message), until stopped."""
+        next_flush = time.monotonic() + FLUSH_PERIOD_S
+        try:
+            while not self._stop.is_set():
+                self._wake.clear()       # before the tick takes the slot: no lost wake-up
+                with self._lock:
+                    deadline = self._tick()
+                    if self.writer is not None and time.monotonic() >= next_flush:
+                        next_flush = time.monotonic() + FLUSH_PERIOD_S
+                        self.writer.flush()
+                if deadline is None:                 # /clock: woken by the next message
+                    self._wake.wait(0.1)
+                    continue
+                wait = (deadline - self.get_clock().now().nanoseconds) * 1e-9
+                if wait > 0:
+                    self._wake.wait(wait)
+        except HydroelasticError as exc:   # the recording can no longer be written
+            self.fatal = exc
 
-    def _tick(self, now_ns: int, expected: int | None) -> None:
+    def stop_stepping(self) -> None:
+        """Stop the stepping thread and wait for it (idempotent)."""
+        self._stop.set()
+        self._wake.set()
+        if self.stepping_thread.is_alive() and \
+                self.stepping_thread is not threading.current_thread():
+            self.stepping_thread.join(JOIN_TIMEOUT_S)
+
+    def _take_slot(self) -> tuple[bytes, int, int] | None:
+        with self._slot_lock:
+            slot, self._slot = self._slot, None
+        return slot
+
+    def _tick(self) -> int | None:
+        """Take the command, step to now and publish; the next deadline (None: /clock)."""
+        now_ns = self._now_ns()
+        if now_ns is None:
+            return None
+        if self.runner is None:
+            self._start(now_ns)
         r = self.runner
         w0 = time.perf_counter()
+        slot = self._take_slot()
+        if slot is not None:
+            self._take_command(*slot)
         k = r.steps_due(now_ns)
         n = k - r.state.step
         if n < 0:   # time went backwards (sim clock restarted): start over from here
             self.get_logger().warn('clock went backwards; resetting to the initial state')
             self._start(now_ns)
-            return
+            return None if self.sim_time else self.runner.t_of(1)
         try:
             r.advance_to(k, self._emit)
             r.emit_current(self._emit)
@@ -381,12 +451,13 @@ class HydroelasticNode(Node):
             self._reset('error')
         self.ticks += 1
         self.steps_total += n
-        self._note_nonfinite()
+        if self.nonfinite_before + r.nonfinite_resets != self.nonfinite_seen:
+            self._note_nonfinite()
         work = time.perf_counter() - w0
         if work > self.tick_work_max_s:
             self.tick_work_max_s = work
-        if expected is not None:
-            if n > expected:
+        if not self.sim_time:
+            if n > self.expected_steps:
                 self.step_overruns += 1
             if work * 1e9 > self.tick_period_ns:
                 self.tick_overruns += 1
@@ -395,6 +466,13 @@ class HydroelasticNode(Node):
             self.get_logger().warn(
                 f'no command for {age:.3f} s (> command_timeout_s '
                 f'{self.cfg.command_timeout_s:g} s): holding zero wrench')
+        if self.sim_time:
+            return None
+        r = self.runner
+        nxt = r.state.step + 1
+        if self.tick_mode == 'publish':
+            nxt = max(r.next_output_step(), nxt)
+        return r.t_of(nxt)
 
     def _note_nonfinite(self) -> None:
         """Log, diagnose and record the runner's non-finite resets since the last tick."""
@@ -432,30 +510,43 @@ class HydroelasticNode(Node):
 
     # ------------------------------------------------------------ commands, services
     def _on_command(self, raw: bytes) -> None:
+        """Put a command into the slot (latest wins) and wake the stepping thread."""
         now = self._now_ns()
         wall = time.time_ns()
-        if self.runner is None or now is None:
+        if now is None:
             if self.throttle('noclock'):
                 self.get_logger().warn('command before the first /clock message: dropped')
             return
-        try:
-            msg = deserialize_message(raw, WrenchStamped)
-        except Exception:  # noqa: B902 - a malformed message is dropped, not fatal
-            if self.throttle('malformed'):
-                self.get_logger().warn('malformed cmd_wrench message dropped')
-            return
-        f, m = msg.wrench.force, msg.wrench.torque
+        with self._slot_lock:
+            if self._slot is not None:
+                self.commands_superseded += 1
+            self._slot = (raw, now, wall)
+        self._wake.set()
+
+    def _take_command(self, raw: bytes, now: int, wall: int) -> None:
+        """Validate and schedule a command from the slot (stepping thread, under the lock)."""
+        fast = decode_wrench(raw)
+        if fast is not None:
+            frame_id, wrench, _ = fast
+        else:
+            try:
+                msg = deserialize_message(raw, WrenchStamped)
+            except Exception:  # noqa: B902 - a malformed message is dropped, not fatal
+                if self.throttle('malformed'):
+                    self.get_logger().warn('malformed cmd_wrench message dropped')
+                return
+            f, m = msg.wrench.force, msg.wrench.torque
+            frame_id, wrench = msg.header.frame_id, (f.x, f.y, f.z, m.x, m.y, m.z)
         r = self.runner
-        if r.step_at_or_after(now) <= self.emitted_step:
-            # the output of that step is already published with the previous command:
-            # the command takes effect at the next boundary (and is recorded so)
-            now = r.t_of(self.emitted_step) + 1
-        applied = r.submit(msg.header.frame_id, (f.x, f.y, f.z, m.x, m.y, m.z), now)
+        # a step whose output is already published keeps the previous command: this one
+        # takes effect at the next boundary (and is recorded so)
+        now = r.effect_time(now)
+        applied = r.submit(frame_id, wrench, now)
         if self.writer is not None:
             self.writer.write_raw(self.cmd_topic, raw, applied.t_ns, now)
         if applied.wrench is not None:
             self.pending_latency.append((applied.t_ns, wall))
-        self._warn_command(applied.status, msg.header.frame_id)
+        self._warn_command(applied.status, frame_id)
 
     def _warn_command(self, status: str, frame_id: str) -> None:
         st = self.runner.policy.stats
@@ -473,6 +564,7 @@ class HydroelasticNode(Node):
 
     def _reset(self, reason: str) -> int:
         t = self.runner.reset()
+        self._take_slot()             # a command not taken yet is pending: dropped too
         self.emitted_step = -1
         self.pending_latency.clear()
         if self.writer is not None:   # a replay does not reproduce requested resets
@@ -485,11 +577,13 @@ class HydroelasticNode(Node):
             response.success = False
             response.message = 'not started (no /clock yet)'
             return response
-        t = self._reset('request')
-        self.resets += 1
+        with self._lock:                  # between two ticks of the stepping thread
+            t = self._reset('request')
+            self.resets += 1
+            epoch = self.runner.epoch
+        self._wake.set()                  # the new epoch's first output is due at t
         response.success = True
-        response.message = (f'reset to the initial state: epoch {self.runner.epoch} starts at '
-                            f't = {t} ns')
+        response.message = f'reset to the initial state: epoch {epoch} starts at t = {t} ns'
         self.get_logger().info(response.message)
         return response
 
@@ -522,7 +616,8 @@ class HydroelasticNode(Node):
                 ('publishes', str(self.publishes)),
                 ('command_age_s', 'none' if age is None else f'{age:.4f}'),
                 ('command_timed_out', str(r.policy.timed_out).lower()),
-                ('commands_received', str(st.received)),
+                ('commands_received', str(st.received + self.commands_superseded)),
+                ('commands_superseded', str(self.commands_superseded)),
                 ('commands_accepted', str(st.accepted)),
                 ('commands_clamped', str(st.clamped)),
                 ('commands_rejected_nonfinite', str(st.rejected_nonfinite)),
@@ -540,9 +635,23 @@ class HydroelasticNode(Node):
                 ('basis', self.basis.identity), ('basis_file', str(self.cfg.basis_file)),
                 ('modes', str(self.stepper.n_modes)),
                 ('clock', 'sim' if self.sim_time else 'wall'),
-                ('tick', 'clock' if self.sim_time else self.tick_mode)]
+                ('tick', 'clock' if self.sim_time else self.tick_mode),
+                ('publish_on_command', str(self.publish_on_command).lower())]
 
     def _publish_diagnostics(self) -> None:
+        with self._lock:      # a consistent snapshot, between two ticks
+            status = self._diagnostic_status()
+        arr = DiagnosticArray(status=[status])
+        now = self.get_clock().now().nanoseconds
+        _stamp(arr.header.stamp, now)
+        self.diag_pub.publish(arr)
+        if self.writer is not None:
+            data = serialize_message(arr)
+            with self._lock:
+                if not self.writer.finished:
+                    self.writer.write_raw('/diagnostics', data, now, time.time_ns())
+
+    def _diagnostic_status(self) -> DiagnosticStatus:
         r = self.runner
         win, self.window = self.window, self._window_start()
         tick_max, self.tick_work_max_s = self.tick_work_max_s, 0.0
@@ -573,12 +682,7 @@ class HydroelasticNode(Node):
             status.level = level
             status.message = '; '.join(problems) if problems else 'running'
         status.values = [KeyValue(key=k, value=v) for k, v in kv]
-        arr = DiagnosticArray(status=[status])
-        now = self.get_clock().now().nanoseconds
-        _stamp(arr.header.stamp, now)
-        self.diag_pub.publish(arr)
-        if self.writer is not None and not self.writer.finished:
-            self.writer.write_raw('/diagnostics', serialize_message(arr), now, time.time_ns())
+        return status
 
     # ------------------------------------------------------------ shutdown
     def finish_recording(self) -> None:
@@ -587,9 +691,11 @@ class HydroelasticNode(Node):
             self.writer.finish()
 
     def destroy_node(self):
-        """Finish the recording, then destroy the node."""
+        """Stop the stepping thread, finish the recording, then destroy the node."""
         try:
-            self.finish_recording()
+            self.stop_stepping()
+            with self._lock:
+                self.finish_recording()
         finally:
             super().destroy_node()
 
@@ -597,8 +703,11 @@ class HydroelasticNode(Node):
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='hydroelastic_node', description=__doc__.split('\n')[1])
     p.add_argument('--tick', choices=('publish', 'step'), default='publish',
-                   help='timer at the publish rate stepping steps_per_publish steps per tick '
-                   '(default), or at the integration rate stepping once per tick')
+                   help='the stepping thread wakes at the output steps (default: publish '
+                   'steps and command steps), or at every integration step')
+    p.add_argument('--publish-on-command', choices=('auto', 'on', 'off'), default='auto',
+                   help='also publish the output of the step at which a command takes effect '
+                   '(auto: on with the wall clock, off with /clock)')
     p.add_argument('--executor', choices=('events', 'single'), default='events',
                    help='rclpy EventsExecutor (default; about a third of the CPU) or the '
                    'SingleThreadedExecutor')
@@ -618,7 +727,8 @@ def main(argv: list[str] | None = None) -> int:
     code = 0
     try:
         try:
-            node = HydroelasticNode(tick=args.tick)
+            node = HydroelasticNode(tick=args.tick,
+                                    publish_on_command=args.publish_on_command)
         except HydroelasticError as exc:
             print(f'{NODE_NAME}: {exc}', file=sys.stderr)
             return 2
@@ -630,13 +740,16 @@ def main(argv: list[str] | None = None) -> int:
         executor.add_node(node)
         gc.collect()
         gc.freeze()   # the start-up objects (basis, stepper, encoders) never need scanning
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
         try:
             # EventsExecutor.spin() and spin_once() without a timeout (rclpy 7.1.6 wheels)
             # neither fire timers nor return on shutdown, and burn a core: spin in slices
-            while rclpy.ok() and not stop:
+            while rclpy.ok() and not stop and node.fatal is None:
                 executor.spin_once(timeout_sec=0.1)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
+        if node.fatal is not None:
+            raise node.fatal
     except HydroelasticError as exc:   # e.g. a recording that can no longer be written
         print(f'{NODE_NAME}: {exc}', file=sys.stderr)
         code = 1

@@ -48,7 +48,6 @@ def _replay_path(basis, cfg):
     return r, c
 
 
-@pytest.mark.xfail(raises=ValueError, strict=True, reason='the attitude update still raises')
 @pytest.mark.parametrize('pure', [False, True])
 def test_nonfinite_state_resets_at_a_publish_step_on_both_paths(basis, monkeypatch, pure):
     if pure:
