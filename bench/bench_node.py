@@ -1,25 +1,29 @@
 """
-Benchmark of ``hydroelastic_node`` at 1 kHz integration / 250 Hz publishing.
+Benchmark of ``hydroelastic_node`` at 1 kHz integration / 250 Hz publishing (doc/realtime.md).
 
-    .venv/bin/python bench/bench_node.py [--duration 60] [--configs events:publish,...]
+    .venv/bin/python bench/bench_node.py [--duration 60] [--configs on,off] [--loads idle,busy]
 
-For each configuration (executor:tick) the node runs as a separate process on its own ROS
-domain (gravity off, so that the generalized force changes only with the command); a client
-sends a command every 50 ms, alternating two levels, and measures
+For each load (``idle``; ``busy``: one CPU-burning process, started and stopped by this bench
+by its PID, keeps another core busy) the floors and the node are measured side by side:
 
-* CPU of the node process (% of one core, from /proc/<pid>/stat utime+stime),
-* deadline misses: publish steps published later than one publish period after their stamp
-  (the node's own count, from /diagnostics),
-* command-to-state latency: from the client's publish to the first modal_state it receives
-  whose effort differs from the one before (end to end over DDS), p50/p99/max, and the node's
-  own receipt-to-publish p99,
-* output rate and the real-time factor (stamp span / receipt span of modal_state),
+* the floors: a plain Python loop sleeping to absolute deadlines at 250 Hz, and an empty
+  rclpy node with a 250 Hz timer on the EventsExecutor (``--floor`` runs that node);
+* the node, once per configuration (``on``/``off``: ``--publish-on-command``; the default
+  EventsExecutor and ``--tick publish``; ``executor:tick:on`` selects others), as a separate
+  process on its own ROS domain, gravity off so that the generalized force changes only with
+  the command. A client sends a command every 50 ms, alternating two levels, and measures
 
-beside the rclpy floor measured in the same run: an empty node with one timer at the same rate
-and the same executor and spin loop (``--floor`` runs that node).
+  * CPU of the node process (% of one core, from /proc/<pid>/stat utime+stime),
+  * late publishes: outputs published more than one publish period after their stamp (the
+    node's own count, from /diagnostics), against the sleep loop's late slots,
+  * command-to-state latency: from the client's publish to the first modal_state it receives
+    whose effort differs from the one before (end to end over DDS), p50/p99/max, and the
+    node's own receipt-to-publish p99,
+  * the real-time factor: stamp span / receipt span of modal_state over the run.
 
-Targets: CPU <= 20 % of one core, deadline misses < 0.1 %, latency p99 <= 5 ms,
-real-time factor 1.000 +/- 0.002 over 60 s.
+Targets (issue 8): CPU <= 10 % of one core, late publishes <= the sleep loop + 0.1 pp,
+latency p99 <= 2 ms, real-time factor 1.000 +/- 0.001 over 60 s, under both loads. The last
+lines are the table for the README, in Markdown.
 """
 from __future__ import annotations
 
@@ -137,12 +141,12 @@ def measure_floor(executor: str, rate_hz: float, duration: float) -> tuple[float
     return cpu, stats
 
 
-def measure_node(executor: str, tick: str, duration: float) -> dict:
+def measure_node(executor: str, tick: str, poc: str, duration: float) -> dict:
     from hydroelastic_ros.ros.testing import running_node
     params = {'gravity_mps2': 0.0, 'integration_rate_hz': 1000.0, 'publish_rate_hz': 250.0,
               'command_timeout_s': 1.0}
-    with running_node(params, node_args=['--executor', executor, '--tick', tick],
-                      topics=('modal_state',)) as node:
+    args = ['--executor', executor, '--tick', tick, '--publish-on-command', poc]
+    with running_node(params, node_args=args, topics=('modal_state',)) as node:
         node.wait_for_outputs(250, timeout=10)
         node.clear()
         a, t0 = cpu_s(node.proc.pid), time.monotonic()
@@ -178,44 +182,113 @@ def measure_node(executor: str, tick: str, duration: float) -> dict:
     stamps, recv = out['t_ns'], out['recv_ns']
     span_s = (stamps[-1] - stamps[0]) * 1e-9
     rtf = span_s / ((recv[-1] - recv[0]) * 1e-9)
-    lat = np.array(lat)
+    lat = np.array(lat) if lat else np.array([np.nan])
     pubs = int(diag['publishes'])
-    return {'cpu_pct': cpu, 'rate_hz': (len(stamps) - 1) / ((recv[-1] - recv[0]) * 1e-9),
-            'rtf': rtf, 'latency_p50_ms': 1e3 * np.percentile(lat, 50),
+    return {'cpu_pct': cpu, 'rtf': rtf, 'latency_p50_ms': 1e3 * np.percentile(lat, 50),
             'latency_p99_ms': 1e3 * np.percentile(lat, 99), 'latency_max_ms': 1e3 * lat.max(),
-            'latency_n': lat.size, 'node_latency_p99_ms': float(diag['latency_p99_ms']),
-            'deadline_miss_pct': 100 * int(diag['deadline_misses']) / max(pubs, 1),
+            'latency_n': int(np.isfinite(lat).sum()),
+            'node_latency_p99_ms': float(diag['latency_p99_ms']),
+            'late_pct': 100 * int(diag['deadline_misses']) / max(pubs, 1),
+            'publishes_per_s': pubs / max(float(diag['step_time_s']) - stamps[0] * 1e-9, 1e-9),
+            'tick_work_max_ms': float(diag['tick_work_max_ms']),
             'tick_overruns': int(diag['tick_overruns']),
             'step_overruns': int(diag['step_overruns']), 'ticks': int(diag['ticks'])}
 
 
+class Burner:
+    """One CPU-burning process, started and stopped by its PID (a context manager)."""
+
+    def __init__(self):
+        self.proc: subprocess.Popen | None = None
+
+    def __enter__(self) -> 'Burner':
+        self.proc = subprocess.Popen([sys.executable, '-c', 'while True: pass'])
+        return self
+
+    def __exit__(self, *exc) -> None:
+        p = self.proc
+        if p is not None and p.poll() is None:
+            os.kill(p.pid, signal.SIGTERM)
+            try:
+                p.wait(5)
+            except subprocess.TimeoutExpired:
+                os.kill(p.pid, signal.SIGKILL)
+                p.wait()
+
+
+def verdicts(r: dict, sleep_late_pct: float) -> dict:
+    """Each target of issue 8: True when met."""
+    return {'cpu': r['cpu_pct'] <= 10.0,
+            'late': r['late_pct'] <= sleep_late_pct + 0.1,
+            'latency': r['latency_p99_ms'] <= 2.0,
+            'rtf': abs(r['rtf'] - 1.0) <= 0.001}
+
+
+def _ok(b: bool) -> str:
+    return 'ok' if b else 'MISS'
+
+
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    p.add_argument('--duration', type=float, default=60.0)
-    p.add_argument('--configs', default='events:publish,events:step,single:publish')
+    p = argparse.ArgumentParser(description=__doc__.split('\n')[1])
+    p.add_argument('--duration', type=float, default=60.0,
+                   help='seconds per node configuration (targets: 60)')
+    p.add_argument('--floor-duration', type=float, default=20.0,
+                   help='seconds per floor measurement')
+    p.add_argument('--configs', default='on,off',
+                   help='comma-separated [executor:tick:]on|off (publish_on_command)')
+    p.add_argument('--loads', default='idle,busy', help='idle, busy (one CPU burner) or both')
     p.add_argument('--floor', nargs=2, metavar=('EXECUTOR', 'RATE'), help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.floor:
         return floor_main(a.floor[0], float(a.floor[1]))
-    print(f'hydroelastic_node bench: 1000 Hz integration, 250 Hz publish, {a.duration:g} s per '
-          f'configuration, {os.cpu_count()} cores')
-    for cfg in a.configs.split(','):
-        executor, tick = cfg.split(':')
-        rate = 250.0 if tick == 'publish' else 1000.0
-        floor, fstats = measure_floor(executor, rate, min(a.duration, 20.0))
-        sl = sleep_floor(250.0, min(a.duration, 10.0))
-        r = measure_node(executor, tick, a.duration)
-        print(f'  floors: empty rclpy node, {rate:g} Hz timer: cpu {floor:4.1f} %, callbacks '
-              f'more than a period late {fstats["late_pct"]:.3f} % (p99 lateness '
-              f'{fstats["late_p99_ms"]:.2f} ms); plain Python sleep loop at 250 Hz: '
-              f'{sl["late_pct"]:.3f} % late (p99 {sl["late_p99_ms"]:.2f} ms)', flush=True)
-        print(f'{executor:>6}:{tick:<7} cpu {r["cpu_pct"]:5.1f} % (rclpy floor {floor:4.1f} % '
-              f'for a {rate:g} Hz timer)  deadline misses {r["deadline_miss_pct"]:.3f} %  '
-              f'latency p50/p99/max {r["latency_p50_ms"]:.2f}/{r["latency_p99_ms"]:.2f}/'
-              f'{r["latency_max_ms"]:.2f} ms (n={r["latency_n"]}, node-side p99 '
-              f'{r["node_latency_p99_ms"]:.2f} ms)  rate {r["rate_hz"]:.2f} Hz  '
-              f'RTF {r["rtf"]:.5f}  tick/step overruns {r["tick_overruns"]}/'
-              f'{r["step_overruns"]} of {r["ticks"]} ticks', flush=True)
+    print(f'hydroelastic_node bench: 1000 Hz integration, 250 Hz publish, commands every 50 ms, '
+          f'{a.duration:g} s per configuration, {os.cpu_count()} cores', flush=True)
+    rows = []
+    for load in a.loads.split(','):
+        burner = Burner() if load == 'busy' else None
+        if burner is not None:
+            burner.__enter__()
+            print(f'  [{load}] CPU burner started, pid {burner.proc.pid}', flush=True)
+        try:
+            sl = sleep_floor(250.0, a.floor_duration)
+            fcpu, fstats = measure_floor('events', 250.0, a.floor_duration)
+            print(f'  [{load}] floors: sleep loop {sl["late_pct"]:.3f} % late (p99 lateness '
+                  f'{sl["late_p99_ms"]:.2f} ms); empty rclpy node, 250 Hz timer: cpu '
+                  f'{fcpu:.1f} %, {fstats["late_pct"]:.3f} % late (p99 '
+                  f'{fstats["late_p99_ms"]:.2f} ms)', flush=True)
+            rows.append((load, 'sleep loop 250 Hz', {'late_pct': sl['late_pct']}, None))
+            rows.append((load, 'empty rclpy node, 250 Hz timer',
+                         {'cpu_pct': fcpu, 'late_pct': fstats['late_pct']}, None))
+            for cfg in a.configs.split(','):
+                parts = cfg.split(':')
+                executor, tick, poc = (parts if len(parts) == 3 else
+                                       ['events', 'publish', parts[-1]])
+                r = measure_node(executor, tick, poc, a.duration)
+                v = verdicts(r, sl['late_pct'])
+                print(f'  [{load}] node {executor}:{tick} publish_on_command={poc}: cpu '
+                      f'{r["cpu_pct"]:.1f} % [{_ok(v["cpu"])}]  late {r["late_pct"]:.3f} % '
+                      f'[{_ok(v["late"])}]  latency p50/p99/max {r["latency_p50_ms"]:.2f}/'
+                      f'{r["latency_p99_ms"]:.2f}/{r["latency_max_ms"]:.2f} ms '
+                      f'[{_ok(v["latency"])}] (n={r["latency_n"]}, node-side p99 '
+                      f'{r["node_latency_p99_ms"]:.2f} ms)  RTF {r["rtf"]:.5f} '
+                      f'[{_ok(v["rtf"])}]  tick work max {r["tick_work_max_ms"]:.2f} ms, '
+                      f'overruns tick/step {r["tick_overruns"]}/{r["step_overruns"]} of '
+                      f'{r["ticks"]} ticks', flush=True)
+                rows.append((load, f'hydroelastic_node, publish_on_command {poc}', r, v))
+        finally:
+            if burner is not None:
+                burner.__exit__(None, None, None)
+    print('\n| load | loop | CPU (% of a core) | late publishes | latency p50 / p99 (ms) '
+          '| RTF | targets |')
+    print('|---|---|---|---|---|---|---|')
+    for load, name, r, v in rows:
+        cpu = f'{r["cpu_pct"]:.1f}' if 'cpu_pct' in r else '–'
+        lat = (f'{r["latency_p50_ms"]:.2f} / {r["latency_p99_ms"]:.2f}'
+               if 'latency_p99_ms' in r else '–')
+        rtf = f'{r["rtf"]:.4f}' if 'rtf' in r else '–'
+        tv = '–' if v is None else ('all met' if all(v.values()) else
+                                    'missed: ' + ', '.join(k for k, ok in v.items() if not ok))
+        print(f'| {load} | {name} | {cpu} | {r["late_pct"]:.3f} % | {lat} | {rtf} | {tv} |')
     return 0
 
 

@@ -113,10 +113,9 @@ def _nan_state(step: int, n_modes: int) -> State:
 
 
 def state_is_finite(state: State) -> bool:
-    """True when every number of the state (pose, velocity, modal coordinates) is finite."""
-    return bool(np.isfinite(state.p).all() and np.isfinite(state.q).all()
-                and np.isfinite(state.nu).all() and np.isfinite(state.eta).all()
-                and np.isfinite(state.eta_dot).all())
+    """Tell whether every number of the state (pose, velocity, modal coordinates) is finite."""
+    return bool(np.isfinite(np.concatenate((state.p, state.q, state.nu, state.eta,
+                                            state.eta_dot))).all())
 
 
 @dataclass(frozen=True)
@@ -404,7 +403,7 @@ class Runner:
             self._nonfinite_reset(k)
         self._emitted = k
         out = self.outputs()
-        tip = float(np.max(np.abs(out.tip_deflection)))
+        tip = max(abs(x) for x in out.tip_deflection.tolist())
         if tip > self.peak_tip:
             self.peak_tip = tip
         on_output(k, self.t_of(k), out)

@@ -233,7 +233,10 @@ class HydroelasticNode(Node):
         self._slot_lock = threading.Lock()
         self._slot: tuple[bytes, int, int] | None = None   # (raw, receipt node time, wall)
         self.commands_superseded = 0     # replaced in the slot before the thread took them
-        self._wake = threading.Event()
+        # the doorbell: a lock held while nobody rings; the stepping thread sleeps in
+        # acquire(timeout=...) until the deadline or a release (a C-level binary semaphore)
+        self._bell = threading.Lock()
+        self._bell.acquire()
         self._stop = threading.Event()
         self.fatal: HydroelasticError | None = None        # raised by main()
         period = 1.0 / (self.cfg.publish_rate_hz if tick == 'publish'
@@ -337,7 +340,7 @@ class HydroelasticNode(Node):
                 except ValueError as exc:
                     return SetParametersResult(successful=False, reason=str(exc))
             self._apply_changes(changes)
-        self._wake.set()
+        self._ring()
         return SetParametersResult(successful=True)
 
     def _apply_changes(self, changes: dict) -> None:
@@ -381,12 +384,25 @@ class HydroelasticNode(Node):
 
     def _on_clock(self, msg) -> None:
         self.sim_now_ns = int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
-        self._wake.set()
+        self._ring()
 
     def _now_ns(self) -> int | None:
+        """
+        Return the node clock's time: the last /clock message, or the system time.
+
+        Without sim time the node clock (RCL_ROS_TIME) is the system time, CLOCK_REALTIME,
+        which ``time.time_ns`` reads for a fiftieth of the cost of ``Clock.now``.
+        """
         if self.sim_time:
             return self.sim_now_ns
-        return self.get_clock().now().nanoseconds
+        return time.time_ns()
+
+    def _ring(self) -> None:
+        """Wake the stepping thread (any thread may call it)."""
+        try:
+            self._bell.release()
+        except RuntimeError:     # already rung
+            pass
 
     # ------------------------------------------------------------ the stepping thread
     def _run(self) -> None:
@@ -394,25 +410,25 @@ class HydroelasticNode(Node):
         next_flush = time.monotonic() + FLUSH_PERIOD_S
         try:
             while not self._stop.is_set():
-                self._wake.clear()       # before the tick takes the slot: no lost wake-up
                 with self._lock:
                     deadline = self._tick()
                     if self.writer is not None and time.monotonic() >= next_flush:
                         next_flush = time.monotonic() + FLUSH_PERIOD_S
                         self.writer.flush()
+                # a ring after the tick took the slot leaves the bell open: no lost wake-up
                 if deadline is None:                 # /clock: woken by the next message
-                    self._wake.wait(0.1)
+                    self._bell.acquire(timeout=0.1)
                     continue
-                wait = (deadline - self.get_clock().now().nanoseconds) * 1e-9
+                wait = (deadline - time.time_ns()) * 1e-9
                 if wait > 0:
-                    self._wake.wait(wait)
+                    self._bell.acquire(timeout=wait)
         except HydroelasticError as exc:   # the recording can no longer be written
             self.fatal = exc
 
     def stop_stepping(self) -> None:
         """Stop the stepping thread and wait for it (idempotent)."""
         self._stop.set()
-        self._wake.set()
+        self._ring()
         if self.stepping_thread.is_alive() and \
                 self.stepping_thread is not threading.current_thread():
             self.stepping_thread.join(JOIN_TIMEOUT_S)
@@ -521,7 +537,7 @@ class HydroelasticNode(Node):
             if self._slot is not None:
                 self.commands_superseded += 1
             self._slot = (raw, now, wall)
-        self._wake.set()
+        self._ring()
 
     def _take_command(self, raw: bytes, now: int, wall: int) -> None:
         """Validate and schedule a command from the slot (stepping thread, under the lock)."""
@@ -581,7 +597,7 @@ class HydroelasticNode(Node):
             t = self._reset('request')
             self.resets += 1
             epoch = self.runner.epoch
-        self._wake.set()                  # the new epoch's first output is due at t
+        self._ring()                  # the new epoch's first output is due at t
         response.success = True
         response.message = f'reset to the initial state: epoch {epoch} starts at t = {t} ns'
         self.get_logger().info(response.message)

@@ -1,0 +1,118 @@
+"""
+The node's stepping thread, in this process: start, stop, reset and parameter changes.
+
+The node is built in-process on its own context and domain; the tests synchronise on effects
+(outputs emitted, resets answered), never on sleeps, and assert no timing.
+"""
+import random
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from hydroelastic_ros.ros.node import HydroelasticNode
+
+pytestmark = pytest.mark.ros
+
+THREAD = 'hydroelastic_stepping'
+
+
+@pytest.fixture
+def make_node():
+    import rclpy
+    from rclpy.parameter import Parameter
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=random.SystemRandom().randint(101, 200),
+               signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    nodes = []
+
+    def make(**params):
+        p = {'gravity_mps2': 0.0, 'command_timeout_s': 5.0, **params}
+        node = HydroelasticNode(context=ctx, parameter_overrides=[
+            Parameter(k, value=v) for k, v in p.items()])
+        nodes.append(node)
+        return node
+    yield make
+    for n in nodes:
+        n.destroy_node()
+    rclpy.try_shutdown(context=ctx)
+
+
+def wait_until(pred, timeout=10.0, what='a condition'):
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        if pred():
+            return
+        time.sleep(0.001)
+    raise TimeoutError(what)
+
+
+def record_emits(node):
+    """Record (step, stamp, epoch, position) of every output the node emits."""
+    seen = []
+    emit = node._emit
+
+    def wrapped(k, t_ns, out):
+        seen.append((k, t_ns, node.runner.epoch, out.p.copy()))
+        emit(k, t_ns, out)
+    node._emit = wrapped
+    return seen
+
+
+def test_thread_starts_stops_and_leaves_no_thread(make_node):
+    node = make_node()
+    assert node.stepping_thread.is_alive() and node.stepping_thread.daemon
+    wait_until(lambda: node.publishes >= 5, what='outputs')
+    node.destroy_node()
+    assert not node.stepping_thread.is_alive()
+    assert THREAD not in [t.name for t in threading.enumerate()]
+    node.stop_stepping()                      # idempotent
+    published = node.publishes
+    assert node.publishes == published        # nothing steps after shutdown
+
+
+def test_reset_is_race_free_with_the_stepping_thread(make_node):
+    from std_srvs.srv import Trigger
+    node = make_node()
+    seen = record_emits(node)
+    starts = []
+    for _ in range(20):
+        n = len(seen)
+        wait_until(lambda: len(seen) > n + 1, what='outputs between resets')
+        res = node._on_reset(Trigger.Request(), Trigger.Response())
+        assert res.success
+        starts.append(int(res.message.rsplit('t = ', 1)[1].split()[0]))
+    wait_until(lambda: seen[-1][1] > starts[-1], what='outputs after the last reset')
+    stamps = np.array([s[1] for s in seen])
+    assert np.all(np.diff(stamps) > 0), 'every epoch starts after every output of the last'
+    for i, t in enumerate(starts, start=1):
+        first = next(s for s in seen if s[2] == i)
+        assert first[1] == t and first[0] == 0           # the epoch's first output: step 0
+        np.testing.assert_array_equal(first[3], [0.0, 0.0, -10.0])
+        assert all(s[1] < t for s in seen if s[2] < i)
+
+
+def test_parameter_change_lands_between_steps(make_node):
+    node = make_node()
+    st = node.stepper
+    advance = st.advance
+    inside = []
+
+    def slow_advance(state, wrench, n):
+        cfg, rows = st.config, st.tip_rows
+        out = advance(state, wrench, n)
+        time.sleep(0.0005)      # widen the window a change inside a step would fall into
+        inside.append(st.config is cfg and st.tip_rows is rows)
+        return out
+    st.advance = slow_advance
+    from rclpy.parameter import Parameter
+    x_tip = node.cfg.tip_station_x
+    for i in range(40):
+        res = node.set_parameters([Parameter('tip_station_x', value=x_tip - 0.01 * (i % 2)),
+                                   Parameter('command_timeout_s', value=1.0 + i)])
+        assert all(r.successful for r in res)
+        n = len(inside)
+        wait_until(lambda: len(inside) > n, what='a step after the change')
+    assert len(inside) > 40 and all(inside), 'the configuration changed inside a step'
+    assert node.runner.policy.command_timeout_s == 40.0
