@@ -1,4 +1,5 @@
-"""Fixed-step driver shared by the live node and the offline replay.
+"""
+Fixed-step driver shared by the live node and the offline replay.
 
 Time is integer nanoseconds. Step k starts at t_k = t0 + k·dt_ns (dt_ns = 1e9 / rate must be
 a whole number of nanoseconds). A command stamped t (receipt time live, log time in a
@@ -51,8 +52,11 @@ def step_ns(rate_hz: float) -> int:
 
 @dataclass(frozen=True)
 class Collected:
-    """Outputs of the publish steps of one :meth:`Runner.advance_collect` call, as arrays with
-    one row per publish step (the fields of :class:`~.stepper.Outputs`)."""
+    """
+    Outputs of the output steps of one :meth:`Runner.advance_collect` call, as arrays.
+
+    One row per output step, the fields of :class:`~.stepper.Outputs`.
+    """
 
     steps: np.ndarray               # (m,) int64 step indices
     t_ns: np.ndarray                # (m,) int64 step times
@@ -97,8 +101,11 @@ def publish_on_command_of(metadata: Mapping[str, str]) -> bool:
 
 @dataclass(frozen=True)
 class ResetEvent:
-    """A reset: the new epoch's number, its start time (ns) and why (``'request'`` or
-    ``'nonfinite'``)."""
+    """
+    A reset: the new epoch's number, its start time (ns) and why.
+
+    The reason is ``'request'`` or ``'nonfinite'``.
+    """
 
     epoch: int
     t_ns: int
@@ -168,7 +175,7 @@ class Runner:
     # ----------------------------------------------------------------- output steps
     @property
     def emitted_step(self) -> int:
-        """The last step whose output was emitted in this epoch (-1: none yet)."""
+        """Return the last step whose output was emitted in this epoch (-1: none yet)."""
         return self._emitted
 
     def is_output_step(self, k: int) -> bool:
@@ -207,8 +214,11 @@ class Runner:
 
     # ----------------------------------------------------------------- inputs
     def submit(self, frame_id: str, wrench, t_ns: int) -> Applied:
-        """Validate a command received at ``t_ns`` and schedule it for its step boundary
-        (never earlier than the next step still to be computed)."""
+        """
+        Validate a command received at ``t_ns`` and schedule it for its step boundary.
+
+        Never earlier than the next step still to be computed.
+        """
         status, w = self.policy.check(frame_id, wrench)
         k = max(self.step_at_or_after(t_ns), self.state.step)
         if w is not None:
@@ -233,10 +243,14 @@ class Runner:
 
     def advance_to(self, k_end: int,
                    on_output: Callable[[int, int, Outputs], None] | None = None) -> int:
-        """Step until ``state.step == k_end``. Before leaving each output step k, its output
-        is passed to ``on_output(k, t_ns, outputs)`` (once per step). The output of a step
-        therefore reflects every command that takes effect at or before it, provided those
-        were submitted before the step is left. Returns the number of steps taken."""
+        """
+        Step until ``state.step == k_end``; return the number of steps taken.
+
+        Before leaving each output step k, its output is passed to
+        ``on_output(k, t_ns, outputs)`` (once per step). The output of a step therefore
+        reflects every command that takes effect at or before it, provided those were
+        submitted before the step is left.
+        """
         n = 0
         while self.state.step < k_end:
             if on_output is not None:
@@ -293,8 +307,10 @@ class Runner:
         return _nan_state(state.step + n, self.stepper.n_modes), rows
 
     def advance_collect(self, k_end: int) -> Collected:
-        """:meth:`advance_to` ``(k_end, on_output)`` with the outputs returned as arrays
-        instead of passed to a callback: the same steps, the same numbers (bit for bit), the
+        """
+        Run :meth:`advance_to` ``(k_end, on_output)``, returning the outputs as arrays.
+
+        Instead of passing them to a callback: the same steps, the same numbers (bit for bit), the
         same emission rule (each publish step in [current, k_end) not yet emitted, with the
         generalized force of the wrench held over the next step) and the same peak tip
         deflection bookkeeping. Each stretch with one held wrench (up to the next pending
@@ -302,13 +318,18 @@ class Runner:
 
         Equivalent to ``collect_outputs(advance_states(k_end))``; a caller that submits
         commands between stretches (the replay) can call :meth:`advance_states` per command
-        and :meth:`collect_outputs` once for many stretches (fewer, larger numpy calls)."""
+        and :meth:`collect_outputs` once for many stretches (fewer, larger numpy calls).
+        """
         return self.collect_outputs(self.advance_states(k_end))
 
     def advance_states(self, k_end: int) -> list:
-        """Step until ``state.step == k_end`` and return the states of the output steps not
-        yet emitted in [current, k_end) as opaque stretches for :meth:`collect_outputs`
-        (which must see every stretch once; until then :attr:`peak_tip` lags)."""
+        """
+        Step until ``state.step == k_end``; return the states of the output steps.
+
+        Those not yet emitted in [current, k_end), as opaque stretches for
+        :meth:`collect_outputs` (which must see every stretch once; until then
+        :attr:`peak_tip` lags).
+        """
         spp = self.spp
         out = []
         while self.state.step < k_end:
@@ -375,8 +396,11 @@ class Runner:
                          gen, tip)
 
     def _batch_outputs(self, rows: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(generalized_force, tip_deflection) of the recorded states ``rows`` with the
-        wrenches ``W`` held: the one formula of :meth:`Stepper.output_loads`."""
+        """
+        Return (generalized_force, tip_deflection) of the recorded states ``rows``.
+
+        With the wrenches ``W`` held: the one formula of :meth:`Stepper.output_loads`.
+        """
         k = self.stepper.n_modes
         return self.stepper.output_loads(rows[:, 3:7], rows[:, 13:13 + k], W)
 
@@ -410,10 +434,14 @@ class Runner:
         return True
 
     def reset(self) -> int:
-        """Back to the initial state (a new epoch, see the module docstring). The new epoch
-        starts at the first step boundary whose output was not emitted yet, so that its first
-        output is stamped after every output of the old one; step counting restarts there.
-        Pending and held commands are dropped. Returns the epoch's start time (ns)."""
+        """
+        Go back to the initial state (a new epoch, see the module docstring).
+
+        The new epoch starts at the first step boundary whose output was not emitted yet, so
+        that its first output is stamped after every output of the old one; step counting
+        restarts there. Pending and held commands are dropped. Returns the epoch's start time
+        (ns).
+        """
         k = self.state.step
         t_new = self.t_of(k) + (self.dt_ns if k == self._emitted else 0)
         self.t0_ns = t_new
@@ -427,7 +455,7 @@ class Runner:
         return t_new
 
     def _nonfinite_reset(self, k: int) -> None:
-        """The initial state at step ``k``, the held command dropped, later commands kept."""
+        """Put the initial state at step ``k``, drop the held command, keep later commands."""
         self.state = replace(self.stepper.initial_state(), step=int(k))
         self.policy.reset()
         self.nonfinite_resets += 1

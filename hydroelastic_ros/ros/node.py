@@ -99,13 +99,13 @@ _PTYPE = {'double': Parameter.Type.DOUBLE, 'int': Parameter.Type.INTEGER,
 
 
 def message_class(msg_type: str):
-    """The rclpy message class of a ``pkg/msg/Type`` name."""
+    """Return the rclpy message class of a ``pkg/msg/Type`` name."""
     pkg, _, name = msg_type.split('/')
     return getattr(importlib.import_module(f'{pkg}.msg'), name)
 
 
 def descriptor(spec, read_only: bool | None = None) -> ParameterDescriptor:
-    """The ParameterDescriptor of one :data:`..core.config.SPECS` entry."""
+    """Return the ParameterDescriptor of one :data:`..core.config.SPECS` entry."""
     d = ParameterDescriptor(name=spec.name, type=_PTYPE[spec.kind].value,
                             description=spec.description,
                             read_only=spec.read_only if read_only is None else read_only)
@@ -123,7 +123,7 @@ def descriptor(spec, read_only: bool | None = None) -> ParameterDescriptor:
 
 
 def parameter_value(spec, value):
-    """A value as rclpy gives it (``array('d')`` for double arrays) in the config's form."""
+    """Turn a value as rclpy gives it (``array('d')`` for double arrays) into the config's form."""
     if isinstance(value, array.array) or (spec.kind == 'double_array'
                                           and isinstance(value, tuple)):
         value = list(value)
@@ -141,7 +141,7 @@ class Throttle:
         self.suppressed: dict[str, int] = {}
 
     def __call__(self, key: str) -> bool:
-        """True when a message of ``key`` may be logged now."""
+        """Tell whether a message of ``key`` may be logged now."""
         now = time.monotonic()
         if now - self._last.get(key, -math.inf) >= self.period:
             self._last[key] = now

@@ -1,4 +1,5 @@
-"""Run ``hydroelastic_node`` as a separate process on an isolated ROS domain, for tests.
+"""
+Run ``hydroelastic_node`` as a separate process on an isolated ROS domain, for tests.
 
 A regression suite asserts on a vehicle's structural response in a few lines::
 
@@ -45,7 +46,7 @@ OUTPUTS = OUTPUT_NAMES
 
 
 def random_domain_id() -> int:
-    """A ROS domain id in [1, 100] (valid for Fast DDS on Linux)."""
+    """Return a random ROS domain id in [1, 100] (valid for Fast DDS on Linux)."""
     return random.SystemRandom().randint(1, 100)
 
 
@@ -129,7 +130,7 @@ class NodeHandle:
         return cb
 
     def log(self) -> str:
-        """The node's stdout/stderr so far."""
+        """Return the node's stdout/stderr so far."""
         try:
             return self.log_path.read_text(errors='replace')
         except OSError:
@@ -163,14 +164,17 @@ class NodeHandle:
         self._wait(lambda: self.count(topic) >= start + n, timeout, f'{n} {topic} messages')
 
     def messages_since(self, t_ns: int, topic: str = 'modal_state') -> list:
-        """The messages of ``topic`` stamped at or after ``t_ns`` (node clock)."""
+        """Return the messages of ``topic`` stamped at or after ``t_ns`` (node clock)."""
         with self._lock:
             return [m for m in self.received[topic] if stamp_ns(m) >= t_ns]
 
     def wait_for_stamp(self, t_ns: int, n: int = 1, *, topic: str = 'modal_state',
                        timeout: float = 10.0) -> list:
-        """Wait until ``n`` messages of ``topic`` stamped at or after ``t_ns`` arrived, and
-        return those that did."""
+        """
+        Wait until ``n`` messages of ``topic`` stamped at or after ``t_ns`` arrived.
+
+        Returns those that did.
+        """
         return self._wait(lambda: (lambda m: m if len(m) >= n else None)(
             self.messages_since(t_ns, topic)), timeout, f'{n} {topic} stamped >= {t_ns} ns')
 
@@ -186,10 +190,14 @@ class NodeHandle:
             return list(self.received[topic])
 
     def outputs(self) -> dict[str, np.ndarray]:
-        """Collected outputs as arrays: ``t_ns`` (header stamps), ``t`` (s from the first),
-        ``eta``, ``eta_dot``, ``generalized_force`` (modal_state), ``tip`` (tip_deflection),
-        ``position``, ``orientation`` [x, y, z, w], ``twist`` (odom); ``recv_ns`` (monotonic
-        receipt times of modal_state)."""
+        """
+        Return the collected outputs as arrays.
+
+        ``t_ns`` (header stamps), ``t`` (s from the first), ``eta``, ``eta_dot``,
+        ``generalized_force`` (modal_state), ``tip`` (tip_deflection), ``position``,
+        ``orientation`` [x, y, z, w], ``twist`` (odom); ``recv_ns`` (monotonic receipt times
+        of modal_state).
+        """
         from ..io.messages import output_arrays
         with self._lock:
             dec = {k: list(v) for k, v in self.received.items()}
@@ -221,7 +229,7 @@ class NodeHandle:
         return d
 
     def diagnostics_until(self, pred, timeout: float = 10.0) -> dict:
-        """The first new diagnostic status (1 Hz) for which ``pred(status)`` holds."""
+        """Wait for the first new diagnostic status (1 Hz) for which ``pred(status)`` holds."""
         deadline = time.monotonic() + timeout
         while True:
             d = self.diagnostics(timeout=max(deadline - time.monotonic(), 0.0) + 2.0)
@@ -298,10 +306,13 @@ class NodeHandle:
     def run_sim(self, duration_s: float, commands: Sequence[tuple[float, Sequence[float]]] = (),
                 *, t0_ns: int = 1_000_000_000, speed: float = 10.0,
                 clock_period_s: float = 0.01, frame_id: str = 'base_link') -> None:
-        """Drive ``/clock`` from ``t0_ns`` for ``duration_s`` of sim time at ``speed`` × real
-        time, in ``clock_period_s`` sim-time increments; each (t_s, wrench) command is sent
-        right after the first clock message at or past t0 + t_s (as ``ros2 bag play --clock``
-        interleaves them)."""
+        """
+        Drive ``/clock`` from ``t0_ns`` for ``duration_s`` of sim time at ``speed`` × real time.
+
+        The clock advances in ``clock_period_s`` sim-time increments; each (t_s, wrench)
+        command is sent right after the first clock message at or past t0 + t_s (as
+        ``ros2 bag play --clock`` interleaves them).
+        """
         cmds = sorted(commands, key=lambda c: c[0])
         # the node starts its clock at the first /clock it receives: make sure it hears the
         # first one (and the commands) before driving time
@@ -408,19 +419,37 @@ def running_node(parameters: dict | None = None, *, namespace: str = '',
                  command: Sequence[str] | None = None, env: dict | None = None,
                  startup_timeout: float = 30.0, wait_ready: bool = True,
                  topics: Sequence[str] = OUTPUTS) -> Iterator[NodeHandle]:
-    """Start the node in a separate process and yield a :class:`NodeHandle`.
+    """
+    Start the node in a separate process and yield a :class:`NodeHandle`.
 
     Parameters
     ----------
-    parameters : ROS parameters of the node (``config/node.yaml`` lists them).
-    namespace : e.g. ``'/veh1'`` (``-r __ns:=``).
-    domain_id : ROS domain (default: random in [1, 100]); two nodes side by side share one.
-    use_sim_time : the node steps on ``/clock`` (drive it with :meth:`NodeHandle.run_sim`);
-        readiness is then the node's parameter service, not its first output.
-    node_args : extra arguments before ``--ros-args`` (``--tick step``, ``--executor single``).
-    command : the executable (default ``python -m hydroelastic_ros.ros.node``).
-    topics : output topics to collect (fewer = less load on this process); readiness waits
-        for ``modal_state``, so keep it.
+    parameters : dict, optional
+        ROS parameters of the node (``config/node.yaml`` lists them).
+    namespace : str
+        E.g. ``'/veh1'`` (``-r __ns:=``).
+    node_name : str
+        The node's name (``-r __node:=`` when not the default).
+    domain_id : int, optional
+        ROS domain (default: random in [1, 100]); two nodes side by side share one.
+    use_sim_time : bool
+        The node steps on ``/clock`` (drive it with :meth:`NodeHandle.run_sim`); readiness
+        is then the node's parameter service, not its first output.
+    node_args : sequence of str
+        Extra arguments before ``--ros-args`` (``--tick step``, ``--executor single``,
+        ``--publish-on-command off``).
+    command : sequence of str, optional
+        The executable (default ``python -m hydroelastic_ros.ros.node``).
+    env : dict, optional
+        Extra environment variables of the node process.
+    startup_timeout : float
+        Seconds to wait for the node to be ready.
+    wait_ready : bool
+        Wait for the first output (or the parameter service) and the command subscription.
+    topics : sequence of str
+        Output topics to collect (fewer = less load on this process); readiness waits for
+        ``modal_state``, so keep it.
+
     """
     domain_id = random_domain_id() if domain_id is None else int(domain_id)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

@@ -1,6 +1,9 @@
-"""The output-step rule of the runner (publish steps, and command steps on request) is the same
-on the node's path (advance_to / emit_current) and the replay's (advance_states /
-collect_outputs): the same set of steps, the same numbers, bit for bit."""
+"""
+The runner's output-step rule is the same on the node's path and on the replay's.
+
+Publish steps, and command steps on request: advance_to / emit_current and advance_states /
+collect_outputs emit the same set of steps with the same numbers, bit for bit.
+"""
 from __future__ import annotations
 
 import numpy as np
