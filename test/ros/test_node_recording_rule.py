@@ -44,7 +44,7 @@ def test_signal_finishes_the_recording_with_its_output_steps(tmp_path, domain_id
     t0 = int(meta['t0_ns'])
     stamps = np.array(stamps)
     assert np.all(np.diff(stamps) > 0), 'each output step published once, in order'
-    assert len(cmd_log) == 8
+    assert len(cmd_log) == 8 - int(d['commands_superseded'])   # latest wins in the slot
     grid = (stamps - t0) % PUBLISH_NS == 0
     # every output off the publish grid is a command step, and every command step that is
     # not on the grid was published
