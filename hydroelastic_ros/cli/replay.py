@@ -143,7 +143,7 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
     except ValueError as exc:
         raise ParameterError(str(exc)) from None
     t0 = meta.t0_ns if meta.t0_ns is not None else commands[0][0]
-    runner = Runner(stepper, t0_ns=t0)
+    runner = Runner(stepper, t0_ns=t0, publish_on_command=meta.publish_on_command)
     if args.duration is not None:
         t_end = t0 + int(round(args.duration * 1e9))
     else:
@@ -166,7 +166,8 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
             w.add_topic(out_topics[name], typ)
         w.add_metadata(METADATA_NAME, run_metadata(
             t0_ns=t0, source='hydroelastic_replay', basis_file=str(basis_path),
-            basis_sha256=basis.sha256, parameters=cfg.as_dict()))
+            basis_sha256=basis.sha256, parameters=cfg.as_dict(),
+            publish_on_command=meta.publish_on_command))
         names = stepper.mode_names
         ctopic = cmd_topic if cmd_topic.startswith('/') else '/' + cmd_topic
         # batched: the outputs of every stretch between commands come back as arrays

@@ -1,11 +1,18 @@
-"""Fixed-step driver shared by the live node and the offline replay.
+"""
+Fixed-step driver shared by the live node and the offline replay.
 
 Time is integer nanoseconds. Step k starts at t_k = t0 + k·dt_ns (dt_ns = 1e9 / rate must be
 a whole number of nanoseconds). A command stamped t (receipt time live, log time in a
 recording) takes effect at the first step boundary at or after it,
 k_e = ⌈(t − t0) / dt_ns⌉, and is held from there (zero-order hold); the live node records it
 with log time t_{k_e}, so that a replay reproduces the live run step for step.
-Outputs are produced at every ``steps_per_publish``-th step, starting with step 0.
+Outputs are produced at every *output step*: every ``steps_per_publish``-th step, starting
+with step 0, and, when the runner is built with ``publish_on_command=True``, also every step at
+which an accepted command takes effect (:meth:`Runner.is_output_step`). The node's path
+(:meth:`Runner.advance_to`, :meth:`Runner.emit_current`) and the replay's
+(:meth:`Runner.advance_states`, :meth:`Runner.collect_outputs`) emit the same output steps,
+each once, with the same numbers. A command stamped at a step whose output was already emitted
+takes effect at the next boundary (:meth:`Runner.effect_time`); the live node records it so.
 
 Resets. The runner counts *epochs*: a run starts in epoch 0, and every reset starts a new one
 at a known time :attr:`Runner.epoch_t_ns`; every output stamped at or after it belongs to the
@@ -39,8 +46,11 @@ from .stepper import Stepper
 
 @dataclass(frozen=True)
 class Collected:
-    """Outputs of the publish steps of one :meth:`Runner.advance_collect` call, as arrays with
-    one row per publish step (the fields of :class:`~.stepper.Outputs`)."""
+    """
+    Outputs of the output steps of one :meth:`Runner.advance_collect` call, as arrays.
+
+    One row per output step, the fields of :class:`~.stepper.Outputs`.
+    """
 
     steps: np.ndarray               # (m,) int64 step indices
     t_ns: np.ndarray                # (m,) int64 step times
@@ -74,8 +84,11 @@ EVENTS_KEPT = 1000      # the last resets listed in Runner.events (all are count
 
 @dataclass(frozen=True)
 class ResetEvent:
-    """A reset: the new epoch's number, its start time (ns) and why (``'request'`` or
-    ``'nonfinite'``)."""
+    """
+    A reset: the new epoch's number, its start time (ns) and why.
+
+    The reason is ``'request'`` or ``'nonfinite'``.
+    """
 
     epoch: int
     t_ns: int
@@ -83,10 +96,9 @@ class ResetEvent:
 
 
 def state_is_finite(state: State) -> bool:
-    """True when every number of the state (pose, velocity, modal coordinates) is finite."""
-    return bool(np.isfinite(state.p).all() and np.isfinite(state.q).all()
-                and np.isfinite(state.nu).all() and np.isfinite(state.eta).all()
-                and np.isfinite(state.eta_dot).all())
+    """Tell whether every number of the state (pose, velocity, modal coordinates) is finite."""
+    return bool(np.isfinite(np.concatenate((state.p, state.q, state.nu, state.eta,
+                                            state.eta_dot))).all())
 
 
 @dataclass(frozen=True)
@@ -102,8 +114,10 @@ class Applied:
 class Runner:
     """Steps a :class:`Stepper` through time with held commands and an output cadence."""
 
-    def __init__(self, stepper: Stepper, *, t0_ns: int = 0):
+    def __init__(self, stepper: Stepper, *, t0_ns: int = 0, publish_on_command: bool = False):
         cfg = stepper.config
+        self.publish_on_command = bool(publish_on_command)
+        self._command_step = -1          # the last step at which a command took effect
         self.stepper = stepper
         self.dt_ns = step_ns(cfg.integration_rate_hz)
         self.spp = cfg.steps_per_publish
@@ -134,10 +148,53 @@ class Runner:
         """Index of the last step boundary at or before ``now_ns``."""
         return max((int(now_ns) - self.t0_ns) // self.dt_ns, 0)
 
+    # ----------------------------------------------------------------- output steps
+    @property
+    def emitted_step(self) -> int:
+        """Return the last step whose output was emitted in this epoch (-1: none yet)."""
+        return self._emitted
+
+    def is_output_step(self, k: int) -> bool:
+        """
+        Tell whether step ``k`` has an output: a publish step, or a command step.
+
+        A command step is a step at which an accepted command takes effect, when the runner
+        publishes on commands. This is the one rule of the node and the replay.
+        """
+        if k % self.spp == 0:
+            return True
+        return self.publish_on_command and (
+            k == self._command_step or bool(self._pending and self._pending[0][0] == k))
+
+    def next_output_step(self) -> int:
+        """Return the first output step at or after the current step not yet emitted."""
+        k = self.state.step
+        if k == self._emitted:
+            k += 1
+        nxt = -(-k // self.spp) * self.spp
+        if self.publish_on_command and self._pending:
+            nxt = min(nxt, max(self._pending[0][0], k))
+        return nxt
+
+    def effect_time(self, t_ns: int) -> int:
+        """
+        Return the time from which a command received at ``t_ns`` can take effect.
+
+        That is ``t_ns`` itself, unless the output of its step boundary was already emitted
+        with the previous command: then the command takes effect at the next boundary (just
+        after the last emitted step), and the live node records it with that time.
+        """
+        if self.step_at_or_after(t_ns) <= self._emitted:
+            return self.t_of(self._emitted) + 1
+        return int(t_ns)
+
     # ----------------------------------------------------------------- inputs
     def submit(self, frame_id: str, wrench, t_ns: int) -> Applied:
-        """Validate a command received at ``t_ns`` and schedule it for its step boundary
-        (never earlier than the next step still to be computed)."""
+        """
+        Validate a command received at ``t_ns`` and schedule it for its step boundary.
+
+        Never earlier than the next step still to be computed.
+        """
         status, w = self.policy.check(frame_id, wrench)
         k = max(self.step_at_or_after(t_ns), self.state.step)
         if w is not None:
@@ -149,6 +206,7 @@ class Runner:
         while self._pending and self._pending[0][0] <= k:
             _, w = self._pending.popleft()
             self.policy.hold(w, t)
+            self._command_step = k
 
     def current_wrench(self) -> np.ndarray:
         k = self.state.step
@@ -161,10 +219,14 @@ class Runner:
 
     def advance_to(self, k_end: int,
                    on_output: Callable[[int, int, Outputs], None] | None = None) -> int:
-        """Step until ``state.step == k_end``. Before leaving each publish step k, its output
-        is passed to ``on_output(k, t_ns, outputs)`` (once per step). The output of a step
-        therefore reflects every command that takes effect at or before it, provided those
-        were submitted before the step is left. Returns the number of steps taken."""
+        """
+        Step until ``state.step == k_end``; return the number of steps taken.
+
+        Before leaving each output step k, its output is passed to
+        ``on_output(k, t_ns, outputs)`` (once per step). The output of a step therefore
+        reflects every command that takes effect at or before it, provided those were
+        submitted before the step is left.
+        """
         n = 0
         while self.state.step < k_end:
             if on_output is not None:
@@ -184,8 +246,10 @@ class Runner:
         return n
 
     def advance_collect(self, k_end: int) -> Collected:
-        """:meth:`advance_to` ``(k_end, on_output)`` with the outputs returned as arrays
-        instead of passed to a callback: the same steps, the same numbers (bit for bit), the
+        """
+        Run :meth:`advance_to` ``(k_end, on_output)``, returning the outputs as arrays.
+
+        Instead of passing them to a callback: the same steps, the same numbers (bit for bit), the
         same emission rule (each publish step in [current, k_end) not yet emitted, with the
         generalized force of the wrench held over the next step) and the same peak tip
         deflection bookkeeping. Each stretch with one held wrench (up to the next pending
@@ -193,19 +257,33 @@ class Runner:
 
         Equivalent to ``collect_outputs(advance_states(k_end))``; a caller that submits
         commands between stretches (the replay) can call :meth:`advance_states` per command
-        and :meth:`collect_outputs` once for many stretches (fewer, larger numpy calls)."""
+        and :meth:`collect_outputs` once for many stretches (fewer, larger numpy calls).
+        """
         return self.collect_outputs(self.advance_states(k_end))
 
     def advance_states(self, k_end: int) -> list:
-        """Step until ``state.step == k_end`` and return the states of the publish steps not
-        yet emitted in [current, k_end) as opaque stretches for :meth:`collect_outputs`
-        (which must see every stretch once; until then :attr:`peak_tip` lags)."""
-        st = self.stepper
+        """
+        Step until ``state.step == k_end``; return the states of the output steps.
+
+        Those not yet emitted in [current, k_end), as opaque stretches for
+        :meth:`collect_outputs` (which must see every stretch once; until then
+        :attr:`peak_tip` lags).
+        """
         spp = self.spp
         out = []
         while self.state.step < k_end:
             k = self.state.step
+            due = k != self._emitted and self.is_output_step(k)
+            if due and not state_is_finite(self.state):
+                # the non-finite policy, before this step's commands apply (as emit_current)
+                self._nonfinite_reset(k)
+            extra = due and k % spp != 0      # a command step off the publish grid
             w = self.current_wrench()
+            if extra:                        # a command step: its output, from the state
+                s0 = self.state
+                out.append((k, np.concatenate([s0.p, s0.q, s0.nu, s0.eta, s0.eta_dot])[None],
+                            np.asarray(w, dtype=float)))
+                self._emitted = k
             stop = k_end
             if self._pending:
                 stop = min(stop, max(self._pending[0][0], k + 1))
@@ -215,7 +293,7 @@ class Runner:
             first = -(-k // spp) * spp
             if first == k and k == self._emitted:
                 first += spp
-            end, rows = advance_record(st, self.state, w, stop - k, first - k, spp)
+            end, rows = advance_record(self.stepper, self.state, w, stop - k, first - k, spp)
             bad = ~np.isfinite(rows).all(axis=1)
             if bad.any():                   # the non-finite policy (module docstring)
                 j = int(np.argmax(bad))
@@ -257,8 +335,11 @@ class Runner:
                          gen, tip)
 
     def _batch_outputs(self, rows: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(generalized_force, tip_deflection) of the recorded states ``rows`` with the
-        wrenches ``W`` held: the one formula of :meth:`Stepper.output_loads`."""
+        """
+        Return (generalized_force, tip_deflection) of the recorded states ``rows``.
+
+        With the wrenches ``W`` held: the one formula of :meth:`Stepper.output_loads`.
+        """
         k = self.stepper.n_modes
         return self.stepper.output_loads(rows[:, 3:7], rows[:, 13:13 + k], W)
 
@@ -277,25 +358,29 @@ class Runner:
         return k
 
     def emit_current(self, on_output: Callable[[int, int, Outputs], None]) -> bool:
-        """Emit the current step's output if it is a publish step not yet emitted."""
+        """Emit the current step's output if it is an output step not yet emitted."""
         k = self.state.step
-        if k % self.spp != 0 or k == self._emitted:
+        if k == self._emitted or not self.is_output_step(k):
             return False
         if not state_is_finite(self.state):     # the non-finite policy (module docstring)
             self._nonfinite_reset(k)
         self._emitted = k
         out = self.outputs()
-        tip = float(np.max(np.abs(out.tip_deflection)))
+        tip = max(abs(x) for x in out.tip_deflection.tolist())
         if tip > self.peak_tip:
             self.peak_tip = tip
         on_output(k, self.t_of(k), out)
         return True
 
     def reset(self) -> int:
-        """Back to the initial state (a new epoch, see the module docstring). The new epoch
-        starts at the first step boundary whose output was not emitted yet, so that its first
-        output is stamped after every output of the old one; step counting restarts there.
-        Pending and held commands are dropped. Returns the epoch's start time (ns)."""
+        """
+        Go back to the initial state (a new epoch, see the module docstring).
+
+        The new epoch starts at the first step boundary whose output was not emitted yet, so
+        that its first output is stamped after every output of the old one; step counting
+        restarts there. Pending and held commands are dropped. Returns the epoch's start time
+        (ns).
+        """
         k = self.state.step
         t_new = self.t_of(k) + (self.dt_ns if k == self._emitted else 0)
         self.t0_ns = t_new
@@ -304,11 +389,12 @@ class Runner:
         self.policy.reset()
         self.peak_tip = 0.0
         self._emitted = -1
+        self._command_step = -1
         self._new_epoch(t_new, 'request')
         return t_new
 
     def _nonfinite_reset(self, k: int) -> None:
-        """The initial state at step ``k``, the held command dropped, later commands kept."""
+        """Put the initial state at step ``k``, drop the held command, keep later commands."""
         self.state = replace(self.stepper.initial_state(), step=int(k))
         self.policy.reset()
         self.nonfinite_resets += 1

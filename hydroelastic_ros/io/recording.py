@@ -18,8 +18,8 @@ from typing import Any, Mapping, Optional
 
 from hydroelastic_ros.io.errors import RecordingError
 
-__all__ = ['METADATA_NAME', 'RESET_METADATA_NAME', 'RunMetadata', 'parse_run_metadata',
-           'run_metadata']
+__all__ = ['METADATA_NAME', 'PUBLISH_ON_COMMAND_KEY', 'RESET_METADATA_NAME', 'RunMetadata',
+           'parse_run_metadata', 'run_metadata']
 
 METADATA_NAME = 'hydroelastic_ros'
 RESET_METADATA_NAME = METADATA_NAME + '.reset'
@@ -36,14 +36,26 @@ class RunMetadata:
     basis_sha256: Optional[str] = None
     source: Optional[str] = None
     parameters: dict = field(default_factory=dict)
+    publish_on_command: bool = False      # outputs also at each command's effect step
+
+
+PUBLISH_ON_COMMAND_KEY = 'publish_on_command'
 
 
 def run_metadata(*, t0_ns: int, source: str, basis_file: str, basis_sha256: str,
-                 parameters: Mapping[str, Any]) -> dict[str, str]:
-    """Return the string map of a run metadata record (for ``McapWriter.add_metadata``)."""
-    return {'t0_ns': str(int(t0_ns)), 'source': str(source), 'basis_file': str(basis_file),
-            'basis_sha256': str(basis_sha256),
-            'parameters': json.dumps(dict(parameters), sort_keys=False)}
+                 parameters: Mapping[str, Any], publish_on_command: bool = False,
+                 **extra: str) -> dict[str, str]:
+    """
+    Return the string map of a run metadata record (for ``McapWriter.add_metadata``).
+
+    ``extra`` adds informative string entries (the node adds ``node`` and ``clock``).
+    """
+    out = {'t0_ns': str(int(t0_ns)), 'source': str(source), 'basis_file': str(basis_file),
+           'basis_sha256': str(basis_sha256),
+           'parameters': json.dumps(dict(parameters), sort_keys=False),
+           PUBLISH_ON_COMMAND_KEY: 'true' if publish_on_command else 'false'}
+    out.update({k: str(v) for k, v in extra.items()})
+    return out
 
 
 def parse_run_metadata(meta: Optional[Mapping[str, str]], where: str) -> RunMetadata:
@@ -83,5 +95,10 @@ def parse_run_metadata(meta: Optional[Mapping[str, str]], where: str) -> RunMeta
     if sha is not None and (len(sha) != 64 or any(c not in '0123456789abcdef' for c in sha)):
         raise RecordingError(f'{where}: {METADATA_NAME} metadata basis_sha256: expected 64 hex '
                              f'digits, got {sha[:20]!r}')
+    poc = meta.get(PUBLISH_ON_COMMAND_KEY, 'false')
+    if poc not in ('true', 'false'):
+        raise RecordingError(f'{where}: {METADATA_NAME} metadata {PUBLISH_ON_COMMAND_KEY}: '
+                             f'expected true or false, got {str(poc)[:20]!r}')
     return RunMetadata(t0_ns=t0, basis_file=meta.get('basis_file') or None, basis_sha256=sha,
-                       source=meta.get('source'), parameters=params)
+                       source=meta.get('source'), parameters=params,
+                       publish_on_command=poc == 'true')
