@@ -5,7 +5,6 @@ import pytest
 
 @pytest.mark.flake8
 @pytest.mark.linter
-@pytest.mark.xfail(strict=False, reason='lint sweep of issue 7 in progress')
 def test_flake8():
     rc, errors = main_with_errors(argv=[])
     assert rc == 0, 'Found %d code style errors / warnings:\n' % len(errors) + '\n'.join(errors)

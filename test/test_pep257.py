@@ -4,7 +4,6 @@ import pytest
 
 
 @pytest.mark.linter
-@pytest.mark.xfail(strict=False, reason='lint sweep of issue 7 in progress')
 @pytest.mark.pep257
 def test_pep257():
     rc = main(argv=['.', 'test'])

@@ -26,7 +26,9 @@ code is in ``NodeHandle.returncode``).
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
 import os
+from pathlib import Path
 import random
 import signal
 import subprocess
@@ -34,8 +36,6 @@ import sys
 import tempfile
 import threading
 import time
-from contextlib import contextmanager
-from pathlib import Path
 from typing import Iterable, Iterator, Sequence
 
 import numpy as np
@@ -324,6 +324,7 @@ class NodeHandle:
             time.sleep(0.01)
         # and hold the clock at t0 until the node has started there (its first output is
         # stamped t0), so that a slow start does not move its time origin
+
         def started():
             with self._lock:
                 return any(stamp_ns(m) == t0_ns for m in self.received['modal_state'])

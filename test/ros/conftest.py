@@ -1,5 +1,9 @@
-"""Fixtures for the launch-free integration tests: the node runs as a separate process over
-real DDS on a random ROS domain per test session, discovery limited to localhost."""
+"""
+Fixtures for the launch-free integration tests.
+
+The node runs as a separate process over real DDS on a random ROS domain per test session,
+discovery limited to localhost.
+"""
 import os
 import random
 
@@ -18,8 +22,12 @@ def domain_id():
 
 
 def _node_params(**kw):
-    """Parameters used by most tests: gravity off, so that the generalized force (modal_state
-    effort) changes only with the command."""
+    """
+    Return the parameters used by most tests.
+
+    Gravity is off, so that the generalized force (modal_state effort) changes only with the
+    command.
+    """
     p = {'gravity_mps2': 0.0, 'command_timeout_s': 0.4, 'max_force_n': 1000.0,
          'max_torque_nm': 1000.0}
     p.update(kw)
@@ -28,5 +36,5 @@ def _node_params(**kw):
 
 @pytest.fixture(scope='session')
 def node_params():
-    """``node_params(**overrides)``: the common test parameters."""
+    """Give the factory of the common test parameters (keyword overrides on top)."""
     return _node_params

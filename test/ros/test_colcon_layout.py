@@ -1,15 +1,18 @@
-"""`ros2 run` layout: colcon build (colcon-core + colcon-ros from PyPI) into a temp dir,
-resolve the executable as ros2 run does (ament index), start it and exchange messages."""
+"""
+The `ros2 run` layout, built by colcon.
+
+colcon build (colcon-core + colcon-ros from PyPI) into a temp dir, resolve the executable as
+ros2 run does (ament index), start it and exchange messages.
+"""
 import os
+from pathlib import Path
 import shutil
 import subprocess
 import sys
-from pathlib import Path
-
-import numpy as np
-import pytest
 
 from hydroelastic_ros.ros.testing import running_node
+import numpy as np
+import pytest
 
 pytestmark = pytest.mark.ros
 REPO = Path(__file__).resolve().parents[2]

@@ -1,9 +1,12 @@
-"""Regressions of the node found by fuzzing: run-time array parameters, and what follows a
-non-finite reset (latency bookkeeping keeps working, errors are throttled)."""
+"""
+Regressions of the node found by fuzzing.
+
+Run-time array parameters, and what follows a non-finite reset (latency bookkeeping keeps
+working, errors are throttled).
+"""
+from hydroelastic_ros.ros.testing import running_node
 import numpy as np
 import pytest
-
-from hydroelastic_ros.ros.testing import running_node
 
 pytestmark = pytest.mark.ros
 

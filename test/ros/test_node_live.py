@@ -1,14 +1,16 @@
-"""One node process over real DDS, shared by the tests of this module (they run in file
-order; each one sends its own commands and looks only at what follows them). The last test
-stops it with SIGINT and reads the recording."""
+"""
+One node process over real DDS, shared by the tests of this module.
+
+The tests run in file order; each one sends its own commands and looks only at what follows
+them. The last test stops it with SIGINT and reads the recording.
+"""
 import math
 import time
 
-import numpy as np
-import pytest
-
 from hydroelastic_ros.io.messages import stamp_ns
 from hydroelastic_ros.ros.testing import running_node
+import numpy as np
+import pytest
 
 pytestmark = pytest.mark.ros
 
@@ -48,7 +50,7 @@ def effort_after(node, wrench, frame_id='base_link', n=5, changes=True):
 
 
 def diagnostics_until(node, pred, timeout=5.0):
-    """The first diagnostics message (1 Hz) for which ``pred`` holds."""
+    """Return the first diagnostics message (1 Hz) for which ``pred`` holds."""
     return node.diagnostics_until(pred, timeout)
 
 
@@ -94,12 +96,15 @@ def test_rates_within_5_percent_and_stamps_on_the_step_grid(node):
 
 
 def test_command_to_state_latency(node):
-    """From sending a command to receiving the first state that reflects it (effort changes
-    with the command; gravity is off). The node-side figure (receipt to publish) is on
-    /diagnostics. The median is bounded by the design (a command waits at most one publish
+    """
+    Measure from sending a command to receiving the first state that reflects it.
+
+    The effort changes with the command; gravity is off. The node-side figure (receipt to
+    publish) is on /diagnostics. The median is bounded by the design (a command waits at most one publish
     period, 4 ms, for the next publish step); the p99 bounds are generous for a loaded 2-core
     machine where the process can be descheduled for tens of ms; bench/bench_node.py holds
-    the 5 ms target."""
+    the 5 ms target.
+    """
     lat = []
     for i in range(40):
         before = node.messages('modal_state')
@@ -174,7 +179,8 @@ def test_beyond_limits_clamped_and_counted(node):
     d0 = node.diagnostics()
     e_lim = effort_after(node, [0, 0, 1000.0, 0, 0, 0])
     e_big = effort_after(node, [0, 0, 5.0e6, 0, 0, 0], changes=False)
-    d1 = diagnostics_until(node, lambda d: int(d['commands_clamped']) > int(d0['commands_clamped']))
+    d1 = diagnostics_until(node,
+                           lambda d: int(d['commands_clamped']) > int(d0['commands_clamped']))
     np.testing.assert_allclose(e_big, e_lim, rtol=1e-12)
     assert int(d1['commands_clamped']) == int(d0['commands_clamped']) + 1
 

@@ -1,12 +1,14 @@
-"""Two namespaced nodes side by side on one domain; recording, SIGKILL recovery, and the
-non-finite state guard (on the second node)."""
+"""
+Two namespaced nodes side by side on one domain.
+
+Also the recording, SIGKILL recovery, and the non-finite state guard (on the second node).
+"""
 import signal
 import time
 
+from hydroelastic_ros.ros.testing import running_node
 import numpy as np
 import pytest
-
-from hydroelastic_ros.ros.testing import running_node
 
 pytestmark = pytest.mark.ros
 
@@ -68,8 +70,11 @@ def test_two_namespaced_nodes_side_by_side(tmp_path, domain_id, node_params):
 
 
 def test_nonfinite_state_is_reset_and_reported_as_error(domain_id, node_params):
-    """A stiff quadratic damping makes RK4 diverge under a huge wrench: nothing non-finite is
-    published, the node resets and reports ERROR."""
+    """
+    Reset on a diverging state, publish nothing non-finite, and report ERROR.
+
+    A stiff quadratic damping makes the integration diverge under a huge wrench.
+    """
     p = node_params(quadratic_damping=[1e9] * 6, max_force_n=1e9, max_torque_nm=1e9)
     with running_node(p, domain_id=domain_id, namespace='/blowup') as node:
         node.clear()

@@ -1,14 +1,17 @@
-"""Recordings reproduce: a live run (wall clock) and a sim-time run driven by /clock at 10x
-real time, each fed to hydroelastic_replay, give the recorded / published outputs to 1e-9."""
+"""
+Recordings reproduce.
+
+A live run (wall clock) and a sim-time run driven by /clock at 10x real time, each fed to
+hydroelastic_replay, give the recorded and published outputs bit for bit.
+"""
 import signal
 import time
 
+from hydroelastic_ros.cli.replay import main as replay_main
+from hydroelastic_ros.io.mcap_io import read_messages, ReadReport
+from hydroelastic_ros.ros.testing import running_node
 import numpy as np
 import pytest
-
-from hydroelastic_ros.cli.replay import main as replay_main
-from hydroelastic_ros.io.mcap_io import ReadReport, read_messages
-from hydroelastic_ros.ros.testing import running_node
 
 pytestmark = pytest.mark.ros
 

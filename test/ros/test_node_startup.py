@@ -79,8 +79,12 @@ def test_node_yaml_documents_every_parameter_and_starts(tmp_path):
 
 
 def test_warns_when_the_body_is_above_the_free_surface(domain_id):
-    """The shipped basis is fully submerged; a body whose origin is above z = 0 runs, with
-    a WARN on /diagnostics saying the basis no longer applies."""
+    """
+    Warn when the body is above the free surface.
+
+    The shipped basis is fully submerged; a body whose origin is above z = 0 runs, with a
+    WARN on /diagnostics saying the basis no longer applies.
+    """
     from hydroelastic_ros.ros.testing import running_node
     with running_node({'initial_position': [0.0, 0.0, 2.0], 'gravity_mps2': 0.0},
                       domain_id=domain_id, namespace='/surfaced') as node:

@@ -8,10 +8,9 @@ import random
 import threading
 import time
 
+from hydroelastic_ros.ros.node import HydroelasticNode
 import numpy as np
 import pytest
-
-from hydroelastic_ros.ros.node import HydroelasticNode
 
 pytestmark = pytest.mark.ros
 
