@@ -100,10 +100,10 @@ def test_command_to_state_latency(node):
     Measure from sending a command to receiving the first state that reflects it.
 
     The effort changes with the command; gravity is off. The node-side figure (receipt to
-    publish) is on /diagnostics. The median is bounded by the design (a command waits at most one publish
-    period, 4 ms, for the next publish step); the p99 bounds are generous for a loaded 2-core
-    machine where the process can be descheduled for tens of ms; bench/bench_node.py holds
-    the 5 ms target.
+    publish) is on /diagnostics. The median is bounded by the design (a command waits at most
+    one publish period, 4 ms, for the next publish step); the p99 bounds are generous for a
+    loaded 2-core machine where the process can be descheduled for tens of ms;
+    bench/bench_node.py holds the latency target.
     """
     lat = []
     for i in range(40):
