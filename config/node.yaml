@@ -62,6 +62,10 @@ hydroelastic_node:
     # read-only.
     quadratic_damping: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
 
+    # Ocean current in world (ENU, m/s), used in every relative-velocity term of the
+    # manoeuvring loads; |v| <= 20 m/s. double_array [-20, 20], 3 values, writable.
+    current_velocity: [0.0, 0.0, 0.0]
+
     # A command older than this falls back to zero wrench (s). double [0.001, 3600], writable.
     command_timeout_s: 0.5
 

@@ -108,7 +108,7 @@ class CoefficientLayout:
         Returns ``(coef, flags)``: ``coef`` a read-only contiguous float64 array of
         :meth:`size` doubles, ``flags`` the OR of the bits that apply.
         """
-        M, Mi, Dl, dq, W, B, rb = stepper.rigid._fast
+        M, Mi, Dl, dq, W, B, rb, rg = stepper.rigid._fast
         zoh = stepper.zoh
         k = int(stepper.n_modes)
         g = float(stepper.config.gravity_mps2)

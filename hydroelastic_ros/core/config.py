@@ -30,6 +30,8 @@ import numpy as np
 FORCE_BODY_WEIGHTS = 4.0
 STANDARD_GRAVITY = 9.80665
 _MAX_REPR = 80
+# largest ocean current accepted (m/s): tidal races reach ~5 m/s; anything above 20 is a typo
+MAX_CURRENT_MPS = 20.0
 
 
 @dataclass(frozen=True)
@@ -80,6 +82,9 @@ SPECS: tuple[ParamSpec, ...] = (
               read_only=True, length=6),
     ParamSpec('quadratic_damping', 'double_array', [0.0] * 6, 'Diagonal quadratic damping '
               '(N s^2/m^2, N m s^2/rad^2)', 0.0, 1e9, read_only=True, length=6),
+    ParamSpec('current_velocity', 'double_array', [0.0, 0.0, 0.0], 'Ocean current in world '
+              '(ENU, m/s), used in every relative-velocity term of the manoeuvring loads; '
+              f'|v| <= {MAX_CURRENT_MPS:g} m/s', -MAX_CURRENT_MPS, MAX_CURRENT_MPS, length=3),
     ParamSpec('command_timeout_s', 'double', 0.5, 'A command older than this falls back to '
               'zero wrench (s)', 0.001, 3600.0),
     ParamSpec('max_force_n', 'double', 0.0, 'Commanded force components are clamped to '
@@ -115,6 +120,7 @@ class RunConfig:
     initial_rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
     linear_damping: tuple[float, ...] = (0.0,) * 6
     quadratic_damping: tuple[float, ...] = (0.0,) * 6
+    current_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     command_timeout_s: float = 0.5
     max_force_n: float = 0.0
     max_torque_nm: float = 0.0
@@ -198,8 +204,12 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
             raise ValueError(f'{n}: expected a list of numbers, got {_short(value)}')
         if spec.length is not None and len(items) != spec.length:
             raise ValueError(f'{n}: expected {spec.length} numbers, got {len(items)}')
-        return tuple(_number(ParamSpec(f'{n}[{i}]', 'double', 0.0, '', spec.low, spec.high), v)
-                     for i, v in enumerate(items))
+        out = tuple(_number(ParamSpec(f'{n}[{i}]', 'double', 0.0, '', spec.low, spec.high), v)
+                    for i, v in enumerate(items))
+        if n == 'current_velocity' and math.hypot(*out) > MAX_CURRENT_MPS:
+            raise ValueError(f'{n}: |{list(out)}| = {math.hypot(*out):g} m/s exceeds '
+                             f'{MAX_CURRENT_MPS:g} m/s')
+        return out
     if spec.kind == 'int':
         if isinstance(value, bool) or not isinstance(value, int):
             raise ValueError(f'{n}: expected an integer, got {_short(value)}')

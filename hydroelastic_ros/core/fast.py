@@ -151,6 +151,8 @@ def block_stepper(stepper):
     lib = load_library()
     if lib is None:
         return None
+    if getattr(stepper, 'loads', None) is not None or stepper.rigid._fast[7] is not None:
+        return None                      # TEMP: C path for the vehicle loads not yet built
     return BlockStepper(stepper, lib.hydro_block_run, lib.hydro_block_record)
 
 

@@ -108,14 +108,19 @@ class RigidBodyModel:
     mass : float
         Structural mass m (kg), > 0.
     inertia : array_like, shape (3, 3)
-        Structural inertia tensor ``I_g`` about the origin (= centre of mass), kg m²,
-        symmetric positive definite.
+        Structural inertia tensor ``I_g`` about the centre of mass (kg m², symmetric
+        positive definite); with ``r_g = 0`` that is the origin.
     added_mass : array_like, shape (6, 6)
         ``M_A`` about the origin, order ``dofs.RIGID_DOFS`` (kg, kg m, kg m²), symmetric.
     displaced_mass : float
         Mass of the wetted volume ``ρV`` (kg), ≥ 0; buoyancy ``ρV g`` acts at ``r_b``.
     r_b : array_like, shape (3,), optional
         Centre of buoyancy in ``base_link`` (m). Default the origin.
+    r_g : array_like, shape (3,), optional
+        Centre of gravity in ``base_link`` (m). Default the origin (then ``M_RB`` is
+        ``diag(m I₃, I_g)`` and every result is bit-identical to a model without it).
+        Otherwise ``M_RB = [[m I, −m S(r_g)], [m S(r_g), I_g − m S(r_g)²]]`` (Fossen 2021,
+        eq. 3.44) and the weight acts at ``r_g``.
     linear_damping : array_like, shape (6, 6), optional
         ``D_l`` (default 0). Potential flow has none.
     quadratic_damping : array_like, shape (6,), optional
@@ -144,6 +149,7 @@ class RigidBodyModel:
     added_mass: np.ndarray
     displaced_mass: float
     r_b: np.ndarray = None
+    r_g: np.ndarray = None
     linear_damping: np.ndarray = None
     quadratic_damping: np.ndarray = None
     gravity: float = STANDARD_GRAVITY
@@ -163,6 +169,7 @@ class RigidBodyModel:
         rho_v = _scalar('displaced_mass', self.displaced_mass, 0.0, strict=False)
         g = _scalar('gravity', self.gravity, 0.0, strict=False)
         rb = np.zeros(3) if self.r_b is None else _matrix('r_b', self.r_b, (3,))
+        rg = np.zeros(3) if self.r_g is None else _matrix('r_g', self.r_g, (3,))
         Dl = (np.zeros((6, 6)) if self.linear_damping is None
               else _matrix('linear_damping', self.linear_damping, (6, 6)))
         dq = (np.zeros(6) if self.quadratic_damping is None
@@ -172,6 +179,12 @@ class RigidBodyModel:
         Mrb = np.zeros((6, 6))
         Mrb[:3, :3] = m * np.eye(3)
         Mrb[3:, 3:] = Ig
+        if np.any(rg):
+            # Fossen 2021 eq. 3.44: the rigid-body inertia about an origin off the cg
+            S = skew(rg)
+            Mrb[:3, 3:] = -m * S
+            Mrb[3:, :3] = m * S
+            Mrb[3:, 3:] = Ig - m * (S @ S)
         M = Mrb + A
         try:
             c, low = cho_factor(M, lower=True)
@@ -183,6 +196,7 @@ class RigidBodyModel:
         Minv = 0.5 * (Minv + Minv.T)
         for name, val in (('mass', m), ('inertia', _readonly(Ig)), ('added_mass', _readonly(A)),
                           ('displaced_mass', rho_v), ('gravity', g), ('r_b', _readonly(rb)),
+                          ('r_g', _readonly(rg)),
                           ('linear_damping', _readonly(Dl)),
                           ('quadratic_damping', _readonly(dq)), ('M', _readonly(M)),
                           ('M_rb', _readonly(Mrb)), ('chol', _readonly(L))):
@@ -195,6 +209,7 @@ class RigidBodyModel:
             m * g,                 # weight W
             rho_v * g,             # buoyancy B
             tuple(rb.tolist()),
+            tuple(rg.tolist()) if np.any(rg) else None,
         ))
 
 
@@ -250,10 +265,11 @@ def _body_up(qx: float, qy: float, qz: float, qw: float) -> tuple[float, float, 
 def restoring(model: RigidBodyModel, q) -> np.ndarray:
     """Generalized restoring force ``g(q)`` (left-hand side, about the origin).
 
-    With ``k = Rᵀ e_z`` the world vertical in body axes, weight ``W = m g`` at the origin
-    (the centre of mass) and buoyancy ``B = ρV g`` at ``r_b``:
+    With ``k = Rᵀ e_z`` the world vertical in body axes, weight ``W = m g`` at the centre of
+    gravity ``r_g`` and buoyancy ``B = ρV g`` at ``r_b``:
 
-    .. math:: g(q) = -\\begin{bmatrix} (B - W)\\,k \\\\ B\\, r_b \\times k \\end{bmatrix}.
+    .. math:: g(q) = -\\begin{bmatrix} (B - W)\\,k \\\\ (B\\, r_b - W\\, r_g)\\times k
+              \\end{bmatrix}.
 
     For a pure pitch θ and ``r_b = (0, 0, z_b)`` the moment part is ``+B z_b sin θ``, i.e. a
     restoring moment ``-B z_b sin θ`` on the right-hand side.
@@ -262,8 +278,9 @@ def restoring(model: RigidBodyModel, q) -> np.ndarray:
     if qx * qx + qy * qy + qz * qz + qw * qw == 0.0:
         raise ValueError('q must be a non-zero quaternion [x, y, z, w], got all zeros')
     k = np.array(_body_up(qx, qy, qz, qw))
-    _, _, _, _, W, B, rb = model._fast
-    return -np.concatenate([(B - W) * k, B * np.cross(rb, k)])
+    W, B = model._fast[4], model._fast[5]
+    moment = B * np.cross(model.r_b, k) - W * np.cross(model.r_g, k)
+    return -np.concatenate([(B - W) * k, moment])
 
 
 def kinematics(q, nu) -> tuple[np.ndarray, np.ndarray]:
@@ -298,7 +315,7 @@ def _kin(qx, qy, qz, qw, u, v, w, p, q, r):
 
 def _nu_dot(fast, qx, qy, qz, qw, u, v, w, p, q, r, tau):
     """ν̇ = M⁻¹ (τ - C(ν)ν - D(ν)ν - g(q)) in floats; C for M = M_RB + M_A (C linear in M)."""
-    M, Mi, Dl, dq, W, B, rb = fast
+    M, Mi, Dl, dq, W, B, rb, rg = fast
     h0 = M[0] * u + M[1] * v + M[2] * w + M[3] * p + M[4] * q + M[5] * r
     h1 = M[6] * u + M[7] * v + M[8] * w + M[9] * p + M[10] * q + M[11] * r
     h2 = M[12] * u + M[13] * v + M[14] * w + M[15] * p + M[16] * q + M[17] * r
@@ -339,6 +356,10 @@ def _nu_dot(fast, qx, qy, qz, qw, u, v, w, p, q, r, tau):
         f3 += B * (rb[1] * kz - rb[2] * ky)
         f4 += B * (rb[2] * kx - rb[0] * kz)
         f5 += B * (rb[0] * ky - rb[1] * kx)
+        if rg is not None:
+            f3 -= W * (rg[1] * kz - rg[2] * ky)
+            f4 -= W * (rg[2] * kx - rg[0] * kz)
+            f5 -= W * (rg[0] * ky - rg[1] * kx)
     return (Mi[0] * f0 + Mi[1] * f1 + Mi[2] * f2 + Mi[3] * f3 + Mi[4] * f4 + Mi[5] * f5,
             Mi[6] * f0 + Mi[7] * f1 + Mi[8] * f2 + Mi[9] * f3 + Mi[10] * f4 + Mi[11] * f5,
             Mi[12] * f0 + Mi[13] * f1 + Mi[14] * f2 + Mi[15] * f3 + Mi[16] * f4 + Mi[17] * f5,
@@ -413,8 +434,13 @@ _FLOAT_MAX = sys.float_info.max
 _NAN13 = (math.nan,) * 13
 
 
-def _rkmk4(fast, y, t, dt):
-    """One RKMK4 step of ``y = [p, q, ν]`` (13 floats), see :func:`rkmk4_step`."""
+def _rkmk4(fast, y, t, dt, load=None):
+    """
+    One RKMK4 step of ``y = [p, q, ν]`` (13 floats), see :func:`rkmk4_step`.
+
+    ``load(q, ν)``, if given, returns a state-dependent wrench (6 floats) added to the held
+    ``t`` at every stage, evaluated at that stage's attitude and velocity.
+    """
     qx, qy, qz, qw = y[3], y[4], y[5], y[6]
     n2 = qx * qx + qy * qy + qz * qz + qw * qw
     if not 0.0 < n2 <= _FLOAT_MAX:
@@ -427,8 +453,14 @@ def _rkmk4(fast, y, t, dt):
     c3 = dt * dt / 8.0
     c5 = dt * dt / 12.0
 
-    def rates(q, nu):
-        return _pos_rate(*q, nu[0], nu[1], nu[2]), _nu_dot(fast, *q, *nu, t)
+    if load is None:
+        def rates(q, nu):
+            return _pos_rate(*q, nu[0], nu[1], nu[2]), _nu_dot(fast, *q, *nu, t)
+    else:
+        def rates(q, nu):
+            ext = load(q, nu)
+            tt = [a + b for a, b in zip(t, ext)]
+            return _pos_rate(*q, nu[0], nu[1], nu[2]), _nu_dot(fast, *q, *nu, tt)
 
     # stage 1 at y0
     pd1, nd1 = rates(q0, n0)
@@ -462,7 +494,7 @@ def _rkmk4(fast, y, t, dt):
     return (*p1, *q1, *n1)
 
 
-def rkmk4_step(model: RigidBodyModel, p, q, nu, tau, dt: float
+def rkmk4_step(model: RigidBodyModel, p, q, nu, tau, dt: float, load=None
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
     Advance ``(p, q, ν)`` by ``dt`` with a 4th-order Lie-group scheme, ``τ`` held.
@@ -500,6 +532,10 @@ def rkmk4_step(model: RigidBodyModel, p, q, nu, tau, dt: float
         Body-frame wrench about the origin, held over the step.
     dt : float
         Step (s), > 0.
+    load : callable, optional
+        ``load(q, ν) -> 6 floats``: a wrench about the origin that depends on the state
+        (the hydrodynamic loads), added to ``tau`` at every stage from that stage's unit
+        attitude (4 floats) and velocity (6 floats).
 
     Returns
     -------
@@ -508,7 +544,7 @@ def rkmk4_step(model: RigidBodyModel, p, q, nu, tau, dt: float
     if not dt > 0.0 or not math.isfinite(dt):
         raise ValueError(f'dt must be a positive finite time step in s, got {dt!r}')
     y = _floats('p', p, 3) + _floats('q', q, 4) + _floats('nu', nu, 6)
-    y = _rkmk4(model._fast, y, _floats('tau', tau, 6), dt)
+    y = _rkmk4(model._fast, y, _floats('tau', tau, 6), dt, load)
     return np.array(y[0:3]), np.array(y[3:7]), np.array(y[7:13])
 
 

@@ -33,8 +33,9 @@ from . import fast
 from .beam import assemble, distributed_mass_matrix, interpolate, point_load_matrix
 from .config import check_station, resolve_body_limits, RunConfig
 from .dofs import NDOF_NODE, rigid_shapes, U, V, W
-from .rigid import RigidBodyModel, rkmk4_step
+from .rigid import _rkmk4, RigidBodyModel, rkmk4_step, skew
 from .state import Outputs, State
+from .vehicle_loads import TERMS, VehicleLoads
 from .zoh import ModalZOH
 
 __all__ = ['Stepper', 'State', 'Outputs', 'quaternion_from_rpy', 'rotation_matrix',
@@ -149,14 +150,28 @@ class Stepper:
         self._resid = residual_flexibility(basis, psi, self.omega, load_cols)      # (6n, 9)
         self.set_tip_station(self.tip_x)
         self.station_x = x
+        # getattr until the vehicle data (basis.hydrodynamics, basis.centre_of_gravity_m)
+        # is part of io.basis.Basis; then plain attribute access
+        r_g = np.asarray(getattr(basis, 'centre_of_gravity_m', np.zeros(3)), dtype=float)
+        inertia = np.asarray(basis.inertia_kgm2, dtype=float)
+        if np.any(r_g):
+            # the basis holds the inertia about the origin, I_o = I_g − m S(r_g)²; the
+            # rigid model takes I_g about the cg (Fossen 2021 eq. 3.44)
+            S = skew(r_g)
+            inertia = inertia + float(basis.mass_kg) * (S @ S)
+        self.r_g = r_g
         self.rigid = RigidBodyModel(
-            mass=basis.mass_kg, inertia=np.asarray(basis.inertia_kgm2, dtype=float),
+            mass=basis.mass_kg, inertia=inertia,
             added_mass=np.asarray(basis.rigid_added_mass, dtype=float),
             linear_damping=np.diag(np.asarray(config.linear_damping, dtype=float)),
             quadratic_damping=np.asarray(config.quadratic_damping, dtype=float),
             gravity=g, displaced_mass=basis.displaced_mass_kg if g > 0 else 0.0,
-            r_b=np.asarray(basis.centre_of_buoyancy_m, dtype=float))
+            r_b=np.asarray(basis.centre_of_buoyancy_m, dtype=float),
+            r_g=r_g if np.any(r_g) else None)
         self._rt = np.array([self.thrust_x, 0.0, 0.0])
+        hydro = getattr(basis, 'hydrodynamics', None)
+        self.loads = (None if hydro is None else
+                      VehicleLoads(hydro, x, basis.beam_model, basis.props, psi))
         self._fast = fast.block_stepper(self)
 
     @property
@@ -252,6 +267,8 @@ class Stepper:
         exactly (the ZOH is exact for it).
         """
         wrench = np.asarray(wrench, dtype=float)
+        if self.loads is not None:
+            return self._step_loads(state, wrench)
         p, q, nu = rkmk4_step(self.rigid, state.p, state.q, state.nu,
                               self.body_wrench(wrench), self.dt)
         gen = self.psi_thrust @ wrench
@@ -262,6 +279,88 @@ class Stepper:
             gen = gen + self.psi_gravity @ g_body
         eta, eta_dot = self.zoh.step(state.eta, state.eta_dot, gen)
         return State(step=state.step + 1, p=p, q=q, nu=nu, eta=eta, eta_dot=eta_dot)
+
+    def _step_loads(self, state: State, wrench: np.ndarray) -> State:
+        """
+        :meth:`step` with the manoeuvring loads of :mod:`.vehicle_loads`.
+
+        Scheme. The hydrodynamic rigid loads depend strongly on ν (the drag is the damping
+        of the rigid motion, the fins its static stability), so they are evaluated at every
+        RKMK4 stage from that stage's rigid velocity and attitude (the current enters
+        through Rᵀ v_c), the elastic velocity e = Ψ(x) η̇ held at its step-start value: the
+        rigid update stays 4th order in ν for a frozen elastic state. The generalized force
+        of the same loads on the modes, ψᵀ P f, is taken at the step-start state (the
+        forces of the first stage) and held over the ZOH step, like the commanded wrench.
+        This is explicit in η̇: the hydrodynamic modal damping C_h = Yᵀ diag(c) Y (c the
+        linearised strip damping, 2 × ½ ρ C_dc D ℓ |v_n| per strip) is applied one step
+        late, which is stable while ρ(C_h) dt < 2 (explicit Euler on the damping), and
+        accurate while ζ_h ω dt ≪ 1, ζ_h = ψᵀ C_h ψ / (2 ω) the hydrodynamic damping ratio.
+        For the shipped bodies ζ_h ≲ 0.1 at a few m/s and ω dt ≤ 0.75 at 1 kHz, so the
+        bound holds by an order of magnitude. Gravity and the command are treated as in
+        :meth:`step`; the sums are left to right (the C stepper's order).
+        """
+        L = self.loads
+        vc = tuple(float(c) for c in self.config.current_velocity)
+        e = L.elastic_velocity(state.eta_dot)
+        stage = []
+
+        def load(q, nu):
+            f, tau = L.wrench(q, nu, e, vc)
+            if not stage:
+                stage.append(f)
+            return tau
+
+        y = state.p.tolist() + state.q.tolist() + state.nu.tolist()
+        y = _rkmk4(self.rigid._fast, y, self.body_wrench(wrench).tolist(), self.dt, load)
+        p, q, nu = np.array(y[0:3]), np.array(y[3:7]), np.array(y[7:13])
+        if stage:
+            gen_h = L.generalized_force(stage[0])
+        else:                               # invalid start attitude: rkmk4 gave NaN
+            gen_h = np.full(self.n_modes, np.nan)
+        # ψᵀ P w, left to right (as the C loop), then gravity, then the hydrodynamic loads
+        gen = np.cumsum(self.psi_thrust * wrench, axis=1)[:, -1] if self.n_modes else \
+            np.zeros(0)
+        if self.config.gravity_mps2 > 0:
+            ming = -self.config.gravity_mps2
+            x0, y0, z0, w0 = state.q
+            x1, y1, z1, w1 = y[3:7]
+            gb0 = 0.5 * (2.0 * (x0 * z0 - y0 * w0) * ming + 2.0 * (x1 * z1 - y1 * w1) * ming)
+            gb1 = 0.5 * (2.0 * (y0 * z0 + x0 * w0) * ming + 2.0 * (y1 * z1 + x1 * w1) * ming)
+            gb2 = 0.5 * ((1.0 - 2.0 * (x0 * x0 + y0 * y0)) * ming
+                         + (1.0 - 2.0 * (x1 * x1 + y1 * y1)) * ming)
+            pg = self.psi_gravity
+            gen = gen + ((pg[:, 0] * gb0 + pg[:, 1] * gb1) + pg[:, 2] * gb2)
+        gen = gen + gen_h
+        eta, eta_dot = self.zoh.step(state.eta, state.eta_dot, gen)
+        return State(step=state.step + 1, p=p, q=q, nu=nu, eta=eta, eta_dot=eta_dot)
+
+    def load_terms(self, state: State, wrench: np.ndarray) -> dict[str, np.ndarray]:
+        """
+        Rigid resultant of each load term at ``state``, for tuning and debugging.
+
+        Returns a mapping of :data:`.vehicle_loads.TERMS` ('buoyancy', 'gravity', 'drag'
+        (axial), 'cross_flow', 'hull_lift', 'fins', 'command') to [F, M] (6,): force and
+        moment about the origin in the body frame (right-hand side, N and N m), with the
+        current of ``self.config`` and ``wrench`` (body frame, thrust point) as the
+        command. Terms the body does not have are zeros.
+        """
+        out = {t: np.zeros(6) for t in TERMS}
+        q = np.asarray(state.q, dtype=float)
+        qn = q / np.linalg.norm(q)
+        W, B = self.rigid._fast[4], self.rigid._fast[5]
+        if W != 0.0 or B != 0.0:
+            k = rotation_matrix(qn)[2, :]
+            out['buoyancy'] = np.concatenate([B * k, B * np.cross(self.rigid.r_b, k)])
+            out['gravity'] = np.concatenate([-W * k, -W * np.cross(self.rigid.r_g, k)])
+        out['command'] = self.body_wrench(np.asarray(wrench, dtype=float))
+        if self.loads is not None:
+            vc = tuple(float(c) for c in self.config.current_velocity)
+            e = self.loads.elastic_velocity(state.eta_dot)
+            _, (a, c, h, fi) = self.loads.forces(qn.tolist(), np.asarray(state.nu).tolist(),
+                                                 e, vc)
+            for name, t in (('drag', a), ('cross_flow', c), ('hull_lift', h), ('fins', fi)):
+                out[name] = np.array(t)
+        return out
 
     def advance(self, state: State, wrench: np.ndarray, n: int) -> State:
         """``n`` steps with the same held ``wrench`` (the same numbers as n calls of step)."""
