@@ -82,15 +82,153 @@ static void qmul_exp(const double *q, double tx, double ty, double tz, double *o
     out[3] = w * inv;
 }
 
-/* rates at attitude qa[4], velocity n[6]: rigid._pos_rate (pd[3]) and rigid._nu_dot (nd[6]) */
+/* vehicle loads of one step: tables of the coefficient vector, the current, the elastic
+ * velocity e of the load points (held over the step) and, filled by the first stage, the
+ * load-point forces f (vehicle_loads.VehicleLoads) */
+typedef struct {
+    long long m, nf;
+    const double *sx, *kc, *ka, *fins;
+    double za, xh, kh;
+    const double *vc;
+    const double *e;
+    double *f;
+    int store;
+} hydro_ctx;
+
+/* vehicle_loads.VehicleLoads.wrench at attitude qa, velocity n: ext[6] the resultant about
+ * the origin, and the load-point forces into h->f when h->store is set */
+static void hydro_loads(hydro_ctx *h, const double *qa, const double *n, double *ext)
+{
+    const double u = n[0], v = n[1], w = n[2], p = n[3], qr = n[4], r = n[5];
+    const double za = h->za, xh = h->xh;
+    const long long m = h->m;
+    const double *e = h->e;
+    double *f = h->store ? h->f : 0;
+    double cbx, cby, cbz, ax, ay, az;
+    double sfx = 0.0, sfy = 0.0, sfz = 0.0, sxfy = 0.0, sxfz = 0.0;
+    double a[6], cr[6], hl[6], t0 = 0.0, t1 = 0.0, t2 = 0.0, t3 = 0.0, t4 = 0.0, t5 = 0.0;
+    long long i, j;
+    /* vehicle_loads.body_current */
+    {
+        const double qx = qa[0], qy = qa[1], qz = qa[2], qw = qa[3];
+        const double cx = h->vc[0], cy = h->vc[1], cz = h->vc[2];
+        const double s = 2.0 / (qx * qx + qy * qy + qz * qz + qw * qw);
+        const double xx = qx * qx, yy = qy * qy, zz = qz * qz;
+        const double xy = qx * qy, xz = qx * qz, yz = qy * qz;
+        const double xw = qx * qw, yw = qy * qw, zw = qz * qw;
+        cbx = (1.0 - s * (yy + zz)) * cx + s * (xy + zw) * cy + s * (xz - yw) * cz;
+        cby = s * (xy - zw) * cx + (1.0 - s * (xx + zz)) * cy + s * (yz + xw) * cz;
+        cbz = s * (xz + yw) * cx + s * (yz - xw) * cy + (1.0 - s * (xx + yy)) * cz;
+    }
+    ax = u + qr * za - cbx;
+    ay = v - p * za - cby;
+    az = w - cbz;
+    /* strips: axial and cross-flow drag, sums left to right */
+    for (i = 0; i < m; ++i) {
+        const double x = h->sx[i];
+        const double vx = e[i] + ax;
+        const double vy = x * r + ay + e[m + i];
+        const double vz = x * (-qr) + az + e[2 * m + i];
+        const double fx = -(h->ka[i] * fabs(vx) * vx);
+        const double s = sqrt(vy * vy + vz * vz) * h->kc[i];
+        const double fy = -(s * vy);
+        const double fz = -(s * vz);
+        if (i == 0) {
+            sfx = fx; sfy = fy; sfz = fz; sxfy = x * fy; sxfz = x * fz;
+        } else {
+            sfx += fx; sfy += fy; sfz += fz; sxfy += x * fy; sxfz += x * fz;
+        }
+        if (f) {
+            f[i] = fx;
+            f[m + i] = fy;
+            f[2 * m + i] = fz;
+        }
+    }
+    a[0] = sfx; a[1] = 0.0; a[2] = 0.0; a[3] = 0.0; a[4] = za * sfx; a[5] = 0.0;
+    cr[0] = 0.0; cr[1] = sfy; cr[2] = sfz; cr[3] = -(za * sfy); cr[4] = -sxfz; cr[5] = sxfy;
+    /* hull lift */
+    j = 3 * m;
+    {
+        const double hx = ax + e[j];
+        const double hy = ay + r * xh + e[j + 1];
+        const double hz = az - qr * xh + e[j + 2];
+        const double kk = h->kh * hx;
+        const double Fy = -(kk * hy);
+        const double Fz = -(kk * hz);
+        if (f) {
+            f[j] = 0.0;
+            f[j + 1] = Fy;
+            f[j + 2] = Fz;
+        }
+        hl[0] = 0.0; hl[1] = Fy; hl[2] = Fz;
+        hl[3] = -(za * Fy); hl[4] = -(xh * Fz); hl[5] = xh * Fy;
+    }
+    /* fins */
+    j += 3;
+    for (i = 0; i < h->nf; ++i) {
+        const double *fn = h->fins + FN_STRIDE * i;
+        const double xf = fn[FN_FX], ny = fn[FN_NY], nz = fn[FN_NZ], kf = fn[FN_KF];
+        const double stall = fn[FN_STALL];
+        const double fux = ax + e[j];
+        const double fuy = ay + r * xf + e[j + 1];
+        const double fuz = az - qr * xf + e[j + 2];
+        const double wf = fuy * ny + fuz * nz;
+        const double V2 = fux * fux + wf * wf;
+        double alpha = atan2(wf, fabs(fux));
+        double cl, cd, kd, Fx, Fn, Fy, Fz;
+        if (alpha > stall)
+            alpha = stall;
+        else if (alpha < -stall)
+            alpha = -stall;
+        cl = fn[FN_SLOPE] * alpha;
+        cd = fn[FN_CD0] + cl * cl * fn[FN_IND];
+        kd = kf * sqrt(V2) * cd;
+        Fx = -(kd * fux);
+        Fn = -(kf * V2 * cl) - kd * wf;
+        Fy = Fn * ny;
+        Fz = Fn * nz;
+        if (f) {
+            f[j] = Fx;
+            f[j + 1] = Fy;
+            f[j + 2] = Fz;
+        }
+        t0 += Fx;
+        t1 += Fy;
+        t2 += Fz;
+        t3 += -(za * Fy);
+        t4 += za * Fx - xf * Fz;
+        t5 += xf * Fy;
+        j += 3;
+    }
+    ext[0] = ((a[0] + cr[0]) + hl[0]) + t0;
+    ext[1] = ((a[1] + cr[1]) + hl[1]) + t1;
+    ext[2] = ((a[2] + cr[2]) + hl[2]) + t2;
+    ext[3] = ((a[3] + cr[3]) + hl[3]) + t3;
+    ext[4] = ((a[4] + cr[4]) + hl[4]) + t4;
+    ext[5] = ((a[5] + cr[5]) + hl[5]) + t5;
+    h->store = 0;
+}
+
+/* rates at attitude qa[4], velocity n[6]: rigid._pos_rate (pd[3]) and rigid._nu_dot (nd[6]);
+ * with h, the vehicle loads at (qa, n) are added to the held wrench t */
 static void rates(const double *c, long long flags, const double *qa, const double *n,
-                  const double *t, double *pd, double *nd)
+                  const double *t0, hydro_ctx *hc, double *pd, double *nd)
 {
     const double qx = qa[0], qy = qa[1], qz = qa[2], qw = qa[3];
     const double u = n[0], v = n[1], w = n[2], p = n[3], q = n[4], r = n[5];
     const double *M = c + C_M, *Mi = c + C_MI;
+    const double *t = t0;
+    double tt[6];
     double f0, f1, f2, f3, f4, f5;
     double h0, h1, h2, h3, h4, h5;
+    if (hc) {
+        double ext[6];
+        int i;
+        hydro_loads(hc, qa, n, ext);
+        for (i = 0; i < 6; ++i)
+            tt[i] = t0[i] + ext[i];
+        t = tt;
+    }
     /* _pos_rate */
     {
         const double sc = 2.0 / (qx * qx + qy * qy + qz * qz + qw * qw);
@@ -146,6 +284,12 @@ static void rates(const double *c, long long flags, const double *qa, const doub
         f3 += B * (rb[1] * kz - rb[2] * ky);
         f4 += B * (rb[2] * kx - rb[0] * kz);
         f5 += B * (rb[0] * ky - rb[1] * kx);
+        if (flags & F_RG) {
+            const double *rg = c + C_RG;
+            f3 -= W * (rg[1] * kz - rg[2] * ky);
+            f4 -= W * (rg[2] * kx - rg[0] * kz);
+            f5 -= W * (rg[0] * ky - rg[1] * kx);
+        }
     }
     nd[0] = Mi[0] * f0 + Mi[1] * f1 + Mi[2] * f2 + Mi[3] * f3 + Mi[4] * f4 + Mi[5] * f5;
     nd[1] = Mi[6] * f0 + Mi[7] * f1 + Mi[8] * f2 + Mi[9] * f3 + Mi[10] * f4 + Mi[11] * f5;
@@ -160,8 +304,8 @@ static void rates(const double *c, long long flags, const double *qa, const doub
 }
 
 /* rigid._rkmk4: one step of [p, q, nu] in place */
-static void rkmk4(const double *c, long long flags, const double *tau, double *p, double *q,
-                  double *nu)
+static void rkmk4(const double *c, long long flags, const double *tau, hydro_ctx *hc,
+                  double *p, double *q, double *nu)
 {
     const double dt = c[C_DT];
     const double h2 = 0.5 * dt;
@@ -184,24 +328,24 @@ static void rkmk4(const double *c, long long flags, const double *tau, double *p
     inv = 1.0 / sqrt(n2);
     for (i = 0; i < 4; ++i) q0[i] = q[i] * inv;
     /* stage 1 */
-    rates(c, flags, q0, nu, tau, pd1, nd1);
+    rates(c, flags, q0, nu, tau, hc, pd1, nd1);
     for (i = 0; i < 3; ++i) w1[i] = nu[3 + i];
     /* stage 2: u2 = k1 / 2 */
     for (i = 0; i < 6; ++i) ns[i] = nu[i] + h2 * nd1[i];
     qmul_exp(q0, h2 * w1[0], h2 * w1[1], h2 * w1[2], qs);
-    rates(c, flags, qs, ns, tau, pd2, nd2);
+    rates(c, flags, qs, ns, tau, hc, pd2, nd2);
     for (i = 0; i < 3; ++i) w2[i] = ns[3 + i];
     /* stage 3: u3 = k2 / 2 + [k1, k2] / 8 */
     for (i = 0; i < 6; ++i) ns[i] = nu[i] + h2 * nd2[i];
     qmul_exp(q0, h2 * w2[0] + c3 * (w1[1] * w2[2] - w1[2] * w2[1]),
              h2 * w2[1] + c3 * (w1[2] * w2[0] - w1[0] * w2[2]),
              h2 * w2[2] + c3 * (w1[0] * w2[1] - w1[1] * w2[0]), qs);
-    rates(c, flags, qs, ns, tau, pd3, nd3);
+    rates(c, flags, qs, ns, tau, hc, pd3, nd3);
     for (i = 0; i < 3; ++i) w3[i] = ns[3 + i];
     /* stage 4: u4 = k3 */
     for (i = 0; i < 6; ++i) ns[i] = nu[i] + dt * nd3[i];
     qmul_exp(q0, dt * w3[0], dt * w3[1], dt * w3[2], qs);
-    rates(c, flags, qs, ns, tau, pd4, nd4);
+    rates(c, flags, qs, ns, tau, hc, pd4, nd4);
     for (i = 0; i < 3; ++i) w4[i] = ns[3 + i];
     /* update: (k1 + 2 k2 + 2 k3 + k4) / 6 + [k1, k4] / 12 */
     for (i = 0; i < 3; ++i)
@@ -233,9 +377,33 @@ static void block_step(const hydro_block *b, long long n)
     const double *d22 = modal + K_D22 * k;
     const double *g2 = modal + K_G2 * k;
     const int grav = (flags & F_MODAL_GRAVITY) != 0;
+    const int hyd = (flags & F_HYDRO) != 0;
+    const long long m = b->n_strips, nf = b->n_fins;
+    const long long nr = 3 * m + 3 + 3 * nf;
+    const double *strips = modal + K_STRIDE * k;
+    const double *rows = strips + S_STRIDE * m + FN_STRIDE * nf;   /* (nr x k) */
+    double *ev = b->work, *fv = b->work + nr;
+    hydro_ctx hctx, *hc = 0;
     double tau[6];
     long long step, i;
     int j;
+
+    if (hyd) {
+        hctx.m = m;
+        hctx.nf = nf;
+        hctx.sx = strips + S_SX * m;
+        hctx.kc = strips + S_KC * m;
+        hctx.ka = strips + S_KA * m;
+        hctx.fins = strips + S_STRIDE * m;
+        hctx.za = coef[C_ZA];
+        hctx.xh = coef[C_XH];
+        hctx.kh = coef[C_KH];
+        hctx.vc = b->current;
+        hctx.e = ev;
+        hctx.f = fv;
+        hctx.store = 0;
+        hc = &hctx;
+    }
 
     /* Stepper.body_wrench: [F, M + r_t x F] with r_t = (x_t, 0, 0), as np.cross */
     {
@@ -257,8 +425,23 @@ static void block_step(const hydro_block *b, long long n)
             gs1 = 2.0 * (yq * z + x * w) * ming;
             gs2 = (1.0 - 2.0 * (x * x + yq * yq)) * ming;
         }
-        /* 1. rigid body */
-        rkmk4(coef, flags, tau, p, q, nu);
+        /* 1. rigid body (with the vehicle loads: the elastic velocity of the load points at
+         * the step start, rows @ eta_dot left to right; the first stage stores the forces) */
+        if (hyd) {
+            long long rr;
+            for (rr = 0; rr < nr; ++rr) {
+                const double *y = rows + k * rr;
+                double acc = 0.0;
+                if (k > 0) {
+                    acc = y[0] * eta_dot[0];
+                    for (i = 1; i < k; ++i)
+                        acc += y[i] * eta_dot[i];
+                }
+                ev[rr] = acc;
+            }
+            hctx.store = 1;
+        }
+        rkmk4(coef, flags, tau, hc, p, q, nu);
 
         /* 2. modal loads (gravity at the mean of start and end attitude) and the ZOH */
         {
@@ -278,6 +461,18 @@ static void block_step(const hydro_block *b, long long n)
                 if (grav) {
                     const double *bg = pg + 3 * i;
                     gen = gen + (bg[0] * gb0 + bg[1] * gb1 + bg[2] * gb2);
+                }
+                if (hyd) {
+                    /* rows^T f of the step-start forces, left to right; NaN if the rigid
+                     * step found an invalid attitude and no stage ran */
+                    double gh = NAN;
+                    if (!hctx.store) {
+                        long long rr;
+                        gh = rows[i] * fv[0];
+                        for (rr = 1; rr < nr; ++rr)
+                            gh += rows[k * rr + i] * fv[rr];
+                    }
+                    gen = gen + gh;
                 }
                 eta[i] = d11[i] * e + p12[i] * ed + g1[i] * gen + e;
                 eta_dot[i] = p21[i] * e + d22[i] * ed + g2[i] * gen + ed;

@@ -21,7 +21,11 @@
 #define C_MI 44   /* 36 */
 #define C_DL 80   /* 36 */
 #define C_DQ 116   /* 6 */
-#define C_MODAL 122
+#define C_RG 122   /* 3 */
+#define C_ZA 125   /* 1 */
+#define C_XH 126   /* 1 */
+#define C_KH 127   /* 1 */
+#define C_MODAL 128
 
 #define K_PSI_THRUST 0   /* 6 per mode */
 #define K_PSI_GRAVITY 6   /* 3 per mode */
@@ -33,10 +37,29 @@
 #define K_G2 14   /* 1 per mode */
 #define K_STRIDE 15
 
+/* vehicle loads (F_HYDRO): m strip arrays at coef + C_MODAL + K_STRIDE * k
+ * + S_* * m, then n_fins rows of FN_STRIDE, then the (3m + 3 + 3 n_fins) x k
+ * modal rows of the load points */
+#define S_SX 0   /* 1 per strip */
+#define S_KC 1   /* 1 per strip */
+#define S_KA 2   /* 1 per strip */
+#define S_STRIDE 3
+#define FN_FX 0   /* 1 per fin */
+#define FN_NY 1   /* 1 per fin */
+#define FN_NZ 2   /* 1 per fin */
+#define FN_KF 3   /* 1 per fin */
+#define FN_SLOPE 4   /* 1 per fin */
+#define FN_STALL 5   /* 1 per fin */
+#define FN_CD0 6   /* 1 per fin */
+#define FN_IND 7   /* 1 per fin */
+#define FN_STRIDE 8
+
 #define F_DL 1
 #define F_DQ 2
 #define F_RESTORE 4
 #define F_MODAL_GRAVITY 8
+#define F_RG 16
+#define F_HYDRO 32
 
 typedef struct {
     long long k;
@@ -48,6 +71,10 @@ typedef struct {
     double *nu;
     double *eta;
     double *eta_dot;
+    long long n_strips;
+    long long n_fins;
+    const double *current;
+    double *work;
 } hydro_block;
 
 typedef struct {
@@ -58,7 +85,7 @@ typedef struct {
 } hydro_record_args;
 
 /* the values hydro_layout() exports, checked by fast.py at load time */
-#define HYDRO_LAYOUT_COUNT 42
+#define HYDRO_LAYOUT_COUNT 65
 #define HYDRO_LAYOUT_VALUES { \
     (long long)(sizeof(double)), \
     (long long)(sizeof(long long)), \
@@ -73,6 +100,10 @@ typedef struct {
     (long long)(offsetof(hydro_block, nu)), \
     (long long)(offsetof(hydro_block, eta)), \
     (long long)(offsetof(hydro_block, eta_dot)), \
+    (long long)(offsetof(hydro_block, n_strips)), \
+    (long long)(offsetof(hydro_block, n_fins)), \
+    (long long)(offsetof(hydro_block, current)), \
+    (long long)(offsetof(hydro_block, work)), \
     (long long)(sizeof(hydro_record_args)), \
     (long long)(offsetof(hydro_record_args, n)), \
     (long long)(offsetof(hydro_record_args, first)), \
@@ -88,6 +119,10 @@ typedef struct {
     (long long)(C_MI), \
     (long long)(C_DL), \
     (long long)(C_DQ), \
+    (long long)(C_RG), \
+    (long long)(C_ZA), \
+    (long long)(C_XH), \
+    (long long)(C_KH), \
     (long long)(C_MODAL), \
     (long long)(K_PSI_THRUST), \
     (long long)(K_PSI_GRAVITY), \
@@ -98,10 +133,25 @@ typedef struct {
     (long long)(K_D22), \
     (long long)(K_G2), \
     (long long)(K_STRIDE), \
+    (long long)(S_SX), \
+    (long long)(S_KC), \
+    (long long)(S_KA), \
+    (long long)(S_STRIDE), \
+    (long long)(FN_FX), \
+    (long long)(FN_NY), \
+    (long long)(FN_NZ), \
+    (long long)(FN_KF), \
+    (long long)(FN_SLOPE), \
+    (long long)(FN_STALL), \
+    (long long)(FN_CD0), \
+    (long long)(FN_IND), \
+    (long long)(FN_STRIDE), \
     (long long)(F_DL), \
     (long long)(F_DQ), \
     (long long)(F_RESTORE), \
     (long long)(F_MODAL_GRAVITY), \
+    (long long)(F_RG), \
+    (long long)(F_HYDRO), \
 }
 
 #endif

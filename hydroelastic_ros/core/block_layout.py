@@ -29,7 +29,7 @@ import sys
 
 import numpy as np
 
-__all__ = ['HEAD', 'PER_MODE', 'FLAGS', 'STRUCTS', 'CoefficientLayout', 'LAYOUT',
+__all__ = ['HEAD', 'PER_MODE', 'PER_STRIP', 'PER_FIN', 'FLAGS', 'STRUCTS', 'CoefficientLayout', 'LAYOUT',
            'ctypes_struct', 'layout_values', 'c_header', 'HEADER_NAME', 'header_path']
 
 # (name, number of doubles), in order; offsets follow from the sizes
@@ -44,6 +44,10 @@ HEAD: tuple[tuple[str, int], ...] = (
     ('MI', 36),      # its inverse
     ('DL', 36),      # linear damping D_l
     ('DQ', 6),       # quadratic damping d
+    ('RG', 3),       # centre of gravity (m, body frame)
+    ('ZA', 1),       # z of the hull axis (m, body frame), vehicle loads
+    ('XH', 1),       # hull-lift station x (m)
+    ('KH', 1),       # hull lift 1/2 rho C_L A (kg/m)
 )
 # (name, doubles per mode), in order, after the head: an array of k * width doubles each
 PER_MODE: tuple[tuple[str, int], ...] = (
@@ -51,12 +55,30 @@ PER_MODE: tuple[tuple[str, int], ...] = (
     ('PSI_GRAVITY', 3),  # psi_gravity (k x 3)
     ('D11', 1), ('P12', 1), ('G1', 1), ('P21', 1), ('D22', 1), ('G2', 1),   # ModalZOH
 )
+# vehicle loads (flag HYDRO), after the per-mode arrays: per-strip arrays of m doubles each
+# (m = hydro_block.n_strips), at offsets that are multiples of m ...
+PER_STRIP: tuple[tuple[str, int], ...] = (
+    ('SX', 1),       # strip centre x (m)
+    ('KC', 1),       # cross flow 1/2 rho C_dc D l (kg/m)
+    ('KA', 1),       # axial drag share of 1/2 rho C_d A_ref (kg/m)
+)
+# ... then one row of FIN_STRIDE doubles per fin (n_fins = hydro_block.n_fins) ...
+PER_FIN: tuple[tuple[str, int], ...] = (
+    ('FX', 1), ('NY', 1), ('NZ', 1),   # station x (m), fin normal (0, n_y, n_z)
+    ('KF', 1),                         # 1/2 rho A (kg/m)
+    ('SLOPE', 1), ('STALL', 1),        # lift-curve slope (1/rad), stall angle (rad)
+    ('CD0', 1), ('IND', 1),            # zero-lift drag, 1 / (pi e AR)
+)
+# ... then the modal interpolation rows of the load points, (3m + 3 + 3 n_fins) x k
+# row-major (VehicleLoads.rows: strip u, strip v, strip w, hull lift u v w, fins u v w).
 # flag bits of hydro_block.flags
 FLAGS: tuple[tuple[str, int], ...] = (
     ('DL', 1),             # linear damping present
     ('DQ', 2),             # quadratic damping present
     ('RESTORE', 4),        # rigid restoring (W != 0 or B != 0)
     ('MODAL_GRAVITY', 8),  # modal gravity and buoyancy loads (g > 0)
+    ('RG', 16),            # weight off the origin (r_g != 0)
+    ('HYDRO', 32),         # vehicle loads on the strips (core/vehicle_loads.py)
 )
 # C types of the struct fields: (C declaration, ctypes type)
 _CTYPES = {'i64': ('long long', ctypes.c_longlong),
@@ -65,7 +87,8 @@ _CTYPES = {'i64': ('long long', ctypes.c_longlong),
 STRUCTS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
     ('hydro_block', (('k', 'i64'), ('flags', 'i64'), ('coef', 'in'), ('wrench', 'in'),
                      ('p', 'inout'), ('q', 'inout'), ('nu', 'inout'), ('eta', 'inout'),
-                     ('eta_dot', 'inout'))),
+                     ('eta_dot', 'inout'), ('n_strips', 'i64'), ('n_fins', 'i64'),
+                     ('current', 'in'), ('work', 'inout'))),
     ('hydro_record_args', (('n', 'i64'), ('first', 'i64'), ('stride', 'i64'),
                            ('rec', 'inout'))),
 )
@@ -81,8 +104,22 @@ class CoefficientLayout:
     (``PER_MODE``); ``flag[name]`` a flag bit (``FLAGS``).
     """
 
-    def __init__(self, head=HEAD, per_mode=PER_MODE, flags=FLAGS) -> None:
+    def __init__(self, head=HEAD, per_mode=PER_MODE, flags=FLAGS, per_strip=PER_STRIP,
+                 per_fin=PER_FIN) -> None:
         self.head, self.per_mode, self.flags = tuple(head), tuple(per_mode), tuple(flags)
+        self.per_strip, self.per_fin = tuple(per_strip), tuple(per_fin)
+        self.strip_offset = {}
+        at = 0
+        for name, n in self.per_strip:
+            self.strip_offset[name] = at
+            at += n
+        self.per_strip_size = at
+        self.fin_offset = {}
+        at = 0
+        for name, n in self.per_fin:
+            self.fin_offset[name] = at
+            at += n
+        self.fin_stride = at
         self.offset, self.width = {}, {}
         at = 0
         for name, n in self.head:
@@ -97,9 +134,13 @@ class CoefficientLayout:
         self.per_mode_size = at
         self.flag = dict(self.flags)
 
-    def size(self, k: int) -> int:
-        """Return the number of doubles of the coefficient vector for k retained modes."""
-        return self.head_size + self.per_mode_size * int(k)
+    def size(self, k: int, loads=None) -> int:
+        """Return the number of doubles of the coefficient vector (k modes, vehicle loads)."""
+        n = self.head_size + self.per_mode_size * int(k)
+        if loads is not None:
+            n += self.per_strip_size * loads.m + self.fin_stride * loads.n_fins
+            n += loads.n_rows * int(k)
+        return n
 
     def pack(self, stepper) -> tuple[np.ndarray, int]:
         """
@@ -109,6 +150,7 @@ class CoefficientLayout:
         :meth:`size` doubles, ``flags`` the OR of the bits that apply.
         """
         M, Mi, Dl, dq, W, B, rb, rg = stepper.rigid._fast
+        loads = getattr(stepper, 'loads', None)
         zoh = stepper.zoh
         k = int(stepper.n_modes)
         g = float(stepper.config.gravity_mps2)
@@ -121,19 +163,40 @@ class CoefficientLayout:
             flags |= self.flag['RESTORE']
         if g > 0:
             flags |= self.flag['MODAL_GRAVITY']
-        head = {'DT': [float(stepper.dt)], 'G': [g], 'W': [W], 'B': [B], 'RB': rb,
+        if rg is not None:
+            flags |= self.flag['RG']
+        if loads is not None:
+            flags |= self.flag['HYDRO']
+        head = {'RG': rg if rg is not None else [0.0] * 3,
+                'ZA': [loads.za if loads is not None else 0.0],
+                'XH': [loads.xh if loads is not None else 0.0],
+                'KH': [loads.kh if loads is not None else 0.0],'DT': [float(stepper.dt)], 'G': [g], 'W': [W], 'B': [B], 'RB': rb,
                 'XT': [float(stepper.thrust_x)], 'M': M, 'MI': Mi,
                 'DL': Dl if Dl is not None else [0.0] * 36,
                 'DQ': dq if dq is not None else [0.0] * 6}
         modes = {'PSI_THRUST': stepper.psi_thrust, 'PSI_GRAVITY': stepper.psi_gravity,
                  'D11': zoh._d11, 'P12': zoh._p12, 'G1': zoh._g1, 'P21': zoh._p21,
                  'D22': zoh._d22, 'G2': zoh._g2}
-        coef = np.zeros(self.size(k))
+        coef = np.zeros(self.size(k, loads))
         for name, n in self.head:
             coef[self.offset[name]:self.offset[name] + n] = np.asarray(head[name], dtype=float)
         for name, n in self.per_mode:
             at = self.head_size + self.mode_offset[name] * k
             coef[at:at + n * k] = np.asarray(modes[name], dtype=np.float64).reshape(k * n)
+        if loads is not None:
+            m, base = loads.m, self.head_size + self.per_mode_size * k
+            strips = {'SX': loads.strip_x, 'KC': loads.kc, 'KA': loads.ka}
+            for name, n in self.per_strip:
+                at = base + self.strip_offset[name] * m
+                coef[at:at + n * m] = np.asarray(strips[name], dtype=float).reshape(n * m)
+            base += self.per_strip_size * m
+            names = [name for name, _ in self.per_fin]
+            for j, fin in enumerate(loads.fins):
+                row = dict(zip(('FX', 'NY', 'NZ', 'KF', 'SLOPE', 'STALL', 'CD0', 'IND'), fin))
+                for name in names:
+                    coef[base + self.fin_stride * j + self.fin_offset[name]] = row[name]
+            base += self.fin_stride * loads.n_fins
+            coef[base:base + loads.n_rows * k] = loads.rows.reshape(-1)
         coef.setflags(write=False)
         return coef, flags
 
@@ -173,6 +236,12 @@ def layout_values(layout: CoefficientLayout = LAYOUT, structs=STRUCTS
     for name, _ in layout.per_mode:
         out.append((f'K_{name}', f'K_{name}', layout.mode_offset[name]))
     out.append(('K_STRIDE', 'K_STRIDE', layout.per_mode_size))
+    for name, _ in layout.per_strip:
+        out.append((f'S_{name}', f'S_{name}', layout.strip_offset[name]))
+    out.append(('S_STRIDE', 'S_STRIDE', layout.per_strip_size))
+    for name, _ in layout.per_fin:
+        out.append((f'FN_{name}', f'FN_{name}', layout.fin_offset[name]))
+    out.append(('FN_STRIDE', 'FN_STRIDE', layout.fin_stride))
     for name, bit in layout.flags:
         out.append((f'F_{name}', f'F_{name}', bit))
     return out
@@ -200,6 +269,16 @@ def c_header(layout: CoefficientLayout = LAYOUT, structs=STRUCTS) -> str:
     for name, n in layout.per_mode:
         lines.append(f'#define K_{name} {layout.mode_offset[name]}   /* {n} per mode */')
     lines.append(f'#define K_STRIDE {layout.per_mode_size}')
+    lines.append('')
+    lines += ['/* vehicle loads (F_HYDRO): m strip arrays at coef + C_MODAL + K_STRIDE * k',
+              ' * + S_* * m, then n_fins rows of FN_STRIDE, then the (3m + 3 + 3 n_fins) x k',
+              ' * modal rows of the load points */']
+    for name, n in layout.per_strip:
+        lines.append(f'#define S_{name} {layout.strip_offset[name]}   /* {n} per strip */')
+    lines.append(f'#define S_STRIDE {layout.per_strip_size}')
+    for name, n in layout.per_fin:
+        lines.append(f'#define FN_{name} {layout.fin_offset[name]}   /* {n} per fin */')
+    lines.append(f'#define FN_STRIDE {layout.fin_stride}')
     lines.append('')
     for name, bit in layout.flags:
         lines.append(f'#define F_{name} {bit}')

@@ -151,8 +151,6 @@ def block_stepper(stepper):
     lib = load_library()
     if lib is None:
         return None
-    if getattr(stepper, 'loads', None) is not None or stepper.rigid._fast[7] is not None:
-        return None                      # TEMP: C path for the vehicle loads not yet built
     return BlockStepper(stepper, lib.hydro_block_run, lib.hydro_block_record)
 
 
@@ -176,11 +174,20 @@ class BlockStepper:
         # work buffers with fixed addresses: [p 3, q 4, nu 6, eta k, eta_dot k] and wrench
         self._buf = np.zeros(width)
         self._w = np.zeros(6)
+        # vehicle loads: the current (world, read from stepper.config at every call) and the
+        # work arrays of the load points (elastic velocity, step-start forces)
+        self._stepper = stepper
+        loads = getattr(stepper, 'loads', None)
+        self._vc = np.zeros(3)
+        self._work = np.zeros(2 * loads.n_rows if loads is not None else 1)
         base = self._buf.ctypes.data
         item = self._buf.itemsize
         self._block = _Block(k, self.flags, self.coef.ctypes.data, self._w.ctypes.data, base,
                              base + 3 * item, base + 7 * item, base + 13 * item,
-                             base + (13 + k) * item)
+                             base + (13 + k) * item,
+                             loads.m if loads is not None else 0,
+                             loads.n_fins if loads is not None else 0,
+                             self._vc.ctypes.data, self._work.ctypes.data)
         self._ref = ctypes.c_void_p(ctypes.addressof(self._block))
         b = self._buf
         self._views = (b[0:3], b[3:7], b[7:13], b[13:13 + k], b[13 + k:13 + 2 * k])
@@ -211,6 +218,7 @@ class BlockStepper:
             veta[...] = state.eta
             vetad[...] = state.eta_dot
         self._w[...] = w
+        self._vc[...] = self._stepper.config.current_velocity
 
     def _state(self, state, out, n):
         k = self.k
