@@ -84,8 +84,11 @@ typedef struct {
     double *rec;
 } hydro_record_args;
 
+/* CRC-32 of the names of the layout values, in order */
+#define HYDRO_LAYOUT_NAMES 2692866654LL
+
 /* the values hydro_layout() exports, checked by fast.py at load time */
-#define HYDRO_LAYOUT_COUNT 65
+#define HYDRO_LAYOUT_COUNT 66
 #define HYDRO_LAYOUT_VALUES { \
     (long long)(sizeof(double)), \
     (long long)(sizeof(long long)), \
@@ -152,6 +155,7 @@ typedef struct {
     (long long)(F_MODAL_GRAVITY), \
     (long long)(F_RG), \
     (long long)(F_HYDRO), \
+    (long long)(HYDRO_LAYOUT_NAMES), \
 }
 
 #endif

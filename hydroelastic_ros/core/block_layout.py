@@ -26,6 +26,7 @@ from __future__ import annotations
 import ctypes
 import os
 import sys
+import zlib
 
 import numpy as np
 
@@ -244,6 +245,9 @@ def layout_values(layout: CoefficientLayout = LAYOUT, structs=STRUCTS
     out.append(('FN_STRIDE', 'FN_STRIDE', layout.fin_stride))
     for name, bit in layout.flags:
         out.append((f'F_{name}', f'F_{name}', bit))
+    # the names in order (equal offsets of reordered equal-width entries are caught by this)
+    out.append(('names', 'HYDRO_LAYOUT_NAMES', zlib.crc32(
+        ' '.join(name for name, _, _ in out).encode('ascii'))))
     return out
 
 
@@ -288,6 +292,8 @@ def c_header(layout: CoefficientLayout = LAYOUT, structs=STRUCTS) -> str:
                   for f, t in fields]
         lines.append(f'}} {sname};')
     values = layout_values(layout, structs)
+    lines += ['', '/* CRC-32 of the names of the layout values, in order */',
+              f'#define HYDRO_LAYOUT_NAMES {values[-1][2]}LL']
     lines += ['', '/* the values hydro_layout() exports, checked by fast.py at load time */',
               '#define HYDRO_LAYOUT_COUNT ' + str(len(values)),
               '#define HYDRO_LAYOUT_VALUES { \\']

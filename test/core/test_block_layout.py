@@ -51,12 +51,15 @@ def test_built_library_matches_the_declaration():
 
 def test_header_changes_with_the_declaration():
     """The header test above can fail: another declaration gives another header."""
-    other = bl.CoefficientLayout(head=bl.HEAD[:-1] + (('DQ', 7),))
+    other = bl.CoefficientLayout(head=tuple(('DQ', 7) if n == 'DQ' else (n, w)
+                                            for n, w in bl.HEAD))
     assert bl.c_header(other) != bl.c_header()
     assert other.size(3) == bl.LAYOUT.size(3) + 1
+    strips = bl.CoefficientLayout(per_strip=bl.PER_STRIP[::-1])
+    assert bl.c_header(strips) != bl.c_header()
 
 
-@pytest.mark.parametrize('change', ['offset', 'flag', 'struct'])
+@pytest.mark.parametrize('change', ['offset', 'strip', 'fin', 'flag', 'struct'])
 def test_mismatched_declaration_is_caught(change):
     lib = fast.load_library()
     values = bl.layout_values()
@@ -64,6 +67,10 @@ def test_mismatched_declaration_is_caught(change):
         layout = bl.CoefficientLayout(per_mode=(('PSI_GRAVITY', 3), ('PSI_THRUST', 6))
                                       + bl.PER_MODE[2:])
         values = bl.layout_values(layout)
+    elif change == 'strip':                  # the strip arrays reordered in Python only
+        values = bl.layout_values(bl.CoefficientLayout(per_strip=bl.PER_STRIP[::-1]))
+    elif change == 'fin':                    # a fin-table column added in Python only
+        values = bl.layout_values(bl.CoefficientLayout(per_fin=(('XX', 1),) + bl.PER_FIN))
     elif change == 'flag':
         layout = bl.CoefficientLayout(flags=(('DL', 1), ('DQ', 2), ('RESTORE', 8),
                                              ('MODAL_GRAVITY', 4)))
@@ -95,7 +102,8 @@ def test_mismatch_refuses_the_library_and_python_runs(basis, monkeypatch, fresh_
     monkeypatch.setattr(fast, 'layout_values', lambda: wrong)
     with caplog.at_level(logging.WARNING, logger=fast.__name__):
         assert fast.load_library() is None
-    assert 'C_MODAL = 122 (declared 130)' in fast.unavailable_reason()
+    c_modal = bl.LAYOUT.head_size
+    assert f'C_MODAL = {c_modal} (declared {c_modal + 8})' in fast.unavailable_reason()
     assert any('Python stepper runs instead' in r.getMessage() for r in caplog.records)
     assert not fast.available()
     st = Stepper(basis, validate({}))

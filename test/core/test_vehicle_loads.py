@@ -56,6 +56,7 @@ def make(basis, hydro, *, python=False, **params):
     params.setdefault('gravity_mps2', 0.0)
     params.setdefault('max_mode_frequency_hz', 0.0)
     params.setdefault('modal_damping_ratio', 0.0)
+    params.setdefault('publish_rate_hz', params.get('integration_rate_hz', 1000.0))
     b = with_hydro(basis, hydro)
     if python:
         mp = pytest.MonkeyPatch()
