@@ -284,8 +284,9 @@ class ModalZOH:
         self._g1, self._g2 = g1, g2
         self._d11 = -(w * w) * g1
         self._d22 = -((w * w) * g1 + 2.0 * z * w * g2)
-        self._p12 = np.ascontiguousarray(self.Phi[:, 0, 1])
-        self._p21 = np.ascontiguousarray(self.Phi[:, 1, 0])
+        # copies (a single mode's column would otherwise be a read-only view of Phi)
+        self._p12 = np.array(self.Phi[:, 0, 1], dtype=float)
+        self._p21 = np.array(self.Phi[:, 1, 0], dtype=float)
         self._match_determinant()
         self._tmp = np.empty(self.n)
 

@@ -157,3 +157,17 @@ def test_default_clamps_are_derived_from_the_body(basis):
     assert st_.config.max_torque_nm == pytest.approx(force * length)
     st_.config = validate({'max_torque_nm': 7.0})
     assert st_.config.max_force_n == pytest.approx(force) and st_.config.max_torque_nm == 7.0
+
+
+def test_current_velocity_is_checked_in_one_line():
+    from hydroelastic_ros.core.config import SPEC_BY_NAME, validate
+    spec = SPEC_BY_NAME['current_velocity']
+    assert not spec.read_only and spec.length == 3 and spec.default == [0.0, 0.0, 0.0]
+    assert validate({'current_velocity': [0.5, -1.0, 0.0]}).current_velocity == (0.5, -1.0, 0.0)
+    assert validate({}).current_velocity == (0.0, 0.0, 0.0)
+    for bad, word in (([float('nan'), 0, 0], 'finite'), ([15.0, 15.0, 0.0], 'exceeds'),
+                      ([0.0, 0.0], '3 numbers'), ([25.0, 0, 0], 'out of range')):
+        with pytest.raises(ValueError, match=word) as err:
+            validate({'current_velocity': bad})
+        msg = str(err.value)
+        assert msg.startswith('current_velocity') and '\n' not in msg

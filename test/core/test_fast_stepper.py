@@ -335,3 +335,62 @@ def test_core_fast_does_not_import_rclpy():
             'assert f.load_library() is not None; '
             'assert not any(m == "rclpy" or m.startswith("rclpy.") for m in sys.modules)')
     subprocess.run([sys.executable, '-c', code], check=True)
+
+
+# ---------------------------------------------------------------------- vehicle loads
+def _vehicle(basis, r_g=(0.0, 0.0, -0.02)):
+    """The basis with strips of its own radius, hull lift, four tail fins and a low cg."""
+    import copy
+
+    from hydroelastic_ros.core.hydrodynamics import Fin, HullHydrodynamics
+    x = np.asarray(basis.nodes_x, dtype=float)
+    D = 2 * np.sqrt(np.asarray(basis.displaced_line_density) / (np.pi * basis.density_kg_m3))
+    hyd = HullHydrodynamics(
+        density_kg_m3=float(basis.density_kg_m3), axial_cd=0.25,
+        axial_area_m2=float(np.pi * D.max() ** 2 / 4), strip_x_m=0.5 * (x[1:] + x[:-1]),
+        strip_length_m=np.diff(x), strip_diameter_m=D,
+        strip_cdc=np.linspace(0.9, 1.2, x.size - 1), hull_lift_coefficient=0.4,
+        hull_lift_area_m2=0.3, hull_lift_x_m=-0.5,
+        fins=tuple(Fin(f'f{i}', float(x[2]), roll, 0.08, 3.0, 18.0, 0.4, cd0=0.01)
+                   for i, roll in enumerate((0.0, 90.0, 180.0, 270.0))))
+    b = copy.copy(basis)
+    object.__setattr__(b, 'hydrodynamics', hyd)
+    object.__setattr__(b, 'centre_of_gravity_m', np.array(r_g))
+    return b
+
+
+VEHICLE = [dict(MANOEUVRE, current_velocity=[0.4, -0.3, 0.1]),
+           {'gravity_mps2': 9.80665, 'max_mode_frequency_hz': 0.0, 'modal_damping_ratio': 0.0,
+            'initial_rpy_deg': [10.0, 20.0, -30.0]},
+           {'gravity_mps2': 0.0, 'max_modes': 1, 'integration_rate_hz': 4000.0}]
+
+
+@pytest.mark.parametrize('params', VEHICLE)
+def test_vehicle_loads_bit_identical_to_python(basis, params):
+    """With the strip loads, fins, hull lift, r_g and a current: C == Python, bit for bit,
+    at every segment end (the loads-on path sums left to right in both)."""
+    st = Stepper(_vehicle(basis), validate(params))
+    assert st._fast is not None and st.loads is not None
+    a = b = st.initial_state()
+    for w, n in schedule(2.0, st.config.integration_rate_hz, seed=13)[:10]:
+        a = st.advance(a, w, n)
+        for _ in range(n):
+            b = st.step(b, w)
+        for f in FIELDS:
+            assert getattr(a, f).tobytes() == getattr(b, f).tobytes(), (a.step, f)
+    assert np.all(np.isfinite(a.nu)) and np.max(np.abs(a.eta)) > 0
+
+
+def test_current_change_applies_at_the_next_advance(basis):
+    """Assigning stepper.config (the node does on a parameter change) moves the current."""
+    from dataclasses import replace
+    st = Stepper(_vehicle(basis, r_g=(0.0, 0.0, 0.0)), validate({'gravity_mps2': 0.0}))
+    s0 = st.initial_state()
+    a = st.advance(s0, np.zeros(6), 50)
+    assert np.all(a.nu == 0.0)
+    st.config = replace(st.config, current_velocity=(0.0, 1.0, 0.0))
+    b = st.advance(s0, np.zeros(6), 50)
+    c = s0
+    for _ in range(50):
+        c = st.step(c, np.zeros(6))
+    assert b.nu[1] > 0 and b.nu.tobytes() == c.nu.tobytes()

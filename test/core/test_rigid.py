@@ -10,7 +10,7 @@ import math
 from hydroelastic_ros.core import rigid
 from hydroelastic_ros.core.rigid import (accelerations, coriolis_added, coriolis_rb, damping,
                                          kinematics, kinetic_energy, mass_matrix, munk_moment,
-                                         restoring, RigidBodyModel, rkmk4_step)
+                                         restoring, RigidBodyModel, rkmk4_step, skew)
 import numpy as np
 import pytest
 from scipy.linalg import solve
@@ -294,3 +294,55 @@ def test_invalid_state_inputs():
         accelerations(mdl, np.zeros(4), np.zeros(6), np.zeros(6))
     with pytest.raises(dataclasses.FrozenInstanceError):
         mdl.mass = 3.0
+
+
+# ---------------------------------------------------------------- centre of gravity r_g
+def test_zero_r_g_is_bit_identical_to_none():
+    a, b = model(), model(r_g=np.zeros(3))
+    pa = simulate(a, NU0, np.array([10.0, 1, -2, 0.5, 1, -1]), 0.01, 200)
+    pb = simulate(b, NU0, np.array([10.0, 1, -2, 0.5, 1, -1]), 0.01, 200)
+    for x, y in zip(pa, pb):
+        assert x.tobytes() == y.tobytes()
+
+
+def test_rigid_inertia_with_r_g_is_fossen_3_44():
+    rg = np.array([0.05, -0.02, -0.1])
+    mdl = model(r_g=rg)
+    S = skew(rg)
+    want = np.block([[MASS * np.eye(3), -MASS * S], [MASS * S, INERTIA - MASS * S @ S]])
+    assert np.allclose(mdl.M_rb, want, rtol=0, atol=1e-12)
+    # the inertia about the origin: parallel-axis theorem, I_o = I_g + m (|r|² I − r rᵀ)
+    assert np.allclose(mdl.M_rb[3:, 3:], INERTIA + MASS * (rg @ rg * np.eye(3) - np.outer(rg, rg)))
+    # C from the full symmetric M does no work: kinetic energy conserved
+    e0 = kinetic_energy(mdl, NU0)
+    _, _, nu = simulate(mdl, NU0, np.zeros(6), 1e-3, 3000)
+    assert abs(kinetic_energy(mdl, nu) - e0) <= 1e-9 * e0
+
+
+def test_cg_below_the_origin_restores_pitch_and_roll():
+    """W = B, r_b = 0, r_g = (0, 0, −h): restoring moment −W h sin θ (right-hand side)."""
+    h = 0.02
+    mdl = model(gravity=9.81, r_g=np.array([0.0, 0.0, -h]))
+    W = MASS * 9.81
+    for axis, i in ((1, 4), (0, 3)):
+        th = math.radians(5.0)
+        q = np.zeros(4)
+        q[axis], q[3] = math.sin(th / 2), math.cos(th / 2)
+        m = -restoring(mdl, q)[i]
+        assert m == pytest.approx(-W * h * math.sin(th), rel=1e-12)
+    # the small-angle pitch period from the metacentric height: ω² = W h / (I_yy + A55)
+    q = np.array([0.0, math.sin(0.01), 0.0, math.cos(0.01)])
+    dt, n = 0.01, 4000
+    p, qq, nu = np.zeros(3), q, np.zeros(6)
+    pitch = []
+    mdl0 = model(gravity=9.81, r_g=np.array([0.0, 0.0, -h]),
+                 added_mass=np.diag([A11, A22, A22, 0.0, A55, A55]))
+    for _ in range(n):
+        p, qq, nu = rkmk4_step(mdl0, p, qq, nu, np.zeros(6), dt)
+        pitch.append(nu[4])
+    pitch = np.array(pitch)
+    zc = np.nonzero(np.diff(np.sign(pitch)))[0]
+    period = 2 * np.mean(np.diff(zc)) * dt
+    # pitch about the origin: inertia I_yy + m h² (the cg is off the origin), plus A55
+    w2 = W * h / (INERTIA[1, 1] + MASS * h * h + A55)
+    assert period == pytest.approx(2 * math.pi / math.sqrt(w2), rel=2e-2)
