@@ -8,6 +8,9 @@ Stepper throughput and accuracy: compiled vs pure Python, and against scipy's DO
     generated command MCAP, each with the compiled block stepper and the pure-Python loop
     (``HYDROELASTIC_PURE_PYTHON=1``), in multiples of real time.
 
+(c) Cost per step with the distributed vehicle loads (core/vehicle_loads.py: 66 strips, four
+    fins, hull lift, a current), compiled and pure Python, side by side with the loads off.
+
 (b) The same coupled equations integrated by ``scipy.integrate.solve_ivp(method='DOP853')``,
     segment by segment between command changes (the wrench is piecewise constant; each
     segment is a smooth initial-value problem, so neither method straddles a jump). The
@@ -98,6 +101,64 @@ def best_of(fn, repeat: int) -> float:
         fn()
         best = min(best, time.perf_counter() - t0)
     return best
+
+
+def vehicle_basis(basis):
+    """The shipped basis with manoeuvring loads: one strip per element (66) of its own
+    radius, hull lift and four tail fins (the tables of core/vehicle_loads.py)."""
+    import copy
+
+    from hydroelastic_ros.core.hydrodynamics import Fin, HullHydrodynamics
+    x = np.asarray(basis.nodes_x, dtype=float)
+    D = 2 * np.sqrt(np.asarray(basis.displaced_line_density) / (np.pi * basis.density_kg_m3))
+    hyd = HullHydrodynamics(
+        density_kg_m3=float(basis.density_kg_m3), axial_cd=0.25,
+        axial_area_m2=float(np.pi * D.max() ** 2 / 4), strip_x_m=0.5 * (x[1:] + x[:-1]),
+        strip_length_m=np.diff(x), strip_diameter_m=D, strip_cdc=np.full(x.size - 1, 1.1),
+        hull_lift_coefficient=0.4, hull_lift_area_m2=0.3, hull_lift_x_m=-0.5,
+        fins=tuple(Fin(f'f{i}', float(x[2]), roll, 0.08, 3.0, 18.0, 0.4, cd0=0.01)
+                   for i, roll in enumerate((0.0, 90.0, 180.0, 270.0))))
+    b = copy.copy(basis)
+    object.__setattr__(b, 'hydrodynamics', hyd)
+    object.__setattr__(b, 'centre_of_gravity_m', np.array([0.0, 0.0, -0.02]))
+    return b
+
+
+def bench_loads(basis, repeat: int) -> None:
+    """Cost per step with the distributed vehicle loads, side by side with the loads off."""
+    vb = vehicle_basis(basis)
+    params = {'current_velocity': [0.3, 0.1, 0.0]}
+    n_c, n_p = 20_000, 500
+    w = np.array([800.0, 20.0, -10.0, 0.0, 5.0, -5.0])
+    print(f'\n== (c) vehicle loads: {vb.hydrodynamics.strip_x_m.size} strips, '
+          f'{len(vb.hydrodynamics.fins)} fins, hull lift, current; default configuration, '
+          f'1 kHz (best of {repeat}) ==')
+    print(f'{"us per step":28s} {"loads off":>12s} {"loads on":>12s} {"ratio":>7s}')
+    for label, python, n, block in (('compiled, 1000-step blocks', False, n_c, 1000),
+                                    ('compiled, 4-step blocks', False, n_c, 4),
+                                    ('python', True, n_p, 1)):
+        cost = []
+        for b in (basis, vb):
+            st = make_stepper(b, params, python)
+
+            def run(st=st, n=n, block=block):
+                s = st.initial_state()
+                for _ in range(n // block):
+                    s = st.advance(s, w, block)
+            cost.append(best_of(run, repeat if not python else 2) / n * 1e6)
+        print(f'{label:28s} {cost[0]:12.2f} {cost[1]:12.2f} {cost[1] / cost[0]:6.1f}x')
+    st = make_stepper(vb, params, False)
+    print(f'(k = {st.n_modes} modes; 1 kHz live: the compiled step with loads is '
+          f'{cost_share(st, w):.2f} % of one core)')
+
+
+def cost_share(st, w) -> float:
+    n = 20_000
+    s = st.initial_state()
+    t0 = time.perf_counter()
+    for _ in range(n // 4):
+        s = st.advance(s, w, 4)
+    return (time.perf_counter() - t0) / n * 1000 * 100
 
 
 # --------------------------------------------------------------------------- (a)
@@ -341,6 +402,7 @@ def main(argv=None) -> int:
     repeat = 2 if args.quick else 5
     print(f'library: {fast.library_path()}')
     bench_throughput(basis, args.seconds, repeat)
+    bench_loads(basis, repeat)
     if not args.skip_ode:
         sweep = (1e-5, 1e-7, 1e-9) if args.quick else (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8,
                                                        1e-9)
