@@ -21,7 +21,12 @@
  *        eta+     = ((d11 eta + p12 eta_dot) + g1 gen) + eta
  *        eta_dot+ = ((p21 eta + d22 eta_dot) + g2 gen) + eta_dot.
  *
- * Only the two modal dot products differ from numpy in summation order (numpy uses BLAS
+ * With F_HYDRO (vehicle_loads.py): the elastic velocity of the load points at the step start,
+ * the loads at every RKMK4 stage added to tau (hydro_loads), and the generalized force of the
+ * first stage's forces added to gen; that path sums everything left to right, as the Python
+ * loads path does, so it is bit-identical to it.
+ *
+ * Without F_HYDRO only the two modal dot products differ from numpy in summation order (numpy uses BLAS
  * gemv); they are summed here left to right in a fixed order, so results are
  * deterministic. Build without -ffast-math and with -ffp-contract=off.
  *

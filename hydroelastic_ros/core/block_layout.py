@@ -30,7 +30,8 @@ import zlib
 
 import numpy as np
 
-__all__ = ['HEAD', 'PER_MODE', 'PER_STRIP', 'PER_FIN', 'FLAGS', 'STRUCTS', 'CoefficientLayout', 'LAYOUT',
+__all__ = ['HEAD', 'PER_MODE', 'PER_STRIP', 'PER_FIN', 'FLAGS', 'STRUCTS', 'CoefficientLayout',
+           'LAYOUT',
            'ctypes_struct', 'layout_values', 'c_header', 'HEADER_NAME', 'header_path']
 
 # (name, number of doubles), in order; offsets follow from the sizes
@@ -171,7 +172,8 @@ class CoefficientLayout:
         head = {'RG': rg if rg is not None else [0.0] * 3,
                 'ZA': [loads.za if loads is not None else 0.0],
                 'XH': [loads.xh if loads is not None else 0.0],
-                'KH': [loads.kh if loads is not None else 0.0],'DT': [float(stepper.dt)], 'G': [g], 'W': [W], 'B': [B], 'RB': rb,
+                'KH': [loads.kh if loads is not None else 0.0],
+                'DT': [float(stepper.dt)], 'G': [g], 'W': [W], 'B': [B], 'RB': rb,
                 'XT': [float(stepper.thrust_x)], 'M': M, 'MI': Mi,
                 'DL': Dl if Dl is not None else [0.0] * 36,
                 'DQ': dq if dq is not None else [0.0] * 6}

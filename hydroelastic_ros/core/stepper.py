@@ -19,6 +19,12 @@ elastic modal coordinates η, η̇.
   the wetted volume (−M_ρ·T·g_b, M_ρ the consistent mass matrix of the displaced line
   density), with g_b = Rᵀ(0, 0, −g) held at the mean of its start- and end-of-step values.
 
+* Vehicle loads (``basis.hydrodynamics``, :mod:`.vehicle_loads`): cross-flow and axial drag,
+  hull lift and fins on strips along the beam, from each section's velocity relative to the
+  water (rigid + elastic − current ``config.current_velocity``), added to τ at every RKMK4
+  stage and, as ψᵀPf from the step-start state, to the modal loads (:meth:`Stepper._step_loads`).
+  With ``hydrodynamics`` None the stepper is the one without them, bit for bit.
+
 State and outputs are the records of :mod:`.state`; ``State`` and ``Outputs`` are also
 importable from here. Inputs are held over each step, so the state after k steps is a
 deterministic function of the basis, the configuration and the sequence of held commands;

@@ -101,6 +101,7 @@ class VehicleLoads:
         strip w (m), the hull-lift station (u, v, w), each fin (u, v, w). ``rows @ η̇`` is the
         elastic velocity of every load point; ``rowsᵀ f`` the generalized force of the loads
         ``f`` in the same order.
+
     """
 
     def __init__(self, hydro, nodes_x, beam_model: str, props, psi: np.ndarray) -> None:
@@ -165,7 +166,7 @@ class VehicleLoads:
 
     def forces(self, q, nu, e: np.ndarray, vc) -> tuple:
         """
-        Loads of every term at attitude ``q``, body velocity ``nu``, elastic velocity ``e``.
+        Evaluate the loads of every term at attitude ``q``, body velocity ``nu``, elastic velocity ``e``.
 
         Returns ``(f, terms)``: ``f`` (n_rows,) the load-point forces in the order of
         :attr:`rows`, and ``terms`` the rigid resultants about the origin (6-tuples of

@@ -26,7 +26,7 @@ def basis():
 
 
 def with_hydro(basis, hydro, r_g=None):
-    """A copy of ``basis`` carrying ``hydrodynamics`` (and a centre of gravity)."""
+    """Return a copy of ``basis`` carrying ``hydrodynamics`` (and a centre of gravity)."""
     b = copy.copy(basis)
     object.__setattr__(b, 'hydrodynamics', hydro)
     if r_g is not None:
@@ -36,7 +36,7 @@ def with_hydro(basis, hydro, r_g=None):
 
 def cylinder(basis, *, D=0.5, cdc=1.1, cd=0.3, area=None, fins=(), lift=0.0, lift_x=0.0,
              n=None):
-    """Strips of a uniform cylinder of diameter D over the beam length."""
+    """Build the strips of a uniform cylinder of diameter D over the beam length."""
     x = np.asarray(basis.nodes_x, dtype=float)
     edges = x if n is None else np.linspace(x[0], x[-1], n + 1)
     mid, ell = 0.5 * (edges[1:] + edges[:-1]), np.diff(edges)
@@ -150,8 +150,11 @@ def test_current_pushes_a_body_at_rest_like_motion_through_still_water(basis):
 
 @pytest.mark.parametrize('axis', ['pitch', 'yaw'])
 def test_passive_fins_make_the_hull_statically_stable(basis, axis):
-    """Sign of the moment at a small angle of attack: fins restore, the bare hull's Munk
-    moment does not."""
+    """
+    Check the sign of the moment at a small angle of attack.
+
+    The fins restore; the bare hull's Munk moment does not.
+    """
     x_f = float(basis.nodes_x[1])
     U, alpha = 2.0, math.radians(2.0)
     comp, idx, stable_sign = ((2, 4, -1.0) if axis == 'pitch' else (1, 5, +1.0))
