@@ -91,6 +91,7 @@ __all__ = [
     'distributed_mass_matrix',
     'total_mass',
     'rigid_mass_properties',
+    'mass_properties',
 ]
 
 MODELS = ('euler', 'timoshenko')
@@ -241,6 +242,13 @@ class LumpedMass:
     Rigid point mass at a node, with its own rotary inertia about the node [kg, kg·m²].
 
     ``mass`` adds to u, v, w; ``Ixx``, ``Iyy``, ``Izz`` to rx, ry, rz of ``node``.
+
+    ``z`` [m] puts the mass off the axis, at (0, 0, z) on the node's section (body z up; a
+    ballast below the axis has z < 0). The section is rigid, so the point moves by
+    G q = (u + ry·z, v − rx·z, w) (:mod:`.dofs`) and its mass enters as m GᵀG: the
+    couplings m z of u–ry and −m z of v–rx, and m z² on rx and ry. The rigid shapes then see
+    the first moment m z (surge–pitch and sway–roll coupling, Fossen's −m S(r_g)) and the
+    parallel-axis inertia. With z = 0 nothing but the diagonal is touched.
     """
 
     node: int
@@ -248,6 +256,7 @@ class LumpedMass:
     Ixx: float = 0.0
     Iyy: float = 0.0
     Izz: float = 0.0
+    z: float = 0.0
 
     def __post_init__(self) -> None:
         if isinstance(self.node, bool) or int(self.node) != self.node:
@@ -258,6 +267,10 @@ class LumpedMass:
             if not np.isfinite(val) or val < 0.0:
                 raise ValueError(f'LumpedMass.{name} = {val!r}; expected finite and >= 0')
             object.__setattr__(self, name, val)
+        z = float(self.z)
+        if not np.isfinite(z):
+            raise ValueError(f'LumpedMass.z = {self.z!r}; expected finite')
+        object.__setattr__(self, 'z', z)
 
 
 # --------------------------------------------------------------------------------------------
@@ -464,7 +477,7 @@ def assemble(nodes_x, props: BeamProperties, model: str = 'euler',
     model : {'euler', 'timoshenko'}
         Beam theory (see :func:`element_matrices`).
     lumped : iterable of LumpedMass
-        Point masses added to the diagonal of M at their nodes.
+        Point masses added to M at their nodes (off the axis through their ``z``).
     rotary_inertia : bool or None
         See :func:`element_matrices`.
 
@@ -499,6 +512,14 @@ def assemble(nodes_x, props: BeamProperties, model: str = 'euler',
         M[b + RX, b + RX] += lm.Ixx
         M[b + RY, b + RY] += lm.Iyy
         M[b + RZ, b + RZ] += lm.Izz
+        if lm.z != 0.0:
+            mz, mzz = lm.mass * lm.z, lm.mass * lm.z * lm.z
+            M[b + U, b + RY] += mz
+            M[b + RY, b + U] += mz
+            M[b + V, b + RX] -= mz
+            M[b + RX, b + V] -= mz
+            M[b + RX, b + RX] += mzz
+            M[b + RY, b + RY] += mzz
     return 0.5 * (K + K.T), 0.5 * (M + M.T)
 
 
@@ -720,3 +741,34 @@ def rigid_mass_properties(M, nodes_x) -> tuple[float, float, np.ndarray]:
     Tc = rigid_shapes(x, origin_x=x_cg)
     inertia = (Tc.T @ A @ Tc)[3:, 3:]
     return m, float(x_cg), 0.5 * (inertia + inertia.T)
+
+
+def mass_properties(M, nodes_x, origin_x: float = 0.0) -> tuple[float, np.ndarray, np.ndarray]:
+    r"""
+    Mass, centre of gravity and inertia about it, from M projected on the rigid shapes.
+
+    With T the rigid shapes about :math:`o = (x_o, 0, 0)`, :math:`T^T M T` has Fossen's
+    (2011, eq. 3.44) form :math:`[[m I, -m S(r_g)], [m S(r_g), I_o]]`; r_g is read from the
+    off-diagonal block (averaged over its two occurrences) and the inertia moved to the
+    centre of gravity by the parallel-axis theorem,
+    :math:`I_g = I_o - m (|r_g|^2 I - r_g r_g^T)`. Unlike :func:`rigid_mass_properties`
+    this sees masses off the axis (:class:`LumpedMass` ``z``).
+
+    Returns
+    -------
+    mass : float
+        [kg]
+    r_g : ndarray, shape (3,)
+        Centre of gravity relative to ``(origin_x, 0, 0)`` [m].
+    inertia : ndarray, shape (3, 3)
+        About the centre of gravity, body axes [kg·m²].
+
+    """
+    A, x = _check_square(M, nodes_x)
+    mrr = rigid_shapes(x, origin_x=origin_x).T @ A @ rigid_shapes(x, origin_x=origin_x)
+    m = float(np.trace(mrr[:3, :3]) / 3.0)
+    if not m > 0.0:
+        raise ValueError(f'total mass from M = {m!r}; expected > 0')
+    r = np.array([mrr[1, 5] - mrr[2, 4], mrr[2, 3] - mrr[0, 5], mrr[0, 4] - mrr[1, 3]]) / (2 * m)
+    io = 0.5 * (mrr[3:, 3:] + mrr[3:, 3:].T)
+    return m, r, io - m * (float(r @ r) * np.eye(3) - np.outer(r, r))

@@ -35,7 +35,8 @@ from typing import Sequence, Tuple, Union
 import numpy as np
 from scipy.special import ellipeinc
 
-__all__ = ['LineSegment', 'EllipseArc', 'PolylineRun', 'Meridian', 'Panels', 'Segment']
+__all__ = ['LineSegment', 'EllipseArc', 'PolylineRun', 'Meridian', 'Panels', 'Segment',
+           'MyringProfile']
 
 _CONT_TOL = 1e-9          # continuity tolerance, relative to the body size
 _CORNER_ANGLE = 1e-3      # tangent jump (rad) above which a joint is a sharp corner
@@ -530,6 +531,121 @@ class Panels:
 
 
 # --------------------------------------------------------------------------------------------
+# Myring hull profile
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class MyringProfile:
+    r"""
+    The Myring (1976) hull: a power-law nose, a cylinder and a cubic tail.
+
+    D. F. Myring (1976), *A theoretical study of body drag in subcritical axisymmetric flow*,
+    Aeronautical Quarterly 27(3):186–194, in the form and notation of T. Prestero (2001),
+    *Verification of a six-degree of freedom simulation model for the REMUS autonomous
+    underwater vehicle*, MSc thesis, MIT/WHOI, §4.1. With ξ measured from the (truncated) nose
+    face toward the tail, nose length ``a``, mid-body ``b``, tail ``c``, diameter ``d``, nose
+    exponent ``n`` and tail half-angle ``theta`` (rad), and the truncations ``a_offset`` and
+    ``c_offset`` of the nose and the tail:
+
+    .. math::
+
+        r &= \tfrac{d}{2}\left[1 - \left(\frac{\xi + a_{off} - a}{a}\right)^2\right]^{1/n},
+            \quad 0 \le \xi \le a - a_{off} \\
+        r &= \tfrac{d}{2}, \quad a - a_{off} \le \xi \le l_f = a + b - a_{off} \\
+        r &= \tfrac{d}{2} - \left(\frac{3d}{2c^2} - \frac{\tan\theta}{c}\right)(\xi - l_f)^2
+            + \left(\frac{d}{c^3} - \frac{\tan\theta}{c^2}\right)(\xi - l_f)^3,
+            \quad l_f \le \xi \le l
+
+    with the total length l = a + b + c − a_off − c_off. The nose meets the cylinder with zero
+    slope (any n > 1), the tail leaves it with zero slope and would close on the axis at
+    ξ = l_f + c with slope −tan θ. Body-file x runs from the tail face: x = l − ξ.
+    """
+
+    a: float
+    b: float
+    c: float
+    d: float
+    n: float = 2.0
+    theta: float = 0.0
+    a_offset: float = 0.0
+    c_offset: float = 0.0
+
+    def __post_init__(self):
+        for name in ('a', 'b', 'c', 'd', 'n', 'theta', 'a_offset', 'c_offset'):
+            _finite(f'MyringProfile.{name}', getattr(self, name))
+        if not (self.a > 0 and self.c > 0 and self.d > 0 and self.b >= 0):
+            raise ValueError('MyringProfile: a, c and d must be > 0 and b >= 0')
+        if not self.n >= 1.0:
+            raise ValueError(f'MyringProfile.n = {self.n!r}; expected >= 1')
+        if not 0.0 <= self.theta < 0.5 * np.pi:
+            raise ValueError(f'MyringProfile.theta = {self.theta!r}; expected 0 <= theta < pi/2')
+        if not 0.0 <= self.a_offset < self.a or not 0.0 <= self.c_offset < self.c:
+            raise ValueError('MyringProfile: offsets must satisfy 0 <= a_offset < a and '
+                             '0 <= c_offset < c')
+        xi = np.linspace(0.0, self.c - self.c_offset, 257)
+        if np.any(self._tail(xi + self.l_f) < 0.0):
+            raise ValueError('MyringProfile: the tail cubic crosses the axis before its end '
+                             '(tail angle too large for c and d)')
+
+    @property
+    def l_f(self) -> float:
+        """Return the length from the nose face to the end of the mid-body, a + b − a_off."""
+        return self.a + self.b - self.a_offset
+
+    @property
+    def length(self) -> float:
+        """Return the total length a + b + c − a_off − c_off."""
+        return self.l_f + self.c - self.c_offset
+
+    def _nose(self, xi):
+        s = (xi + self.a_offset - self.a) / self.a
+        return 0.5 * self.d * np.maximum(1.0 - s * s, 0.0) ** (1.0 / self.n)
+
+    def _tail(self, xi):
+        t = xi - self.l_f
+        d, c, tn = self.d, self.c, np.tan(self.theta)
+        return 0.5 * d - (1.5 * d / c ** 2 - tn / c) * t ** 2 + (d / c ** 3 - tn / c ** 2) * t ** 3
+
+    def radius_from_nose(self, xi):
+        """Return r at distance ``xi`` from the nose face (0 outside the hull)."""
+        x = np.asarray(xi, dtype=float)
+        r = np.where(x < self.a - self.a_offset, self._nose(x),
+                     np.where(x <= self.l_f, 0.5 * self.d, self._tail(x)))
+        r = np.where((x < 0.0) | (x > self.length), 0.0, r)
+        return float(r) if x.ndim == 0 else r
+
+    def radius(self, x):
+        """Return r at body-file ``x`` measured from the tail face (x = length − ξ)."""
+        return self.radius_from_nose(self.length - np.asarray(x, dtype=float))
+
+    def points(self, n_part: int = 160) -> np.ndarray:
+        """
+        Return the closed meridian [x, r] from the tail to the nose, body-file x from the tail.
+
+        ``n_part`` points on each of the tail and nose curves, clustered toward their ends
+        (cosine spacing), the cylinder as one chord, and the truncated faces closed on the
+        axis.
+        """
+        if int(n_part) < 8:
+            raise ValueError(f'MyringProfile.points: n_part = {n_part!r}; expected >= 8')
+        u = 0.5 * (1.0 - np.cos(np.linspace(0.0, np.pi, int(n_part))))
+        nose_xi = (self.a - self.a_offset) * u
+        tail_xi = self.l_f + (self.c - self.c_offset) * u
+        xi = np.concatenate([nose_xi, tail_xi])
+        r = np.concatenate([self._nose(nose_xi), self._tail(tail_xi)])
+        x = self.length - xi
+        order = np.argsort(x, kind='stable')
+        pts = np.column_stack([x[order], r[order]])
+        keep = np.concatenate([[True], np.hypot(*np.diff(pts, axis=0).T) > 1e-12 * self.length])
+        pts = pts[keep]
+        pts[0, 0], pts[-1, 0] = 0.0, self.length
+        if pts[0, 1] > 0.0:
+            pts = np.vstack([[0.0, 0.0], pts])
+        if pts[-1, 1] > 0.0:
+            pts = np.vstack([pts, [self.length, 0.0]])
+        return pts
+
+
+# --------------------------------------------------------------------------------------------
 # meridian
 # --------------------------------------------------------------------------------------------
 class Meridian:
@@ -631,6 +747,14 @@ class Meridian:
             else:
                 segs.append(PolylineRun(p[a:b + 1]))
         return cls(segs)
+
+    @classmethod
+    def myring(cls, profile: MyringProfile, *, n_part: int = 160,
+               x_tail: float = 0.0) -> 'Meridian':
+        """Return the meridian of a :class:`MyringProfile`, its tail face at ``x_tail``."""
+        pts = profile.points(n_part)
+        pts[:, 0] += x_tail
+        return cls.from_points(pts)
 
     @classmethod
     def sphere(cls, a: float, xc: float = 0.0) -> 'Meridian':

@@ -6,6 +6,12 @@ uncoupled between four DOF groups — bending in x–z (w, ry), bending in x–y
 (u) and torsion (rx) — so each group is solved on its own: the classification is exact and
 the degenerate pair of bending planes never mixes.
 
+A mass off the axis (a ballast, :class:`~.beam.LumpedMass` ``z``) couples axial motion with
+bending in x–z (u–ry) and torsion with bending in x–y (v–rx). Then, and only then, those
+groups are solved together — (bending_z, axial) with the rigid heave, pitch and surge,
+(bending_y, torsion) with sway, yaw and roll — and each mode is classified by the sub-group
+that carries the larger part of its kinetic energy ψᵀBψ; the rest is unchanged.
+
 Rigid modes are the rigid shapes of each group (heave/pitch, sway/yaw, surge, roll). The
 elastic modes of the generalized symmetric eigenproblem are (M + A)-orthogonal to them; we
 project any round-off component out and normalise φᵀ(M + A)φ = 1 (wet) or φᵀMφ = 1 (dry).
@@ -25,7 +31,7 @@ import scipy.linalg as sla
 from scipy.optimize import linear_sum_assignment
 
 from .added_mass import AddedMass, beam_added_mass, FluidProblem, plane_dofs
-from .beam import assemble, BeamProperties, distributed_mass_matrix, LumpedMass
+from .beam import assemble, BeamProperties, distributed_mass_matrix, LumpedMass, mass_properties
 from .bem import ASSEMBLY_BYTES_PER_PAIR
 from .dofs import NDOF_NODE, rigid_shapes
 
@@ -33,6 +39,8 @@ KINDS = ('bending_z', 'bending_y', 'axial', 'torsion')
 SHORT = {'bending_z': 'bend_z', 'bending_y': 'bend_y', 'axial': 'axial', 'torsion': 'torsion'}
 # rigid DOFs (columns of dofs.rigid_shapes) belonging to each group
 RIGID_OF = {'bending_z': (2, 4), 'bending_y': (1, 5), 'axial': (0,), 'torsion': (3,)}
+# groups an off-axis mass couples (u–ry and v–rx), solved together when it is present
+COUPLED = (('bending_z', 'axial'), ('bending_y', 'torsion'))
 
 
 @dataclass(frozen=True)
@@ -81,6 +89,7 @@ class ModalResult:
     inertia: np.ndarray           # 3×3 about the cg
     displaced_line_density: np.ndarray     # per element, wetted ρπr² (kg/m)
     ca_distribution: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    centre_of_gravity: np.ndarray = field(default_factory=lambda: np.zeros(3))  # from origin
 
     @property
     def added_mass_convergence(self) -> float:
@@ -114,6 +123,43 @@ def _group_modes(K, B, idx, rig, kind, n_keep, *, Mgen, A, Md):
     for m in modes:
         _generalized(m, Mgen, A, Md)
     return modes
+
+
+def _coupled_modes(K, B, groups, kinds, T, n_keep, *, Mgen, A, Md):
+    """
+    Elastic modes of DOF groups coupled by off-axis masses, classified by kinetic energy.
+
+    The union of ``kinds``' DOFs is solved as one group with all their rigid shapes; each
+    mode goes to the kind whose DOFs carry the larger part of ψᵀBψ, and is numbered within
+    it; the first ``n_keep`` of each kind are kept.
+    """
+    idx = np.concatenate([groups[k] for k in kinds])
+    rig = T[:, [j for k in kinds for j in RIGID_OF[k]]]
+    Kg, Bg = K[np.ix_(idx, idx)], B[np.ix_(idx, idx)]
+    lam, vec = sla.eigh(Kg, Bg)
+    R = rig[idx]
+    lam, vec = lam[R.shape[1]:], vec[:, R.shape[1]:]
+    G = R.T @ Bg @ R
+    vec = vec - R @ np.linalg.solve(G, R.T @ Bg @ vec)
+    vec = vec / np.sqrt(np.einsum('ij,ij->j', vec, Bg @ vec))
+    counts = {k: 0 for k in kinds}
+    modes = []
+    for j in range(vec.shape[1]):
+        full = np.zeros(K.shape[0])
+        full[idx] = vec[:, j]
+        share = [float(full[groups[k]] @ B[np.ix_(groups[k], groups[k])] @ full[groups[k]])
+                 for k in kinds]
+        kind = kinds[int(np.argmax(share))]
+        if counts[kind] >= n_keep:
+            continue
+        counts[kind] += 1
+        modes.append(Mode(kind=kind, number=counts[kind],
+                          freq_hz=float(np.sqrt(max(lam[j], 0.0)) / (2 * np.pi)), shape=full))
+        if all(c >= n_keep for c in counts.values()):
+            break
+    for m in modes:
+        _generalized(m, Mgen, A, Md)
+    return modes, idx
 
 
 def _disp_component(kind: str) -> int:
@@ -242,12 +288,18 @@ def solve_modes(beam: BeamModel, problem: FluidProblem, *, n_panels: int, n_keep
     Md = distributed_mass_matrix(nodes, line)
     say('eigen solutions')
     groups = plane_dofs(len(nodes))
+    eccentric = any(lm.z != 0.0 for lm in beam.lumped)
     dry, wet, pairs = [], [], []
-    for kind in KINDS:
-        idx = groups[kind]
-        rig = T[:, list(RIGID_OF[kind])]
-        d = _group_modes(K, M, idx, rig, kind, n_keep, Mgen=M, A=A, Md=Md)
-        w = _group_modes(K, M + A, idx, rig, kind, n_keep, Mgen=M, A=A, Md=Md)
+    for kinds in (COUPLED if eccentric else [(k,) for k in KINDS]):
+        if len(kinds) == 1:
+            kind = kinds[0]
+            idx = groups[kind]
+            rig = T[:, list(RIGID_OF[kind])]
+            d = _group_modes(K, M, idx, rig, kind, n_keep, Mgen=M, A=A, Md=Md)
+            w = _group_modes(K, M + A, idx, rig, kind, n_keep, Mgen=M, A=A, Md=Md)
+        else:
+            d, idx = _coupled_modes(K, M, groups, kinds, T, n_keep, Mgen=M, A=A, Md=Md)
+            w, _ = _coupled_modes(K, M + A, groups, kinds, T, n_keep, Mgen=M, A=A, Md=Md)
         if d and w:
             mac = mac_matrix(np.column_stack([m.shape[idx] for m in w]),
                              np.column_stack([m.shape[idx] for m in d]),
@@ -257,10 +309,16 @@ def solve_modes(beam: BeamModel, problem: FluidProblem, *, n_panels: int, n_keep
                 pairs.append((len(wet) + r_, len(dry) + c_, float(mac[r_, c_])))
         dry.extend(d)
         wet.extend(w)
+    inertia, r_g = MRB[3:, 3:].copy(), np.zeros(3)
+    if eccentric:
+        # Fossen's convention: the origin stays on the hull axis at the x of the cg; r_g is
+        # the offset of the cg from it, the inertia is about the cg
+        _, r_g, inertia = mass_properties(M, nodes, 0.0)
+        r_g[0] = 0.0
     result = ModalResult(nodes_x=nodes, x_origin=x_cg, model=beam.model, props=beam.props,
                          K=K, M=M, added=added, added_coarse=coarse, dry=dry, wet=wet,
-                         pairs=pairs, mass=m_tot, inertia=MRB[3:, 3:].copy(),
-                         displaced_line_density=line)
+                         pairs=pairs, mass=m_tot, inertia=inertia,
+                         displaced_line_density=line, centre_of_gravity=r_g)
     for m in wet:
         if m.kind == 'bending_z' and m.number <= 3:
             xb, ca = ca_distribution(problem, added, m)

@@ -1,8 +1,17 @@
 """
 Wet modal basis files: ``.npz`` without pickled objects (doc/design.md §5).
 
-Schema ``hydroelastic_basis/1``. All arrays are numeric or fixed-width unicode; the
-provenance is a JSON string. Loading refuses pickles (``allow_pickle=False``), checks every
+Schema ``hydroelastic_basis/1``, or ``/2`` for a body whose centre of gravity is off the
+axis (an older reader, which would ignore the offset, then refuses the file). Both load. All
+arrays are numeric or fixed-width unicode; the provenance is a JSON string.
+
+Optional parts (absent in older files, which load with their defaults):
+
+- ``centre_of_gravity_m`` (3,): r_g from the origin (on the hull axis at the x of the centre
+  of mass), zeros when absent; ``inertia_kgm2`` is about the centre of gravity;
+- the resolved hull hydrodynamics (:class:`~..core.hydrodynamics.HullHydrodynamics`):
+  ``hydro_strips`` (4, n) = strip x, length, diameter, C_dc, and ``hydro_json`` (scalars, fin
+  table, provenance of every value); ``hydrodynamics`` is None when absent. Loading refuses pickles (``allow_pickle=False``), checks every
 key, dtype, shape and finiteness, and raises :class:`BasisError` with one line.
 
 Physics checks (:func:`check_basis`, run on load and before every save): frequencies in
@@ -20,7 +29,7 @@ Mode shapes are full 6-DOF-per-node vectors (:mod:`..core.dofs`), wet ones norma
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import json
 import os
 from pathlib import Path
@@ -34,8 +43,16 @@ from .errors import BasisError
 from .. import __version__
 from ..core.beam import BeamProperties
 from ..core.dofs import rigid_shapes
+from ..core.hydrodynamics import Fin, HullHydrodynamics
 
 SCHEMA = 'hydroelastic_basis/1'
+#: Schema of a file whose centre of gravity is off the axis.
+SCHEMA_OFFSET_CG = 'hydroelastic_basis/2'
+SCHEMAS = (SCHEMA, SCHEMA_OFFSET_CG)
+HYDRO_SCALARS = ('density_kg_m3', 'axial_cd', 'axial_area_m2', 'hull_lift_coefficient',
+                 'hull_lift_area_m2', 'hull_lift_x_m', 'axis_z_m')
+FIN_FIELDS = ('name', 'x_m', 'roll_deg', 'area_m2', 'lift_slope_per_rad', 'stall_deg', 'span_m',
+              'cd0', 'efficiency')
 PROP_FIELDS = ('EA', 'EIy', 'EIz', 'GAy', 'GAz', 'GJ', 'mass', 'rot_y', 'rot_z', 'polar')
 DEFAULT_DAMPING_RATIO = 0.02
 #: Natural frequencies a basis may hold (Hz): a period above 1000 s is no structure, and
@@ -80,6 +97,8 @@ class Basis:
     free_surface: str
     provenance: dict
     sha256: str = ''
+    centre_of_gravity_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    hydrodynamics: HullHydrodynamics | None = None
 
     @property
     def n_modes(self) -> int:
@@ -106,8 +125,9 @@ def save_basis(path: str | Path, basis: Basis) -> None:
         The basis fails :func:`check_basis`; nothing is written.
 
     """
+    offset = bool(np.any(np.asarray(basis.centre_of_gravity_m) != 0.0))
     arrays = {
-        'schema': np.array(SCHEMA),
+        'schema': np.array(SCHEMA_OFFSET_CG if offset else SCHEMA),
         'provenance': np.array(json.dumps(basis.provenance, sort_keys=True)),
         'nodes_x': basis.nodes_x,
         'beam_model': np.array(basis.beam_model),
@@ -135,6 +155,10 @@ def save_basis(path: str | Path, basis: Basis) -> None:
         'wetted_fraction': np.array(basis.wetted_fraction),
         'free_surface': np.array(basis.free_surface),
     }
+    if offset:
+        arrays['centre_of_gravity_m'] = np.asarray(basis.centre_of_gravity_m, dtype=float)
+    if basis.hydrodynamics is not None:
+        arrays.update(hydro_arrays(basis.hydrodynamics))
     p = Path(path)
     check_basis(basis, str(p))
     if p.parent and not p.parent.exists():
@@ -147,6 +171,54 @@ def save_basis(path: str | Path, basis: Basis) -> None:
     except BaseException:
         os.unlink(tmp)
         raise
+
+
+def hydro_arrays(h: HullHydrodynamics) -> dict[str, np.ndarray]:
+    """Return the arrays that store ``h`` in a basis file (``hydro_strips``, ``hydro_json``)."""
+    doc = {k: float(getattr(h, k)) for k in HYDRO_SCALARS}
+    doc['fins'] = [{k: getattr(f, k) if k == 'name' else float(getattr(f, k))
+                    for k in FIN_FIELDS} for f in h.fins]
+    doc['provenance'] = dict(h.provenance)
+    return {'hydro_strips': np.vstack([h.strip_x_m, h.strip_length_m, h.strip_diameter_m,
+                                       h.strip_cdc]),
+            'hydro_json': np.array(json.dumps(doc, sort_keys=True))}
+
+
+def _hydrodynamics(data, p: str) -> HullHydrodynamics | None:
+    have = [k in data.files for k in ('hydro_strips', 'hydro_json')]
+    if not any(have):
+        return None
+    if not all(have):
+        raise BasisError(f'{p}: hydro_strips and hydro_json must come together')
+    strips = _num(data, 'hydro_strips', p)
+    if strips.ndim != 2 or strips.shape[0] != 4:
+        raise BasisError(f'{p}: array \'hydro_strips\' has shape {strips.shape}, expected '
+                         f'(4, n)')
+    try:
+        doc = json.loads(_str(data, 'hydro_json', p))
+    except json.JSONDecodeError:
+        raise BasisError(f'{p}: hydro_json is not valid JSON') from None
+    if not isinstance(doc, dict) or not isinstance(doc.get('fins'), list) or \
+            not isinstance(doc.get('provenance'), dict):
+        raise BasisError(f'{p}: hydro_json must be an object with fins and provenance')
+    try:
+        fins = []
+        for i, f in enumerate(doc['fins']):
+            if not isinstance(f, dict) or set(f) != set(FIN_FIELDS) or \
+                    not isinstance(f['name'], str):
+                raise BasisError(f'{p}: hydro_json fin {i} must have exactly the fields '
+                                 f'{", ".join(FIN_FIELDS)}')
+            fins.append(Fin(**f))
+        missing = [k for k in HYDRO_SCALARS if not isinstance(doc.get(k), (int, float))
+                   or isinstance(doc.get(k), bool)]
+        if missing:
+            raise BasisError(f'{p}: hydro_json lacks the number {missing[0]!r}')
+        return HullHydrodynamics(
+            **{k: float(doc[k]) for k in HYDRO_SCALARS}, strip_x_m=strips[0],
+            strip_length_m=strips[1], strip_diameter_m=strips[2], strip_cdc=strips[3],
+            fins=tuple(fins), provenance=doc['provenance'])
+    except (ValueError, TypeError) as exc:
+        raise BasisError(f'{p}: hydrodynamics: {exc}') from None
 
 
 def _get(data, key: str, path: str):
@@ -208,8 +280,12 @@ def load_basis(path: str | Path) -> Basis:
 
 def _validate(data, p: str, sha: str) -> Basis:
     schema = _str(data, 'schema', p)
-    if schema != SCHEMA:
-        raise BasisError(f'{p}: schema {schema!r}, expected {SCHEMA!r}')
+    if schema not in SCHEMAS:
+        raise BasisError(f'{p}: schema {schema!r}, expected {" or ".join(map(repr, SCHEMAS))}')
+    if (schema == SCHEMA_OFFSET_CG) != ('centre_of_gravity_m' in data.files):
+        raise BasisError(f'{p}: schema {schema!r} and centre_of_gravity_m go together')
+    r_g = (_num(data, 'centre_of_gravity_m', p, (3,)) if 'centre_of_gravity_m' in data.files
+           else np.zeros(3))
     try:
         prov = json.loads(_str(data, 'provenance', p))
     except json.JSONDecodeError:
@@ -260,7 +336,8 @@ def _validate(data, p: str, sha: str) -> Basis:
         x_nose_m=float(_num(data, 'x_nose_m', p, ())),
         x_origin_in_body_file_m=float(_num(data, 'x_origin_in_body_file_m', p, ())),
         wetted_fraction=float(_num(data, 'wetted_fraction', p, (), positive=True)),
-        free_surface=fs, provenance=prov, sha256=sha)
+        free_surface=fs, provenance=prov, sha256=sha, centre_of_gravity_m=r_g,
+        hydrodynamics=_hydrodynamics(data, p))
     check_basis(basis, p)
     return basis
 
@@ -305,7 +382,7 @@ def check_basis(basis: Basis, p: str = 'basis') -> None:
     arrays = {f: getattr(basis, f) for f in (
         'nodes_x', 'mass_matrix', 'added_mass_matrix', 'wet_shapes', 'wet_freq_hz',
         'dry_shapes', 'dry_freq_hz', 'damping_ratio', 'rigid_added_mass', 'inertia_kgm2',
-        'centre_of_buoyancy_m', 'displaced_line_density')}
+        'centre_of_buoyancy_m', 'displaced_line_density', 'centre_of_gravity_m')}
     arrays.update({f: getattr(basis.props, f) for f in PROP_FIELDS})
     for name, a in arrays.items():
         if not np.all(np.isfinite(np.asarray(a, dtype=float))):
@@ -341,6 +418,19 @@ def check_basis(basis: Basis, p: str = 'basis') -> None:
     if not abs(m_rb - basis.mass_kg) <= 1e-6 * max(abs(m_rb), basis.mass_kg):
         raise BasisError(f'{p}: mass_kg = {basis.mass_kg:.6g} differs from the mass of '
                          f'mass_matrix ({m_rb:.6g} kg)')
+    r_g = np.asarray(basis.centre_of_gravity_m, dtype=float)
+    if r_g.shape != (3,):
+        raise BasisError(f'{p}: centre_of_gravity_m must have shape (3,), got {r_g.shape}')
+    # the first moment of mass_matrix about the origin is m r_g (Fossen's -m S(r_g) block)
+    mrr = T.T @ basis.mass_matrix @ T
+    first = np.array([mrr[1, 5] - mrr[2, 4], mrr[2, 3] - mrr[0, 5],
+                      mrr[0, 4] - mrr[1, 3]]) / (2 * m_rb)
+    tol = 1e-6 * max(basis.x_nose_m - basis.x_tail_m, 1e-300)
+    if not np.all(np.abs(first - r_g) <= tol):
+        raise BasisError(f'{p}: centre_of_gravity_m {np.round(r_g, 6).tolist()} differs from '
+                         f'the first moment of mass_matrix ({np.round(first, 6).tolist()} m)')
+    if basis.hydrodynamics is not None:
+        _check_hydrodynamics(basis, p)
     # the wet modes must be mass-normalised: a cheap consistency check of the whole file
     B = basis.mass_matrix + basis.added_mass_matrix
     gm = np.einsum('ij,ij->j', basis.wet_shapes, B @ basis.wet_shapes)
@@ -349,14 +439,38 @@ def check_basis(basis: Basis, p: str = 'basis') -> None:
                          f'{np.max(np.abs(gm - 1)):.2e})')
 
 
+def _check_hydrodynamics(basis: Basis, p: str) -> None:
+    """Refuse hydrodynamics off the hull, or of another fluid than the basis."""
+    h = basis.hydrodynamics
+    lo, hi = basis.x_tail_m, basis.x_nose_m
+    tol = 1e-9 * (hi - lo)
+    if not abs(h.density_kg_m3 - basis.density_kg_m3) <= 1e-12 * basis.density_kg_m3:
+        raise BasisError(f'{p}: hydrodynamics density {h.density_kg_m3:g} differs from the '
+                         f'basis density {basis.density_kg_m3:g} kg/m3')
+    if h.strip_x_m.size == 0:
+        raise BasisError(f'{p}: hydrodynamics has no strips')
+    ends = np.concatenate([h.strip_x_m - 0.5 * h.strip_length_m,
+                           h.strip_x_m + 0.5 * h.strip_length_m])
+    if ends.min() < lo - tol or ends.max() > hi + tol:
+        raise BasisError(f'{p}: hydrodynamics strips reach outside the hull [{lo:g}, {hi:g}] m')
+    _in_range(p, 'hydrodynamics strip_diameter_m', h.strip_diameter_m, 0.0,
+              2.0 * (hi - lo), 'm')
+    for name, x in [('hull_lift_x_m', h.hull_lift_x_m)] + [(f'fin {f.name} x_m', f.x_m)
+                                                           for f in h.fins]:
+        if not lo - tol <= x <= hi + tol:
+            raise BasisError(f'{p}: hydrodynamics {name} = {x:g} m is outside the hull '
+                             f'[{lo:g}, {hi:g}] m')
+
+
 def basis_from_result(result, *, body, damping_ratio: float = DEFAULT_DAMPING_RATIO) -> Basis:
     """Assemble a :class:`Basis` from a :class:`~..core.wet_modes.ModalResult` of ``body``."""
-    from .build import fluid_problem
+    from .build import fluid_problem, resolve_hydrodynamics
     prob = fluid_problem(body)
     x0 = result.x_origin
     wet, dry = result.wet, result.dry
+    r_g = np.asarray(result.centre_of_gravity, dtype=float).copy()
     prov = {
-        'schema': SCHEMA,
+        'schema': SCHEMA_OFFSET_CG if np.any(r_g != 0.0) else SCHEMA,
         'package_version': __version__,
         'body_name': body.name,
         'body_yaml': body.source_text,
@@ -381,4 +495,7 @@ def basis_from_result(result, *, body, damping_ratio: float = DEFAULT_DAMPING_RA
         displaced_line_density=result.displaced_line_density,
         density_kg_m3=prob.rho, x_tail_m=body.meridian.x_tail - x0,
         x_nose_m=body.meridian.x_nose - x0, x_origin_in_body_file_m=x0,
-        wetted_fraction=body.wetted_fraction, free_surface=body.free_surface, provenance=prov)
+        wetted_fraction=body.wetted_fraction, free_surface=body.free_surface, provenance=prov,
+        centre_of_gravity_m=r_g,
+        hydrodynamics=(None if body.hydrodynamics is None else
+                       resolve_hydrodynamics(body, result.nodes_x + x0, x0)))

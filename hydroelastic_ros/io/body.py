@@ -13,6 +13,8 @@ The file describes one slender axisymmetric body::
         - {type: cylinder, length_m: 3.1, radius_m: 0.25}
         - {type: cone, length_m: 0.2, radius_end_m: 0.0}
       # points: [[x, r], ...]              # polyline; open ends are closed by flat ends
+      # myring: {nose_length_m: a, midbody_length_m: b, tail_length_m: c, diameter_m: d,
+      #          nose_exponent: 2, tail_angle_deg: 25, nose_offset_m: 0, tail_offset_m: 0}
     structure:                             # optional: without it only added mass is computed
       model: timoshenko                    # euler | timoshenko (default euler, as the paper)
       youngs_modulus_pa: 9.8e9
@@ -21,13 +23,30 @@ The file describes one slender axisymmetric body::
                                            #   {EI_Nm2, EA_N, GA_N, GJ_Nm2}
       shear_coefficient: 0.5               # optional; default Cowper's thin-ring value
       mass_per_length_kg_m: 50.0           # number or [[x, m], ...] (piecewise linear)
-      lumped_masses: [{x_m: 0.5, mass_kg: 20.0}]
+      lumped_masses: [{x_m: 0.5, mass_kg: 20.0}]    # optional z_m: offset below/above the
+                                           #   axis (body z up), e.g. ballast; |z_m| <= r(x_m)
     immersion:
       wetted_fraction: 1.0                 # 1 = fully submerged; measured from the tail
       free_surface: none                   # none | phi_zero
     mesh:                                  # optional
       elements: 48
       panels: 320
+    hydrodynamics:                         # optional; every value defaults from the geometry
+      reference_speed_m_s: 2.0             # speed of the Reynolds number of the defaults
+      kinematic_viscosity_m2_s: 1.0e-6
+      axial_cd: 0.19                       # axial drag on axial_area_m2 (default frontal)
+      axial_area_m2: 0.196
+      crossflow_cdc: 0.76                  # sectional cross-flow drag; number or [[x, cdc]]
+      hull_lift_coefficient: 2.0           # per rad, on hull_lift_area_m2 at hull_lift_x_m
+      hull_lift_area_m2: 0.196
+      hull_lift_x_m: 0.0
+      fins:
+        - {name: upper, x_m: 0.15, roll_deg: 90, area_m2: 0.05, aspect_ratio: 1.5}
+          # also span_m, lift_slope_per_rad, stall_deg, cd0, efficiency
+
+The defaults of ``hydrodynamics:`` and their sources are in :mod:`..core.hydro_coefficients`
+and :func:`..io.build.resolve_hydrodynamics`; x stations (fins, hull lift, tabulated C_dc)
+are body x like the lumped masses.
 
 Tabulated quantities (``[[x, value], ...]``) use body x (the geometry's x) and are linear
 between points and constant beyond the ends. Every problem raises :class:`BodyError` with a
@@ -54,7 +73,7 @@ import yaml
 
 from .errors import BodyError
 from .yaml_load import describe, read_text, safe_load
-from ..core.geometry import EllipseArc, LineSegment, Meridian
+from ..core.geometry import EllipseArc, LineSegment, Meridian, MyringProfile
 
 SEGMENT_TYPES = ('flat_end', 'cylinder', 'cone', 'ellipsoidal_cap', 'hemispherical_cap')
 FREE_SURFACE = ('none', 'phi_zero')
@@ -77,10 +96,24 @@ BOUNDS = {
     'radius_m': (1e-4, 1e3, 'm', '0.1 mm to 1 km'),
     'length_m': (1e-4, 2e4, 'm', '0.1 mm to 20 km'),
     'wetted_fraction': (0.01, 1.0, '', 'at least 1 % of the length wetted'),
+    'speed_m_s': (1e-3, 100.0, 'm/s', 'a drift of 1 mm/s to a supercavitating 100 m/s'),
+    'kinematic_viscosity_m2_s': (1e-7, 1e-2, 'm2/s', 'liquid metal to a heavy oil'),
+    'drag_coefficient': (0.0, 10.0, '', 'no body has a drag coefficient above 10'),
+    'lift_coefficient': (0.0, 20.0, '/rad', 'above 20 per rad nothing is a lifting surface'),
+    'area_m2': (0.0, 1e6, 'm2', 'up to 1 km2'),
+    'fin_area_m2': (1e-8, 1e6, 'm2', '0.01 mm2 to 1 km2'),
+    'aspect_ratio': (0.05, 50.0, '', 'a strake to a glider wing'),
+    'roll_deg': (-360.0, 360.0, 'deg', 'one turn either way'),
+    'stall_deg': (0.5, 89.0, 'deg', 'a stall angle in (0, 90) degrees'),
+    'efficiency': (0.05, 1.0, '', 'span efficiency e in (0, 1]'),
+    'nose_exponent': (1.0, 10.0, '', 'Myring nose shape exponent, 2 = ellipse'),
+    'tail_angle_deg': (0.0, 80.0, 'deg', 'Myring tail half-angle'),
+    'offset_m': (0.0, 2e4, 'm', 'a truncation of the Myring nose or tail'),
 }
 MAX_POINTS = 100_000        # tabulated meridian or property points
 MAX_LUMPED = 10_000         # lumped masses
 MAX_NAME = 100              # characters of the body name
+MAX_FINS = 64               # fins of one hull
 
 _repr = reprlib.Repr()
 _repr.maxstring, _repr.maxother, _repr.maxlist, _repr.maxdict, _repr.maxlevel = 40, 40, 4, 3, 2
@@ -108,8 +141,42 @@ class Tabulated:
 
 @dataclass(frozen=True)
 class LumpedMassSpec:
+    """A point mass at body x, optionally off the axis by z (body z up)."""
+
     x_m: float
     mass_kg: float
+    z_m: float = 0.0
+
+
+@dataclass(frozen=True)
+class FinSpec:
+    """One fin as given (None: defaulted when resolved)."""
+
+    name: str
+    x_m: float
+    roll_deg: float
+    area_m2: float
+    span_m: float | None = None
+    aspect_ratio: float | None = None
+    lift_slope_per_rad: float | None = None
+    stall_deg: float | None = None
+    cd0: float | None = None
+    efficiency: float | None = None
+
+
+@dataclass(frozen=True)
+class HydrodynamicsSpec:
+    """The ``hydrodynamics:`` section as given (None: defaulted from the geometry)."""
+
+    reference_speed_m_s: float | None = None
+    kinematic_viscosity_m2_s: float | None = None
+    axial_cd: float | None = None
+    axial_area_m2: float | None = None
+    crossflow_cdc: Tabulated | None = None
+    hull_lift_coefficient: float | None = None
+    hull_lift_area_m2: float | None = None
+    hull_lift_x_m: float | None = None
+    fins: tuple[FinSpec, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -139,6 +206,7 @@ class Body:
     elements: int
     panels: int
     source_text: str = field(repr=False, default='')
+    hydrodynamics: HydrodynamicsSpec | None = None
 
     @property
     def source_sha256(self) -> str:
@@ -375,6 +443,104 @@ def _points(spec: list, path: str) -> Meridian:
         raise BodyError(f'{path}: {exc}') from None
 
 
+def _myring(spec: Any, x0: float, path: str) -> Meridian:
+    m = _mapping(spec, path, required=('nose_length_m', 'midbody_length_m', 'tail_length_m',
+                                       'diameter_m'),
+                 optional=('nose_exponent', 'tail_angle_deg', 'nose_offset_m', 'tail_offset_m'))
+    a = _physical(m['nose_length_m'], f'{path}.nose_length_m', 'length_m')
+    b = _number(m['midbody_length_m'], f'{path}.midbody_length_m', low=0.0,
+                high=BOUNDS['length_m'][1])
+    c = _physical(m['tail_length_m'], f'{path}.tail_length_m', 'length_m')
+    d = _physical(m['diameter_m'], f'{path}.diameter_m', 'radius_m')
+    n = _physical(m.get('nose_exponent', 2.0), f'{path}.nose_exponent', 'nose_exponent')
+    th = _physical(m.get('tail_angle_deg', 0.0), f'{path}.tail_angle_deg', 'tail_angle_deg')
+    ao = _physical(m.get('nose_offset_m', 0.0), f'{path}.nose_offset_m', 'offset_m')
+    co = _physical(m.get('tail_offset_m', 0.0), f'{path}.tail_offset_m', 'offset_m')
+    if ao >= a:
+        raise BodyError(f'{path}.nose_offset_m: expected below nose_length_m ({a:g} m), '
+                        f'got {ao!r}')
+    if co >= c:
+        raise BodyError(f'{path}.tail_offset_m: expected below tail_length_m ({c:g} m), '
+                        f'got {co!r}')
+    try:
+        prof = MyringProfile(a=a, b=b, c=c, d=d, n=n, theta=math.radians(th), a_offset=ao,
+                             c_offset=co)
+        return Meridian.myring(prof, x_tail=x0)
+    except ValueError as exc:
+        raise BodyError(f'{path}: {exc}') from None
+
+
+# --------------------------------------------------------------------------- hydrodynamics
+
+_HYDRO_KEYS = ('reference_speed_m_s', 'kinematic_viscosity_m2_s', 'axial_cd', 'axial_area_m2',
+               'crossflow_cdc', 'hull_lift_coefficient', 'hull_lift_area_m2', 'hull_lift_x_m',
+               'fins')
+_FIN_KEYS = ('name', 'x_m', 'roll_deg', 'area_m2', 'span_m', 'aspect_ratio',
+             'lift_slope_per_rad', 'stall_deg', 'cd0', 'efficiency')
+
+
+def _in_hull(x: float, mer: Meridian, path: str) -> float:
+    if not mer.x_tail <= x <= mer.x_nose:
+        raise BodyError(f'{path}: expected within the hull [{mer.x_tail:g}, {mer.x_nose:g}] m '
+                        f'(body x), got {x!r}')
+    return x
+
+
+def _hydrodynamics(spec: Any, mer: Meridian, path: str) -> HydrodynamicsSpec:
+    h = _mapping(spec if spec is not None else {}, path, optional=_HYDRO_KEYS)
+
+    def opt(key, quantity):
+        return _physical(h[key], f'{path}.{key}', quantity) if key in h else None
+
+    kw = {
+        'reference_speed_m_s': opt('reference_speed_m_s', 'speed_m_s'),
+        'kinematic_viscosity_m2_s': opt('kinematic_viscosity_m2_s', 'kinematic_viscosity_m2_s'),
+        'axial_cd': opt('axial_cd', 'drag_coefficient'),
+        'axial_area_m2': opt('axial_area_m2', 'area_m2'),
+        'hull_lift_coefficient': opt('hull_lift_coefficient', 'lift_coefficient'),
+        'hull_lift_area_m2': opt('hull_lift_area_m2', 'area_m2'),
+    }
+    if 'crossflow_cdc' in h:
+        kw['crossflow_cdc'] = _tabulated(h['crossflow_cdc'], f'{path}.crossflow_cdc',
+                                         'drag_coefficient')
+    if 'hull_lift_x_m' in h:
+        kw['hull_lift_x_m'] = _in_hull(_physical(h['hull_lift_x_m'], f'{path}.hull_lift_x_m',
+                                                 'x_m'), mer, f'{path}.hull_lift_x_m')
+    fins = h.get('fins', [])
+    if not isinstance(fins, list):
+        raise BodyError(f'{path}.fins: expected a list, got {_show(fins)}')
+    if len(fins) > MAX_FINS:
+        raise BodyError(f'{path}.fins: {len(fins)} fins, expected at most {MAX_FINS}')
+    out, names = [], set()
+    for i, item in enumerate(fins):
+        p = f'{path}.fins[{i}]'
+        f = _mapping(item, p, required=('x_m', 'roll_deg', 'area_m2'), optional=_FIN_KEYS)
+        name = f.get('name', f'fin{i}')
+        if not isinstance(name, str) or not name or len(name) > MAX_NAME or \
+                not name.isprintable():
+            raise BodyError(f'{p}.name: expected a printable name of 1..{MAX_NAME} characters, '
+                            f'got {_show(name)}')
+        if name in names:
+            raise BodyError(f'{p}.name: {name!r} repeats an earlier fin')
+        names.add(name)
+        if 'span_m' in f and 'aspect_ratio' in f:
+            raise BodyError(f'{p}: give span_m or aspect_ratio, not both')
+
+        def fopt(key, quantity):
+            return _physical(f[key], f'{p}.{key}', quantity) if key in f else None
+
+        out.append(FinSpec(
+            name=name,
+            x_m=_in_hull(_physical(f['x_m'], f'{p}.x_m', 'x_m'), mer, f'{p}.x_m'),
+            roll_deg=_physical(f['roll_deg'], f'{p}.roll_deg', 'roll_deg'),
+            area_m2=_physical(f['area_m2'], f'{p}.area_m2', 'fin_area_m2'),
+            span_m=fopt('span_m', 'length_m'), aspect_ratio=fopt('aspect_ratio', 'aspect_ratio'),
+            lift_slope_per_rad=fopt('lift_slope_per_rad', 'lift_coefficient'),
+            stall_deg=fopt('stall_deg', 'stall_deg'), cd0=fopt('cd0', 'drag_coefficient'),
+            efficiency=fopt('efficiency', 'efficiency')))
+    return HydrodynamicsSpec(fins=tuple(out), **kw)
+
+
 # --------------------------------------------------------------------------- structure
 
 def _structure(spec: Any, path: str) -> StructureSpec:
@@ -427,9 +593,11 @@ def _structure(spec: Any, path: str) -> StructureSpec:
                         f'{MAX_LUMPED:,}')
     for i, item in enumerate(lm):
         p = f'{path}.lumped_masses[{i}]'
-        _mapping(item, p, required=('x_m', 'mass_kg'))
+        _mapping(item, p, required=('x_m', 'mass_kg'), optional=('z_m',))
+        z = _number(item['z_m'], f'{p}.z_m') if 'z_m' in item else 0.0
         lumped.append(LumpedMassSpec(_physical(item['x_m'], f'{p}.x_m', 'x_m'),
-                                     _physical(item['mass_kg'], f'{p}.mass_kg', 'mass_kg')))
+                                     _physical(item['mass_kg'], f'{p}.mass_kg', 'mass_kg'),
+                                     z))
     return StructureSpec(model=model, youngs_modulus_pa=E, shear_modulus_pa=G,
                          wall_thickness_m=wall, section=section, shear_coefficient=kappa,
                          mass_per_length_kg_m=mass, lumped_masses=tuple(lumped))
@@ -446,7 +614,7 @@ def parse_body(text: str, *, source: str = 'body') -> Body:
     if doc is None:
         raise BodyError(f'{source}: empty file')
     top = _mapping(doc, source, required=('fluid', 'geometry'),
-                   optional=('name', 'structure', 'immersion', 'mesh'))
+                   optional=('name', 'structure', 'immersion', 'mesh', 'hydrodynamics'))
     name = top.get('name', 'body')
     if not isinstance(name, str):
         raise BodyError(f'{source}.name: expected a string, got {_show(name)}')
@@ -456,12 +624,14 @@ def parse_body(text: str, *, source: str = 'body') -> Body:
     fluid = _mapping(top['fluid'], f'{source}.fluid', required=('density_kg_m3',))
     rho = _physical(fluid['density_kg_m3'], f'{source}.fluid.density_kg_m3', 'density_kg_m3')
     geo = _mapping(top['geometry'], f'{source}.geometry', optional=('x_tail_m', 'segments',
-                                                                    'points'))
-    if ('segments' in geo) == ('points' in geo):
-        raise BodyError(f'{source}.geometry: give exactly one of segments or points')
-    if 'segments' in geo:
+                                                                    'points', 'myring'))
+    if sum(k in geo for k in ('segments', 'points', 'myring')) != 1:
+        raise BodyError(f'{source}.geometry: give exactly one of segments, points or myring')
+    if 'segments' in geo or 'myring' in geo:
         x0 = _physical(geo.get('x_tail_m', 0.0), f'{source}.geometry.x_tail_m', 'x_m')
-        meridian = _segments(geo['segments'], x0, f'{source}.geometry.segments')
+        meridian = (_segments(geo['segments'], x0, f'{source}.geometry.segments')
+                    if 'segments' in geo else
+                    _myring(geo['myring'], x0, f'{source}.geometry.myring'))
     else:
         if 'x_tail_m' in geo:
             raise BodyError(f'{source}.geometry.x_tail_m: not used with points')
@@ -474,6 +644,13 @@ def parse_body(text: str, *, source: str = 'body') -> Body:
             if not meridian.x_tail <= lm.x_m <= meridian.x_nose:
                 raise BodyError(f'{source}.structure.lumped_masses[{i}].x_m: expected within '
                                 f'[{meridian.x_tail:g}, {meridian.x_nose:g}], got {lm.x_m!r}')
+            r = float(meridian.radius(lm.x_m))
+            if abs(lm.z_m) > r:
+                raise BodyError(f'{source}.structure.lumped_masses[{i}].z_m: expected within '
+                                f'the hull radius at x = {lm.x_m:g} m (|z| <= {r:g} m), got '
+                                f'{lm.z_m!r}')
+    hydro = (_hydrodynamics(top['hydrodynamics'], meridian, f'{source}.hydrodynamics')
+             if 'hydrodynamics' in top else None)
     imm = _mapping(top.get('immersion', {}) or {}, f'{source}.immersion',
                    optional=('wetted_fraction', 'free_surface'))
     frac = _fraction(imm.get('wetted_fraction', 1.0), f'{source}.immersion.wetted_fraction')
@@ -486,7 +663,7 @@ def parse_body(text: str, *, source: str = 'body') -> Body:
                         integer=True))
     return Body(name=name, meridian=meridian, density_kg_m3=rho, structure=structure,
                 wetted_fraction=frac, free_surface=fs, elements=n_el, panels=n_pan,
-                source_text=text)
+                source_text=text, hydrodynamics=hydro)
 
 
 def load_body(path: str | Path) -> Body:
