@@ -66,3 +66,21 @@ immersion: {wetted_fraction: 1.0, free_surface: none}
 # converged: see doc/paper_body.md (elements 66 -> 132 and panels 320 -> 640 change the
 # frequencies by < 0.1 % and the added mass by < 0.2 %).
 mesh: {elements: 66, panels: 320}
+# Viscous manoeuvring loads (doc/design.md §4.1). The paper's body is finless and gives no
+# coefficients, so every value is the package's geometry default (the basis records each
+# one's formula and source); the mode arrays of the basis do not depend on this section.
+hydrodynamics:
+  # Fresh water at 20 C, 1.0e-6 m2/s (the paper's 1000 kg/m3), at 2 m/s, a typical cruise
+  # of a 3.3 m vehicle: Re = 6.6e6 on the length, turbulent, for the ITTC-1957 friction.
+  reference_speed_m_s: 2.0
+  kinematic_viscosity_m2_s: 1.0e-6
+  # Left to their defaults, with the values they resolve to:
+  # axial_cd 0.188 on the frontal area 0.196 m2: Hoerner (1965) friction with the form
+  #   factor of l/d = 6.6 (0.094) plus the base drag of the flat tail (0.095); a blunt base
+  #   doubles the drag of a streamlined body.
+  # crossflow_cdc 0.759 = eta(6.6) 0.633 x 1.2: Allen & Perkins (1951) finite-length factor
+  #   on Hoerner's subcritical cylinder; the same on every strip (the 0.2 m cone is short).
+  # hull_lift_coefficient 2.0 per rad on the frontal area, at the tail face: Jorgensen's
+  #   (1977) base term 2 A_base/A_ref, the lift that the separated flow behind the flat tail
+  #   leaves on the body (potential flow gives only the Munk moment).
+  # fins: none (the paper's body has none).

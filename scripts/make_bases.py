@@ -1,12 +1,13 @@
 """
-Regenerate the shipped bases of the paper body (``make basis``).
+Regenerate the shipped bases of the paper body and the demo vehicle (``make basis``).
 
-    python scripts/make_bases.py [--body config/paper_body.yaml] [--check]
+    python scripts/make_bases.py [--body config/paper_body.yaml] [--check] [-v]
 
 The shipped files are made exactly as their provenance says: ``hydroelastic_modes`` on
 ``config/paper_body.yaml`` at the file's own mesh (66 elements, 320 panels), Case A fully
 submerged and Case B with ``--wetted-fraction 0.5 --free-surface none`` (the paper's Case B
-assumption, as in ``scripts/paper_tables.py``).
+assumption, as in ``scripts/paper_tables.py``), and on ``config/demo_vehicle.yaml`` its
+Case A.
 
 Each case is computed into a temporary directory and compared array by array with the
 shipped file. A file whose arrays all agree (to ``--rtol``, default 1e-12, relative to each
@@ -29,12 +30,16 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from hydroelastic_ros.cli.modes import main as modes_main  # noqa: E402, I100
+from hydroelastic_ros.io.basis import load_basis  # noqa: E402
 from hydroelastic_ros.io.paths import CASE_A, CASE_B, shipped  # noqa: E402
 
-#: Shipped file -> the hydroelastic_modes options that make it.
+DEMO = 'demo_vehicle.npz'
+#: Shipped file -> (body file, or None for --body; the hydroelastic_modes options).
 CASES = {
-    CASE_A: ['--wetted-fraction', '1.0', '--free-surface', 'none'],
-    CASE_B: ['--wetted-fraction', '0.5', '--free-surface', 'none'],
+    CASE_A: (None, ['--wetted-fraction', '1.0', '--free-surface', 'none']),
+    CASE_B: (None, ['--wetted-fraction', '0.5', '--free-surface', 'none']),
+    DEMO: (ROOT / 'config' / 'demo_vehicle.yaml',
+           ['--wetted-fraction', '1.0', '--free-surface', 'none']),
 }
 
 
@@ -50,9 +55,10 @@ def compare(new: Path, old: Path, rtol: float) -> tuple[bool, list[str]]:
     """
     lines, same = [], True
     with np.load(new, allow_pickle=False) as a, np.load(old, allow_pickle=False) as b:
-        if set(a.files) != set(b.files):
-            return False, [f'keys differ: {sorted(set(a.files) ^ set(b.files))}']
-        for key in sorted(a.files):
+        for key in sorted(set(a.files) ^ set(b.files)):
+            lines.append(f'  {key:<26} {"added" if key in a.files else "removed"}')
+            same = False
+        for key in sorted(set(a.files) & set(b.files)):
             x, y = a[key], b[key]
             if x.dtype.kind in 'fiu' and y.dtype.kind in 'fiu' and x.shape == y.shape:
                 scale = max(float(np.max(np.abs(y))) if y.size else 0.0, 1e-300)
@@ -66,6 +72,22 @@ def compare(new: Path, old: Path, rtol: float) -> tuple[bool, list[str]]:
     return same, lines
 
 
+def merge(new: Path, old: Path, rtol: float) -> dict[str, np.ndarray]:
+    """Return the arrays of ``new``, with those numeric ones that agree taken from ``old``."""
+    out = {}
+    with np.load(new, allow_pickle=False) as a, np.load(old, allow_pickle=False) as b:
+        for key in a.files:
+            x = a[key]
+            y = b[key] if key in b.files else None
+            if y is not None and x.dtype.kind in 'fiu' and y.dtype == x.dtype and \
+                    x.shape == y.shape and x.size:
+                scale = max(float(np.max(np.abs(y))), 1e-300)
+                if float(np.max(np.abs(x - y))) / scale <= rtol:
+                    x = y
+            out[key] = x
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Regenerate (or with --check, verify) the shipped bases; return the exit status."""
     ap = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
@@ -77,9 +99,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     status = 0
     with tempfile.TemporaryDirectory() as tmp:
-        for name, extra in CASES.items():
+        for name, (body, extra) in CASES.items():
             new = Path(tmp) / name
-            rc = modes_main([args.body, '-o', str(new), '-q', *extra])
+            rc = modes_main([str(body or args.body), '-o', str(new), '-q', *extra])
             if rc:
                 return rc
             target = shipped(name)
@@ -96,7 +118,13 @@ def main(argv: list[str] | None = None) -> int:
                 status = 1
                 continue
             part = target.with_name(f'.{name}.part')
-            shutil.copyfile(new, part)
+            if target.exists():
+                merged = merge(new, target, args.rtol)
+                with open(part, 'wb') as fh:
+                    np.savez_compressed(fh, **merged)
+                load_basis(part)
+            else:
+                shutil.copyfile(new, part)
             os.replace(part, target)
             print(f'{name}: wrote {target}')
     return status
