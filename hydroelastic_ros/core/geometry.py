@@ -582,8 +582,8 @@ class MyringProfile:
             raise ValueError('MyringProfile: offsets must satisfy 0 <= a_offset < a and '
                              '0 <= c_offset < c')
         xi = np.linspace(0.0, self.c - self.c_offset, 257)
-        if np.any(self._tail(xi + self.l_f) < 0.0):
-            raise ValueError('MyringProfile: the tail cubic crosses the axis before its end '
+        if np.any(self._tail(xi + self.l_f) > 2.0 * self.d):
+            raise ValueError('MyringProfile: the tail cubic bulges beyond twice the diameter '
                              '(tail angle too large for c and d)')
 
     @property
@@ -638,6 +638,7 @@ class MyringProfile:
         keep = np.concatenate([[True], np.hypot(*np.diff(pts, axis=0).T) > 1e-12 * self.length])
         pts = pts[keep]
         pts[0, 0], pts[-1, 0] = 0.0, self.length
+        pts[pts[:, 1] <= 1e-12 * self.d, 1] = 0.0
         if pts[0, 1] > 0.0:
             pts = np.vstack([[0.0, 0.0], pts])
         if pts[-1, 1] > 0.0:

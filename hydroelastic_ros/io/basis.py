@@ -11,7 +11,9 @@ Optional parts (absent in older files, which load with their defaults):
   of mass), zeros when absent; ``inertia_kgm2`` is about the centre of gravity;
 - the resolved hull hydrodynamics (:class:`~..core.hydrodynamics.HullHydrodynamics`):
   ``hydro_strips`` (4, n) = strip x, length, diameter, C_dc, and ``hydro_json`` (scalars, fin
-  table, provenance of every value); ``hydrodynamics`` is None when absent. Loading refuses pickles (``allow_pickle=False``), checks every
+  table, provenance of every value); ``hydrodynamics`` is None when absent.
+
+Loading refuses pickles (``allow_pickle=False``), checks every
 key, dtype, shape and finiteness, and raises :class:`BasisError` with one line.
 
 Physics checks (:func:`check_basis`, run on load and before every save): frequencies in

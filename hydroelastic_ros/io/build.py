@@ -226,8 +226,8 @@ def resolve_hydrodynamics(body: Body, nodes_x: np.ndarray, x_origin: float) -> H
         prov['strip_cdc'] = (f'default: eta(l/d) * 1.2 = {hc.crossflow_eta(fineness):.4g} * '
                              f'1.2 at l/d = {fineness:.3g} (Allen & Perkins 1951 finite-length '
                              f'factor; Hoerner 1965 ch. 3 subcritical cylinder)')
-    prov['strips'] = ('one per beam element, centred on its midpoint; diameter = element mean '
-                      'of 2 r(x) over the wetted part')
+    prov['strips'] = ('default: one per beam element, centred on its midpoint; diameter = the '
+                      'element mean of 2 r(x) over the wetted part')
     lift_area = pick('hull_lift_area_m2', spec.hull_lift_area_m2, frontal,
                      'frontal area pi d^2/4')
     base_area = math.pi * float(mer.radius(mer.x_tail)) ** 2

@@ -103,7 +103,40 @@ def build_report(body, problem: FluidProblem, *, rigid: np.ndarray, origin: str,
                                                for c in ca]}
         report['modes'].append(entry)
     report['modes'].sort(key=lambda e: (e['kind'] != 'rigid', e['kind'], e['number']))
+    report['body']['centre_of_gravity_m'] = np.round(result.centre_of_gravity, 12).tolist()
+    if getattr(body, 'hydrodynamics', None) is not None:
+        from .build import resolve_hydrodynamics
+        report['hydrodynamics'] = hydrodynamics_report(
+            resolve_hydrodynamics(body, result.nodes_x + result.x_origin, result.x_origin))
     return report
+
+
+def hydrodynamics_report(h) -> dict:
+    """
+    Return the report section of a resolved :class:`~..core.hydrodynamics.HullHydrodynamics`.
+
+    Besides the values and their provenance it gives the equivalent Fossen coefficients,
+    X_uu = ½ ρ C_d A (kg/m) and Y_vv = ½ ρ Σ C_dc,i d_i l_i (kg/m, the hull strips), to
+    compare with published ones.
+    """
+    rho = h.density_kg_m3
+    return {
+        'axial_cd': h.axial_cd, 'axial_area_m2': h.axial_area_m2,
+        'hull_lift_coefficient': h.hull_lift_coefficient,
+        'hull_lift_area_m2': h.hull_lift_area_m2, 'hull_lift_x_m': h.hull_lift_x_m,
+        'X_uu_kg_m': -0.5 * rho * h.axial_cd * h.axial_area_m2,
+        'Y_vv_hull_kg_m': -0.5 * rho * float(np.sum(h.strip_cdc * h.strip_diameter_m
+                                                    * h.strip_length_m)),
+        'strips': {'x_m': np.round(h.strip_x_m, 9).tolist(),
+                   'length_m': np.round(h.strip_length_m, 9).tolist(),
+                   'diameter_m': np.round(h.strip_diameter_m, 9).tolist(),
+                   'cdc': np.round(h.strip_cdc, 9).tolist()},
+        'fins': [{'name': f.name, 'x_m': f.x_m, 'roll_deg': f.roll_deg, 'area_m2': f.area_m2,
+                  'span_m': f.span_m, 'lift_slope_per_rad': f.lift_slope_per_rad,
+                  'stall_deg': f.stall_deg, 'cd0': f.cd0, 'efficiency': f.efficiency}
+                 for f in h.fins],
+        'provenance': dict(h.provenance),
+    }
 
 
 def write_report(path: str | Path, report: dict) -> None:

@@ -53,7 +53,47 @@ def alias_bomb() -> str:
     return '\n'.join(lines) + '\nname: *a8\n'
 
 
+def hydro(section: str) -> str:
+    """YAML of a hydrodynamics section (indented mapping text) appended to the base body."""
+    return 'hydrodynamics:\n' + section
+
+
+FIN = '{x_m: 0.2, roll_deg: 0, area_m2: 0.05}'
+
 CASES = {
+    # hydrodynamics section and eccentric masses
+    'hydro_fin_beyond_nose': body(extra=hydro('  fins: [{x_m: 3.5, roll_deg: 0, '
+                                              'area_m2: 0.05}]\n')),
+    'hydro_fin_behind_tail': body(extra=hydro('  fins: [{x_m: -0.1, roll_deg: 0, '
+                                              'area_m2: 0.05}]\n')),
+    'hydro_negative_axial_cd': body(extra=hydro('  axial_cd: -0.1\n')),
+    'hydro_nan_cdc': body(extra=hydro('  crossflow_cdc: .nan\n')),
+    'hydro_negative_tabulated_cdc': body(extra=hydro('  crossflow_cdc: [[0, 1.0], '
+                                                     '[3.3, -1.0]]\n')),
+    'hydro_inf_lift': body(extra=hydro('  hull_lift_coefficient: .inf\n')),
+    'hydro_fin_zero_area': body(extra=hydro('  fins: [{x_m: 0.2, roll_deg: 0, '
+                                            'area_m2: 0}]\n')),
+    'hydro_fin_stall_90': body(extra=hydro('  fins: [{x_m: 0.2, roll_deg: 0, area_m2: 0.05, '
+                                           'stall_deg: 90}]\n')),
+    'hydro_fin_missing_area': body(extra=hydro('  fins: [{x_m: 0.2, roll_deg: 0}]\n')),
+    'hydro_fin_span_and_ar': body(extra=hydro('  fins: [{x_m: 0.2, roll_deg: 0, area_m2: 0.05, '
+                                              'span_m: 0.2, aspect_ratio: 1}]\n')),
+    'hydro_fins_same_name': body(extra=hydro(f'  fins: [{FIN}, {FIN}]\n'.replace(
+        'x_m', 'name: a, x_m'))),
+    'hydro_unknown_key': body(extra=hydro('  drag: 0.2\n')),
+    'hydro_negative_speed': body(extra=hydro('  reference_speed_m_s: -2\n')),
+    'hydro_not_mapping': body(extra='hydrodynamics: [1, 2]\n'),
+    'lumped_z_outside_hull': body(structure={'lumped_masses': '[{x_m: 1.0, mass_kg: 5, '
+                                             'z_m: -0.3}]'}),
+    'lumped_z_nan': body(structure={'lumped_masses': '[{x_m: 1.0, mass_kg: 5, z_m: .nan}]'}),
+    'myring_offset_too_long': body(geometry='\n  myring: {nose_length_m: 0.2, '
+                                   'midbody_length_m: 1, tail_length_m: 0.5, diameter_m: 0.2, '
+                                   'nose_offset_m: 0.3}'),
+    'myring_tail_angle_85': body(geometry='\n  myring: {nose_length_m: 0.2, '
+                                 'midbody_length_m: 1, tail_length_m: 0.5, '
+                                 'diameter_m: 0.2, tail_angle_deg: 85}'),
+    'myring_and_segments': body(geometry=SEGMENTS + '\n  myring: {nose_length_m: 0.2, '
+                                'midbody_length_m: 1, tail_length_m: 0.5, diameter_m: 0.2}'),
     # structure: non-physical numbers
     'zero_mass': body(structure={'mass_per_length_kg_m': '0.0'}),
     'negative_mass': body(structure={'mass_per_length_kg_m': '-5'}),

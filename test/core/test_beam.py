@@ -494,3 +494,56 @@ def test_invalid_inputs_raise_value_error():
         beam.assemble(x, p, lumped=[LumpedMass(9, 1.0)])
     with pytest.raises(ValueError, match='props'):
         beam.interpolate(x, [0.0], 'timoshenko')
+
+
+# ------------------------------------------------------------------------------------------
+# masses off the axis (ballast)
+# ------------------------------------------------------------------------------------------
+
+def test_eccentric_lumped_mass_closed_forms():
+    """Total mass, first moment m z_G and the cg inertia of beam + ballast, by hand."""
+    x, p = uniform_euler(10)
+    m_b, z_b, node = 7.0, -0.08, 3
+    K0, M0 = beam.assemble(x, p, 'euler')
+    K1, M1 = beam.assemble(x, p, 'euler', [LumpedMass(node=node, mass=m_b, z=z_b)])
+    np.testing.assert_array_equal(K0, K1)
+    m0, r0, I0 = beam.mass_properties(M0, x)
+    m1, r1, I1 = beam.mass_properties(M1, x)
+    assert m1 == pytest.approx(m0 + m_b, rel=1e-14)
+    x_b = x[node]
+    r_exp = np.array([(m0 * r0[0] + m_b * x_b) / m1, 0.0, m_b * z_b / m1])
+    np.testing.assert_allclose(r1, r_exp, rtol=0, atol=1e-14)
+    # parallel axis: each part's inertia moved from its own cg to the combined one
+    d0, db = r0 - r1, np.array([x_b, 0.0, z_b]) - r1
+    pa = (lambda m, d: m * (d @ d * np.eye(3) - np.outer(d, d)))
+    np.testing.assert_allclose(I1, I0 + pa(m0, d0) + pa(m_b, db), rtol=1e-12, atol=1e-12)
+    # Fossen's coupling blocks of the rigid mass about the origin
+    T = rigid_shapes(x)
+    mrr = T.T @ M1 @ T
+    assert mrr[0, 4] == pytest.approx(m1 * r1[2], rel=1e-13)        # surge-pitch  m z_G
+    assert mrr[1, 3] == pytest.approx(-m1 * r1[2], rel=1e-13)       # sway-roll   -m z_G
+
+
+def test_zero_offset_lumped_mass_is_identical_to_before():
+    x, p = uniform_euler(8)
+    _, Ma = beam.assemble(x, p, 'euler', [LumpedMass(node=2, mass=3.0)])
+    _, Mb = beam.assemble(x, p, 'euler', [LumpedMass(node=2, mass=3.0, z=0.0)])
+    np.testing.assert_array_equal(Ma, Mb)
+    m, x_cg, inertia = beam.rigid_mass_properties(Ma, x)
+    m2, r, inertia2 = beam.mass_properties(Ma, x)
+    assert m2 == m and r[0] == pytest.approx(x_cg, abs=1e-15) and r[2] == 0.0
+    np.testing.assert_allclose(inertia2, inertia, rtol=1e-12, atol=1e-12)
+
+
+def test_eccentric_point_moves_rigidly_with_its_section():
+    """G q = (u + ry z, v - rx z, w): the kinetic energy of a rigid rotation is exact."""
+    x, p = uniform_euler(4)
+    z = 0.3
+    _, M0 = beam.assemble(x, p, 'euler')
+    _, M1 = beam.assemble(x, p, 'euler', [LumpedMass(node=1, mass=2.0, z=z)])
+    T = rigid_shapes(x)
+    for j, axis in ((3, np.array([1.0, 0, 0])), (4, np.array([0, 1.0, 0]))):
+        q = T[:, j]
+        r = np.array([x[1], 0.0, z])
+        v = np.cross(axis, r)
+        assert q @ (M1 - M0) @ q == pytest.approx(2.0 * v @ v, rel=1e-14)

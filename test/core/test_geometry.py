@@ -1,6 +1,8 @@
 """Meridian geometry: closed-form volumes and centroids, clipping, panels, validation."""
+import math
+
 from hydroelastic_ros.core.geometry import EllipseArc, LineSegment, Meridian, Panels
-from hydroelastic_ros.core.geometry import PolylineRun
+from hydroelastic_ros.core.geometry import MyringProfile, PolylineRun
 import numpy as np
 import pytest
 
@@ -197,3 +199,53 @@ def test_tiny_segment_refused():
     with pytest.raises(ValueError, match='below'):
         Meridian([LineSegment(0, 0, 0, 1), LineSegment(0, 1, 1e-9, 1),
                   LineSegment(1e-9, 1, 1, 1), LineSegment(1, 1, 1, 0)])
+
+
+# ------------------------------------------------------------------ Myring hull (REMUS 100)
+
+REMUS = dict(a=0.191, b=0.654, c=0.541, d=0.191, n=2.0, theta=math.radians(25.0),
+             a_offset=0.0165, c_offset=0.0368)
+
+
+def test_myring_radius_at_the_ends_of_each_part():
+
+    p = MyringProfile(**REMUS)
+    a, ao, c, co, d = p.a, p.a_offset, p.c, p.c_offset, p.d
+    assert p.length == pytest.approx(1.3327, abs=1e-12)
+    s = (ao - a) / a
+    assert p.radius_from_nose(0.0) == pytest.approx(0.5 * d * math.sqrt(1 - s * s), rel=1e-14)
+    assert p.radius_from_nose(a - ao) == pytest.approx(0.5 * d, rel=1e-14)
+    assert p.radius_from_nose(p.l_f) == pytest.approx(0.5 * d, rel=1e-14)
+    t, tn = c - co, math.tan(p.theta)
+    tail = 0.5 * d - (1.5 * d / c ** 2 - tn / c) * t ** 2 + (d / c ** 3 - tn / c ** 2) * t ** 3
+    assert p.radius_from_nose(p.length) == pytest.approx(tail, rel=1e-13)
+    assert p.radius(0.0) == pytest.approx(tail, rel=1e-13)       # body x from the tail face
+
+
+def test_myring_is_smooth_and_closes_with_the_tail_angle():
+
+    p = MyringProfile(**REMUS)
+    h = 1e-6
+    for xi in (p.a - p.a_offset, p.l_f):          # C1 at both joints: zero slope
+        left = (p.radius_from_nose(xi) - p.radius_from_nose(xi - h)) / h
+        right = (p.radius_from_nose(xi + h) - p.radius_from_nose(xi)) / h
+        assert abs(left) < 1e-4 and abs(right) < 1e-4
+    full = MyringProfile(**{**REMUS, 'c_offset': 0.0})
+    end = full.length
+    assert full.radius_from_nose(end) == pytest.approx(0.0, abs=1e-15)
+    slope = (full.radius_from_nose(end) - full.radius_from_nose(end - h)) / h
+    assert slope == pytest.approx(-math.tan(full.theta), rel=1e-4)
+
+
+def test_myring_volume_against_the_integral_of_its_closed_form():
+    from scipy.integrate import quad
+
+
+    p = MyringProfile(**REMUS)
+    breaks = [p.c - p.c_offset, p.length - (p.a - p.a_offset)]
+    exact = quad(lambda x: math.pi * p.radius(x) ** 2, 0.0, p.length, points=breaks,
+                 limit=200, epsabs=1e-14)[0]
+    m = Meridian.myring(p)
+    assert m.length == pytest.approx(p.length, rel=1e-14)
+    assert m.volume() == pytest.approx(exact, rel=2e-5)            # chords: O(h^2)
+    assert len(m.segments) == 3                    # tail face, one smooth run, nose face

@@ -163,3 +163,32 @@ def test_sectional_ca_of_a_travelling_wave_matches_bessel_closed_form(ka):
     mid = np.abs(xb - x.mean()) < 0.15 * L
     expected = kv(1, ka) / (ka * abs(kvp(1, ka)))
     assert np.nanmean(ca[mid]) == pytest.approx(expected, rel=0.01)
+
+
+def test_ballast_off_axis_couples_groups_and_keeps_the_mean_axis():
+    """A keel ballast: modes (M+A)-orthogonal to all rigid shapes, r_g = m_b z_b / m."""
+    text = CAPSULE.format(r=0.1, lc=2.8, m=40.0, ne=30, np_=240).replace(
+        '  mass_per_length_kg_m: 40.0\n',
+        '  mass_per_length_kg_m: 40.0\n  lumped_masses: [{x_m: 1.2, mass_kg: 6.0, z_m: -0.07}]\n')
+    body = parse_body(text)
+    beam, prob = beam_model(body), fluid_problem(body)
+    res = solve_modes(beam, prob, n_panels=body.panels)
+    assert res.centre_of_gravity[2] == pytest.approx(6.0 * -0.07 / res.mass, rel=1e-12)
+    B = res.M + res.added.beam
+    T = rigid_shapes(res.nodes_x, 0.0)
+    psi = np.column_stack([m.shape for m in res.wet])
+    scale = np.sqrt(np.diag(T.T @ B @ T))
+    assert np.max(np.abs(T.T @ B @ psi) / scale[:, None]) < 1e-9
+    assert np.allclose(np.einsum('ij,ij->j', psi, B @ psi), 1.0, rtol=1e-10)
+    for m in res.wet[:6]:
+        assert eigen_residual(res.K, B, m) < 1e-8
+    kinds = {m.kind for m in res.wet}
+    assert {'bending_z', 'bending_y', 'axial', 'torsion'} <= kinds
+    # the first bending modes barely feel 6 kg on 130 kg
+    plain = solve_modes(beam_model(parse_body(CAPSULE.format(r=0.1, lc=2.8, m=40.0, ne=30,
+                                                             np_=240))), prob,
+                        n_panels=body.panels)
+    f0 = {m.name: m.freq_hz for m in plain.wet}
+    for m in res.wet:
+        if m.name == 'bend_z_1':
+            assert m.freq_hz == pytest.approx(f0['bend_z_1'], rel=0.1)

@@ -122,3 +122,79 @@ def test_save_refuses_non_physical_and_keeps_existing_file(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ['b.npz']      # no temporary left
     save_basis(out, b)
     assert load_basis(out).n_modes == b.n_modes
+
+
+# ------------------------------------------------------------------ hydrodynamics and r_g
+
+DEMO = shipped('demo_vehicle.npz')
+
+
+def test_old_basis_loads_without_hydrodynamics_and_with_zero_cg():
+    b = load_basis(GOLDEN)
+    assert b.hydrodynamics is None
+    np.testing.assert_array_equal(b.centre_of_gravity_m, np.zeros(3))
+
+
+def test_hydrodynamics_and_cg_round_trip(tmp_path):
+    b = load_basis(DEMO)
+    assert b.provenance['schema'] == 'hydroelastic_basis/2'
+    assert b.centre_of_gravity_m[2] < 0 and b.hydrodynamics is not None
+    out = tmp_path / 'copy.npz'
+    save_basis(out, b)
+    c = load_basis(out)
+    h, g = b.hydrodynamics, c.hydrodynamics
+    np.testing.assert_array_equal(c.centre_of_gravity_m, b.centre_of_gravity_m)
+    for k in ('strip_x_m', 'strip_length_m', 'strip_diameter_m', 'strip_cdc'):
+        np.testing.assert_array_equal(getattr(g, k), getattr(h, k))
+    assert g.fins == h.fins and g.provenance == h.provenance and len(g.fins) == 4
+    assert all(getattr(g, k) == getattr(h, k) for k in ('axial_cd', 'axial_area_m2',
+                                                        'hull_lift_coefficient',
+                                                        'hull_lift_x_m', 'density_kg_m3'))
+    # the strips sit on the beam element midpoints and tile the hull
+    mid = 0.5 * (b.nodes_x[1:] + b.nodes_x[:-1])
+    np.testing.assert_allclose(h.strip_x_m, mid, rtol=0, atol=1e-12)
+    assert h.strip_length_m.sum() == pytest.approx(b.length_m, rel=1e-12)
+    assert all(v == 'given' or v.startswith('default: ') for v in h.provenance.values())
+
+
+def test_paper_bases_carry_the_default_section():
+    a, b = load_basis(shipped(CASE_A)), load_basis(shipped(CASE_B))
+    assert a.hydrodynamics.provenance['axial_cd'].startswith('default: ')
+    assert not a.hydrodynamics.fins
+    np.testing.assert_array_equal(a.centre_of_gravity_m, np.zeros(3))
+    # Case B: the strips above the waterline carry no diameter
+    wet = b.hydrodynamics.strip_diameter_m > 0
+    x_wl = b.x_tail_m + 0.5 * b.length_m
+    assert np.all(b.hydrodynamics.strip_x_m[~wet] > x_wl - 0.1)
+    assert wet.sum() < wet.size
+
+
+@pytest.mark.parametrize('damage,word', [
+    ({'centre_of_gravity_m': np.array([0.0, 0.0, -0.5])}, 'first moment'),
+    ({'schema': np.array(SCHEMA)}, 'go together'),
+    ({'hydro_json': None}, 'together'),
+    ({'hydro_strips': np.zeros((3, 4))}, 'hydro_strips'),
+    ({'hydro_json': np.array('{"fins": []}')}, 'hydro_json'),
+    ({'hydro_json': np.array('not json')}, 'JSON'),
+])
+def test_damaged_hydrodynamics_or_cg_is_refused(tmp_path, damage, word):
+    arrays = _arrays(DEMO)
+    for k, v in damage.items():
+        if v is None:
+            arrays.pop(k)
+        else:
+            arrays[k] = v
+    _write(tmp_path / 'bad.npz', arrays)
+    with pytest.raises(BasisError, match=word):
+        load_basis(tmp_path / 'bad.npz')
+
+
+def test_fin_outside_the_hull_is_refused(tmp_path):
+    import json
+    arrays = _arrays(DEMO)
+    doc = json.loads(str(arrays['hydro_json']))
+    doc['fins'][0]['x_m'] = 99.0
+    arrays['hydro_json'] = np.array(json.dumps(doc))
+    _write(tmp_path / 'bad.npz', arrays)
+    with pytest.raises(BasisError, match='outside the hull'):
+        load_basis(tmp_path / 'bad.npz')

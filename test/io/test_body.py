@@ -195,3 +195,25 @@ def test_check_solvable_refuses_beyond_memory_budget(monkeypatch):
     problem, beam = build.check_solvable(body)
     assert beam.nodes_x.size == n
     assert 0 < build.memory_budget_bytes() <= build.MEMORY_CAP_BYTES
+
+
+def test_hydrodynamics_section_optional_and_parsed():
+    assert parse_body(BASE).hydrodynamics is None
+    b = parse_body(BASE + 'hydrodynamics:\n  crossflow_cdc: [[0, 0.8], [3.3, 0.5]]\n'
+                   '  fins: [{name: top, x_m: 0.2, roll_deg: 90, area_m2: 0.05}]\n')
+    h = b.hydrodynamics
+    assert h.axial_cd is None and h.crossflow_cdc(1.65) == pytest.approx(0.65)
+    assert h.fins[0].name == 'top' and h.fins[0].span_m is None
+    assert parse_body(BASE + 'hydrodynamics:\n').hydrodynamics.fins == ()
+
+
+def test_lumped_mass_z_and_myring_geometry():
+    b = parse_body(BASE.replace('{x_m: 0.4, mass_kg: 20.0}', '{x_m: 0.4, mass_kg: 20.0, '
+                                'z_m: -0.2}'))
+    assert b.structure.lumped_masses[0].z_m == -0.2
+    m = parse_body(BASE.replace("""  segments:
+    - {type: flat_end, radius_m: 0.25}
+    - {type: cylinder, length_m: 3.1, radius_m: 0.25}
+    - {type: cone, length_m: 0.2, radius_end_m: 0.0}""", """  myring: {nose_length_m: 0.5, midbody_length_m: 2.0, tail_length_m: 0.8,
+           diameter_m: 0.5, tail_angle_deg: 20}""")).meridian
+    assert m.length == pytest.approx(3.3) and m.max_radius == pytest.approx(0.25)
