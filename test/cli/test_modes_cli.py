@@ -95,3 +95,17 @@ def test_bad_overrides(tmp_path, capsys, args, needle):
     assert main([str(BODY), '-o', str(tmp_path / 'b.npz'), '-q', *args]) == 2
     err = capsys.readouterr().err
     assert needle in err and len(err.strip().splitlines()) == 1
+
+
+def test_report_has_the_hydrodynamics_section_and_cg(run, tmp_path):
+    r = json.loads((run / 'r.json').read_text())
+    assert 'hydrodynamics' not in r and r['body']['centre_of_gravity_m'] == [0.0, 0.0, 0.0]
+    body = tmp_path / 'b.yaml'
+    body.write_text(BODY.read_text() + '\nhydrodynamics:\n  axial_cd: 0.2\n')
+    assert main([str(body), '-o', str(tmp_path / 'b.npz'), '--json', str(tmp_path / 'r.json'),
+                 '-q']) == 0
+    h = json.loads((tmp_path / 'r.json').read_text())['hydrodynamics']
+    assert h['axial_cd'] == 0.2 and h['provenance']['axial_cd'] == 'given'
+    assert h['provenance']['strip_cdc'].startswith('default: ')
+    assert h['X_uu_kg_m'] < 0 and h['Y_vv_hull_kg_m'] < 0 and h['fins'] == []
+    assert load_basis(tmp_path / 'b.npz').hydrodynamics.axial_cd == 0.2
