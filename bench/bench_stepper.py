@@ -107,8 +107,12 @@ def best_of(fn, repeat: int) -> float:
 
 
 def vehicle_basis(basis):
-    """The shipped basis with manoeuvring loads: one strip per element (66) of its own
-    radius, hull lift and four tail fins (the tables of core/vehicle_loads.py)."""
+    """
+    Return the shipped basis with manoeuvring loads.
+
+    One strip per element (66) of its own radius, hull lift and four tail fins (the tables of
+    core/vehicle_loads.py).
+    """
     import copy
 
     from hydroelastic_ros.core.hydrodynamics import Fin, HullHydrodynamics

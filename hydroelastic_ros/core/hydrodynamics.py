@@ -73,7 +73,7 @@ class Fin:
         return np.array([0.0, -math.sin(phi), math.cos(phi)])
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class HullHydrodynamics:
     """
     The resolved viscous loads of a hull (see the module docstring).

@@ -39,7 +39,7 @@ from . import fast
 from .beam import assemble, distributed_mass_matrix, interpolate, point_load_matrix
 from .config import check_station, resolve_body_limits, RunConfig
 from .dofs import NDOF_NODE, rigid_shapes, U, V, W
-from .rigid import _rkmk4, RigidBodyModel, rkmk4_step, skew
+from .rigid import _rkmk4, RigidBodyModel, rkmk4_step
 from .state import Outputs, State
 from .vehicle_loads import TERMS, VehicleLoads
 from .zoh import ModalZOH
@@ -162,15 +162,11 @@ class Stepper:
         self._resid = residual_flexibility(basis, psi, self.omega, load_cols)      # (6n, 9)
         self.set_tip_station(self.tip_x)
         self.station_x = x
-        # getattr until the vehicle data (basis.hydrodynamics, basis.centre_of_gravity_m)
-        # is part of io.basis.Basis; then plain attribute access
-        r_g = np.asarray(getattr(basis, 'centre_of_gravity_m', np.zeros(3)), dtype=float)
+        # the centre of gravity off the origin (on the hull axis): the basis holds the
+        # inertia about the cg, I_g; the rigid model forms M_RB about the origin from it
+        # (Fossen 2021 eq. 3.44)
+        r_g = np.asarray(basis.centre_of_gravity_m, dtype=float)
         inertia = np.asarray(basis.inertia_kgm2, dtype=float)
-        if np.any(r_g):
-            # the basis holds the inertia about the origin, I_o = I_g − m S(r_g)²; the
-            # rigid model takes I_g about the cg (Fossen 2021 eq. 3.44)
-            S = skew(r_g)
-            inertia = inertia + float(basis.mass_kg) * (S @ S)
         self.r_g = r_g
         self.rigid = RigidBodyModel(
             mass=basis.mass_kg, inertia=inertia,
@@ -181,7 +177,7 @@ class Stepper:
             r_b=np.asarray(basis.centre_of_buoyancy_m, dtype=float),
             r_g=r_g if np.any(r_g) else None)
         self._rt = np.array([self.thrust_x, 0.0, 0.0])
-        hydro = getattr(basis, 'hydrodynamics', None)
+        hydro = basis.hydrodynamics
         self.loads = (None if hydro is None else
                       VehicleLoads(hydro, x, basis.beam_model, basis.props, psi))
         self._fast = fast.block_stepper(self)

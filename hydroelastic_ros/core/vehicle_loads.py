@@ -166,7 +166,7 @@ class VehicleLoads:
 
     def forces(self, q, nu, e: np.ndarray, vc) -> tuple:
         """
-        Evaluate the loads of every term at attitude ``q``, velocity ``nu``, elastic velocity ``e``.
+        Evaluate every load term at attitude ``q``, velocity ``nu``, elastic velocity ``e``.
 
         Returns ``(f, terms)``: ``f`` (n_rows,) the load-point forces in the order of
         :attr:`rows`, and ``terms`` the rigid resultants about the origin (6-tuples of

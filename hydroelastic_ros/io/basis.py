@@ -87,7 +87,7 @@ class Basis:
     damping_ratio: np.ndarray         # (k,) default modal damping
     rigid_added_mass: np.ndarray      # (6, 6) about the origin
     mass_kg: float
-    inertia_kgm2: np.ndarray          # (3, 3) about the origin
+    inertia_kgm2: np.ndarray          # (3, 3) about the centre of gravity
     displaced_mass_kg: float          # wetted volume × ρ
     centre_of_buoyancy_m: np.ndarray  # (3,) body frame
     displaced_line_density: np.ndarray  # (n-1,) kg/m, wetted ρπr² per element
@@ -194,7 +194,7 @@ def _hydrodynamics(data, p: str) -> HullHydrodynamics | None:
         raise BasisError(f'{p}: hydro_strips and hydro_json must come together')
     strips = _num(data, 'hydro_strips', p)
     if strips.ndim != 2 or strips.shape[0] != 4:
-        raise BasisError(f'{p}: array \'hydro_strips\' has shape {strips.shape}, expected '
+        raise BasisError(f"{p}: array 'hydro_strips' has shape {strips.shape}, expected "
                          f'(4, n)')
     try:
         doc = json.loads(_str(data, 'hydro_json', p))

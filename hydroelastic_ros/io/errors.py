@@ -8,7 +8,16 @@ from __future__ import annotations
 
 
 class HydroelasticError(Exception):
-    """Base class: a problem with user input, reported as one line."""
+    r"""
+    Base class: a problem with user input, reported as one line.
+
+    Line breaks in the message (from a file's own text, e.g. a key with a newline in it) are
+    shown as ``\n``, so the message stays one line however it was built.
+    """
+
+    def __init__(self, *args) -> None:
+        super().__init__(*(a.replace('\r', '\\r').replace('\n', '\\n')
+                           if isinstance(a, str) else a for a in args))
 
 
 class BodyError(HydroelasticError, ValueError):

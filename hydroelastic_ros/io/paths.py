@@ -6,11 +6,12 @@ from pathlib import Path
 DATA_DIR = Path(__file__).resolve().parent.parent / 'data'
 CASE_A = 'paper_case_a.npz'
 CASE_B = 'paper_case_b.npz'
+DEMO_VEHICLE = 'demo_vehicle.npz'
 
 
 def default_basis_path() -> Path:
-    """Return the shipped Case A basis of the paper body (fully submerged)."""
-    return DATA_DIR / CASE_A
+    """Return the node's default basis: the demo vehicle (paper hull, ballast, fins)."""
+    return DATA_DIR / DEMO_VEHICLE
 
 
 def shipped(name: str) -> Path:

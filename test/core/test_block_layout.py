@@ -7,6 +7,7 @@ refused at load time (and the Python stepper used), never read with the wrong of
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import logging
 
 from hydroelastic_ros.core import block_layout as bl
@@ -14,14 +15,15 @@ from hydroelastic_ros.core import fast
 from hydroelastic_ros.core.config import validate
 from hydroelastic_ros.core.stepper import Stepper
 from hydroelastic_ros.io.basis import load_basis
-from hydroelastic_ros.io.paths import default_basis_path
+from hydroelastic_ros.io.paths import CASE_A, shipped
 import numpy as np
 import pytest
 
 
 @pytest.fixture(scope='module')
 def basis():
-    return load_basis(default_basis_path())
+    # the bare hull: the potential-flow model without the shipped viscous loads
+    return dataclasses.replace(load_basis(shipped(CASE_A)), hydrodynamics=None)
 
 
 @pytest.fixture(autouse=True)

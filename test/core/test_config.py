@@ -14,7 +14,7 @@ from hydroelastic_ros.core.config import (body_limits, check_station, check_valu
                                           STANDARD_GRAVITY, step_ns, validate)
 from hydroelastic_ros.core.stepper import Stepper
 from hydroelastic_ros.io.basis import load_basis
-from hydroelastic_ros.io.paths import default_basis_path
+from hydroelastic_ros.io.paths import CASE_A, shipped
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
@@ -137,7 +137,7 @@ def test_check_station_inside_clips_outside_raises():
 
 @pytest.fixture(scope='module')
 def basis():
-    return load_basis(default_basis_path())
+    return load_basis(shipped(CASE_A))
 
 
 def test_default_clamps_are_derived_from_the_body(basis):

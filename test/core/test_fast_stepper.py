@@ -11,7 +11,7 @@ from hydroelastic_ros.core.runner import Runner
 from hydroelastic_ros.core.state import State
 from hydroelastic_ros.core.stepper import Stepper
 from hydroelastic_ros.io.basis import load_basis
-from hydroelastic_ros.io.paths import default_basis_path
+from hydroelastic_ros.io.paths import CASE_A, shipped
 import numpy as np
 import pytest
 
@@ -42,7 +42,7 @@ OTHER = [
 
 @pytest.fixture(scope='module')
 def basis():
-    return load_basis(default_basis_path())
+    return load_basis(shipped(CASE_A))
 
 
 @pytest.fixture(autouse=True)
@@ -343,7 +343,7 @@ def test_core_fast_does_not_import_rclpy():
 
 # ---------------------------------------------------------------------- vehicle loads
 def _vehicle(basis, r_g=(0.0, 0.0, -0.02)):
-    """The basis with strips of its own radius, hull lift, four tail fins and a low cg."""
+    """Return the basis with strips of its own radius, hull lift, four tail fins, a low cg."""
     import copy
 
     from hydroelastic_ros.core.hydrodynamics import Fin, HullHydrodynamics
@@ -371,8 +371,11 @@ VEHICLE = [dict(MANOEUVRE, current_velocity=[0.4, -0.3, 0.1]),
 
 @pytest.mark.parametrize('params', VEHICLE)
 def test_vehicle_loads_bit_identical_to_python(basis, params):
-    """With the strip loads, fins, hull lift, r_g and a current: C == Python, bit for bit,
-    at every segment end (the loads-on path sums left to right in both)."""
+    """
+    Step the strip loads, fins, hull lift, r_g and a current in C and Python: bit for bit.
+
+    At every segment end (the loads-on path sums left to right in both).
+    """
     st = Stepper(_vehicle(basis), validate(params))
     assert st._fast is not None and st.loads is not None
     a = b = st.initial_state()

@@ -240,7 +240,6 @@ def test_myring_is_smooth_and_closes_with_the_tail_angle():
 def test_myring_volume_against_the_integral_of_its_closed_form():
     from scipy.integrate import quad
 
-
     p = MyringProfile(**REMUS)
     breaks = [p.c - p.c_offset, p.length - (p.a - p.a_offset)]
     exact = quad(lambda x: math.pi * p.radius(x) ** 2, 0.0, p.length, points=breaks,

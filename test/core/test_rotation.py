@@ -16,7 +16,7 @@ from hydroelastic_ros.core.runner import Runner
 from hydroelastic_ros.core.state import State
 from hydroelastic_ros.core.stepper import rotation_matrix, Stepper
 from hydroelastic_ros.io.basis import load_basis
-from hydroelastic_ros.io.paths import default_basis_path
+from hydroelastic_ros.io.paths import CASE_A, shipped
 import numpy as np
 import pytest
 
@@ -46,7 +46,7 @@ def _simulate(mdl, nu0, tau, dt, steps, q0=(0.0, 0.0, 0.0, 1.0)):
 
 @pytest.fixture(scope='module')
 def basis():
-    return load_basis(default_basis_path())
+    return load_basis(shipped(CASE_A))
 
 
 @pytest.fixture(autouse=True)

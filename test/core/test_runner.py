@@ -5,14 +5,14 @@ from hydroelastic_ros.core.config import validate
 from hydroelastic_ros.core.runner import Runner
 from hydroelastic_ros.core.stepper import Stepper
 from hydroelastic_ros.io.basis import load_basis
-from hydroelastic_ros.io.paths import default_basis_path
+from hydroelastic_ros.io.paths import CASE_A, shipped
 import numpy as np
 import pytest
 
 
 @pytest.fixture(scope='module')
 def basis():
-    return load_basis(default_basis_path())
+    return load_basis(shipped(CASE_A))
 
 
 # a stiff quadratic damping makes RK4 diverge within a few steps of a large command

@@ -11,7 +11,7 @@ from hydroelastic_ros.core.runner import Runner
 from hydroelastic_ros.core.stepper import Stepper
 from hydroelastic_ros.io.basis import load_basis
 from hydroelastic_ros.io.errors import RecordingError
-from hydroelastic_ros.io.paths import default_basis_path
+from hydroelastic_ros.io.paths import CASE_A, shipped
 from hydroelastic_ros.io.recording import parse_run_metadata, run_metadata
 import numpy as np
 import pytest
@@ -32,7 +32,7 @@ K_END = 120
 
 @pytest.fixture(scope='module')
 def basis():
-    return load_basis(default_basis_path())
+    return load_basis(shipped(CASE_A))
 
 
 def node_path(basis, publish_on_command):

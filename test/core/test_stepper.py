@@ -1,6 +1,8 @@
 """The coupled stepper against closed forms and an independent static FE solve."""
 from __future__ import annotations
 
+import dataclasses
+
 from hydroelastic_ros.core.beam import interpolate, point_load_matrix
 from hydroelastic_ros.core.config import validate
 from hydroelastic_ros.core.dofs import rigid_shapes
@@ -10,14 +12,15 @@ from hydroelastic_ros.core.wet_modes import solve_modes
 from hydroelastic_ros.io.basis import basis_from_result, load_basis
 from hydroelastic_ros.io.body import parse_body
 from hydroelastic_ros.io.build import beam_model, fluid_problem
-from hydroelastic_ros.io.paths import default_basis_path
+from hydroelastic_ros.io.paths import CASE_A, shipped
 import numpy as np
 import pytest
 
 
 @pytest.fixture(scope='module')
 def basis():
-    return load_basis(default_basis_path())
+    # the bare hull: the potential-flow model without the shipped viscous loads
+    return dataclasses.replace(load_basis(shipped(CASE_A)), hydrodynamics=None)
 
 
 def make(basis, **params):

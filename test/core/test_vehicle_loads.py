@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 
 from hydroelastic_ros.core import fast
@@ -13,7 +14,7 @@ from hydroelastic_ros.core.rigid import kinetic_energy, munk_moment
 from hydroelastic_ros.core.state import State
 from hydroelastic_ros.core.stepper import Stepper
 from hydroelastic_ros.io.basis import load_basis
-from hydroelastic_ros.io.paths import default_basis_path
+from hydroelastic_ros.io.paths import CASE_A, shipped
 import numpy as np
 import pytest
 
@@ -22,7 +23,8 @@ RHO = 1000.0
 
 @pytest.fixture(scope='module')
 def basis():
-    return load_basis(default_basis_path())
+    # the bare hull: the potential-flow model without the shipped viscous loads
+    return dataclasses.replace(load_basis(shipped(CASE_A)), hydrodynamics=None)
 
 
 def with_hydro(basis, hydro, r_g=None):

@@ -211,9 +211,11 @@ def test_lumped_mass_z_and_myring_geometry():
     b = parse_body(BASE.replace('{x_m: 0.4, mass_kg: 20.0}', '{x_m: 0.4, mass_kg: 20.0, '
                                 'z_m: -0.2}'))
     assert b.structure.lumped_masses[0].z_m == -0.2
-    m = parse_body(BASE.replace("""  segments:
+    segments = """  segments:
     - {type: flat_end, radius_m: 0.25}
     - {type: cylinder, length_m: 3.1, radius_m: 0.25}
-    - {type: cone, length_m: 0.2, radius_end_m: 0.0}""", """  myring: {nose_length_m: 0.5, midbody_length_m: 2.0, tail_length_m: 0.8,
-           diameter_m: 0.5, tail_angle_deg: 20}""")).meridian
+    - {type: cone, length_m: 0.2, radius_end_m: 0.0}"""
+    myring = """  myring: {nose_length_m: 0.5, midbody_length_m: 2.0, tail_length_m: 0.8,
+           diameter_m: 0.5, tail_angle_deg: 20}"""
+    m = parse_body(BASE.replace(segments, myring)).meridian
     assert m.length == pytest.approx(3.3) and m.max_radius == pytest.approx(0.25)

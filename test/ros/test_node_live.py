@@ -135,7 +135,7 @@ def test_parameters_get_set_and_rejection_with_reason(node):
     got = node.get_parameters(['integration_rate_hz', 'publish_rate_hz', 'basis_file',
                                'thrust_point_x', 'tip_station_x', 'max_force_n'])
     assert got['integration_rate_hz'] == 1000.0 and got['publish_rate_hz'] == 250.0
-    assert got['basis_file'].endswith('paper_case_a.npz')
+    assert got['basis_file'].endswith('demo_vehicle.npz')
     assert got['thrust_point_x'] < 0 < got['tip_station_x']     # resolved: tail, nose
     assert got['max_force_n'] == 1000.0
     bad = node.set_parameters({'max_force_n': -5.0})[0]
@@ -244,7 +244,7 @@ def test_diagnostics_content(node):
     for key in ('step_overruns', 'tick_overruns', 'command_age_s', 'commands_rejected_frame',
                 'commands_rejected_nonfinite', 'commands_clamped', 'latency_p99_ms'):
         assert key in d
-    assert d['basis'].startswith('paper_body') and '#' in d['basis']
+    assert d['basis'].startswith('demo_vehicle') and '#' in d['basis']
 
 
 def test_sigint_finishes_recording_and_exits_0(node):
