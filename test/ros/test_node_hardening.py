@@ -31,7 +31,7 @@ def test_array_parameters_set_at_run_time_apply_at_the_next_reset(domain_id, nod
 def test_after_nonfinite_resets_latency_is_still_measured_and_errors_are_throttled(
         domain_id, node_params):
     p = node_params(quadratic_damping=[1e9] * 6, max_force_n=1e9, max_torque_nm=1e9,
-                    command_timeout_s=5.0)
+                    command_timeout_s=600.0)
     with running_node(p, domain_id=domain_id, namespace='/again') as node:
         seen = 0
         for _ in range(3):                           # diverge, again and again

@@ -21,8 +21,9 @@ STEP_NS = 1_000_000          # one integration step at the default 1 kHz
 @pytest.fixture(scope='module')
 def node(domain_id, tmp_path_factory, node_params):
     rec = tmp_path_factory.mktemp('live') / 'live.mcap'
-    # a long command timeout: tests that wait for the 1 Hz diagnostics keep their command
-    with running_node(node_params(record_path=str(rec), command_timeout_s=5.0),
+    # a long command timeout (10 min): tests that wait for the 1 Hz diagnostics keep their
+    # command however loaded the machine is; the timeout test sets its own
+    with running_node(node_params(record_path=str(rec), command_timeout_s=600.0),
                       domain_id=domain_id) as n:
         n.record_path = rec
         yield n
@@ -40,9 +41,12 @@ def effort_after(node, wrench, frame_id='base_link', n=5, changes=True):
     before = np.array(node.messages('modal_state')[-1].effort)
     node.send(wrench, frame_id)
     if changes:
-        node.wait_for(lambda: any(not np.array_equal(np.array(m.effort), before)
+        # an effort that differs from the held one and is not zero (a timed-out command
+        # falls to zero: that is not this command's effect)
+        node.wait_for(lambda: any(np.any(m.effort) and
+                                  not np.array_equal(np.array(m.effort), before)
                                   for m in node.messages('modal_state')[-n:]),
-                      5.0, 'the command to change the effort')
+                      10.0, 'the command to change the effort')
         node.wait_for_outputs(n, timeout=5.0)
         return np.array(node.messages('modal_state')[-1].effort)
     d1 = node.wait_processed(int(d0['commands_received']) + 1)
@@ -150,7 +154,7 @@ def test_parameters_get_set_and_rejection_with_reason(node):
     ok = node.set_parameters({'command_timeout_s': 0.5})[0]
     assert ok.successful
     assert node.get_parameters(['command_timeout_s'])['command_timeout_s'] == 0.5
-    assert node.set_parameters({'command_timeout_s': 5.0})[0].successful
+    assert node.set_parameters({'command_timeout_s': 600.0})[0].successful
 
 
 def test_nonfinite_command_rejected_and_counted(node):
@@ -201,11 +205,11 @@ def test_command_timeout_falls_back_to_zero_and_warns(node):
     assert d['command_timed_out'] == 'true' and d['level'] == 1
     assert 'timed out' in d['message']
     assert 'holding zero wrench' in node.log()
-    assert node.set_parameters({'command_timeout_s': 5.0})[0].successful
+    assert node.set_parameters({'command_timeout_s': 600.0})[0].successful
     effort_after(node, [0, 0, 10.0, 0, 0, 0])           # a new command clears it
     d = node.diagnostics()
     assert d['command_timed_out'] == 'false'
-    assert node.set_parameters({'command_timeout_s': 5.0})[0].successful
+    assert node.set_parameters({'command_timeout_s': 600.0})[0].successful
 
 
 def test_outputs_are_finite(node):

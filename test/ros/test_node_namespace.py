@@ -16,9 +16,9 @@ pytestmark = pytest.mark.ros
 def test_two_namespaced_nodes_side_by_side(tmp_path, domain_id, node_params):
     rec = tmp_path / 'veh1.mcap'
     # a long command timeout: the checks below wait for the 1 Hz diagnostics
-    with running_node(node_params(record_path=str(rec), command_timeout_s=5.0),
+    with running_node(node_params(record_path=str(rec), command_timeout_s=600.0),
                       namespace='/veh1', domain_id=domain_id) as v1, \
-            running_node(node_params(command_timeout_s=5.0), namespace='/veh2',
+            running_node(node_params(command_timeout_s=600.0), namespace='/veh2',
                          domain_id=domain_id) as v2:
         want_t = [f'{ns}/{t}' for ns in ('/veh1', '/veh2')
                   for t in ('odom', 'pose', 'modal_state', 'tip_deflection', 'cmd_wrench')]

@@ -21,7 +21,7 @@ PUBLISH_NS = 4_000_000
 def test_signal_finishes_the_recording_with_its_output_steps(tmp_path, domain_id,
                                                              node_params, sig):
     rec = tmp_path / 'rule.mcap'
-    with running_node(node_params(record_path=str(rec), command_timeout_s=5.0),
+    with running_node(node_params(record_path=str(rec), command_timeout_s=600.0),
                       domain_id=domain_id) as node:
         for i in range(8):
             node.send([0.0, 0.0, 100.0 * (i + 1), 0.0, 0.0, 0.0])

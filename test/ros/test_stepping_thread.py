@@ -27,7 +27,7 @@ def make_node():
     nodes = []
 
     def make(**params):
-        p = {'gravity_mps2': 0.0, 'command_timeout_s': 5.0, **params}
+        p = {'gravity_mps2': 0.0, 'command_timeout_s': 600.0, **params}
         node = HydroelasticNode(context=ctx, parameter_overrides=[
             Parameter(k, value=v) for k, v in p.items()])
         nodes.append(node)
