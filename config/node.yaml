@@ -66,6 +66,11 @@ hydroelastic_node:
     # manoeuvring loads; |v| <= 20 m/s. double_array [-20, 20], 3 values, writable.
     current_velocity: [0.0, 0.0, 0.0]
 
+    # Publish the rigid resultant of each load term (buoyancy, gravity, drag, cross_flow,
+    # hull_lift, fins, command) on ~/debug/<term> (WrenchStamped, body frame, about the
+    # origin) at every output step, for tuning coefficients. bool, read-only.
+    debug_wrenches: false
+
     # A command older than this falls back to zero wrench (s). double [0.001, 3600], writable.
     command_timeout_s: 0.5
 

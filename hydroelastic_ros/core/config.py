@@ -85,6 +85,10 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec('current_velocity', 'double_array', [0.0, 0.0, 0.0], 'Ocean current in world '
               '(ENU, m/s), used in every relative-velocity term of the manoeuvring loads; '
               f'|v| <= {MAX_CURRENT_MPS:g} m/s', -MAX_CURRENT_MPS, MAX_CURRENT_MPS, length=3),
+    ParamSpec('debug_wrenches', 'bool', False, 'Publish the rigid resultant of each load '
+              'term (buoyancy, gravity, drag, cross_flow, hull_lift, fins, command) on '
+              '~/debug/<term> (WrenchStamped, body frame, about the origin) at every output '
+              'step, for tuning coefficients', read_only=True),
     ParamSpec('command_timeout_s', 'double', 0.5, 'A command older than this falls back to '
               'zero wrench (s)', 0.001, 3600.0),
     ParamSpec('max_force_n', 'double', 0.0, 'Commanded force components are clamped to '
@@ -121,6 +125,7 @@ class RunConfig:
     linear_damping: tuple[float, ...] = (0.0,) * 6
     quadratic_damping: tuple[float, ...] = (0.0,) * 6
     current_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    debug_wrenches: bool = False
     command_timeout_s: float = 0.5
     max_force_n: float = 0.0
     max_torque_nm: float = 0.0

@@ -74,9 +74,11 @@ from std_srvs.srv import Trigger
 
 from ..core.config import check_value, RunConfig, SPEC_BY_NAME, SPECS, validate
 from ..core.runner import Runner
+from ..core.state import State
 from ..core.stepper import Stepper
+from ..core.vehicle_loads import TERMS as LOAD_TERMS
 from ..io.basis import load_basis
-from ..io.cdr_fast import decode_wrench, output_encoder
+from ..io.cdr_fast import decode_wrench, output_encoder, WrenchEncoder
 from ..io.errors import HydroelasticError, ParameterError
 from ..io.mcap_io import McapWriter
 from ..io.messages import COMMAND_TYPE, OUTPUTS
@@ -197,6 +199,10 @@ class HydroelasticNode(Node):
         self.pub = {o.name: self.create_publisher(message_class(o.msg_type), o.name, qos)
                     for o in OUTPUTS}
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', qos)
+        # one WrenchStamped per load term, for tuning (off by default: not in the hot path)
+        self.debug_pub = ({term: self.create_publisher(WrenchStamped, f'~/debug/{term}', qos)
+                           for term in LOAD_TERMS} if self.cfg.debug_wrenches else {})
+        self.debug_encoder = WrenchEncoder(self.cfg.body_frame)
         self.topic = {o.name: self.resolve_topic_name(o.name) for o in OUTPUTS}
         self.cmd_topic = self.resolve_topic_name('cmd_wrench')
         self.diag_name = f'{self.get_fully_qualified_name()}: structural state'
@@ -520,6 +526,11 @@ class HydroelasticNode(Node):
             topic = self.topic
             for name, b in data.items():
                 self.writer.write_raw(topic[name], b, t_ns, wall)
+        if self.debug_pub:
+            state = State(k, out.p, out.q, out.nu, out.eta, out.eta_dot)
+            terms = self.stepper.load_terms(state, self.runner.current_wrench())
+            for term, w in terms.items():
+                self.debug_pub[term].publish(self.debug_encoder.encode(t_ns, w))
 
     # ------------------------------------------------------------ commands, services
     def _on_command(self, raw: bytes) -> None:
