@@ -99,9 +99,17 @@ def test_bad_overrides(tmp_path, capsys, args, needle):
 
 def test_report_has_the_hydrodynamics_section_and_cg(run, tmp_path):
     r = json.loads((run / 'r.json').read_text())
+    assert r['body']['centre_of_gravity_m'][2] < 0.0 and len(r['hydrodynamics']['fins']) == 4
+    # the same body without the vehicle model: no section, the cg on the axis
+    bare_text = BODY.read_text().split('\nhydrodynamics:')[0].replace(', z_m: -0.05', '')
+    bare = tmp_path / 'bare.yaml'
+    bare.write_text(bare_text)
+    assert main([str(bare), '-o', str(tmp_path / 'bare.npz'), '--json',
+                 str(tmp_path / 'bare.json'), '-q']) == 0
+    r = json.loads((tmp_path / 'bare.json').read_text())
     assert 'hydrodynamics' not in r and r['body']['centre_of_gravity_m'] == [0.0, 0.0, 0.0]
     body = tmp_path / 'b.yaml'
-    body.write_text(BODY.read_text() + '\nhydrodynamics:\n  axial_cd: 0.2\n')
+    body.write_text(bare_text + '\nhydrodynamics:\n  axial_cd: 0.2\n')
     assert main([str(body), '-o', str(tmp_path / 'b.npz'), '--json', str(tmp_path / 'r.json'),
                  '-q']) == 0
     h = json.loads((tmp_path / 'r.json').read_text())['hydrodynamics']

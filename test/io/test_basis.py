@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hydroelastic_ros.io.basis import load_basis, save_basis, SCHEMA
+from hydroelastic_ros.io.basis import load_basis, save_basis, SCHEMA, SCHEMA_OFFSET_CG
 from hydroelastic_ros.io.errors import BasisError
 from hydroelastic_ros.io.paths import CASE_A, CASE_B, shipped
 import numpy as np
@@ -25,7 +25,7 @@ def _write(path, arrays):
 
 def test_round_trip_and_provenance(tmp_path):
     b = load_basis(GOLDEN)
-    assert b.provenance['schema'] == SCHEMA
+    assert b.provenance['schema'] == SCHEMA_OFFSET_CG      # its ballast is below the axis
     assert 'golden_body' in b.provenance['body_yaml']
     assert len(b.provenance['body_sha256']) == 64 and b.provenance['package_version']
     out = tmp_path / 'copy.npz'
@@ -129,8 +129,16 @@ def test_save_refuses_non_physical_and_keeps_existing_file(tmp_path):
 DEMO = shipped('demo_vehicle.npz')
 
 
-def test_old_basis_loads_without_hydrodynamics_and_with_zero_cg():
-    b = load_basis(GOLDEN)
+def test_old_basis_loads_without_hydrodynamics_and_with_zero_cg(tmp_path):
+    # a file of the first schema: no hydrodynamics arrays, no centre of gravity (the paper
+    # body: its centre of mass is on the axis)
+    with np.load(shipped(CASE_B), allow_pickle=False) as d:
+        arrays = {k: d[k] for k in d.files
+                  if k not in ('hydro_strips', 'hydro_json', 'centre_of_gravity_m')}
+    arrays['schema'] = np.array(SCHEMA)
+    old = tmp_path / 'old.npz'
+    np.savez(old, **arrays)
+    b = load_basis(old)
     assert b.hydrodynamics is None
     np.testing.assert_array_equal(b.centre_of_gravity_m, np.zeros(3))
 
