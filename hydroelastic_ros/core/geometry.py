@@ -290,6 +290,26 @@ class EllipseArc:
         return out
 
 
+def _polyline(who: str, points, min_points: int):
+    """
+    Check (n, 2) meridian points: finite, at least ``min_points``, no point repeated.
+
+    Returns the points (a new float array), their differences and the segment lengths;
+    ValueError names ``who`` and the offending point.
+    """
+    p = np.array(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < min_points:
+        raise ValueError(f'{who}: points shape {p.shape} must be (n>={min_points}, 2)')
+    if not np.all(np.isfinite(p)):
+        raise ValueError(f'{who}: points must be finite (got NaN or inf)')
+    d = np.diff(p, axis=0)
+    ds = np.hypot(d[:, 0], d[:, 1])
+    if np.any(ds <= 0.0):
+        i = int(np.flatnonzero(ds <= 0.0)[0]) + 1
+        raise ValueError(f'{who}: point {i} repeats point {i - 1}')
+    return p, d, ds
+
+
 @dataclass(frozen=True, eq=False)
 class PolylineRun:
     r"""
@@ -311,15 +331,7 @@ class PolylineRun:
     _theta: Tuple = field(init=False, repr=False, default=None)
 
     def __post_init__(self):
-        p = np.array(self.points, dtype=float)
-        if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 3:
-            raise ValueError(f'PolylineRun points shape {p.shape} must be (m>=3, 2)')
-        if not np.all(np.isfinite(p)):
-            raise ValueError('PolylineRun points must be finite')
-        d = np.diff(p, axis=0)
-        ds = np.hypot(d[:, 0], d[:, 1])
-        if np.any(ds <= 0.0):
-            raise ValueError('PolylineRun: repeated point')
+        p, d, ds = _polyline('PolylineRun', self.points, 3)
         if not (np.all(d[:, 0] > 0) or np.all(d[:, 0] < 0)):
             raise ValueError('PolylineRun: x must be strictly monotone along a run')
         p.setflags(write=False)
@@ -724,16 +736,7 @@ class Meridian:
         grow with the number of points, only with the number of corners (2 panels each at
         least); sharp corners stay panel boundaries.
         """
-        p = np.asarray(points, dtype=float)
-        if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 2:
-            raise ValueError(f'Meridian.from_points: points shape {p.shape} must be (n>=2, 2)')
-        if not np.all(np.isfinite(p)):
-            raise ValueError('Meridian.from_points: points must be finite (got NaN or inf)')
-        d = np.diff(p, axis=0)
-        ds = np.hypot(d[:, 0], d[:, 1])
-        if np.any(ds <= 0.0):
-            i = int(np.flatnonzero(ds <= 0.0)[0]) + 1
-            raise ValueError(f'Meridian.from_points: point {i} repeats point {i - 1}')
+        p, d, ds = _polyline('Meridian.from_points', points, 2)
         theta = np.arctan2(d[:, 1], d[:, 0])
         turn = np.abs(np.angle(np.exp(1j * np.diff(theta))))
         tol = _CONT_TOL * max(float(np.max(np.abs(p))), 1e-300)

@@ -121,6 +121,17 @@ class _Corrupt(Exception):
     """A record is malformed."""
 
 
+def _encoding_problem(channel, schema) -> str:
+    """Return why a channel is not ROS 2 (ros2msg schema, cdr messages), or '' if it is."""
+    if schema.encoding != SCHEMA_ENCODING:
+        return (f'topic {channel.topic}: schema encoding {schema.encoding!r}, expected '
+                f'{SCHEMA_ENCODING!r}')
+    if channel.message_encoding != MESSAGE_ENCODING:
+        return (f'topic {channel.topic}: message encoding {channel.message_encoding!r}, '
+                f'expected {MESSAGE_ENCODING!r}')
+    return ''
+
+
 class _WrongEncoding(Exception):
     """A channel is not ros2msg/cdr."""
 
@@ -205,12 +216,9 @@ class _Scanner:
         schema = self.schemas.get(rec.schema_id)
         if schema is None:
             raise _Corrupt(f'channel {rec.topic} refers to unknown schema id {rec.schema_id}')
-        if schema.encoding != SCHEMA_ENCODING:
-            raise _WrongEncoding(f'topic {rec.topic}: schema encoding {schema.encoding!r}, '
-                                 f'expected {SCHEMA_ENCODING!r}')
-        if rec.message_encoding != MESSAGE_ENCODING:
-            raise _WrongEncoding(f'topic {rec.topic}: message encoding '
-                                 f'{rec.message_encoding!r}, expected {MESSAGE_ENCODING!r}')
+        problem = _encoding_problem(rec, schema)
+        if problem:
+            raise _WrongEncoding(problem)
         self.channels[rec.id] = (rec.topic, rec.schema_id, schema.name)
 
     def _decoder(self, sid: int) -> Callable:
@@ -439,12 +447,9 @@ def _summary_topics(p: Path, f) -> Optional[dict[str, str]]:
         schema = summary.schemas.get(ch.schema_id)
         if schema is None:
             return None
-        if schema.encoding != SCHEMA_ENCODING:
-            raise RecordingError(f'{p}: topic {ch.topic}: schema encoding {schema.encoding!r}, '
-                                 f'expected {SCHEMA_ENCODING!r}')
-        if ch.message_encoding != MESSAGE_ENCODING:
-            raise RecordingError(f'{p}: topic {ch.topic}: message encoding '
-                                 f'{ch.message_encoding!r}, expected {MESSAGE_ENCODING!r}')
+        problem = _encoding_problem(ch, schema)
+        if problem:
+            raise RecordingError(f'{p}: {problem}')
         _add_topic(out, p, ch.topic, schema.name)
     return out
 
