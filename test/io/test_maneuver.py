@@ -11,17 +11,28 @@ import pytest
 DEMO = Path(__file__).resolve().parents[2] / 'config' / 'demo_maneuver.yaml'
 
 
-def test_demo_maneuver_samples_ramp_and_pulses():
+def test_demo_maneuver_samples_ramp_turn_and_depth_change():
     m = load_maneuver(DEMO)
     t, w = m.sample()
     assert t[0] == 0.0 and t[-1] == pytest.approx(m.duration_s)
     assert np.allclose(np.diff(t), 1.0 / m.rate_hz)
-    assert w[np.argmin(np.abs(t - 1.0)), 0] == pytest.approx(750.0)      # half-way up the ramp
-    assert w[np.argmin(np.abs(t - 5.0)), 0] == pytest.approx(1500.0)
-    i = np.argmin(np.abs(t - 3.0))
-    assert w[i, 2] == pytest.approx(800.0) and w[i + 2, 2] == 0.0        # 20 ms pulse at 100 Hz
-    assert np.count_nonzero(w[:, 1]) == 2
-    assert np.all(w[:, 3] == 0.0) and np.count_nonzero(w[:, 4]) == 5      # 50 ms torque pulse
+    assert w[np.argmin(np.abs(t - 1.0)), 0] == pytest.approx(70.0)       # half-way up the ramp
+    assert np.all(w[t >= 2.0, 0] == pytest.approx(140.0))                # then constant
+    assert np.count_nonzero(w[:, 1]) == 1000                              # 10 s turn at 100 Hz
+    assert np.all(w[(t >= 28.0 - 1e-9) & (t < 38.0 - 1e-9), 1] == 80.0)
+    assert np.all(w[(t >= 42.0 - 1e-9) & (t < 46.0 - 1e-9), 2] == 80.0)   # dive
+    assert np.all(w[(t >= 46.0 - 1e-9) & (t < 50.0 - 1e-9), 2] == -80.0)  # level off
+    assert np.count_nonzero(w[:, 2]) == 800 and np.all(w[:, 3:] == 0.0)
+
+
+def test_short_pulses_widen_to_one_sample_and_torques_add():
+    m = parse_maneuver('rate_hz: 100.0\nduration_s: 1.0\nthrust: [[0, 0], [1, 100]]\npulses:\n'
+                       '  - {t_s: 0.3, duration_s: 0.001, force_n: [0, 0, 800]}\n'
+                       '  - {t_s: 0.5, duration_s: 0.05, torque_nm: [0, 50, 0]}\n')
+    t, w = m.sample()
+    assert w[np.argmin(np.abs(t - 0.5)), 0] == pytest.approx(50.0)
+    assert np.count_nonzero(w[:, 2]) == 1 and w[np.argmin(np.abs(t - 0.3)), 2] == 800.0
+    assert np.count_nonzero(w[:, 4]) == 5 and np.all(w[:, 3] == 0.0)
 
 
 @pytest.mark.parametrize('text,needle', [
