@@ -68,3 +68,32 @@ def test_remus_straight_run_speed_is_sqrt_thrust_over_x_uu(remus, thrust_n):
     c = straight_run(remus, thrust_n, 60.0)
     u = c.nu[-1, 0]
     assert u == pytest.approx(np.sqrt(thrust_n / X_UU_PRESTERO), rel=0.01)
+
+
+@pytest.mark.parametrize('axis', ['pitch', 'yaw'])
+def test_default_vehicle_is_statically_stable_and_its_bare_hull_is_not(axis):
+    """
+    Check the sign of the moment at a 2° angle of attack on the shipped default vehicle.
+
+    Through the stepper's own loads and Munk moment: with its fins it restores; without them
+    (the same hull, hull lift and cross-flow kept) the Munk moment wins.
+    """
+    import dataclasses
+    import math
+
+    from hydroelastic_ros.core.rigid import munk_moment
+    from hydroelastic_ros.core.state import State
+    basis = load_basis(default_basis_path())
+    U, alpha = 2.0, math.radians(2.0)
+    comp, idx, stable_sign = ((2, 4, -1.0) if axis == 'pitch' else (1, 5, +1.0))
+    bare = dataclasses.replace(basis, hydrodynamics=dataclasses.replace(basis.hydrodynamics,
+                                                                        fins=()))
+    for b, expect_stable in ((basis, True), (bare, False)):
+        st = Stepper(b, validate({'gravity_mps2': 0.0}))
+        s0 = st.initial_state()
+        nu = np.zeros(6)
+        nu[0], nu[comp] = U * math.cos(alpha), U * math.sin(alpha)
+        t = st.load_terms(State(0, s0.p, s0.q, nu, s0.eta, s0.eta_dot), np.zeros(6))
+        moment = sum(t[k][idx] for k in ('cross_flow', 'hull_lift', 'fins', 'drag')) \
+            + munk_moment(st.rigid, nu)[idx - 3]
+        assert (moment * stable_sign > 0) == expect_stable, (axis, expect_stable, moment)
