@@ -174,7 +174,8 @@ class LibraryRowsWriter:
     """
 
     def __init__(self, path, *, overwrite: bool = False, max_chunk_age_s=None,
-                 chunk_size: int = 768 * 1024) -> None:
+                 chunk_size: int = 768 * 1024, atomic: bool = False) -> None:
+        # atomic is accepted for the replay's call and ignored: the bench writes fresh files
         from mcap.writer import CompressionType, IndexType, Writer
 
         from hydroelastic_ros.io.mcap_io import DEFAULT_QOS, qos_yaml
