@@ -142,7 +142,13 @@ def dominant_frequencies(t, tip, basis) -> None:
     """Print the strongest tip-deflection frequencies above 10 Hz beside the basis's."""
     import numpy as np
 
-    dt = float(np.median(np.diff(t)))
+    # the spectrum needs a uniform sampling: keep the publish grid, drop the extra outputs
+    # published at command steps (publish_on_command)
+    t = np.asarray(t, dtype=float)
+    steps, counts = np.unique(np.round(np.diff(t), 6), return_counts=True)
+    dt = float(steps[np.argmax(counts)])         # the publish period: the commonest spacing
+    on_grid = np.abs((t - t[0]) / dt - np.round((t - t[0]) / dt)) < 1e-6
+    t, tip = t[on_grid], np.asarray(tip)[on_grid]
     for comp, kind in ((2, 'bending_z'), (1, 'bending_y')):
         sig = tip[:, comp] - np.mean(tip[:, comp])
         spec = np.abs(np.fft.rfft(sig * np.hanning(sig.size)))
