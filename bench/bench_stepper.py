@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 from contextlib import contextmanager
+import dataclasses
 import os
 from pathlib import Path
 import sys
@@ -408,12 +409,15 @@ def main(argv=None) -> int:
     basis = load_basis(default_basis_path())
     repeat = 2 if args.quick else 5
     print(f'library: {fast.library_path()}')
+    # the shipped default vehicle carries the distributed loads; the loads-off figures and
+    # the ODE reference (whose right-hand side has no vehicle loads) use its bare hull
+    bare = dataclasses.replace(basis, hydrodynamics=None)
     bench_throughput(basis, args.seconds, repeat)
-    bench_loads(basis, repeat)
+    bench_loads(bare, repeat)
     if not args.skip_ode:
         sweep = (1e-5, 1e-7, 1e-9) if args.quick else (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8,
                                                        1e-9)
-        bench_ode(basis, args.seconds, repeat, sweep)
+        bench_ode(bare, args.seconds, repeat, sweep)
     return 0
 
 
