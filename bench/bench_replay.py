@@ -111,17 +111,8 @@ def split(cmds, cfg, basis, tmp: Path, repeat: int) -> dict:
 
     t_enc = best(encode, repeat)
     e = holder['e']
-    topics = ['/' + n for n in OUTPUT_TYPES]
 
-    def write():
-        with McapWriter(tmp / 'split.mcap', overwrite=True, max_chunk_age_s=None) as w:
-            for name, typ in OUTPUT_TYPES.items():
-                w.add_topic('/' + name, typ)
-            for a in range(0, len(c), 1024):
-                w.write_raw_rows(topics, [e[n][a:a + 1024] for n in OUTPUT_TYPES],
-                                 c.t_ns[a:a + 1024])
-
-    t_write = best(write, repeat)
+    t_write = best(lambda: write_rows(McapWriter, tmp / 'split.mcap', c, e), repeat)
     return {'steps': holder['steps'], 'rows': len(c), 'step': t_step, 'encode': t_enc,
             'write': t_write}
 
@@ -163,6 +154,17 @@ def per_message(cfg, basis, tmp: Path, n: int = 400) -> dict:
             enc.encode(tn, o)
         res['cdr_fast encode (one at a time) per message'] = (time.perf_counter() - t) / (4 * n)
     return res
+
+
+def write_rows(writer_cls, path, c, e, window: int = 1024) -> None:
+    """Write the encoded output rows ``e`` of collected outputs ``c`` as the replay does."""
+    topics = ['/' + n for n in OUTPUT_TYPES]
+    with writer_cls(path, overwrite=True, max_chunk_age_s=None) as w:
+        for name, typ in OUTPUT_TYPES.items():
+            w.add_topic('/' + name, typ)
+        for a in range(0, len(c), window):
+            w.write_raw_rows(topics, [e[n][a:a + window] for n in OUTPUT_TYPES],
+                             c.t_ns[a:a + window])
 
 
 class LibraryRowsWriter:
@@ -271,17 +273,11 @@ def compare_writers(seconds: float, repeat: int, tmp: Path) -> dict:
     enc = output_encoder(stepper.mode_names, world=cfg.world_frame, body=cfg.body_frame)
     e = enc.encode_many(c.t_ns, c.p, c.q, c.nu, c.eta, c.eta_dot, c.generalized_force,
                         c.tip_deflection)
-    topics = ['/' + n for n in OUTPUT_TYPES]
     writing = {'own': [], 'mcap': []}
     for _ in range(repeat):
         for label, cls in (('own', own), ('mcap', LibraryRowsWriter)):
             t = time.perf_counter()
-            with cls(tmp / 'wr.mcap', overwrite=True, max_chunk_age_s=None) as w:
-                for name, typ in OUTPUT_TYPES.items():
-                    w.add_topic('/' + name, typ)
-                for a in range(0, len(c), 1024):
-                    w.write_raw_rows(topics, [e[n][a:a + 1024] for n in OUTPUT_TYPES],
-                                     c.t_ns[a:a + 1024])
+            write_rows(cls, tmp / 'wr.mcap', c, e)
             writing[label].append(time.perf_counter() - t)
     # mcap_ros2's writer encodes dicts itself: the per-message path, on a slice of the rows
     n_dict = min(len(c), 2000)
