@@ -387,7 +387,8 @@ static void block_step(const hydro_block *b, long long n)
     const long long nr = 3 * m + 3 + 3 * nf;
     const double *strips = modal + K_STRIDE * k;
     const double *rows = strips + S_STRIDE * m + FN_STRIDE * nf;   /* (nr x k) */
-    double *ev = b->work, *fv = b->work + nr;
+    const double *span = rows + nr * k;                              /* (nr x 2) */
+    double *ev = b->work, *fv = b->work + nr, *gv = b->work + 2 * nr;
     hydro_ctx hctx, *hc = 0;
     double tau[6];
     long long step, i;
@@ -436,10 +437,11 @@ static void block_step(const hydro_block *b, long long n)
             long long rr;
             for (rr = 0; rr < nr; ++rr) {
                 const double *y = rows + k * rr;
+                const long long lo = (long long)span[2 * rr], hi = (long long)span[2 * rr + 1];
                 double acc = 0.0;
-                if (k > 0) {
-                    acc = y[0] * eta_dot[0];
-                    for (i = 1; i < k; ++i)
+                if (hi > lo) {
+                    acc = y[lo] * eta_dot[lo];
+                    for (i = lo + 1; i < hi; ++i)
                         acc += y[i] * eta_dot[i];
                 }
                 ev[rr] = acc;
@@ -457,6 +459,27 @@ static void block_step(const hydro_block *b, long long n)
                 gb1 = 0.5 * (gs1 + 2.0 * (yq * z + x * w) * ming);
                 gb2 = 0.5 * (gs2 + (1.0 - 2.0 * (x * x + yq * yq)) * ming);
             }
+            if (hyd) {
+                /* rows^T f of the step-start forces into gv[k], each mode summed left to
+                 * right over the load points (the load-point loop outside, so the k sums
+                 * run side by side on contiguous rows); NaN if the rigid step found an
+                 * invalid attitude and no stage ran */
+                if (hctx.store) {
+                    for (i = 0; i < k; ++i)
+                        gv[i] = NAN;
+                } else {
+                    long long rr;
+                    for (i = 0; i < k; ++i)
+                        gv[i] = 0.0;
+                    for (rr = 0; rr < nr; ++rr) {
+                        const double *y = rows + k * rr;
+                        const long long hi = (long long)span[2 * rr + 1];
+                        const double fr = fv[rr];
+                        for (i = (long long)span[2 * rr]; i < hi; ++i)
+                            gv[i] += y[i] * fr;
+                    }
+                }
+            }
             for (i = 0; i < k; ++i) {
                 const double *a = pt + 6 * i;
                 const double e = eta[i], ed = eta_dot[i];
@@ -467,18 +490,8 @@ static void block_step(const hydro_block *b, long long n)
                     const double *bg = pg + 3 * i;
                     gen = gen + (bg[0] * gb0 + bg[1] * gb1 + bg[2] * gb2);
                 }
-                if (hyd) {
-                    /* rows^T f of the step-start forces, left to right; NaN if the rigid
-                     * step found an invalid attitude and no stage ran */
-                    double gh = NAN;
-                    if (!hctx.store) {
-                        long long rr;
-                        gh = rows[i] * fv[0];
-                        for (rr = 1; rr < nr; ++rr)
-                            gh += rows[k * rr + i] * fv[rr];
-                    }
-                    gen = gen + gh;
-                }
+                if (hyd)
+                    gen = gen + gv[i];
                 eta[i] = d11[i] * e + p12[i] * ed + g1[i] * gen + e;
                 eta_dot[i] = p21[i] * e + d22[i] * ed + g2[i] * gen + ed;
             }

@@ -39,7 +39,7 @@
 
 /* vehicle loads (F_HYDRO): m strip arrays at coef + C_MODAL + K_STRIDE * k
  * + S_* * m, then n_fins rows of FN_STRIDE, then the (3m + 3 + 3 n_fins) x k
- * modal rows of the load points */
+ * modal rows of the load points, then their non-zero spans [lo, hi) as * 2 (3m + 3 + 3 n_fins) doubles */
 #define S_SX 0   /* 1 per strip */
 #define S_KC 1   /* 1 per strip */
 #define S_KA 2   /* 1 per strip */

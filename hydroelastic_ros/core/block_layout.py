@@ -72,7 +72,9 @@ PER_FIN: tuple[tuple[str, int], ...] = (
     ('CD0', 1), ('IND', 1),            # zero-lift drag, 1 / (pi e AR)
 )
 # ... then the modal interpolation rows of the load points, (3m + 3 + 3 n_fins) x k
-# row-major (VehicleLoads.rows: strip u, strip v, strip w, hull lift u v w, fins u v w).
+# row-major (VehicleLoads.rows: strip u, strip v, strip w, hull lift u v w, fins u v w),
+# then per row the span [lo, hi) of its non-zero entries (VehicleLoads.row_span), two
+# doubles holding integers.
 # flag bits of hydro_block.flags
 FLAGS: tuple[tuple[str, int], ...] = (
     ('DL', 1),             # linear damping present
@@ -141,7 +143,7 @@ class CoefficientLayout:
         n = self.head_size + self.per_mode_size * int(k)
         if loads is not None:
             n += self.per_strip_size * loads.m + self.fin_stride * loads.n_fins
-            n += loads.n_rows * int(k)
+            n += loads.n_rows * int(k) + 2 * loads.n_rows
         return n
 
     def pack(self, stepper) -> tuple[np.ndarray, int]:
@@ -200,6 +202,8 @@ class CoefficientLayout:
                     coef[base + self.fin_stride * j + self.fin_offset[name]] = row[name]
             base += self.fin_stride * loads.n_fins
             coef[base:base + loads.n_rows * k] = loads.rows.reshape(-1)
+            base += loads.n_rows * k
+            coef[base:base + 2 * loads.n_rows] = loads.row_span.reshape(-1)
         coef.setflags(write=False)
         return coef, flags
 
@@ -278,7 +282,8 @@ def c_header(layout: CoefficientLayout = LAYOUT, structs=STRUCTS) -> str:
     lines.append('')
     lines += ['/* vehicle loads (F_HYDRO): m strip arrays at coef + C_MODAL + K_STRIDE * k',
               ' * + S_* * m, then n_fins rows of FN_STRIDE, then the (3m + 3 + 3 n_fins) x k',
-              ' * modal rows of the load points */']
+              ' * modal rows of the load points, then their non-zero spans [lo, hi) as'
+              ' * 2 (3m + 3 + 3 n_fins) doubles */']
     for name, n in layout.per_strip:
         lines.append(f'#define S_{name} {layout.strip_offset[name]}   /* {n} per strip */')
     lines.append(f'#define S_STRIDE {layout.per_strip_size}')

@@ -16,6 +16,7 @@ Command policy shared by the node and the replay, so that both treat inputs the 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from math import isfinite
 
 import numpy as np
 
@@ -56,22 +57,24 @@ class CommandPolicy:
 
     def check(self, frame_id: str, wrench) -> tuple[str, np.ndarray | None]:
         """Classify one command; returns (status, wrench to apply or None if rejected)."""
-        self.stats.received += 1
-        w = np.asarray(wrench, dtype=float).reshape(6)
+        stats = self.stats
+        stats.received += 1
+        w = np.array(wrench, dtype=float).reshape(6)
         if frame_id not in ('', self.body_frame):
-            self.stats.rejected_frame += 1
+            stats.rejected_frame += 1
             return REJECTED_FRAME, None
-        if not np.all(np.isfinite(w)):
-            self.stats.rejected_nonfinite += 1
+        # on the six floats, not numpy: a replay checks every recorded command
+        vals = w.tolist()
+        if not all(map(isfinite, vals)):
+            stats.rejected_nonfinite += 1
             return REJECTED_NONFINITE, None
-        lim = np.array([self.max_force_n] * 3 + [self.max_torque_nm] * 3)
-        c = np.clip(w, -lim, lim)
-        if np.any(c != w):
-            self.stats.clamped += 1
-            self.stats.accepted += 1
-            return CLAMPED, c
-        self.stats.accepted += 1
-        return ACCEPTED, c
+        fl, tl = self.max_force_n, self.max_torque_nm
+        stats.accepted += 1
+        if max(map(abs, vals[:3])) > fl or max(map(abs, vals[3:])) > tl:
+            lim = np.array([fl] * 3 + [tl] * 3)
+            stats.clamped += 1
+            return CLAMPED, np.clip(w, -lim, lim)
+        return ACCEPTED, w
 
     def hold(self, wrench: np.ndarray, t: float) -> None:
         """Hold an accepted wrench from step time ``t``."""

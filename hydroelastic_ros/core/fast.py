@@ -175,11 +175,12 @@ class BlockStepper:
         self._buf = np.zeros(width)
         self._w = np.zeros(6)
         # vehicle loads: the current (world, read from stepper.config at every call) and the
-        # work arrays of the load points (elastic velocity, step-start forces)
+        # work arrays of the load points (elastic velocity, step-start forces) and the k
+        # generalized forces of the loads
         self._stepper = stepper
         loads = getattr(stepper, 'loads', None)
         self._vc = np.zeros(3)
-        self._work = np.zeros(2 * loads.n_rows if loads is not None else 1)
+        self._work = np.zeros(2 * loads.n_rows + k if loads is not None else 1)
         base = self._buf.ctypes.data
         item = self._buf.itemsize
         self._block = _Block(k, self.flags, self.coef.ctypes.data, self._w.ctypes.data, base,

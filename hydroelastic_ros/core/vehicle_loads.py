@@ -158,6 +158,16 @@ class VehicleLoads:
         self.rows_t.setflags(write=False)
         self.k = int(psi.shape[1])
         self.n_rows = int(self.rows.shape[0])
+        # the span [lo, hi) of the non-zero entries of each row: a mode that does not move
+        # a load point in a direction (a lateral mode, axially) is a run of exact zeros,
+        # which the compiled stepper skips (the sums of the remaining entries are unchanged)
+        nz = self.rows != 0.0
+        cols = np.arange(self.k)
+        any_nz = nz.any(axis=1)
+        lo = np.where(any_nz, np.where(nz, cols, self.k).min(axis=1, initial=self.k), 0)
+        hi = np.where(any_nz, np.where(nz, cols + 1, 0).max(axis=1, initial=0), 0)
+        self.row_span = np.ascontiguousarray(np.stack([lo, hi], axis=1), dtype=np.int64)
+        self.row_span.setflags(write=False)
 
     # ------------------------------------------------------------------ evaluation
     def elastic_velocity(self, eta_dot: np.ndarray) -> np.ndarray:

@@ -268,3 +268,17 @@ def test_fin_outside_the_body_is_refused(basis):
     hyd = cylinder(basis, fins=(Fin('far', 50.0, 0.0, 0.1, 3.0, 20.0, 0.3),))
     with pytest.raises(ValueError, match='fin far'):
         make(basis, hyd)
+
+
+def test_row_spans_cover_every_non_zero_entry(basis):
+    """The compiled stepper sums each load-point row over [lo, hi) only: nothing is lost."""
+    st = make(basis, cylinder(basis, fins=tail_fins(float(basis.nodes_x[2]))))
+    L = st.loads
+    lo, hi = L.row_span[:, 0], L.row_span[:, 1]
+    cols = np.arange(L.k)
+    outside = (cols[None, :] < lo[:, None]) | (cols[None, :] >= hi[:, None])
+    assert not (L.rows[outside] != 0.0).any()
+    assert ((hi - lo) < L.k).any()       # planar modes: the spans do skip zeros here
+    rows_nz = L.rows != 0.0
+    first = np.argmax(rows_nz, axis=1)
+    assert np.array_equal(lo[rows_nz.any(axis=1)], first[rows_nz.any(axis=1)])
