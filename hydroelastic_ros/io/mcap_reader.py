@@ -19,7 +19,6 @@ See doc/design.md §5 for the recording format.
 """
 from __future__ import annotations
 
-import io
 import os
 from pathlib import Path
 import struct
@@ -164,6 +163,31 @@ class _Bounded:
         return self._f.read(n)
 
 
+class _BoundedBytes:
+    """:class:`_Bounded` over bytes in memory (a chunk's records): the same contract, faster."""
+
+    __slots__ = ('_data', '_pos', '_end', '_short')
+
+    def __init__(self, data: bytes, short: type) -> None:
+        self._data = data
+        self._pos = 0
+        self._end = len(data)
+        self._short = short
+
+    def read(self, n: int = -1) -> bytes:
+        pos = self._pos
+        end = pos + n
+        if n < 0:
+            raise _Corrupt(f'a record length is {n} bytes short of its fixed fields')
+        if end > self._end:
+            left = self._end - pos
+            if left == 0 and n == 1:
+                raise EOFError
+            raise self._short(f'a record needs {n} bytes, {left} are left')
+        self._pos = end
+        return self._data[pos:end]
+
+
 def _decompress(compression: str, data: bytes, size: int) -> bytes:
     """Chunk data, never more than ``size`` + 1 bytes produced (a bomb or a bad size fails)."""
     if compression == '':
@@ -246,9 +270,12 @@ class _Scanner:
                                bytes(rec.data), self._decoder(sid), self.path)
 
     def _records(self, stream, end: int, short: type) -> Iterator[Any]:
+        """Records of ``stream`` up to byte ``end``; a bytes object is read in memory."""
         from mcap.exceptions import McapError
         from mcap.stream_reader import StreamReader
-        reader = StreamReader(_Bounded(stream, end, short), skip_magic=True, emit_chunks=True)
+        source = _BoundedBytes(stream, short) if isinstance(stream, bytes) else \
+            _Bounded(stream, end, short)
+        reader = StreamReader(source, skip_magic=True, emit_chunks=True)
         try:
             yield from reader.records
         except EOFError:
@@ -264,7 +291,7 @@ class _Scanner:
             raise _Corrupt('chunk CRC mismatch (corrupt chunk)')
         from mcap.records import Channel, Message, Schema
         out = []
-        for rec in self._records(io.BytesIO(data), len(data), _Corrupt):
+        for rec in self._records(bytes(data), len(data), _Corrupt):
             if isinstance(rec, Message):
                 if self.want:
                     m = self._message(rec)
