@@ -451,10 +451,17 @@ class HydroelasticNode(Node):
         r = self.runner
         w0 = time.perf_counter()
         slot = self._take_slot()
-        if slot is not None:
-            self._take_command(*slot)
         k = r.steps_due(now_ns)
+        if slot is not None:
+            k_cmd = self._take_command(*slot)
+            if k_cmd is not None and r.publish_on_command and not self.sim_time:
+                # the command's step is computed at once, up to one step ahead of the clock:
+                # its inputs are all known (a command received later takes effect at the next
+                # boundary, Runner.effect_time), so its output is published without waiting
+                k = max(k, k_cmd)
         n = k - r.state.step
+        if n < 0 and not self.sim_time and r.state.step - k <= 1:
+            n, k = 0, r.state.step     # still ahead by the command step computed early
         if n < 0:   # time went backwards (sim clock restarted): start over from here
             self.get_logger().warn('clock went backwards; resetting to the initial state')
             self._start(now_ns)
@@ -547,8 +554,12 @@ class HydroelasticNode(Node):
             self._slot = (raw, now, wall)
         self._ring()
 
-    def _take_command(self, raw: bytes, now: int, wall: int) -> None:
-        """Validate and schedule a command from the slot (stepping thread, under the lock)."""
+    def _take_command(self, raw: bytes, now: int, wall: int) -> int | None:
+        """
+        Validate and schedule a command from the slot (stepping thread, under the lock).
+
+        Returns the step at which it takes effect (None: rejected or malformed).
+        """
         fast = decode_wrench(raw)
         if fast is not None:
             frame_id, wrench, _ = fast
@@ -558,7 +569,7 @@ class HydroelasticNode(Node):
             except Exception:  # noqa: B902 - a malformed message is dropped, not fatal
                 if self.throttle('malformed'):
                     self.get_logger().warn('malformed cmd_wrench message dropped')
-                return
+                return None
             f, m = msg.wrench.force, msg.wrench.torque
             frame_id, wrench = msg.header.frame_id, (f.x, f.y, f.z, m.x, m.y, m.z)
         r = self.runner
@@ -571,6 +582,7 @@ class HydroelasticNode(Node):
         if applied.wrench is not None:
             self.pending_latency.append((applied.t_ns, wall))
         self._warn_command(applied.status, frame_id)
+        return applied.step if applied.wrench is not None else None
 
     def _warn_command(self, status: str, frame_id: str) -> None:
         st = self.runner.policy.stats
