@@ -4,6 +4,11 @@
     hydroelastic_modes BODY.yaml -o BASIS.npz [--json REPORT.json] [--plots DIR]
                        [--wetted-fraction F] [--free-surface none|phi_zero]
                        [--beam euler|timoshenko] [--panels N] [--elements N] [--quiet]
+    hydroelastic_modes BODY.yaml -o FAMILY.npz --wetted-fractions LIST
+                       [--coordinate-modes N] [same options]
+
+``--wetted-fractions`` (``a:b:n`` or a comma list, from 0 to 1) writes a basis family over
+the wetted fraction of an axial crossing (io/family.py) instead of one basis.
 
 Bad input prints one line naming the problem and exits with status 2; an existing output is
 never replaced by a partial one.
@@ -38,6 +43,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--json', dest='json_path', help='write the JSON report here')
     p.add_argument('--plots', help='write mode-shape and C_a(x) plots into this directory')
     p.add_argument('--wetted-fraction', type=float, help='override immersion.wetted_fraction')
+    p.add_argument('--wetted-fractions', metavar='LIST',
+                   help='write a basis family over these wetted fractions (a:b:n or a comma '
+                        'list, increasing from 0 to 1)')
+    p.add_argument('--coordinate-modes', type=int, metavar='N',
+                   help='family: dry modes of each kind kept as coordinates (default 30)')
     p.add_argument('--free-surface', choices=('none', 'phi_zero'),
                    help='override immersion.free_surface')
     p.add_argument('--beam', choices=('euler', 'timoshenko'), help='override structure.model')
@@ -60,22 +70,13 @@ class _Progress:
             print(f'[{time.perf_counter() - self.t0:6.2f} s] {msg}', file=sys.stderr, flush=True)
 
 
-def run(args: argparse.Namespace) -> dict:
-    """Compute, write and return the report (raises HydroelasticError on bad input)."""
+def _body(args: argparse.Namespace):
+    """Load the body and apply the mesh and beam overrides (not the immersion)."""
     import dataclasses
 
-    from ..core.wet_modes import solve_modes
-    from ..io.basis import basis_from_result, save_basis
     from ..io.body import load_body
-    from ..io.build import check_solvable
     from ..io.errors import BodyError
-    from ..io.report import build_report, table1, table2, write_report
-
-    say = _Progress(args.quiet)
     body = load_body(args.body)
-    if args.wetted_fraction is not None or args.free_surface is not None:
-        body = body.with_immersion(wetted_fraction=args.wetted_fraction,
-                                   free_surface=args.free_surface)
     if args.beam is not None:
         body = body.with_beam_model(args.beam)
     if args.panels is not None:
@@ -86,6 +87,77 @@ def run(args: argparse.Namespace) -> dict:
         if not 4 <= args.elements <= 2000:
             raise BodyError(f'--elements: expected 4..2000, got {args.elements}')
         body = dataclasses.replace(body, elements=args.elements)
+    return body
+
+
+def run_family(args: argparse.Namespace, say) -> dict:
+    """Compute and write a basis family over the wetted fraction; return its report."""
+    from ..core.family import DEFAULT_COORDINATE_MODES, DEFAULT_WET_MODES, solve_family
+    from ..io.build import check_family_solvable
+    from ..io.errors import BodyError
+    from ..io.family import family_from_result, parse_fractions, save_family
+    from ..io.report import build_family_report, family_table, write_report
+
+    if args.wetted_fractions is None:
+        raise BodyError('--coordinate-modes: only with --wetted-fractions')
+    if args.wetted_fraction is not None:
+        raise BodyError('--wetted-fraction and --wetted-fractions exclude each other')
+    fractions = parse_fractions(args.wetted_fractions)
+    n_coord = DEFAULT_COORDINATE_MODES if args.coordinate_modes is None else \
+        args.coordinate_modes
+    if not DEFAULT_WET_MODES <= n_coord <= 500:
+        raise BodyError(f'--coordinate-modes: expected {DEFAULT_WET_MODES}..500, got {n_coord}')
+    if not args.output:
+        raise BodyError('--wetted-fractions: give the family file with -o')
+    body = _body(args)
+    if args.free_surface is not None:
+        body = body.with_immersion(free_surface=args.free_surface)
+    for out in (x for x in (args.output, args.json_path) if x):
+        if Path(out).exists() and not args.force:
+            raise BodyError(f'{out}: exists; pass --force to overwrite')
+    problems, beam = check_family_solvable(body, fractions)
+    n_fe = len(beam.nodes_x) - 1          # elastic modes of the axial and torsion groups
+    if n_coord > n_fe:
+        raise BodyError(f'--coordinate-modes: the beam has only {n_fe} elastic modes of its '
+                        f'smallest kind, got {n_coord}')
+    say(f'body {body.name!r}: family over {fractions.size} wetted fractions, free surface '
+        f'{body.free_surface}, {n_coord} dry modes of each kind as coordinates')
+    result = solve_family(beam, problems, fractions, n_panels=body.panels,
+                          free_surface=body.free_surface, rho=body.density_kg_m3,
+                          n_coordinate_modes=n_coord, progress=say)
+    family = family_from_result(result, body=body)
+    save_family(args.output, family)
+    say(f'wrote {args.output}')
+    report = build_family_report(family)
+    if args.json_path:
+        write_report(args.json_path, report)
+        say(f'wrote {args.json_path}')
+    if args.plots:
+        from .plots import plot_family
+        for f in plot_family(family, args.plots):
+            say(f'wrote {f}')
+    if not args.quiet:
+        print(f'# {body.name}: basis family, axial crossing (tail wetted), free surface '
+              f'{body.free_surface}, {family.n_coordinates} coordinates')
+        print(family_table(report))
+    return report
+
+
+def run(args: argparse.Namespace) -> dict:
+    """Compute, write and return the report (raises HydroelasticError on bad input)."""
+    from ..core.wet_modes import solve_modes
+    from ..io.basis import basis_from_result, save_basis
+    from ..io.build import check_solvable
+    from ..io.errors import BodyError
+    from ..io.report import build_report, table1, table2, write_report
+
+    say = _Progress(args.quiet)
+    if args.wetted_fractions is not None or args.coordinate_modes is not None:
+        return run_family(args, say)
+    body = _body(args)
+    if args.wetted_fraction is not None or args.free_surface is not None:
+        body = body.with_immersion(wetted_fraction=args.wetted_fraction,
+                                   free_surface=args.free_surface)
     outputs = [x for x in (args.output, args.json_path) if x]
     for out in outputs:
         if Path(out).exists() and not args.force:

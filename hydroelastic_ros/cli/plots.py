@@ -72,3 +72,49 @@ def plot_modes(result: ModalResult, problem, out_dir: str | Path) -> list[Path]:
     fig.savefig(p2, dpi=110)
     plt.close(fig)
     return [p1, p2]
+
+
+#: Modes of a family plot: the first of each kind (three of bending).
+FAMILY_PLOT_MODES = ('bend_z_1', 'bend_z_2', 'bend_z_3', 'axial_1', 'torsion_1')
+
+
+def plot_family(family, out_dir: str | Path, *, paper: bool = True) -> list[Path]:
+    """
+    Write ``family_frequencies.png``: wet frequency against wetted fraction.
+
+    The first modes of each kind (bending 1–3, axial 1, torsion 1; bending_y equals
+    bending_z by axisymmetry), the dry values at s = 0, and with ``paper`` the seed paper's
+    Case A (s = 1) and Case B (s = 0.5) frequencies of Table 1 as open markers.
+    """
+    from .paper import TABLE1
+    plt = _figure()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    s = family.wetted_fraction
+    names = list(family.wet_names)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    for name in FAMILY_PLOT_MODES:
+        if name not in names:
+            continue
+        ax = axes[0] if name.startswith('bend') else axes[1]
+        j = names.index(name)
+        line, = ax.plot(s, family.wet_freq_hz[:, j], '.-', label=name)
+        if paper and name in TABLE1:
+            dry, _, fa, _, _, fb, _, _ = TABLE1[name]
+            ax.plot([0.0], [dry], 's', mfc='none', color=line.get_color())
+            ax.plot([1.0], [fa], 'o', mfc='none', ms=8, color=line.get_color())
+            ax.plot([0.5], [fb], '^', mfc='none', ms=8, color=line.get_color())
+    for ax, what in zip(axes, ('bending', 'axial and torsion')):
+        if paper:
+            ax.plot([], [], 's', mfc='none', color='k', label='paper dry (s = 0)')
+            ax.plot([], [], 'o', mfc='none', color='k', label='paper Case A (s = 1)')
+            ax.plot([], [], '^', mfc='none', color='k', label='paper Case B (s = 0.5)')
+        ax.set_xlabel('wetted fraction s (tail wetted)')
+        ax.set_ylabel('wet frequency (Hz)')
+        ax.set_title(f'{what}, free surface {family.free_surface}')
+        ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    p = out / 'family_frequencies.png'
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return [p]

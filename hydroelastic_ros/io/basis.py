@@ -51,6 +51,8 @@ SCHEMA = 'hydroelastic_basis/1'
 #: Schema of a file whose centre of gravity is off the axis.
 SCHEMA_OFFSET_CG = 'hydroelastic_basis/2'
 SCHEMAS = (SCHEMA, SCHEMA_OFFSET_CG)
+#: Schema of a basis family over the wetted fraction (:mod:`.family`), refused here.
+FAMILY_SCHEMA = 'hydroelastic_basis_family/1'
 HYDRO_SCALARS = ('density_kg_m3', 'axial_cd', 'axial_area_m2', 'hull_lift_coefficient',
                  'hull_lift_area_m2', 'hull_lift_x_m', 'axis_z_m')
 FIN_FIELDS = ('name', 'x_m', 'roll_deg', 'area_m2', 'lift_slope_per_rad', 'stall_deg', 'span_m',
@@ -282,6 +284,9 @@ def load_basis(path: str | Path) -> Basis:
 
 def _validate(data, p: str, sha: str) -> Basis:
     schema = _str(data, 'schema', p)
+    if schema == FAMILY_SCHEMA:
+        raise BasisError(f'{p}: a basis family over the wetted fraction ({schema}), not a '
+                         f'single basis; load it with load_family')
     if schema not in SCHEMAS:
         raise BasisError(f'{p}: schema {schema!r}, expected {" or ".join(map(repr, SCHEMAS))}')
     if (schema == SCHEMA_OFFSET_CG) != ('centre_of_gravity_m' in data.files):

@@ -141,6 +141,35 @@ def check_solvable(body: Body) -> tuple[FluidProblem, BeamModel | None]:
     return problem, beam
 
 
+def check_family_solvable(body: Body, fractions) -> tuple[list[FluidProblem | None],
+                                                          BeamModel]:
+    """
+    Build the fluid problem at every wetted fraction of a family, and the beam once.
+
+    ``fractions`` are checked already (:func:`~.family.check_fractions`); s = 0 gives None
+    (out of the water: no fluid). Each wetted fraction passes :func:`check_solvable` at the
+    body's panel count, so a family refuses what a single basis at that fraction refuses.
+
+    Raises
+    ------
+    BodyError
+        No structure block, or a fraction that :func:`check_solvable` refuses.
+
+    """
+    if body.structure is None:
+        raise BodyError(f'{body.name}: a basis family needs a structure block')
+    problems: list[FluidProblem | None] = []
+    beam = None
+    for s in fractions:
+        if s == 0:
+            problems.append(None)
+            continue
+        problem, b = check_solvable(body.with_immersion(wetted_fraction=float(s)))
+        beam = b if beam is None else beam
+        problems.append(problem)
+    return problems, beam
+
+
 # --------------------------------------------------------------------------- hydrodynamics
 
 #: Defaults of the hydrodynamics section that are not estimated from the geometry.

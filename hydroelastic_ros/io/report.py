@@ -172,3 +172,74 @@ def table2(report: dict) -> str:
     out.append(f"rigid added mass about the {am['origin']}: C_a axial {am['Ca_axial']:.3f}, "
                f"transverse {am['Ca_transverse']:.3f}, pitch {am['Ca_pitch']:.3f}")
     return '\n'.join(out)
+
+
+FAMILY_SCHEMA = 'hydroelastic_family_report/1'
+
+
+def build_family_report(family) -> dict:
+    """
+    Return the report of a basis family (:class:`~.family.Family`): one table per fraction.
+
+    Each fraction gives the waterline, wetted volume, displaced mass, centre of buoyancy, the
+    6×6 rigid added mass with C_a of surge, heave and pitch, the added-mass convergence, and
+    per wet mode its dry and wet frequency, their ratio, ψᵀAψ and C_a.
+    """
+    dry = dict(zip(family.coordinate_names[6:], family.dry_freq_hz))
+    out = {
+        'schema': FAMILY_SCHEMA,
+        'body': {'name': family.provenance.get('body_name', 'body'),
+                 'length_m': family.x_nose_m - family.x_tail_m,
+                 'structural_mass_kg': family.mass_kg,
+                 'free_surface': family.free_surface,
+                 'crossing': family.provenance.get('crossing', '')},
+        'coordinates': {'count': family.n_coordinates,
+                        'names': [str(n) for n in family.coordinate_names]},
+        'fractions': [],
+    }
+    for i, s in enumerate(family.wetted_fraction):
+        ra = family.rigid_added_mass[i]
+        disp = float(family.displaced_mass_kg[i])
+        modes = []
+        for j, name in enumerate(family.wet_names):
+            fd = dry.get(str(name))
+            fw = float(family.wet_freq_hz[i, j])
+            ca = family.wet_ca[i, j]
+            modes.append({'name': str(name), 'kind': str(family.wet_kind[j]),
+                          'f_dry_hz': None if fd is None else float(fd), 'f_wet_hz': fw,
+                          'ratio': None if fd is None else fw / float(fd),
+                          'generalized_added_mass_kg': float(family.wet_added_mass_kg[i, j]),
+                          'Ca': None if not np.isfinite(ca) else float(ca)})
+        out['fractions'].append({
+            'wetted_fraction': float(s), 'x_waterline_m': float(family.x_waterline_m[i]),
+            'wetted_volume_m3': float(family.wetted_volume_m3[i]),
+            'displaced_mass_kg': disp,
+            'centre_of_buoyancy_m': [float(v) for v in family.centre_of_buoyancy_m[i]],
+            'rigid_added_mass': {'dofs': list(RIGID_DOFS), 'matrix': np.round(ra, 9).tolist(),
+                                 'Ca_axial': ra[0, 0] / disp if disp > 0 else None,
+                                 'Ca_transverse': ra[2, 2] / disp if disp > 0 else None},
+            'added_mass_convergence': float(family.added_mass_convergence[i]),
+            'modes': modes})
+    return out
+
+
+#: Modes shown in the console table of a family, when present.
+FAMILY_TABLE_MODES = ('bend_z_1', 'bend_z_2', 'bend_z_3', 'axial_1', 'torsion_1')
+
+
+def family_table(report: dict) -> str:
+    """Return the family's console table: one row per wetted fraction."""
+    names = [n for n in FAMILY_TABLE_MODES
+             if any(m['name'] == n for m in report['fractions'][0]['modes'])]
+    head = (f"{'s':>6}{'V_wet m3':>10}{'x_B m':>8}{'A_surge':>9}{'A_heave':>9}"
+            f"{'A_pitch':>9}{'Ca_heave':>9}" + ''.join(f'{n:>10}' for n in names))
+    out = [head + '   (A in kg, kg m2; frequencies in Hz)']
+    for fr in report['fractions']:
+        a = fr['rigid_added_mass']['matrix']
+        ca = fr['rigid_added_mass']['Ca_transverse']
+        f = {m['name']: m['f_wet_hz'] for m in fr['modes']}
+        out.append(f"{fr['wetted_fraction']:>6.3f}{fr['wetted_volume_m3']:>10.4f}"
+                   f"{fr['centre_of_buoyancy_m'][0]:>8.3f}{a[0][0]:>9.1f}{a[2][2]:>9.1f}"
+                   f"{a[4][4]:>9.1f}{'' if ca is None else f'{ca:.3f}':>9}"
+                   + ''.join(f'{f[n]:>10.1f}' for n in names))
+    return '\n'.join(out)
