@@ -47,7 +47,8 @@ def _parser() -> argparse.ArgumentParser:
                    help='write a basis family over these wetted fractions (a:b:n or a comma '
                         'list, increasing from 0 to 1)')
     p.add_argument('--coordinate-modes', type=int, metavar='N',
-                   help='family: dry modes of each kind kept as coordinates (default 30)')
+                   help='family: dry modes of each kind kept as coordinates (default 30, or '
+                        'all the beam has if fewer)')
     p.add_argument('--free-surface', choices=('none', 'phi_zero'),
                    help='override immersion.free_surface')
     p.add_argument('--beam', choices=('euler', 'timoshenko'), help='override structure.model')
@@ -103,10 +104,8 @@ def run_family(args: argparse.Namespace, say) -> dict:
     if args.wetted_fraction is not None:
         raise BodyError('--wetted-fraction and --wetted-fractions exclude each other')
     fractions = parse_fractions(args.wetted_fractions)
-    n_coord = DEFAULT_COORDINATE_MODES if args.coordinate_modes is None else \
-        args.coordinate_modes
-    if not DEFAULT_WET_MODES <= n_coord <= 500:
-        raise BodyError(f'--coordinate-modes: expected {DEFAULT_WET_MODES}..500, got {n_coord}')
+    if args.coordinate_modes is not None and not 1 <= args.coordinate_modes <= 1000:
+        raise BodyError(f'--coordinate-modes: expected 1..1000, got {args.coordinate_modes}')
     if not args.output:
         raise BodyError('--wetted-fractions: give the family file with -o')
     body = _body(args)
@@ -117,14 +116,20 @@ def run_family(args: argparse.Namespace, say) -> dict:
             raise BodyError(f'{out}: exists; pass --force to overwrite')
     problems, beam = check_family_solvable(body, fractions)
     n_fe = len(beam.nodes_x) - 1          # elastic modes of the axial and torsion groups
+    n_coord = min(DEFAULT_COORDINATE_MODES, n_fe) if args.coordinate_modes is None else \
+        args.coordinate_modes
     if n_coord > n_fe:
         raise BodyError(f'--coordinate-modes: the beam has only {n_fe} elastic modes of its '
                         f'smallest kind, got {n_coord}')
     say(f'body {body.name!r}: family over {fractions.size} wetted fractions, free surface '
         f'{body.free_surface}, {n_coord} dry modes of each kind as coordinates')
-    result = solve_family(beam, problems, fractions, n_panels=body.panels,
-                          free_surface=body.free_surface, rho=body.density_kg_m3,
-                          n_coordinate_modes=n_coord, progress=say)
+    try:
+        result = solve_family(beam, problems, fractions, n_panels=body.panels,
+                              free_surface=body.free_surface, rho=body.density_kg_m3,
+                              n_coordinate_modes=n_coord,
+                              n_keep=min(DEFAULT_WET_MODES, n_coord), progress=say)
+    except ValueError as exc:
+        raise BodyError(f'{body.name}: {exc}') from None
     family = family_from_result(result, body=body)
     save_family(args.output, family)
     say(f'wrote {args.output}')
@@ -134,7 +139,7 @@ def run_family(args: argparse.Namespace, say) -> dict:
         say(f'wrote {args.json_path}')
     if args.plots:
         from .plots import plot_family
-        for f in plot_family(family, args.plots):
+        for f in plot_family(family, args.plots, paper=body.name == 'paper_body'):
             say(f'wrote {f}')
     if not args.quiet:
         print(f'# {body.name}: basis family, axial crossing (tail wetted), free surface '

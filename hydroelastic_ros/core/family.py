@@ -230,6 +230,7 @@ def solve_family(beam: BeamModel, problems: list[FluidProblem | None], fractions
             cols = [6 + j for j, m in enumerate(dry) if m.kind in kinds]
             modes.extend(_reduced_modes(Kq, Bq, cr, cols, kinds, Phi, B, groups, n_keep))
         per = []
+        modes.sort(key=lambda m: (KINDS.index(m[0]), m[1]))   # kind, then number: fixed order
         for kind, number, f_hz, y in modes:
             m = Mode(kind=kind, number=number, freq_hz=f_hz, shape=Phi @ y)
             _generalized(m, M, A, Md)

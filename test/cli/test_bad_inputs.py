@@ -182,6 +182,23 @@ ARGS = {
     'cli_wetted_zero': ['--wetted-fraction', '0'],
     'cli_panels_not_int': ['--panels', 'abc'],
     'cli_unknown_option': ['--colour', 'red'],
+    # basis family (--wetted-fractions)
+    'cli_fractions_decreasing': ['--wetted-fractions', '0,0.5,0.4,1'],
+    'cli_fractions_repeated': ['--wetted-fractions', '0,0.5,0.5,1'],
+    'cli_fractions_above_one': ['--wetted-fractions', '0,0.5,1.2'],
+    'cli_fractions_negative': ['--wetted-fractions=-0.1,0.5,1'],
+    'cli_fractions_no_zero': ['--wetted-fractions', '0.2:1:5'],
+    'cli_fractions_no_one': ['--wetted-fractions', '0:0.9:5'],
+    'cli_fractions_two_fields': ['--wetted-fractions', '0:1'],
+    'cli_fractions_letters': ['--wetted-fractions', 'a:b:n'],
+    'cli_fractions_fractional_n': ['--wetted-fractions', '0:1:2.5'],
+    'cli_fractions_single': ['--wetted-fractions', '0'],
+    'cli_fractions_below_one_percent': ['--wetted-fractions', '0,0.005,1'],
+    'cli_fractions_nan': ['--wetted-fractions', '0,nan,1'],
+    'cli_fractions_empty_item': ['--wetted-fractions', '0,,1'],
+    'cli_fractions_and_fraction': ['--wetted-fractions', '0:1:3', '--wetted-fraction', '0.5'],
+    'cli_coordinate_modes_alone': ['--coordinate-modes', '8'],
+    'cli_coordinate_modes_too_many': ['--wetted-fractions', '0:1:3', '--coordinate-modes', '17'],
 }
 
 
@@ -215,6 +232,17 @@ def test_bad_arguments_are_one_line_status_2(name, tmp_path, capsys):
     assert not (tmp_path / 'b.npz').exists()
 
 
+@pytest.mark.parametrize('name', ['cli_fractions_decreasing', 'cli_fractions_no_one'])
+def test_bad_family_keeps_existing_output(name, tmp_path, capsys):
+    src = tmp_path / 'ok.yaml'
+    src.write_text(body(), encoding='utf-8')
+    out = tmp_path / 'family.npz'
+    out.write_bytes(b'precious')
+    rc = main([str(src), '-o', str(out), '--force', '-q', *ARGS[name]])
+    _check(rc, capsys.readouterr().err)
+    assert out.read_bytes() == b'precious'
+
+
 @pytest.mark.parametrize('kind', ['missing', 'directory', 'not_utf8', 'exists_no_force'])
 def test_bad_files(kind, tmp_path, capsys):
     src = tmp_path / 'body.yaml'
@@ -235,13 +263,14 @@ def test_corpus_size():
     assert len(CASES) + len(ARGS) >= 40
 
 
-@pytest.mark.parametrize('name', ['alias_bomb_in_name', 'meridian_double_wall'])
+@pytest.mark.parametrize('name', ['alias_bomb_in_name', 'meridian_double_wall',
+                                  'cli_fractions_letters'])
 def test_subprocess_exit_status_and_no_traceback(name, tmp_path):
     src = tmp_path / f'{name}.yaml'
-    src.write_text(CASES[name], encoding='utf-8')
+    src.write_text(CASES.get(name, body()), encoding='utf-8')
     r = subprocess.run([sys.executable, '-m', 'hydroelastic_ros.cli.modes', str(src), '-o',
-                        str(tmp_path / 'b.npz'), '-q'], capture_output=True, text=True,
-                       timeout=120)
+                        str(tmp_path / 'b.npz'), '-q', *ARGS.get(name, [])],
+                       capture_output=True, text=True, timeout=120)
     _check(r.returncode, r.stderr)
     assert r.stdout == ''
     assert not (tmp_path / 'b.npz').exists()
