@@ -250,15 +250,16 @@ class BlockStepper:
         n, first, stride = int(n), int(first), int(stride)
         if stride < 1:
             raise ValueError(f'stride must be >= 1, got {stride}')
-        first = max(first, 0)
-        m = record_rows(n, first, stride)
-        width = state_row_width(self.k)
+        if first < 0:
+            first = 0
+        m = -(-(n - first) // stride) if n > first else 0      # record_rows(n, first, stride)
         if n <= 0:
-            return state, np.empty((0, width))
+            return state, np.empty((0, state_row_width(self.k)))
         args = self._args
         with self._lock:
             if self._recbuf.shape[0] < m:
-                self._recbuf = np.zeros((max(m, 2 * self._recbuf.shape[0], 64), width))
+                self._recbuf = np.zeros((max(m, 2 * self._recbuf.shape[0], 64),
+                                         state_row_width(self.k)))
                 args.rec = self._recbuf.__array_interface__['data'][0]
             self._load(state, wrench)
             args.n, args.first, args.stride = n, first, stride

@@ -97,6 +97,12 @@ class ResetEvent:
 
 def state_is_finite(state: State) -> bool:
     """Tell whether every number of the state (pose, velocity, modal coordinates) is finite."""
+    base = state.p.base
+    if (base is not None and state.eta_dot.base is base and state.q.base is base
+            and state.nu.base is base and state.eta.base is base
+            and base.size == 13 + 2 * state.eta.size):
+        # the views of one buffer of exactly these numbers (the compiled stepper's states)
+        return bool(np.isfinite(base).all())
     return bool(np.isfinite(np.concatenate((state.p, state.q, state.nu, state.eta,
                                             state.eta_dot))).all())
 
@@ -294,16 +300,16 @@ class Runner:
             if first == k and k == self._emitted:
                 first += spp
             end, rows = advance_record(self.stepper, self.state, w, stop - k, first - k, spp)
-            bad = ~np.isfinite(rows).all(axis=1)
-            if bad.any():                   # the non-finite policy (module docstring)
-                j = int(np.argmax(bad))
+            k_bad = None
+            if not np.isfinite(rows).all():     # the non-finite policy (module docstring)
+                j = int(np.argmax(~np.isfinite(rows).all(axis=1)))
                 rows = rows[:j]
                 k_bad = first + spp * j
             m = rows.shape[0]
             if m:
                 self._emitted = first + spp * (m - 1)
-                out.append((first, rows, np.asarray(w, dtype=float)))
-            if bad.any():
+                out.append((first, rows, w))
+            if k_bad is not None:
                 self._nonfinite_reset(k_bad)
             else:
                 self.state = end
