@@ -78,8 +78,11 @@ hydrodynamics:
     # of buoyancy (body x = 0.0888 m), planform S_fin = 0.00665 m2 each, span
     # b_fin = 0.0857 m; lift slope C_La = [1/(2 pi a) + 1/(pi ARe)]^-1 = 3.12 per rad with
     # a = 0.9 and ARe = 2 b^2/S = 2.21 (P2001 after Whicker & Fehlner 1958). Stall: the
-    # default 15 deg (P2001's fins deflect at most 13.6 deg). Fin values from P2001's fin
-    # table as we read it: check them against the thesis. cd0: 0, because P2001's X_uu is
+    # default 15 deg (P2001's fins deflect at most 13.6 deg). Sources disagree on the lift
+    # slope: Fossen's PythonVehicleSimulator remus100.py uses the same area 0.00665 m2 but
+    # CL_delta 0.5 (rudder) and 0.7 (stern planes) per rad, four to six times less than
+    # P2001's 3.12; we keep P2001's, whose hull coefficients this file uses throughout, and a
+    # user with tank data should replace it. cd0: 0, because P2001's X_uu is
     # the axial drag of the whole vehicle, fins included: their parasitic drag is not added
     # on top (their induced drag, zero at zero incidence, still acts in a manoeuvre).
     - {name: port, x_m: 0.0888, roll_deg: 0, area_m2: 0.00665, span_m: 0.0857,
