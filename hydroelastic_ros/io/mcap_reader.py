@@ -270,7 +270,7 @@ class _Scanner:
                                bytes(rec.data), self._decoder(sid), self.path)
 
     def _records(self, stream, end: int, short: type) -> Iterator[Any]:
-        """Records of ``stream`` up to byte ``end``; a bytes object is read in memory."""
+        """Yield the records of ``stream`` up to byte ``end`` (a bytes object: in memory)."""
         from mcap.exceptions import McapError
         from mcap.stream_reader import StreamReader
         source = _BoundedBytes(stream, short) if isinstance(stream, bytes) else \
