@@ -31,6 +31,7 @@ messages per second) is refused unless ``--duration`` asks for it.
 from __future__ import annotations
 
 import argparse
+from contextlib import ExitStack
 import math
 import os
 from pathlib import Path
@@ -76,6 +77,7 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
     from ..core.config import validate
     from ..core.runner import Collected, Runner
     from ..core.stepper import Stepper
+    from ..io.background import OrderedWorker
     from ..io.basis import load_basis
     from ..io.cdr_fast import decode_wrench
     from ..io.mcap_io import McapWriter, ReadReport, list_topics, read_messages
@@ -160,7 +162,8 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
     # chunks close by size only: the output is then a function of the input alone (byte for
     # byte); an interrupted replay is simply run again
     # atomic: written under a temporary name, renamed on success, removed on failure
-    with McapWriter(dst, overwrite=args.force, max_chunk_age_s=None, atomic=True) as w:
+    with McapWriter(dst, overwrite=args.force, max_chunk_age_s=None, atomic=True) as w, \
+            ExitStack() as stack:
         w.add_topic(cmd_topic if cmd_topic.startswith('/') else '/' + cmd_topic, COMMAND_TYPE)
         for name, typ in OUTPUT_TYPES.items():
             w.add_topic(out_topics[name], typ)
@@ -180,6 +183,17 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
         inserts: list = []
         n_rows = 0
 
+        def write_window(c, window_inserts):
+            # the second stage, in the writer thread: encode and frame one window (in order)
+            enc = encoder.encode_many(c.t_ns, c.p, c.q, c.nu, c.eta, c.eta_dot,
+                                      c.generalized_force, c.tip_deflection)
+            w.write_raw_rows(row_topics, [enc[name] for name in OUTPUT_TYPES], c.t_ns,
+                             interleave=window_inserts)
+
+        # the compiled stepper releases the GIL: window i is encoded and written while
+        # window i + 1 steps (io.background; the same bytes as one thread)
+        writer = stack.enter_context(OrderedWorker(write_window, depth=2))
+
         def flush_window():
             nonlocal stretches, parts, inserts, n_rows
             if not stretches and not parts and not inserts:
@@ -187,10 +201,7 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
             c = Collected.concatenate([runner.collect_outputs(stretches)] + parts,
                                       stepper.n_modes)
             _check_finite(c, src)
-            enc = encoder.encode_many(c.t_ns, c.p, c.q, c.nu, c.eta, c.eta_dot,
-                                      c.generalized_force, c.tip_deflection)
-            w.write_raw_rows(row_topics, [enc[name] for name in OUTPUT_TYPES], c.t_ns,
-                             interleave=inserts)
+            writer.submit(c, inserts)
             stretches, parts, inserts, n_rows = [], [], [], 0
 
         def emit_one(k, t_ns, out):
@@ -225,6 +236,7 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
         advance(k_end)
         runner.emit_current(emit_one)
         flush_window()
+        writer.close()
         steps = runner.state.step
     wall = time.perf_counter() - wall0
     stats = runner.policy.stats
