@@ -1,0 +1,365 @@
+"""
+Structural state: internal loads at stations and the pose of sensor sections (design §4.2).
+
+Internal loads, by the mode-acceleration method. Cut the body at x_s. The forward part
+(x > x_s) is in equilibrium under the external loads on it, its inertial loads and the load
+R that the aft part exerts on it across the cut, so
+
+    R = −Σ_fwd [ f − B (T a* + Ψ η̈) ]          (force and moment about (x_s, 0, 0))
+
+with f the external nodal loads, B = M + A the structural plus added mass of the FE model,
+T the rigid shapes about the origin, Ψ the retained wet modes and
+
+* a* = (TᵀBT)⁻¹ Tᵀ f, the rigid acceleration field whose resultant balances the external
+  loads (inertia relief; the velocity-dependent rigid inertia C(ν)ν is distributed as
+  this field, so the cut at the tail sees nothing and at the nose the whole body);
+* η̈ = Ψᵀ f − 2ζΩ η̇ − Ω² η, the modal accelerations of the retained modes from their own
+  equation with the same loads.
+
+In a steady state (η̈ = 0) R is the inertia-relief internal load of the FE model, whatever
+the truncation: the truncated modes carry no acceleration and the static part is exact. The
+external loads are the commanded wrench at the thrust point, the weight of the structural
+mass and the buoyancy of the wetted volume (when gravity is on), and every distributed
+manoeuvring load of :mod:`.vehicle_loads` (strips, hull lift, fins) at the state's velocity.
+
+``Σ_fwd`` of a point load is exact by position (the whole load if it lies forward of the
+cut, half if on it). A nodal load (gravity, buoyancy, inertia: products of the consistent
+mass matrices) is shared by tributary length: node i stands for the interval between the
+midpoints of its two elements, and counts by the fraction of that interval forward of the
+cut. For smooth distributed loads this is second-order accurate in the element length, and
+it is continuous in x_s.
+
+Sensor sections: the displacement (u, v, w) and section rotation (rx, ry, rz) at a station,
+the retained modes plus the static correction of the truncated ones (the formula of the tip
+deflection, :meth:`.stepper.Stepper.set_tip_station`, with three more rows).
+
+Every matrix is precomputed here; an evaluation of m states is a few stacked matmuls and
+elementwise numpy on (m, ·) arrays, so one row gives the same bits as many. Core layer:
+numpy only.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .beam import interpolate
+from .config import check_station
+from .dofs import NDOF_NODE, rigid_shapes
+from .vehicle_loads import body_current
+
+__all__ = ['Station', 'StructuralModel', 'tributary_weights', 'cut_operator',
+           'rotation_vector_quaternion', 'check_stations']
+
+
+@dataclass(frozen=True)
+class Station:
+    """A named body-x station (m, from the origin)."""
+
+    name: str
+    x: float
+
+
+def check_stations(kind: str, names, xs, nodes_x) -> tuple[Station, ...]:
+    """
+    Validate station names and positions; return the stations.
+
+    ``kind`` names the parameter pair in messages (``load_station`` / ``sensor_station``).
+    Refuses lengths that differ, empty or duplicate names, names that are not a topic token
+    (letters, digits, underscore, not starting with a digit), non-finite positions and
+    positions outside the body (more than 1e-9 m).
+    """
+    names = [str(n) for n in names]
+    xs = [float(v) for v in xs]
+    if len(names) != len(xs):
+        raise ValueError(f'{kind}_names has {len(names)} entries but {kind}_x has {len(xs)}')
+    seen = set()
+    out = []
+    for n, x in zip(names, xs):
+        if not n or not (n[0].isalpha() or n[0] == '_') or \
+                not all(c.isalnum() or c == '_' for c in n) or not n.isascii():
+            raise ValueError(f'{kind}_names: {n!r} is not a valid topic name token '
+                             '(letters, digits, _; not starting with a digit)')
+        if n in seen:
+            raise ValueError(f'{kind}_names: duplicate name {n!r}')
+        seen.add(n)
+        if not np.isfinite(x):
+            raise ValueError(f'{kind}_x: {n} is {x!r}, expected a finite station (m)')
+        out.append(Station(n, check_station(f'{kind}_x ({n})', x, nodes_x)))
+    return tuple(out)
+
+
+def tributary_weights(nodes_x: np.ndarray, x_s: float) -> np.ndarray:
+    """
+    Fraction of each node's tributary interval that lies forward of the cut x_s.
+
+    Node i stands for [m_{i-1}, m_i], the midpoints of its elements (the end nodes for the
+    half elements at the ends). A cut on a node gives it the share of its forward half.
+    """
+    x = np.asarray(nodes_x, dtype=float)
+    mid = 0.5 * (x[1:] + x[:-1])
+    lo = np.concatenate([[x[0]], mid])
+    hi = np.concatenate([mid, [x[-1]]])
+    width = hi - lo
+    fwd = np.clip(hi - x_s, 0.0, width)
+    w = np.where(width > 0, fwd / np.where(width > 0, width, 1.0), 0.0)
+    return w
+
+
+def cut_operator(nodes_x: np.ndarray, x_s: float) -> np.ndarray:
+    """
+    Return S (6, 6n): the resultant about (x_s, 0, 0) of the nodal loads forward of x_s.
+
+    ``S @ f`` is [Σ F, Σ (r − r_s) × F + M] over the nodes, each weighted by
+    :func:`tributary_weights`.
+    """
+    x = np.asarray(nodes_x, dtype=float)
+    w = np.repeat(tributary_weights(x, x_s), NDOF_NODE)
+    return (rigid_shapes(x, x_s) * w[:, None]).T
+
+
+def _resultant_rows(px: np.ndarray, pz: float, dirs: np.ndarray, origin_x: float) -> np.ndarray:
+    """(6, np) resultant about (origin_x, 0, 0) of unit forces ``dirs`` (np, 3) at (px, 0, pz)."""
+    r = np.column_stack([px - origin_x, np.zeros_like(px), np.full_like(px, pz)])
+    return np.vstack([dirs.T, np.cross(r, dirs).T])
+
+
+def _heaviside(px: np.ndarray, x_s: float, ends: tuple[float, float]) -> np.ndarray:
+    """
+    1 forward of the cut, ½ on it (within 1e-12 m), 0 aft.
+
+    A cut on an end of the body is just inside it: at the tail everything is forward of it,
+    at the nose nothing.
+    """
+    if x_s <= ends[0]:
+        return np.ones_like(px)
+    if x_s >= ends[1]:
+        return np.zeros_like(px)
+    return np.where(np.abs(px - x_s) <= 1e-12, 0.5, (px > x_s).astype(float))
+
+
+def _wrench_transport(r: np.ndarray) -> np.ndarray:
+    """(6, 6) that moves a wrench [F, M] applied at r to its resultant about the reference."""
+    E = np.eye(6)
+    E[3:, :3] = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+    return E
+
+
+def rotation_vector_quaternion(rv: np.ndarray) -> np.ndarray:
+    """Quaternions [x, y, z, w] (m, 4) of rotation vectors ``rv`` (m, 3): exp(½ rv)."""
+    rv = np.asarray(rv, dtype=float)
+    th = np.sqrt(np.sum(rv * rv, axis=1))
+    half = 0.5 * np.sinc(th / (2 * np.pi))           # sin(θ/2)/θ, 1/2 at θ = 0
+    return np.column_stack([rv * half[:, None], np.cos(0.5 * th)])
+
+
+class StructuralModel:
+    """
+    Station-load and sensor-section tables of one stepper.
+
+    Parameters
+    ----------
+    stepper : Stepper
+        Its basis, retained modes, damping, thrust point, gravity setting and vehicle loads.
+    load_stations, sensor_stations : sequence of Station
+        Already checked (:func:`check_stations`).
+    section_radius_m : ndarray (n_elem,), optional
+        Outer radius of each element's section, for the bending stress.
+    youngs_modulus_pa : float or ndarray (n_elem,), optional
+        With the radius: σ = E r_o |κ|, κ = M / EI (the outer-fibre bending stress M r / I).
+
+    """
+
+    def __init__(self, stepper, load_stations=(), sensor_stations=(), *,
+                 section_radius_m=None, youngs_modulus_pa=None) -> None:
+        st = stepper
+        b = st.basis
+        x = np.asarray(b.nodes_x, dtype=float)
+        self.nodes_x = x
+        self.load_stations = tuple(load_stations)
+        self.sensor_stations = tuple(sensor_stations)
+        psi, omega, zeta = st.psi, st.omega, st.zeta
+        k = psi.shape[1]
+        self.k = k
+        self.gravity = st.config.gravity_mps2 > 0
+        self.hydro = st.loads
+        n_h = 0 if st.loads is None else st.loads.n_rows
+        self.n_h = n_h
+        # ------------------------------------------------------------ internal loads
+        B = b.mass_matrix + b.added_mass_matrix
+        T0 = rigid_shapes(x, 0.0)
+        Minv = np.linalg.inv(T0.T @ B @ T0)
+        rt = np.array([st.thrust_x, 0.0, 0.0])
+        Et0 = _wrench_transport(rt)
+        if self.gravity:
+            from .beam import distributed_mass_matrix
+            Mrho = distributed_mass_matrix(x, b.displaced_line_density, b.beam_model, b.props)
+            Fg = (b.mass_matrix - Mrho) @ T0[:, :3]                       # (6n, 3)
+        if n_h:
+            L = st.loads
+            m = L.m
+            px = np.concatenate([L.strip_x] * 3 + [np.full(3, L.xh)]
+                                + [np.full(3, fn[0]) for fn in L.fins])
+            dirs = np.vstack([np.tile([1.0, 0.0, 0.0], (m, 1)), np.tile([0.0, 1.0, 0.0], (m, 1)),
+                              np.tile([0.0, 0.0, 1.0], (m, 1))]
+                             + [np.eye(3)] * (1 + L.n_fins))
+            self._h_x, self._h_dirs = px, dirs
+            G0 = _resultant_rows(px, L.za, dirs, 0.0)                      # (6, n_h)
+        ends = (float(x[0]), float(x[-1]))
+        blocks = []
+        for s in self.load_stations:
+            S = cut_operator(x, s.x)
+            C = S @ B
+            X = C @ T0 @ Minv                                             # (6, 6)
+            Y = C @ psi                                                   # (6, k)
+            Ets = _wrench_transport(rt - np.array([s.x, 0.0, 0.0]))
+            Aw = -_heaviside(np.array([st.thrust_x]), s.x, ends)[0] * Ets + X @ Et0 + \
+                Y @ st.psi_thrust
+            Ag = (-(S @ Fg) + X @ (T0.T @ Fg) + Y @ st.psi_gravity if self.gravity
+                  else np.zeros((6, 3)))
+            if n_h:
+                Gs = _resultant_rows(px, L.za, dirs, s.x) * _heaviside(px, s.x, ends)[None, :]
+                Ah = -Gs + X @ G0 + Y @ L.rows.T
+            else:
+                Ah = np.zeros((6, 0))
+            Ae = -Y * omega ** 2
+            Ad = -Y * (2 * zeta * omega)
+            blocks.append(np.hstack([Aw, Ag, Ah, Ae, Ad]))
+        nz = 6 + 3 + n_h + 2 * k
+        self.load_matrix = (np.ascontiguousarray(np.vstack(blocks)) if blocks
+                            else np.zeros((0, nz)))
+        # ------------------------------------------------------------ stress
+        self.stress_factor = None
+        if self.load_stations and section_radius_m is not None and \
+                youngs_modulus_pa is not None:
+            r = np.broadcast_to(np.asarray(section_radius_m, dtype=float), (x.size - 1,))
+            E = np.broadcast_to(np.asarray(youngs_modulus_pa, dtype=float), (x.size - 1,))
+            e = np.array([min(max(int(np.searchsorted(x, s.x, side='right')) - 1, 0),
+                              x.size - 2) for s in self.load_stations])
+            # σ = E r_o sqrt((M_y/EI_y)² + (M_z/EI_z)²)
+            self.stress_factor = np.column_stack([E[e] * r[e] / b.props.EIy[e],
+                                                  E[e] * r[e] / b.props.EIz[e]])
+        # ------------------------------------------------------------ sensor sections
+        rows = []
+        if self.sensor_stations:
+            f = interpolate(x, np.array([s.x for s in self.sensor_stations]), b.beam_model,
+                            b.props)
+            for i in range(len(self.sensor_stations)):
+                N = np.vstack([f[d][i] for d in ('u', 'v', 'w', 'rx', 'ry', 'rz')])
+                Rg = N @ st._resid[:, 6:] if self.gravity else np.zeros((6, 3))
+                rows.append(np.hstack([N @ st._resid[:, :6], Rg, N @ psi]))
+        self.sensor_matrix = (np.ascontiguousarray(np.vstack(rows)) if rows
+                              else np.zeros((0, 9 + k)))
+        self.sensor_x = np.array([s.x for s in self.sensor_stations], dtype=float)
+
+    # ------------------------------------------------------------------ evaluation
+    @staticmethod
+    def gravity_body(q: np.ndarray, g: float) -> np.ndarray:
+        """Rᵀ(q)(0, 0, −g) of m quaternions (m, 3); the formula of the stepper's outputs."""
+        x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+        gb = np.empty((q.shape[0], 3))
+        gb[:, 0] = 2 * (x * z - y * w)
+        gb[:, 1] = 2 * (y * z + x * w)
+        gb[:, 2] = 1 - 2 * (x * x + y * y)
+        gb *= -g
+        return gb
+
+    def hydro_forces(self, q: np.ndarray, nu: np.ndarray, eta_dot: np.ndarray,
+                     vc) -> np.ndarray:
+        """
+        Load-point forces (m, n_rows) of :meth:`.vehicle_loads.VehicleLoads.forces`, vectorised.
+
+        The same formulas, evaluated for m states at once (rows of q, nu, η̇).
+        """
+        L = self.hydro
+        mrow = q.shape[0]
+        e = np.matmul(L.rows, eta_dot[:, :, None])[:, :, 0] if self.k else \
+            np.zeros((mrow, L.n_rows))
+        m, za = L.m, L.za
+        u, v, w, p, qr, r = (nu[:, i:i + 1] for i in range(6))
+        cb = np.array([body_current(qi, vc) for qi in q]) if any(vc) else np.zeros((mrow, 3))
+        ax = u + qr * za - cb[:, 0:1]
+        ay = v - p * za - cb[:, 1:2]
+        az = w - cb[:, 2:3]
+        out = np.zeros((mrow, L.n_rows))
+        xs = L.strip_x[None, :]
+        vx = e[:, :m] + ax
+        vy = xs * r + ay + e[:, m:2 * m]
+        vz = xs * (-qr) + az + e[:, 2 * m:3 * m]
+        out[:, :m] = -(L.ka * np.abs(vx) * vx)
+        s = np.sqrt(vy * vy + vz * vz) * L.kc
+        out[:, m:2 * m] = -(s * vy)
+        out[:, 2 * m:3 * m] = -(s * vz)
+        j = 3 * m
+        xh = L.xh
+        hx = ax[:, 0] + e[:, j]
+        kk = L.kh * hx
+        out[:, j + 1] = -(kk * (ay[:, 0] + r[:, 0] * xh + e[:, j + 1]))
+        out[:, j + 2] = -(kk * (az[:, 0] - qr[:, 0] * xh + e[:, j + 2]))
+        j += 3
+        for xf, ny, nz, kf, a, stall, cd0, ind in L.fins:
+            fux = ax[:, 0] + e[:, j]
+            fuy = ay[:, 0] + r[:, 0] * xf + e[:, j + 1]
+            fuz = az[:, 0] - qr[:, 0] * xf + e[:, j + 2]
+            wf = fuy * ny + fuz * nz
+            V2 = fux * fux + wf * wf
+            alpha = np.clip(np.arctan2(wf, np.abs(fux)), -stall, stall)
+            cl = a * alpha
+            kd = kf * np.sqrt(V2) * (cd0 + cl * cl * ind)
+            Fn = -(kf * V2 * cl) - kd * wf
+            out[:, j] = -(kd * fux)
+            out[:, j + 1] = Fn * ny
+            out[:, j + 2] = Fn * nz
+            j += 3
+        return out
+
+    def evaluate(self, q, nu, eta, eta_dot, wrench, *, gravity_mps2: float,
+                 current=(0.0, 0.0, 0.0)) -> dict[str, np.ndarray]:
+        """
+        Station loads and sensor sections of m states.
+
+        Returns ``loads`` (m, n_load, 6): [F, M] that the part aft of each load station
+        exerts on the part forward of it, about the station on the axis, in ``base_link``;
+        ``stress`` (m, n_load): the outer-fibre bending stress (Pa; NaN without section
+        data); ``sensor`` (m, n_sensor, 6): displacement (u, v, w) and section rotation
+        (rx, ry, rz) of each sensor section.
+        """
+        q = np.asarray(q, dtype=float).reshape(-1, 4)
+        mrow = q.shape[0]
+        nu = np.asarray(nu, dtype=float).reshape(mrow, 6)
+        eta = np.asarray(eta, dtype=float).reshape(mrow, self.k)
+        eta_dot = np.asarray(eta_dot, dtype=float).reshape(mrow, self.k)
+        W = np.asarray(wrench, dtype=float).reshape(mrow, 6)
+        gb = (self.gravity_body(q, gravity_mps2) if self.gravity else np.zeros((mrow, 3)))
+        res = {}
+        nl, ns = len(self.load_stations), len(self.sensor_stations)
+        if nl:
+            fh = (self.hydro_forces(q, nu, eta_dot, current) if self.n_h
+                  else np.zeros((mrow, 0)))
+            z = np.concatenate([W, gb, fh, eta, eta_dot], axis=1)
+            loads = np.matmul(self.load_matrix, z[:, :, None])[:, :, 0].reshape(mrow, nl, 6)
+            res['loads'] = loads
+            if self.stress_factor is not None:
+                ky = loads[:, :, 4] * self.stress_factor[None, :, 0]
+                kz = loads[:, :, 5] * self.stress_factor[None, :, 1]
+                res['stress'] = np.sqrt(ky * ky + kz * kz)
+            else:
+                res['stress'] = np.full((mrow, nl), np.nan)
+        else:
+            res['loads'] = np.zeros((mrow, 0, 6))
+            res['stress'] = np.zeros((mrow, 0))
+        if ns:
+            z = np.concatenate([W, gb, eta], axis=1)
+            res['sensor'] = np.matmul(self.sensor_matrix,
+                                      z[:, :, None])[:, :, 0].reshape(mrow, ns, 6)
+        else:
+            res['sensor'] = np.zeros((mrow, 0, 6))
+        return res
+
+    def sensor_poses(self, sensor: np.ndarray) -> np.ndarray:
+        """(m, n_sensor, 7) poses [x, y, z, qx, qy, qz, qw] in ``base_link`` of sections."""
+        m, ns = sensor.shape[:2]
+        pos = sensor[:, :, :3].copy()
+        pos[:, :, 0] += self.sensor_x[None, :]
+        quat = rotation_vector_quaternion(sensor[:, :, 3:].reshape(-1, 3)).reshape(m, ns, 4)
+        return np.concatenate([pos, quat], axis=2)
