@@ -37,7 +37,13 @@ TYPES = (
     'geometry_msgs/msg/Vector3Stamped',
     'diagnostic_msgs/msg/DiagnosticArray',
     'rosgraph_msgs/msg/Clock',
+    'visualization_msgs/msg/MarkerArray',
+    'tf2_msgs/msg/TFMessage',
 )
+
+#: Definitions the Python wheels lack (tf2_msgs), vendored beside this script; searched
+#: after every real share directory.
+VENDORED_SHARE = Path(__file__).resolve().parent / 'share'
 
 DELIMITER = '=' * 80
 
@@ -83,6 +89,7 @@ def find_share_dirs(packages, extra=()) -> list[Path]:
                 dirs.append(parent / 'share')
                 break
     dirs.append(Path(sys.prefix) / 'share')
+    dirs.append(VENDORED_SHARE)
     out: list[Path] = []
     for d in dirs:
         if d not in out:

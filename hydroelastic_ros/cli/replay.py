@@ -83,6 +83,7 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
     from ..io.messages import COMMAND_TYPE, OUTPUT_TYPES, wrench_from_decoded
     from ..io.params import load_params
     from ..io.paths import default_basis_path
+    from ..io.structural_topics import StructuralTopics
 
     src, dst = Path(args.input), Path(args.output)
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
@@ -140,6 +141,7 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
              f'(sha256 {meta.basis_sha256[:12]} vs {basis.sha256[:12]})')
     try:
         stepper = Stepper(basis, cfg)
+        structural = StructuralTopics(stepper, world=cfg.world_frame, body=cfg.body_frame)
     except ValueError as exc:
         raise ParameterError(str(exc)) from None
     t0 = meta.t0_ns if meta.t0_ns is not None else commands[0][0]
@@ -164,6 +166,8 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
         w.add_topic(cmd_topic if cmd_topic.startswith('/') else '/' + cmd_topic, COMMAND_TYPE)
         for name, typ in OUTPUT_TYPES.items():
             w.add_topic(out_topics[name], typ)
+        for name, typ in structural.topics():
+            w.add_topic(name if name.startswith('/') else '/' + name, typ)
         w.add_metadata(METADATA_NAME, run_metadata(
             t0_ns=t0, source='hydroelastic_replay', basis_file=str(basis_path),
             basis_sha256=basis.sha256, parameters=cfg.as_dict(),
@@ -189,8 +193,15 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
             _check_finite(c, src)
             enc = encoder.encode_many(c.t_ns, c.p, c.q, c.nu, c.eta, c.eta_dot,
                                       c.generalized_force, c.tip_deflection)
-            w.write_raw_rows(row_topics, [enc[name] for name in OUTPUT_TYPES], c.t_ns,
-                             interleave=inserts)
+            blocks = structural.encode(c.steps, c.t_ns, c.p, c.q, c.nu, c.eta, c.eta_dot,
+                                       c.wrench)
+            # /tf has a message on every row: written with the outputs; the decimated
+            # structural topics after them (MCAP readers order by log time)
+            w.write_raw_rows(row_topics + list(blocks[0].topics),
+                             [enc[name] for name in OUTPUT_TYPES] + list(blocks[0].datas),
+                             c.t_ns, interleave=inserts)
+            for blk in blocks[1:]:
+                w.write_raw_rows(['/' + t for t in blk.topics], list(blk.datas), blk.t_ns)
             stretches, parts, inserts, n_rows = [], [], [], 0
 
         def emit_one(k, t_ns, out):
@@ -198,7 +209,8 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
             parts.append(Collected(np.array([k], np.int64), np.array([t_ns], np.int64),
                                    out.p[None], out.q[None], out.nu[None], out.eta[None],
                                    out.eta_dot[None], out.generalized_force[None],
-                                   out.tip_deflection[None]))
+                                   out.tip_deflection[None],
+                                   np.asarray(runner.current_wrench(), dtype=float)[None]))
             n_rows += 1
 
         window_steps = _WINDOW_ROWS * cfg.steps_per_publish

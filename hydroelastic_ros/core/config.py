@@ -39,7 +39,7 @@ class ParamSpec:
     """Name, type, default, range and description of one run-time parameter."""
 
     name: str
-    kind: str                 # 'double', 'int', 'bool', 'string', 'double_array'
+    kind: str                 # 'double', 'int', 'bool', 'string', 'double_array', 'string_array'
     default: Any
     description: str
     low: float | None = None
@@ -97,6 +97,26 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec('max_torque_nm', 'double', 0.0, 'Commanded torque components are clamped to '
               '+/- this (N m); 0 = derived from the body: the derived max_force_n times the '
               'body length', 0.0, 1e9),
+    ParamSpec('load_station_names', 'string_array', [], 'Names of the internal-load stations '
+              '(topics loads/<name>); empty = the defaults midship, quarter_aft, quarter_fwd '
+              'and fin_root (when the body has fins)', read_only=True),
+    ParamSpec('load_station_x', 'double_array', [], 'Body-x of each load station (m, from the '
+              'origin), as many as load_station_names', -1e4, 1e4, read_only=True),
+    ParamSpec('sensor_station_names', 'string_array', [], 'Names of the sensor sections '
+              '(topics sensor/<name>: pose of the deformed section in base_link); none by '
+              'default', read_only=True),
+    ParamSpec('sensor_station_x', 'double_array', [], 'Body-x of each sensor section (m, '
+              'from the origin), as many as sensor_station_names', -1e4, 1e4, read_only=True),
+    ParamSpec('structural_rate_hz', 'double', 50.0, 'Rate of loads/<station> and '
+              'sensor/<station> (Hz), at most publish_rate_hz: the first publish step of each '
+              'period. Loads at this rate alias modes above its half', 0.1, 20000.0,
+              read_only=True),
+    ParamSpec('marker_rate_hz', 'double', 20.0, 'Rate of body_markers (MarkerArray: deformed '
+              'axis coloured by |bending moment|, undeformed outline) (Hz), at most '
+              'publish_rate_hz: the first publish step of each period', 0.1, 20000.0,
+              read_only=True),
+    ParamSpec('deflection_scale', 'double', 200.0, 'Exaggeration of the deflection in '
+              'body_markers (1 = true scale)', 0.0, 1e6),
     ParamSpec('world_frame', 'string', 'world', 'Frame id of the world (ENU)', read_only=True),
     ParamSpec('body_frame', 'string', 'base_link', 'Frame id of the body (FLU); cmd_wrench '
               'must carry it (or an empty frame_id)', read_only=True),
@@ -126,6 +146,13 @@ class RunConfig:
     quadratic_damping: tuple[float, ...] = (0.0,) * 6
     current_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     debug_wrenches: bool = False
+    load_station_names: tuple[str, ...] = ()
+    load_station_x: tuple[float, ...] = ()
+    sensor_station_names: tuple[str, ...] = ()
+    sensor_station_x: tuple[float, ...] = ()
+    structural_rate_hz: float = 50.0
+    marker_rate_hz: float = 20.0
+    deflection_scale: float = 200.0
     command_timeout_s: float = 0.5
     max_force_n: float = 0.0
     max_torque_nm: float = 0.0
@@ -203,6 +230,11 @@ def check_value(spec: ParamSpec, value: Any) -> Any:
         if not isinstance(value, bool):
             raise ValueError(f'{n}: expected true or false, got {_short(value)}')
         return value
+    if spec.kind == 'string_array':
+        items = _sequence(value)
+        if items is None or not all(isinstance(v, str) for v in items):
+            raise ValueError(f'{n}: expected a list of strings, got {_short(value)}')
+        return tuple(items)
     if spec.kind == 'double_array':
         items = _sequence(value)
         if items is None:
@@ -312,6 +344,16 @@ def validate(values: dict[str, Any], *, allow: tuple[str, ...] = ()) -> RunConfi
     if cfg.publish_rate_hz > cfg.integration_rate_hz or abs(ratio - round(ratio)) > 1e-9:
         raise ValueError(f'publish_rate_hz: {cfg.publish_rate_hz:g} must divide '
                          f'integration_rate_hz {cfg.integration_rate_hz:g} into whole steps')
+    for name in ('structural_rate_hz', 'marker_rate_hz'):
+        rate = getattr(cfg, name)
+        if rate > cfg.publish_rate_hz:
+            raise ValueError(f'{name}: {rate:g} Hz exceeds publish_rate_hz '
+                             f'{cfg.publish_rate_hz:g} Hz')
+    for kind in ('load_station', 'sensor_station'):
+        names, xs = getattr(cfg, f'{kind}_names'), getattr(cfg, f'{kind}_x')
+        if len(names) != len(xs):
+            raise ValueError(f'{kind}_names has {len(names)} entries but {kind}_x has '
+                             f'{len(xs)}')
     return cfg
 
 

@@ -61,6 +61,7 @@ class Collected:
     eta_dot: np.ndarray             # (m, k)
     generalized_force: np.ndarray   # (m, k)
     tip_deflection: np.ndarray      # (m, 3)
+    wrench: np.ndarray | None = None  # (m, 6) the command held over the next step
 
     def __len__(self) -> int:
         return int(self.steps.shape[0])
@@ -71,12 +72,15 @@ class Collected:
             z = np.zeros((0, 3))
             zk = np.zeros((0, n_modes))
             return Collected(np.zeros(0, np.int64), np.zeros(0, np.int64), z, np.zeros((0, 4)),
-                             np.zeros((0, 6)), zk, zk.copy(), zk.copy(), z.copy())
+                             np.zeros((0, 6)), zk, zk.copy(), zk.copy(), z.copy(),
+                             np.zeros((0, 6)))
         if len(parts) == 1:
             return parts[0]
+        wrench = (np.concatenate([c.wrench for c in parts])
+                  if all(c.wrench is not None for c in parts) else None)
         return Collected(*(np.concatenate([getattr(c, f) for c in parts])
                            for f in ('steps', 't_ns', 'p', 'q', 'nu', 'eta', 'eta_dot',
-                                     'generalized_force', 'tip_deflection')))
+                                     'generalized_force', 'tip_deflection')), wrench)
 
 
 EVENTS_KEPT = 1000      # the last resets listed in Runner.events (all are counted)
@@ -332,7 +336,7 @@ class Runner:
                 self.peak_tip = top
         return Collected(steps, self.t0_ns + steps * self.dt_ns, rows[:, 0:3], rows[:, 3:7],
                          rows[:, 7:13], rows[:, 13:13 + k_modes], rows[:, 13 + k_modes:],
-                         gen, tip)
+                         gen, tip, W)
 
     def _batch_outputs(self, rows: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """

@@ -48,8 +48,9 @@ from .config import check_station
 from .dofs import NDOF_NODE, rigid_shapes
 from .vehicle_loads import body_current
 
-__all__ = ['Station', 'StructuralModel', 'tributary_weights', 'cut_operator',
-           'rotation_vector_quaternion', 'check_stations']
+__all__ = ['Station', 'StructuralModel', 'StructuralOutputs', 'tributary_weights',
+           'cut_operator', 'rotation_vector_quaternion', 'check_stations',
+           'default_load_stations', 'decimated', 'MARKER_POINTS']
 
 
 @dataclass(frozen=True)
@@ -171,7 +172,9 @@ class StructuralModel:
     """
 
     def __init__(self, stepper, load_stations=(), sensor_stations=(), *,
-                 section_radius_m=None, youngs_modulus_pa=None) -> None:
+                 section_radius_m=None, youngs_modulus_pa=None,
+                 load_components=(0, 1, 2, 3, 4, 5), sensor_components=(0, 1, 2, 3, 4, 5)
+                 ) -> None:
         st = stepper
         b = st.basis
         x = np.asarray(b.nodes_x, dtype=float)
@@ -224,13 +227,16 @@ class StructuralModel:
                 Ah = np.zeros((6, 0))
             Ae = -Y * omega ** 2
             Ad = -Y * (2 * zeta * omega)
-            blocks.append(np.hstack([Aw, Ag, Ah, Ae, Ad]))
+            blocks.append(np.hstack([Aw, Ag, Ah, Ae, Ad])[list(load_components)])
         nz = 6 + 3 + n_h + 2 * k
         self.load_matrix = (np.ascontiguousarray(np.vstack(blocks)) if blocks
                             else np.zeros((0, nz)))
+        self.load_components = tuple(load_components)
+        self.sensor_components = tuple(sensor_components)
         # ------------------------------------------------------------ stress
         self.stress_factor = None
-        if self.load_stations and section_radius_m is not None and \
+        if self.load_stations and self.load_components == (0, 1, 2, 3, 4, 5) and \
+                section_radius_m is not None and \
                 youngs_modulus_pa is not None:
             r = np.broadcast_to(np.asarray(section_radius_m, dtype=float), (x.size - 1,))
             E = np.broadcast_to(np.asarray(youngs_modulus_pa, dtype=float), (x.size - 1,))
@@ -246,6 +252,7 @@ class StructuralModel:
                             b.props)
             for i in range(len(self.sensor_stations)):
                 N = np.vstack([f[d][i] for d in ('u', 'v', 'w', 'rx', 'ry', 'rz')])
+                N = N[list(sensor_components)]
                 Rg = N @ st._resid[:, 6:] if self.gravity else np.zeros((6, 3))
                 rows.append(np.hstack([N @ st._resid[:, :6], Rg, N @ psi]))
         self.sensor_matrix = (np.ascontiguousarray(np.vstack(rows)) if rows
@@ -337,7 +344,7 @@ class StructuralModel:
             fh = (self.hydro_forces(q, nu, eta_dot, current) if self.n_h
                   else np.zeros((mrow, 0)))
             z = np.concatenate([W, gb, fh, eta, eta_dot], axis=1)
-            loads = np.matmul(self.load_matrix, z[:, :, None])[:, :, 0].reshape(mrow, nl, 6)
+            loads = np.matmul(self.load_matrix, z[:, :, None])[:, :, 0].reshape(mrow, nl, -1)
             res['loads'] = loads
             if self.stress_factor is not None:
                 ky = loads[:, :, 4] * self.stress_factor[None, :, 0]
@@ -346,14 +353,14 @@ class StructuralModel:
             else:
                 res['stress'] = np.full((mrow, nl), np.nan)
         else:
-            res['loads'] = np.zeros((mrow, 0, 6))
+            res['loads'] = np.zeros((mrow, 0, len(self.load_components)))
             res['stress'] = np.zeros((mrow, 0))
         if ns:
             z = np.concatenate([W, gb, eta], axis=1)
             res['sensor'] = np.matmul(self.sensor_matrix,
-                                      z[:, :, None])[:, :, 0].reshape(mrow, ns, 6)
+                                      z[:, :, None])[:, :, 0].reshape(mrow, ns, -1)
         else:
-            res['sensor'] = np.zeros((mrow, 0, 6))
+            res['sensor'] = np.zeros((mrow, 0, len(self.sensor_components)))
         return res
 
     def sensor_poses(self, sensor: np.ndarray) -> np.ndarray:
@@ -363,3 +370,141 @@ class StructuralModel:
         pos[:, :, 0] += self.sensor_x[None, :]
         quat = rotation_vector_quaternion(sensor[:, :, 3:].reshape(-1, 3)).reshape(m, ns, 4)
         return np.concatenate([pos, quat], axis=2)
+
+
+# ---------------------------------------------------------------------- the published set
+MARKER_POINTS = 33          # points of the deformed axis in body_markers, tail to nose
+
+
+def default_load_stations(basis) -> tuple[Station, ...]:
+    """
+    Return the default load stations: midship, the quarter lengths and the fin root.
+
+    ``midship`` at the centre of the length, ``quarter_aft`` / ``quarter_fwd`` at a quarter
+    of the length from the tail / nose, and ``fin_root`` at the fins' station (the first
+    fin's, when the body has fins).
+    """
+    x0, x1 = float(basis.x_tail_m), float(basis.x_nose_m)
+    L = x1 - x0
+    out = [Station('midship', x0 + 0.5 * L), Station('quarter_aft', x0 + 0.25 * L),
+           Station('quarter_fwd', x0 + 0.75 * L)]
+    hydro = basis.hydrodynamics
+    if hydro is not None and hydro.fins:
+        out.append(Station('fin_root', min(max(float(hydro.fins[0].x_m), x0), x1)))
+    return tuple(out)
+
+
+def decimated(steps, spp: int, ratio: float) -> np.ndarray:
+    """
+    Mask of the steps that are the first publish step of a period of a slower rate.
+
+    ``ratio`` = rate / publish rate ≤ 1. Publish step j = k / spp (steps off the publish
+    grid never count) is chosen when ⌊j·ratio⌋ > ⌊(j − 1)·ratio⌋, so step 0 and then the
+    first publish step of every period: the rate on average, a jitter of one publish period.
+    """
+    k = np.asarray(steps, dtype=np.int64)
+    j = k // spp
+    on = (k % spp) == 0
+    eps = 1e-9
+    return on & (np.floor(j * ratio + eps) > np.floor((j - 1) * ratio + eps))
+
+
+class StructuralOutputs:
+    """
+    What the node and the replay publish about the structure, from one configuration.
+
+    ``loads/<station>`` and ``sensor/<station>`` at ``structural_rate_hz``, ``body_markers``
+    at ``marker_rate_hz``: on the first publish step of each period of that rate
+    (:func:`decimated`, a function of the step index, so the live node and the replay pick
+    the same steps). Station parameters are checked here (``ValueError`` naming the
+    parameter).
+    """
+
+    def __init__(self, stepper, *, section_radius_m=None, youngs_modulus_pa=None) -> None:
+        cfg = stepper.config
+        b = stepper.basis
+        x = np.asarray(b.nodes_x, dtype=float)
+        if cfg.load_station_names or cfg.load_station_x:
+            loads = check_stations('load_station', cfg.load_station_names, cfg.load_station_x,
+                                   x)
+        else:
+            loads = default_load_stations(b)
+        sensors = check_stations('sensor_station', cfg.sensor_station_names,
+                                 cfg.sensor_station_x, x)
+        self.stepper = stepper
+        self.model = StructuralModel(stepper, loads, sensors, section_radius_m=section_radius_m,
+                                     youngs_modulus_pa=youngs_modulus_pa)
+        self.load_names = tuple(s.name for s in loads)
+        self.sensor_names = tuple(s.name for s in sensors)
+        self.spp = cfg.steps_per_publish
+        self.structural_ratio = cfg.structural_rate_hz / cfg.publish_rate_hz
+        self.marker_ratio = cfg.marker_rate_hz / cfg.publish_rate_hz
+        # body_markers: bending moments and displacements at points along the axis
+        xm = np.linspace(x[0], x[-1], MARKER_POINTS)
+        pts = tuple(Station(f'm{i}', float(v)) for i, v in enumerate(xm))
+        self.marker_x = xm
+        self.markers = StructuralModel(stepper, pts, pts, load_components=(4, 5),
+                                       sensor_components=(0, 1, 2))
+        if section_radius_m is not None:
+            r = np.asarray(section_radius_m, dtype=float)
+            e = np.clip(np.searchsorted(x, xm, side='right') - 1, 0, x.size - 2)
+            self.marker_radius = r[e]
+        else:
+            self.marker_radius = None
+        self.deflection_scale = float(cfg.deflection_scale)
+
+    def structural_steps(self, steps) -> np.ndarray:
+        """Mask of the output steps (int array) that carry loads/ and sensor/."""
+        return decimated(steps, self.spp, self.structural_ratio)
+
+    def marker_steps(self, steps) -> np.ndarray:
+        """Mask of the output steps (int array) that carry body_markers."""
+        return decimated(steps, self.spp, self.marker_ratio)
+
+    def evaluate(self, q, nu, eta, eta_dot, wrench) -> dict[str, np.ndarray]:
+        """
+        Station loads (m, n_load, 6), stress (m, n_load) and sensor poses (m, n_sensor, 7).
+
+        See :meth:`StructuralModel.evaluate`; poses are [x, y, z, qx, qy, qz, qw] in
+        ``base_link`` (:meth:`StructuralModel.sensor_poses`).
+        """
+        cfg = self.stepper.config
+        out = self.model.evaluate(q, nu, eta, eta_dot, wrench, gravity_mps2=cfg.gravity_mps2,
+                                  current=cfg.current_velocity)
+        out['poses'] = self.model.sensor_poses(out['sensor'])
+        return out
+
+    def marker_geometry(self, q, nu, eta, eta_dot, wrench) -> dict[str, np.ndarray]:
+        """
+        Deformed axis and |bending moment| at :data:`MARKER_POINTS` points, for m states.
+
+        ``points`` (m, P, 3): (x + s u, s v, s w) in ``base_link`` with s the deflection
+        scale; ``moment`` (m, P): |M| = √(M_y² + M_z²) (N m); ``colors`` (m, P, 4) RGBA in
+        [0, 1]: blue at zero to red at the largest |M| of the frame.
+        """
+        cfg = self.stepper.config
+        o = self.markers.evaluate(q, nu, eta, eta_dot, wrench, gravity_mps2=cfg.gravity_mps2,
+                                  current=cfg.current_velocity)
+        d = o['sensor'] * self.deflection_scale
+        pts = d.copy()
+        pts[:, :, 0] += self.marker_x[None, :]
+        mom = np.sqrt(o['loads'][:, :, 0] ** 2 + o['loads'][:, :, 1] ** 2)
+        top = mom.max(axis=1, keepdims=True) if mom.shape[1] else np.zeros((mom.shape[0], 1))
+        t = np.where(top > 0, mom / np.where(top > 0, top, 1.0), 0.0)
+        colors = np.stack([t, 0.25 * (1 - t), 1 - t, np.ones_like(t)], axis=2)
+        return {'points': pts, 'moment': mom, 'colors': colors}
+
+    def outline(self) -> np.ndarray:
+        """
+        Return the undeformed hull profile in the x–z plane, (P', 3) in ``base_link``.
+
+        Upper profile tail → nose, then the lower one back (closed); the axis alone without
+        section data.
+        """
+        x = self.marker_x
+        if self.marker_radius is None:
+            return np.column_stack([x[[0, -1]], np.zeros(2), np.zeros(2)])
+        r = self.marker_radius
+        up = np.column_stack([x, np.zeros_like(x), r])
+        lo = np.column_stack([x[::-1], np.zeros_like(x), -r[::-1]])
+        return np.vstack([[x[0], 0.0, 0.0], up, [x[-1], 0.0, 0.0], lo, [x[0], 0.0, 0.0]])

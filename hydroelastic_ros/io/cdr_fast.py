@@ -65,6 +65,22 @@ class Layout:
         self.fields.append((name, len(self.buf), '<f8', count))
         self.buf += bytes(8 * count)
 
+    def float32(self, name: str, count: int) -> None:
+        self._align(4)
+        self.fields.append((name, len(self.buf), '<f4', count))
+        self.buf += bytes(4 * count)
+
+    def const_int32(self, value: int) -> None:
+        self._align(4)
+        self.buf += struct.pack('<i', value)
+
+    def const_float32(self, values: Sequence[float]) -> None:
+        self._align(4)
+        self.buf += struct.pack(f'<{len(values)}f', *values)
+
+    def const_uint8(self, value: int) -> None:
+        self.buf += struct.pack('<B', value)
+
     def const_float64(self, values: Sequence[float]) -> None:
         self._align(8)
         self.buf += struct.pack(f'<{len(values)}d', *values)
@@ -100,12 +116,12 @@ class _Fixed:
         self._tmpl_u8 = np.frombuffer(self.template, dtype=np.uint8)
         self.dtype = np.dtype({
             'names': [f[0] for f in layout.fields],
-            'formats': [f[2] if f[3] == 1 and f[2] != '<f8' else (f[2], (f[3],))
+            'formats': [f[2] if f[3] == 1 and f[2] not in ('<f8', '<f4') else (f[2], (f[3],))
                         for f in layout.fields],
             'offsets': [f[1] for f in layout.fields],
             'itemsize': self.size})
         self._packers = {name: (off, struct.Struct(
-            '<' + {'<i4': 'i', '<u4': 'I', '<f8': 'd'}[fmt] * count))
+            '<' + {'<i4': 'i', '<u4': 'I', '<f8': 'd', '<f4': 'f'}[fmt] * count))
             for name, (off, fmt, count) in self.fields.items()}
 
     def pack(self, values: Mapping[str, object]) -> bytes:
@@ -113,7 +129,7 @@ class _Fixed:
         packers = self._packers
         for name, v in values.items():
             off, st = packers[name]
-            if st.size == 4:
+            if st.size == 4 and st.format[-1] in 'iI':
                 st.pack_into(buf, off, v)
             else:
                 st.pack_into(buf, off, *v)

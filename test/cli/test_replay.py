@@ -47,10 +47,20 @@ def test_output_topics_types_and_commands(tmp_path):
     assert replay_main([str(DATA / 'golden_input.mcap'), '-o', str(out), '-q', *GOLDEN]) == 0
     from hydroelastic_ros.io.mcap_io import list_topics
     topics = list_topics(out)
-    assert topics == {'/cmd_wrench': 'geometry_msgs/msg/WrenchStamped',
-                      '/odom': 'nav_msgs/msg/Odometry', '/pose': 'geometry_msgs/msg/PoseStamped',
-                      '/modal_state': 'sensor_msgs/msg/JointState',
-                      '/tip_deflection': 'geometry_msgs/msg/Vector3Stamped'}
+    # the outputs and the command, plus the structural topics (issue 10)
+    structural = {t: topics[t] for t in topics
+                  if t.startswith(('/loads/', '/sensor/')) or t in ('/body_markers', '/tf')}
+    assert {t: v for t, v in topics.items() if t not in structural} == {
+        '/cmd_wrench': 'geometry_msgs/msg/WrenchStamped',
+        '/odom': 'nav_msgs/msg/Odometry', '/pose': 'geometry_msgs/msg/PoseStamped',
+        '/modal_state': 'sensor_msgs/msg/JointState',
+        '/tip_deflection': 'geometry_msgs/msg/Vector3Stamped'}
+    assert structural == {'/loads/midship': 'geometry_msgs/msg/WrenchStamped',
+                          '/loads/quarter_aft': 'geometry_msgs/msg/WrenchStamped',
+                          '/loads/quarter_fwd': 'geometry_msgs/msg/WrenchStamped',
+                          '/loads/fin_root': 'geometry_msgs/msg/WrenchStamped',
+                          '/body_markers': 'visualization_msgs/msg/MarkerArray',
+                          '/tf': 'tf2_msgs/msg/TFMessage'}
     n_cmd = sum(1 for r in read_messages(out, topics=['/cmd_wrench']))
     n_in = sum(1 for r in read_messages(DATA / 'golden_input.mcap'))
     assert n_cmd == n_in

@@ -31,7 +31,8 @@ arrays = st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=8).fl
     lambda xs: st.sampled_from([array.array('d', xs), np.array(xs, dtype=float), xs,
                                 tuple(xs)]))
 
-_TYPES = {'double': float, 'int': int, 'bool': bool, 'string': str, 'double_array': tuple}
+_TYPES = {'double': float, 'int': int, 'bool': bool, 'string': str, 'double_array': tuple,
+          'string_array': tuple}
 
 
 def _in_range(spec, x) -> bool:

@@ -1,0 +1,111 @@
+"""
+The structural topics of one run, encoded from output rows: shared by the node and the replay.
+
+:class:`StructuralTopics` turns the outputs of output steps (as arrays, one row per step:
+the fields of :class:`~hydroelastic_ros.core.runner.Collected`) into CDR blocks per topic
+(:mod:`.structural_msgs`): ``/tf`` on every output step, ``loads/<station>`` and
+``sensor/<station>`` on the steps of ``structural_rate_hz``, ``body_markers`` on those of
+``marker_rate_hz`` (:class:`~hydroelastic_ros.core.structural.StructuralOutputs`). The live
+node passes one row at a time and the replay a window of rows; the numbers are the same bits
+either way, so a replay reproduces the live topics.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .cdr_fast import WrenchEncoder
+from .structural_msgs import (load_topic, LOAD_TYPE, MARKER_TOPIC, MARKER_TYPE,
+                              MarkerEncoder, PoseEncoder, sensor_topic, SENSOR_TYPE, TF_TOPIC,
+                              TF_TYPE, TfEncoder)
+from .structure import section_stress_data
+from ..core.structural import MARKER_POINTS, StructuralOutputs
+
+__all__ = ['StructuralTopics', 'Block']
+
+
+@dataclass(frozen=True)
+class Block:
+    """Pre-encoded messages of some topics on some rows: ``datas[j]`` (N, L_j) per topic."""
+
+    topics: tuple[str, ...]
+    datas: tuple[np.ndarray, ...]
+    t_ns: np.ndarray
+
+
+class StructuralTopics:
+    """
+    Encoders and decimation of the structural topics of one stepper and configuration.
+
+    Raises ``ValueError`` naming the parameter for bad station parameters.
+    """
+
+    def __init__(self, stepper, *, world: str, body: str) -> None:
+        r, E = section_stress_data(stepper.basis)
+        self.outputs = StructuralOutputs(stepper, section_radius_m=r, youngs_modulus_pa=E)
+        self.has_stress = self.outputs.model.stress_factor is not None
+        L = float(stepper.basis.length_m)
+        self.load_encoder = WrenchEncoder(body)
+        self.pose_encoder = PoseEncoder(body)
+        self.marker_encoder = MarkerEncoder(body, MARKER_POINTS, self.outputs.outline(),
+                                            line_width=max(0.005, 0.01 * L))
+        self.tf_encoder = TfEncoder(world, body)
+        self.load_names = self.outputs.load_names
+        self.sensor_names = self.outputs.sensor_names
+        self.station_topics = (tuple(load_topic(n) for n in self.load_names)
+                               + tuple(sensor_topic(n) for n in self.sensor_names))
+        self.last_stress: dict[str, float] = {}
+        self.peak_stress: dict[str, float] = {n: 0.0 for n in self.load_names}
+
+    def topics(self) -> list[tuple[str, str]]:
+        """(topic, type) of every structural topic; relative names except ``/tf``."""
+        return ([(load_topic(n), LOAD_TYPE) for n in self.load_names]
+                + [(sensor_topic(n), SENSOR_TYPE) for n in self.sensor_names]
+                + [(MARKER_TOPIC, MARKER_TYPE), (TF_TOPIC, TF_TYPE)])
+
+    @property
+    def deflection_scale(self) -> float:
+        """Exaggeration of the deflection in ``body_markers`` (writable)."""
+        return self.outputs.deflection_scale
+
+    @deflection_scale.setter
+    def deflection_scale(self, value: float) -> None:
+        self.outputs.deflection_scale = float(value)
+
+    def encode(self, steps, t_ns, p, q, nu, eta, eta_dot, wrench) -> list[Block]:
+        """
+        Blocks of the rows given (arrays, one row per output step), in topic order.
+
+        ``/tf`` for every row; the station topics for the rows of ``structural_rate_hz``;
+        ``body_markers`` for those of ``marker_rate_hz``. Updates :attr:`last_stress` and
+        :attr:`peak_stress` (outer-fibre bending stress per load station, Pa).
+        """
+        o = self.outputs
+        steps = np.asarray(steps, dtype=np.int64)
+        t_ns = np.asarray(t_ns, dtype=np.int64)
+        out = [Block((TF_TOPIC,), (self.tf_encoder.encode_many(t_ns, p, q),), t_ns)]
+        sel = np.flatnonzero(o.structural_steps(steps))
+        if sel.size and self.station_topics:
+            ev = o.evaluate(q[sel], nu[sel], eta[sel], eta_dot[sel], wrench[sel])
+            ts = t_ns[sel]
+            datas = [self.load_encoder.encode_many(ts, ev['loads'][:, i])
+                     for i in range(len(self.load_names))]
+            datas += [self.pose_encoder.encode_many(ts, ev['poses'][:, i])
+                      for i in range(len(self.sensor_names))]
+            out.append(Block(self.station_topics, tuple(datas), ts))
+            if self.has_stress and self.load_names:
+                st = ev['stress']
+                for i, n in enumerate(self.load_names):
+                    self.last_stress[n] = float(st[-1, i])
+                    top = float(np.max(st[:, i]))
+                    if top > self.peak_stress[n]:
+                        self.peak_stress[n] = top
+        sel = np.flatnonzero(o.marker_steps(steps))
+        if sel.size:
+            g = o.marker_geometry(q[sel], nu[sel], eta[sel], eta_dot[sel], wrench[sel])
+            out.append(Block((MARKER_TOPIC,),
+                             (self.marker_encoder.encode_many(t_ns[sel], g['points'],
+                                                              g['colors']),),
+                             t_ns[sel]))
+        return out
