@@ -71,6 +71,38 @@ hydroelastic_node:
     # origin) at every output step, for tuning coefficients. bool, read-only.
     debug_wrenches: false
 
+    # Names of the internal-load stations (topics loads/<name>: WrenchStamped in base_link,
+    # the force and moment of the part aft of the station on the part forward of it); empty =
+    # the defaults midship, quarter_aft, quarter_fwd and fin_root (when the body has fins).
+    # string array, read-only.
+    load_station_names: []
+
+    # Body-x of each load station (m, from the origin), as many as load_station_names.
+    # double array, each in [-1e4, 1e4], read-only.
+    load_station_x: []
+
+    # Names of the sensor sections (topics sensor/<name>: PoseStamped in base_link, the
+    # displaced and rotated section with the static correction); none by default.
+    # string array, read-only.
+    sensor_station_names: []
+
+    # Body-x of each sensor section (m, from the origin), as many as sensor_station_names.
+    # double array, each in [-1e4, 1e4], read-only.
+    sensor_station_x: []
+
+    # Rate of loads/<station> and sensor/<station> (Hz), at most publish_rate_hz: the first
+    # publish step of each period. Loads at this rate alias modes above its half.
+    # double [0.1, 20000], read-only.
+    structural_rate_hz: 50.0
+
+    # Rate of body_markers (MarkerArray: deformed axis coloured by |bending moment|,
+    # undeformed outline) (Hz), at most publish_rate_hz. double [0.1, 20000], read-only.
+    marker_rate_hz: 20.0
+
+    # Exaggeration of the deflection in body_markers (1 = true scale). double [0, 1e+06],
+    # writable.
+    deflection_scale: 200.0
+
     # A command older than this falls back to zero wrench (s). double [0.001, 3600], writable.
     command_timeout_s: 0.5
 

@@ -253,7 +253,7 @@ class StructuralModel:
             for i in range(len(self.sensor_stations)):
                 N = np.vstack([f[d][i] for d in ('u', 'v', 'w', 'rx', 'ry', 'rz')])
                 N = N[list(sensor_components)]
-                Rg = N @ st._resid[:, 6:] if self.gravity else np.zeros((6, 3))
+                Rg = N @ st._resid[:, 6:] if self.gravity else np.zeros((N.shape[0], 3))
                 rows.append(np.hstack([N @ st._resid[:, :6], Rg, N @ psi]))
         self.sensor_matrix = (np.ascontiguousarray(np.vstack(rows)) if rows
                               else np.zeros((0, 9 + k)))

@@ -76,6 +76,7 @@ from ..core.config import check_value, RunConfig, SPEC_BY_NAME, SPECS, validate
 from ..core.runner import Runner
 from ..core.state import State
 from ..core.stepper import Stepper
+from ..core.structural import check_stations
 from ..core.vehicle_loads import TERMS as LOAD_TERMS
 from ..io.basis import load_basis
 from ..io.cdr_fast import decode_wrench, output_encoder, WrenchEncoder
@@ -85,6 +86,7 @@ from ..io.messages import COMMAND_TYPE, OUTPUTS
 from ..io.params import NODE_NAME, ROS_OWN
 from ..io.paths import default_basis_path
 from ..io.recording import METADATA_NAME, RESET_METADATA_NAME, run_metadata
+from ..io.structural_topics import StructuralTopics
 
 DIAG_PERIOD_S = 1.0
 FLUSH_PERIOD_S = 0.25
@@ -96,7 +98,12 @@ PENDING_KEPT = 10_000        # commands waiting for their first published effect
 
 _PTYPE = {'double': Parameter.Type.DOUBLE, 'int': Parameter.Type.INTEGER,
           'bool': Parameter.Type.BOOL, 'string': Parameter.Type.STRING,
-          'double_array': Parameter.Type.DOUBLE_ARRAY}
+          'double_array': Parameter.Type.DOUBLE_ARRAY,
+          'string_array': Parameter.Type.STRING_ARRAY}
+# the station parameters: read-only; a run-time attempt is refused by rclpy, and its reason
+# (with the value's own problem, if any) is shown on /diagnostics
+STATION_PARAMETERS = ('load_station_names', 'load_station_x', 'sensor_station_names',
+                      'sensor_station_x')
 
 
 def message_class(msg_type: str):
@@ -125,7 +132,7 @@ def descriptor(spec, read_only: bool | None = None) -> ParameterDescriptor:
 
 def parameter_value(spec, value):
     """Turn a value as rclpy gives it (``array('d')`` for double arrays) into the config's form."""
-    if isinstance(value, array.array) or (spec.kind == 'double_array'
+    if isinstance(value, array.array) or (spec.kind in ('double_array', 'string_array')
                                           and isinstance(value, tuple)):
         value = list(value)
     if spec.kind == 'double' and isinstance(value, int) and not isinstance(value, bool):
@@ -183,7 +190,15 @@ class HydroelasticNode(Node):
         self.cfg = replace(self.stepper.config, thrust_point_x=self.stepper.thrust_x,
                            tip_station_x=self.stepper.tip_x)
         self.stepper.config = self.cfg
+        try:
+            self.structural = StructuralTopics(self.stepper, world=self.cfg.world_frame,
+                                               body=self.cfg.body_frame)
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from None
+        self.parameter_refusals = 0
+        self.parameter_refusal = ''
         self._declare(self.cfg)
+        self.add_pre_set_parameters_callback(self._before_set_parameters)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.sim_time = bool(self.get_parameter('use_sim_time').value)
         self.tick_mode = tick
@@ -204,6 +219,8 @@ class HydroelasticNode(Node):
                            for term in LOAD_TERMS} if self.cfg.debug_wrenches else {})
         self.debug_encoder = WrenchEncoder(self.cfg.body_frame)
         self.topic = {o.name: self.resolve_topic_name(o.name) for o in OUTPUTS}
+        self.struct_topic = {name: self.resolve_topic_name(name)
+                             for name, _ in self.structural.topics()}
         self.cmd_topic = self.resolve_topic_name('cmd_wrench')
         self.diag_name = f'{self.get_fully_qualified_name()}: structural state'
         self.writer: McapWriter | None = None
@@ -212,7 +229,23 @@ class HydroelasticNode(Node):
             self.writer.add_topic(self.cmd_topic, COMMAND_TYPE)
             for o in OUTPUTS:
                 self.writer.add_topic(self.topic[o.name], o.msg_type)
+            for name, typ in self.structural.topics():
+                self.writer.add_topic(self.struct_topic[name], typ)
             self.writer.add_topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray')
+        # the structural topics (io/structural_topics.py); /tf needs tf2_msgs to publish
+        tf_class = None
+        try:
+            tf_class = message_class('tf2_msgs/msg/TFMessage')
+        except (ImportError, AttributeError):
+            self.get_logger().warn('tf2_msgs is not importable: not publishing /tf (it is '
+                                   'still recorded, with the schema this package ships)')
+        self.struct_pub = {}
+        for name, typ in self.structural.topics():
+            if typ == 'tf2_msgs/msg/TFMessage':
+                if tf_class is not None:
+                    self.struct_pub[name] = self.create_publisher(tf_class, name, qos)
+            else:
+                self.struct_pub[name] = self.create_publisher(message_class(typ), name, qos)
 
         # time and statistics (the runner exists once the clock has started)
         self.runner: Runner | None = None
@@ -298,13 +331,12 @@ class HydroelasticNode(Node):
     def _declare(self, cfg: RunConfig) -> None:
         for spec in SPECS:
             v = getattr(cfg, spec.name)
-            if spec.kind == 'double_array':
-                v = [float(x) for x in v]
+            if spec.kind in ('double_array', 'string_array'):
+                v = [float(x) for x in v] if spec.kind == 'double_array' else list(v)
                 if not v:   # an empty array cannot carry its type: set it, then lock it
-                    self.declare_parameter(spec.name, Parameter.Type.DOUBLE_ARRAY,
-                                           descriptor(spec, read_only=False))
-                    self.set_parameters([Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY,
-                                                   [])])
+                    ptype = _PTYPE[spec.kind]
+                    self.declare_parameter(spec.name, ptype, descriptor(spec, read_only=False))
+                    self.set_parameters([Parameter(spec.name, ptype, [])])
                     self.set_descriptor(spec.name, descriptor(spec))
                     continue
             elif spec.kind == 'double':
@@ -320,6 +352,33 @@ class HydroelasticNode(Node):
                 f'retained mode frequency ({f_max:.1f} Hz): modal_state and tip_deflection '
                 f'alias that mode; raise publish_rate_hz to >= {2 * f_max:.0f} Hz or limit '
                 f'max_mode_frequency_hz')
+
+    def _before_set_parameters(self, params) -> list:
+        """
+        Note a run-time attempt on a station parameter (read-only) for /diagnostics.
+
+        rclpy refuses it after this callback (the parameter is read-only); the reason shown
+        names the parameter and, when the value is bad in itself, what is wrong with it.
+        """
+        for p in params:
+            if p.name not in STATION_PARAMETERS:
+                continue
+            spec = SPEC_BY_NAME[p.name]
+            why = 'read-only: stations are set at start-up'
+            try:
+                value = check_value(spec, parameter_value(spec, p.value))
+                kind = p.name.rsplit('_', 1)[0]
+                m = self.structural.outputs.model
+                held = m.load_stations if kind == 'load_station' else m.sensor_stations
+                names = value if p.name.endswith('_names') else [h.name for h in held]
+                xs = value if p.name.endswith('_x') else [h.x for h in held]
+                check_stations(kind, names, xs, self.basis.nodes_x)
+            except ValueError as exc:
+                why += f'; the value is also invalid: {exc}'
+            self.parameter_refusals += 1
+            self.parameter_refusal = f'{p.name} refused ({why})'
+            self.get_logger().warn(self.parameter_refusal)
+        return params
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         changes = {}
@@ -360,6 +419,8 @@ class HydroelasticNode(Node):
         """
         self.stepper.config = replace(self.cfg, **changes)
         cfg = self.cfg = self.stepper.config          # with the clamps resolved
+        if 'deflection_scale' in changes:
+            self.structural.deflection_scale = cfg.deflection_scale
         if self.runner is not None:
             pol = self.runner.policy
             pol.command_timeout_s = cfg.command_timeout_s
@@ -526,6 +587,16 @@ class HydroelasticNode(Node):
             topic = self.topic
             for name, b in data.items():
                 self.writer.write_raw(topic[name], b, t_ns, wall)
+        for blk in self.structural.encode(
+                np.array([k]), np.array([t_ns]), out.p[None], out.q[None], out.nu[None],
+                out.eta[None], out.eta_dot[None], self.runner.current_wrench()[None]):
+            for name, raw in zip(blk.topics, blk.datas):
+                b = raw[0].tobytes()
+                p = self.struct_pub.get(name)
+                if p is not None:
+                    p.publish(b)
+                if self.writer is not None:
+                    self.writer.write_raw(self.struct_topic[name], b, t_ns, wall)
         if self.debug_pub:
             state = State(k, out.p, out.q, out.nu, out.eta, out.eta_dot)
             terms = self.stepper.load_terms(state, self.runner.current_wrench())
@@ -617,7 +688,8 @@ class HydroelasticNode(Node):
         return {'wall': time.monotonic(),
                 'step_time_ns': r.t_of(r.state.step) if r is not None else None,
                 'epoch': r.epoch if r is not None else 0,
-                'rejected': r.policy.stats.rejected if r is not None else 0}
+                'rejected': r.policy.stats.rejected if r is not None else 0,
+                'refusals': getattr(self, 'parameter_refusals', 0)}
 
     def _diagnostic_values(self, win: dict, tick_max: float) -> list[tuple[str, str]]:
         r = self.runner
@@ -656,11 +728,29 @@ class HydroelasticNode(Node):
                 ('max_force_n', f'{self.cfg.max_force_n:g}'),
                 ('max_torque_nm', f'{self.cfg.max_torque_nm:g}'),
                 ('peak_tip_deflection_m', f'{r.peak_tip:.6e}'),
+                *self._structural_values(),
                 ('basis', self.basis.identity), ('basis_file', str(self.cfg.basis_file)),
                 ('modes', str(self.stepper.n_modes)),
                 ('clock', 'sim' if self.sim_time else 'wall'),
                 ('tick', 'clock' if self.sim_time else self.tick_mode),
                 ('publish_on_command', str(self.publish_on_command).lower())]
+
+    def _structural_values(self) -> list[tuple[str, str]]:
+        """Bending stress per load station (last and peak, Pa) and refused parameters."""
+        s = self.structural
+        out = [('load_stations', ','.join(s.load_names)),
+               ('sensor_stations', ','.join(s.sensor_names) or 'none')]
+        if s.has_stress:
+            for n in s.load_names:
+                out.append((f'stress_pa.{n}', f'{s.last_stress.get(n, 0.0):.6e}'))
+                out.append((f'peak_stress_pa.{n}', f'{s.peak_stress[n]:.6e}'))
+            out.append(('max_stress_pa', f'{max(s.peak_stress.values(), default=0.0):.6e}'))
+        else:
+            out.append(('max_stress_pa', 'n/a (no section geometry in the basis)'))
+        out.append(('parameter_refusals', str(self.parameter_refusals)))
+        if self.parameter_refusal:
+            out.append(('last_parameter_refusal', self.parameter_refusal))
+        return out
 
     def _publish_diagnostics(self) -> None:
         with self._lock:      # a consistent snapshot, between two ticks
@@ -698,6 +788,8 @@ class HydroelasticNode(Node):
                 # the free surface is z = 0 (doc/design.md §2); this basis is fully submerged
                 problems.append('body origin above the free surface: the submerged basis '
                                 'no longer applies')
+            if self.parameter_refusals != win.get('refusals', self.parameter_refusals):
+                problems.append(self.parameter_refusal)
             new_rej = r.policy.stats.rejected - win['rejected']
             if new_rej > 0:
                 problems.append(f'{new_rej} commands rejected')
