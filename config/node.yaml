@@ -99,9 +99,10 @@ hydroelastic_node:
     # undeformed outline) (Hz), at most publish_rate_hz. double [0.1, 20000], read-only.
     marker_rate_hz: 20.0
 
-    # Exaggeration of the deflection in body_markers (1 = true scale). double [0, 1e+06],
-    # writable.
-    deflection_scale: 200.0
+    # Exaggeration of the deflection in body_markers (1 = true scale); the default shows the
+    # default vehicle's trim sag (3e-5 m at the nose) as 0.1 m, 3 % of its length.
+    # double [0, 1e+06], writable.
+    deflection_scale: 3000.0
 
     # A command older than this falls back to zero wrench (s). double [0.001, 3600], writable.
     command_timeout_s: 0.5

@@ -115,8 +115,9 @@ SPECS: tuple[ParamSpec, ...] = (
               'axis coloured by |bending moment|, undeformed outline) (Hz), at most '
               'publish_rate_hz: the first publish step of each period', 0.1, 20000.0,
               read_only=True),
-    ParamSpec('deflection_scale', 'double', 200.0, 'Exaggeration of the deflection in '
-              'body_markers (1 = true scale)', 0.0, 1e6),
+    ParamSpec('deflection_scale', 'double', 3000.0, 'Exaggeration of the deflection in '
+              'body_markers (1 = true scale); the default shows the trim sag of the '
+              'default vehicle (3e-5 m at the nose) as 0.1 m, 3 % of its length', 0.0, 1e6),
     ParamSpec('world_frame', 'string', 'world', 'Frame id of the world (ENU)', read_only=True),
     ParamSpec('body_frame', 'string', 'base_link', 'Frame id of the body (FLU); cmd_wrench '
               'must carry it (or an empty frame_id)', read_only=True),
@@ -152,7 +153,7 @@ class RunConfig:
     sensor_station_x: tuple[float, ...] = ()
     structural_rate_hz: float = 50.0
     marker_rate_hz: float = 20.0
-    deflection_scale: float = 200.0
+    deflection_scale: float = 3000.0
     command_timeout_s: float = 0.5
     max_force_n: float = 0.0
     max_torque_nm: float = 0.0

@@ -40,6 +40,7 @@ numpy only.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
@@ -207,6 +208,9 @@ class StructuralModel:
                               np.tile([0.0, 0.0, 1.0], (m, 1))]
                              + [np.eye(3)] * (1 + L.n_fins))
             self._h_x, self._h_dirs = px, dirs
+            # the fins side by side: (x, n_y, n_z, ½ρA, a, α_stall, c_d0, 1/(π e AR)) rows
+            self._fin_table = tuple(np.array([fn[i] for fn in L.fins], dtype=float)[None, :]
+                                    for i in range(8))
             G0 = _resultant_rows(px, L.za, dirs, 0.0)                      # (6, n_h)
         ends = (float(x[0]), float(x[-1]))
         blocks = []
@@ -276,7 +280,8 @@ class StructuralModel:
         """
         Load-point forces (m, n_rows) of :meth:`.vehicle_loads.VehicleLoads.forces`, vectorised.
 
-        The same formulas, evaluated for m states at once (rows of q, nu, η̇).
+        The same formulas, evaluated for m states at once (rows of q, nu, η̇), the fins side
+        by side; elementwise, so a row gives the same bits alone or among many.
         """
         L = self.hydro
         mrow = q.shape[0]
@@ -299,25 +304,26 @@ class StructuralModel:
         out[:, 2 * m:3 * m] = -(s * vz)
         j = 3 * m
         xh = L.xh
-        hx = ax[:, 0] + e[:, j]
-        kk = L.kh * hx
+        kk = L.kh * (ax[:, 0] + e[:, j])
         out[:, j + 1] = -(kk * (ay[:, 0] + r[:, 0] * xh + e[:, j + 1]))
         out[:, j + 2] = -(kk * (az[:, 0] - qr[:, 0] * xh + e[:, j + 2]))
         j += 3
-        for xf, ny, nz, kf, a, stall, cd0, ind in L.fins:
-            fux = ax[:, 0] + e[:, j]
-            fuy = ay[:, 0] + r[:, 0] * xf + e[:, j + 1]
-            fuz = az[:, 0] - qr[:, 0] * xf + e[:, j + 2]
+        if L.n_fins:
+            xf, ny, nz, kf, a, stall, cd0, ind = self._fin_table
+            ef = e[:, j:].reshape(mrow, L.n_fins, 3)
+            fux = ax + ef[:, :, 0]
+            fuy = ay + r * xf + ef[:, :, 1]
+            fuz = az - qr * xf + ef[:, :, 2]
             wf = fuy * ny + fuz * nz
             V2 = fux * fux + wf * wf
-            alpha = np.clip(np.arctan2(wf, np.abs(fux)), -stall, stall)
+            alpha = np.minimum(np.maximum(np.arctan2(wf, np.abs(fux)), -stall), stall)
             cl = a * alpha
             kd = kf * np.sqrt(V2) * (cd0 + cl * cl * ind)
             Fn = -(kf * V2 * cl) - kd * wf
-            out[:, j] = -(kd * fux)
-            out[:, j + 1] = Fn * ny
-            out[:, j + 2] = Fn * nz
-            j += 3
+            of = out[:, j:].reshape(mrow, L.n_fins, 3)
+            of[:, :, 0] = -(kd * fux)
+            of[:, :, 1] = Fn * ny
+            of[:, :, 2] = Fn * nz
         return out
 
     def evaluate(self, q, nu, eta, eta_dot, wrench, *, gravity_mps2: float,
@@ -409,6 +415,14 @@ def decimated(steps, spp: int, ratio: float) -> np.ndarray:
     return on & (np.floor(j * ratio + eps) > np.floor((j - 1) * ratio + eps))
 
 
+def _decimated_one(k: int, spp: int, ratio: float) -> bool:
+    """:func:`decimated` of one step, in Python floats (the same IEEE operations)."""
+    if k % spp:
+        return False
+    j = k // spp
+    return math.floor(j * ratio + 1e-9) > math.floor((j - 1) * ratio + 1e-9)
+
+
 class StructuralOutputs:
     """
     What the node and the replay publish about the structure, from one configuration.
@@ -452,6 +466,14 @@ class StructuralOutputs:
         else:
             self.marker_radius = None
         self.deflection_scale = float(cfg.deflection_scale)
+
+    def is_structural_step(self, k: int) -> bool:
+        """One step of :meth:`structural_steps` (plain Python, the same arithmetic)."""
+        return _decimated_one(k, self.spp, self.structural_ratio)
+
+    def is_marker_step(self, k: int) -> bool:
+        """One step of :meth:`marker_steps`."""
+        return _decimated_one(k, self.spp, self.marker_ratio)
 
     def structural_steps(self, steps) -> np.ndarray:
         """Mask of the output steps (int array) that carry loads/ and sensor/."""

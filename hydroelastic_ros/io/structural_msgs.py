@@ -29,7 +29,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .cdr_fast import _Fixed, _rows, Layout, stamps, WrenchEncoder
+from .cdr_fast import _Fixed, _rows, _sec_nsec, Layout, stamps, WrenchEncoder
 from .messages import header
 
 __all__ = ['LOAD_TYPE', 'SENSOR_TYPE', 'MARKER_TYPE', 'TF_TYPE', 'MARKER_TOPIC', 'TF_TOPIC',
@@ -202,6 +202,12 @@ class TfEncoder:
         lo.float64('transform', 7)           # translation xyz, rotation xyzw
         self._f = _Fixed(lo)
         self.size = self._f.size
+
+    def encode(self, t_ns: int, p, q) -> bytes:
+        """One message (the bytes of a row of :meth:`encode_many`)."""
+        sec, nsec = _sec_nsec(t_ns)
+        return self._f.pack({'sec': sec, 'nanosec': nsec,
+                             'transform': [float(v) for v in p] + [float(v) for v in q]})
 
     def encode_many(self, t_ns, p, q) -> np.ndarray:
         sec, nsec = stamps(t_ns)

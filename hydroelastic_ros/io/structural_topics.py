@@ -73,6 +73,51 @@ class StructuralTopics:
     def deflection_scale(self, value: float) -> None:
         self.outputs.deflection_scale = float(value)
 
+    def encode_one(self, k: int, t_ns: int, p, q, nu, eta, eta_dot,
+                   wrench) -> list[tuple[str, bytes]]:
+        """
+        (topic, bytes) of one output step: the messages :meth:`encode` gives for that row.
+
+        The live node's path: ``/tf`` on every step, the station topics and the markers on
+        their steps, each message packed on its own (the same arrays and bits as a window
+        of the replay).
+        """
+        out = [(TF_TOPIC, self.tf_encoder.encode(t_ns, p, q))]
+        o = self.outputs
+        do_s = bool(self.station_topics) and o.is_structural_step(k)
+        do_m = o.is_marker_step(k)
+        if not (do_s or do_m):
+            return out
+        rows = (q[None], nu[None], eta[None], eta_dot[None],
+                np.asarray(wrench, dtype=float)[None])
+        t = np.array([t_ns], dtype=np.int64)
+        if do_s:
+            loads, poses = self._stations(*rows)
+            for i, name in enumerate(self.load_names):
+                out.append((self.station_topics[i], self.load_encoder.encode(t_ns, loads[0, i])))
+            nl = len(self.load_names)
+            for i in range(len(self.sensor_names)):
+                out.append((self.station_topics[nl + i],
+                            self.pose_encoder.encode_many(t, poses[:, i])[0].tobytes()))
+        if do_m:
+            out.append((MARKER_TOPIC, self._markers(t, *rows)[0].tobytes()))
+        return out
+
+    def _stations(self, q, nu, eta, eta_dot, wrench):
+        ev = self.outputs.evaluate(q, nu, eta, eta_dot, wrench)
+        if self.has_stress and self.load_names:
+            st = ev['stress']
+            for i, n in enumerate(self.load_names):
+                self.last_stress[n] = float(st[-1, i])
+                top = float(np.max(st[:, i]))
+                if top > self.peak_stress[n]:
+                    self.peak_stress[n] = top
+        return ev['loads'], ev['poses']
+
+    def _markers(self, t, q, nu, eta, eta_dot, wrench) -> np.ndarray:
+        g = self.outputs.marker_geometry(q, nu, eta, eta_dot, wrench)
+        return self.marker_encoder.encode_many(t, g['points'], g['colors'])
+
     def encode(self, steps, t_ns, p, q, nu, eta, eta_dot, wrench) -> list[Block]:
         """
         Blocks of the rows given (arrays, one row per output step), in topic order.
@@ -87,25 +132,15 @@ class StructuralTopics:
         out = [Block((TF_TOPIC,), (self.tf_encoder.encode_many(t_ns, p, q),), t_ns)]
         sel = np.flatnonzero(o.structural_steps(steps))
         if sel.size and self.station_topics:
-            ev = o.evaluate(q[sel], nu[sel], eta[sel], eta_dot[sel], wrench[sel])
+            loads, poses = self._stations(q[sel], nu[sel], eta[sel], eta_dot[sel], wrench[sel])
             ts = t_ns[sel]
-            datas = [self.load_encoder.encode_many(ts, ev['loads'][:, i])
+            datas = [self.load_encoder.encode_many(ts, loads[:, i])
                      for i in range(len(self.load_names))]
-            datas += [self.pose_encoder.encode_many(ts, ev['poses'][:, i])
+            datas += [self.pose_encoder.encode_many(ts, poses[:, i])
                       for i in range(len(self.sensor_names))]
             out.append(Block(self.station_topics, tuple(datas), ts))
-            if self.has_stress and self.load_names:
-                st = ev['stress']
-                for i, n in enumerate(self.load_names):
-                    self.last_stress[n] = float(st[-1, i])
-                    top = float(np.max(st[:, i]))
-                    if top > self.peak_stress[n]:
-                        self.peak_stress[n] = top
         sel = np.flatnonzero(o.marker_steps(steps))
         if sel.size:
-            g = o.marker_geometry(q[sel], nu[sel], eta[sel], eta_dot[sel], wrench[sel])
-            out.append(Block((MARKER_TOPIC,),
-                             (self.marker_encoder.encode_many(t_ns[sel], g['points'],
-                                                              g['colors']),),
-                             t_ns[sel]))
+            raw = self._markers(t_ns[sel], q[sel], nu[sel], eta[sel], eta_dot[sel], wrench[sel])
+            out.append(Block((MARKER_TOPIC,), (raw,), t_ns[sel]))
         return out

@@ -587,16 +587,13 @@ class HydroelasticNode(Node):
             topic = self.topic
             for name, b in data.items():
                 self.writer.write_raw(topic[name], b, t_ns, wall)
-        for blk in self.structural.encode(
-                np.array([k]), np.array([t_ns]), out.p[None], out.q[None], out.nu[None],
-                out.eta[None], out.eta_dot[None], self.runner.current_wrench()[None]):
-            for name, raw in zip(blk.topics, blk.datas):
-                b = raw[0].tobytes()
-                p = self.struct_pub.get(name)
-                if p is not None:
-                    p.publish(b)
-                if self.writer is not None:
-                    self.writer.write_raw(self.struct_topic[name], b, t_ns, wall)
+        for name, b in self.structural.encode_one(k, t_ns, out.p, out.q, out.nu, out.eta,
+                                                  out.eta_dot, self.runner.current_wrench()):
+            p = self.struct_pub.get(name)
+            if p is not None:
+                p.publish(b)
+            if self.writer is not None:
+                self.writer.write_raw(self.struct_topic[name], b, t_ns, wall)
         if self.debug_pub:
             state = State(k, out.p, out.q, out.nu, out.eta, out.eta_dot)
             terms = self.stepper.load_terms(state, self.runner.current_wrench())
