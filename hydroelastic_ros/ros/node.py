@@ -9,8 +9,9 @@ The node wires; :class:`~hydroelastic_ros.core.runner.Runner` computes (doc/desi
 Topics (relative, so a namespace works): subscribes ``cmd_wrench`` (geometry_msgs/WrenchStamped,
 body frame, at the thrust point); publishes the outputs of :data:`..io.messages.OUTPUTS`
 (``odom``, ``pose``, ``modal_state``, ``tip_deflection``) at ``publish_rate_hz`` (the output of
-step k stamped t_k = t0 + k dt) and ``/diagnostics`` at 1 Hz; service ``~/reset``
-(std_srvs/Trigger).
+step k stamped t_k = t0 + k dt), the structural topics of :mod:`..io.structural_topics`
+(``loads/<station>``, ``sensor/<station>``, ``body_markers``, and ``/tf`` when tf2_msgs is
+importable) and ``/diagnostics`` at 1 Hz; service ``~/reset`` (std_srvs/Trigger).
 
 The outputs are published as CDR bytes from the fixed-layout encoders of
 :mod:`..io.cdr_fast`, the same bytes the recording and the replay write.
