@@ -34,13 +34,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg as sla
 
 from .added_mass import beam_added_mass, FluidProblem, plane_dofs
 from .beam import assemble, distributed_mass_matrix, mass_properties
 from .dofs import RIGID_DOFS, rigid_shapes
 from .wet_modes import (_coupled_modes, _generalized, _group_modes, BeamModel, coarse_panels,
-                        COUPLED, displaced_line_density, KINDS, Mode, RIGID_OF)
+                        COUPLED, displaced_line_density, elastic_eigen, KINDS, Mode, RIGID_OF)
 
 #: Default number of dry elastic modes of each kind kept as coordinates.
 DEFAULT_COORDINATE_MODES = 30
@@ -113,12 +112,7 @@ def _reduced_modes(Kq, Bq, cols_rigid, cols, kinds, Phi, B, groups, n_keep):
     idx = np.concatenate([cols_rigid, cols]).astype(int)
     nr = len(cols_rigid)
     Kg, Bg = Kq[np.ix_(idx, idx)], Bq[np.ix_(idx, idx)]
-    lam, vec = sla.eigh(Kg, Bg)
-    lam, vec = lam[nr:], vec[:, nr:]
-    R = np.eye(len(idx))[:, :nr]
-    G = R.T @ Bg @ R
-    vec = vec - R @ np.linalg.solve(G, R.T @ Bg @ vec)
-    vec = vec / np.sqrt(np.einsum('ij,ij->j', vec, Bg @ vec))
+    lam, vec = elastic_eigen(Kg, Bg, np.eye(len(idx))[:, :nr])
     counts = {k: 0 for k in kinds}
     out = []
     for j in range(vec.shape[1]):

@@ -125,6 +125,20 @@ def _group_modes(K, B, idx, rig, kind, n_keep, *, Mgen, A, Md):
     return modes
 
 
+def elastic_eigen(Kg: np.ndarray, Bg: np.ndarray, R: np.ndarray) -> tuple:
+    """
+    Elastic eigenpairs of K y = λ B y on a free body with rigid shapes R (columns).
+
+    The first ``R.shape[1]`` pairs (the rigid motions) are dropped, the round-off rigid part
+    of the rest is projected out B-orthogonally and each is normalised to yᵀ B y = 1.
+    """
+    lam, vec = sla.eigh(Kg, Bg)
+    lam, vec = lam[R.shape[1]:], vec[:, R.shape[1]:]
+    G = R.T @ Bg @ R
+    vec = vec - R @ np.linalg.solve(G, R.T @ Bg @ vec)
+    return lam, vec / np.sqrt(np.einsum('ij,ij->j', vec, Bg @ vec))
+
+
 def _coupled_modes(K, B, groups, kinds, T, n_keep, *, Mgen, A, Md):
     """
     Elastic modes of DOF groups coupled by off-axis masses, classified by kinetic energy.
@@ -136,12 +150,7 @@ def _coupled_modes(K, B, groups, kinds, T, n_keep, *, Mgen, A, Md):
     idx = np.concatenate([groups[k] for k in kinds])
     rig = T[:, [j for k in kinds for j in RIGID_OF[k]]]
     Kg, Bg = K[np.ix_(idx, idx)], B[np.ix_(idx, idx)]
-    lam, vec = sla.eigh(Kg, Bg)
-    R = rig[idx]
-    lam, vec = lam[R.shape[1]:], vec[:, R.shape[1]:]
-    G = R.T @ Bg @ R
-    vec = vec - R @ np.linalg.solve(G, R.T @ Bg @ vec)
-    vec = vec / np.sqrt(np.einsum('ij,ij->j', vec, Bg @ vec))
+    lam, vec = elastic_eigen(Kg, Bg, rig[idx])
     counts = {k: 0 for k in kinds}
     modes = []
     for j in range(vec.shape[1]):

@@ -258,28 +258,38 @@ def _str(data, key, path, shape=()):
 
 def load_basis(path: str | Path) -> Basis:
     """Load and validate a basis file; any problem is a one-line :class:`BasisError`."""
-    p = Path(path)
+    return load_npz(path, 'basis file', _validate)
+
+
+def load_npz(path: str | Path, what: str, validate):
+    """
+    Read an .npz file safely and return ``validate(data, path, sha256)``.
+
+    No pickles; every read, archive or validation problem is a one-line :class:`BasisError`
+    that names the file and ``what`` it should be (shared by the basis and the family files).
+    """
     import hashlib
+    import io as _io
+    p = Path(path)
     try:
         raw = p.read_bytes()
     except FileNotFoundError:
-        raise BasisError(f'{p}: no such basis file') from None
+        raise BasisError(f'{p}: no such {what}') from None
     except OSError as exc:
-        raise BasisError(f'{p}: cannot read basis file: {exc.strerror or exc}') from None
-    import io as _io
+        raise BasisError(f'{p}: cannot read {what}: {exc.strerror or exc}') from None
     try:
         data = np.load(_io.BytesIO(raw), allow_pickle=False)
     except (ValueError, OSError, zipfile.BadZipFile, EOFError, zlib.error) as exc:
-        raise BasisError(f'{p}: not a readable .npz basis file ({type(exc).__name__})') from None
+        raise BasisError(f'{p}: not a readable .npz {what} ({type(exc).__name__})') from None
     if not hasattr(data, 'files'):
         raise BasisError(f'{p}: not an .npz archive')
     try:
-        return _validate(data, str(p), hashlib.sha256(raw).hexdigest())
+        return validate(data, str(p), hashlib.sha256(raw).hexdigest())
     except BasisError:
         raise
     except (ValueError, KeyError, TypeError, zipfile.BadZipFile, EOFError, OSError,
             MemoryError, zlib.error, np.linalg.LinAlgError) as exc:
-        raise BasisError(f'{p}: corrupt basis file ({type(exc).__name__}: {exc})'[:300]) from None
+        raise BasisError(f'{p}: corrupt {what} ({type(exc).__name__}: {exc})'[:300]) from None
 
 
 def _validate(data, p: str, sha: str) -> Basis:

@@ -59,20 +59,17 @@ matrices stays so, and the result is continuous in s.
 from __future__ import annotations
 
 from dataclasses import dataclass
-import hashlib
-import io as _io
 import json
 import os
 from pathlib import Path
 import tempfile
-import zipfile
-import zlib
 
 import numpy as np
 
 from .basis import (_hydrodynamics, _in_range, _num, _str, _symmetric_psd,
                     DEFAULT_DAMPING_RATIO, DENSITY_RANGE, FAMILY_SCHEMA, FREQ_RANGE_HZ,
-                    hydro_arrays, MASS_RANGE_KG, PROP_FIELDS, SCHEMAS as BASIS_SCHEMAS)
+                    hydro_arrays, load_npz, MASS_RANGE_KG, PROP_FIELDS,
+                    SCHEMAS as BASIS_SCHEMAS)
 from .errors import BasisError
 from .. import __version__
 from ..core.beam import BeamProperties
@@ -265,27 +262,7 @@ def save_family(path: str | Path, family: Family) -> None:
 
 def load_family(path: str | Path) -> Family:
     """Load and validate a family file; any problem is a one-line :class:`BasisError`."""
-    p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except FileNotFoundError:
-        raise BasisError(f'{p}: no such basis family file') from None
-    except OSError as exc:
-        raise BasisError(f'{p}: cannot read basis family file: {exc.strerror or exc}') from None
-    try:
-        data = np.load(_io.BytesIO(raw), allow_pickle=False)
-    except (ValueError, OSError, zipfile.BadZipFile, EOFError, zlib.error) as exc:
-        raise BasisError(f'{p}: not a readable .npz file ({type(exc).__name__})') from None
-    if not hasattr(data, 'files'):
-        raise BasisError(f'{p}: not an .npz archive')
-    try:
-        return _validate(data, str(p), hashlib.sha256(raw).hexdigest())
-    except BasisError:
-        raise
-    except (ValueError, KeyError, TypeError, zipfile.BadZipFile, EOFError, OSError,
-            MemoryError, zlib.error, np.linalg.LinAlgError) as exc:
-        raise BasisError(f'{p}: corrupt basis family file ({type(exc).__name__}: '
-                         f'{exc})'[:300]) from None
+    return load_npz(path, 'basis family file', _validate)
 
 
 def _validate(data, p: str, sha: str) -> Family:
