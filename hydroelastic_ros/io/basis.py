@@ -292,6 +292,25 @@ def load_npz(path: str | Path, what: str, validate):
         raise BasisError(f'{p}: corrupt {what} ({type(exc).__name__}: {exc})'[:300]) from None
 
 
+def beam_arrays(data, p: str) -> tuple:
+    """Provenance, beam nodes, model and section properties of a basis or family file."""
+    try:
+        prov = json.loads(_str(data, 'provenance', p))
+    except json.JSONDecodeError:
+        raise BasisError(f'{p}: provenance is not valid JSON') from None
+    if not isinstance(prov, dict):
+        raise BasisError(f'{p}: provenance must be a JSON object')
+    nodes = _num(data, 'nodes_x', p)
+    if nodes.ndim != 1 or nodes.size < 2 or np.any(np.diff(nodes) <= 0):
+        raise BasisError(f'{p}: nodes_x must be a strictly increasing 1-D array')
+    model = _str(data, 'beam_model', p)
+    if model not in ('euler', 'timoshenko'):
+        raise BasisError(f'{p}: beam_model {model!r}, expected euler|timoshenko')
+    pa = _num(data, 'beam_props', p, (len(PROP_FIELDS), nodes.size - 1))
+    props = BeamProperties(**{f: pa[i].copy() for i, f in enumerate(PROP_FIELDS)})
+    return prov, nodes, model, props
+
+
 def _validate(data, p: str, sha: str) -> Basis:
     schema = _str(data, 'schema', p)
     if schema == FAMILY_SCHEMA:
@@ -303,22 +322,9 @@ def _validate(data, p: str, sha: str) -> Basis:
         raise BasisError(f'{p}: schema {schema!r} and centre_of_gravity_m go together')
     r_g = (_num(data, 'centre_of_gravity_m', p, (3,)) if 'centre_of_gravity_m' in data.files
            else np.zeros(3))
-    try:
-        prov = json.loads(_str(data, 'provenance', p))
-    except json.JSONDecodeError:
-        raise BasisError(f'{p}: provenance is not valid JSON') from None
-    if not isinstance(prov, dict):
-        raise BasisError(f'{p}: provenance must be a JSON object')
-    nodes = _num(data, 'nodes_x', p)
-    if nodes.ndim != 1 or nodes.size < 2 or np.any(np.diff(nodes) <= 0):
-        raise BasisError(f'{p}: nodes_x must be a strictly increasing 1-D array')
+    prov, nodes, model, props = beam_arrays(data, p)
     n, ne = nodes.size, nodes.size - 1
     nd = 6 * n
-    model = _str(data, 'beam_model', p)
-    if model not in ('euler', 'timoshenko'):
-        raise BasisError(f'{p}: beam_model {model!r}, expected euler|timoshenko')
-    pa = _num(data, 'beam_props', p, (len(PROP_FIELDS), ne))
-    props = BeamProperties(**{f: pa[i].copy() for i, f in enumerate(PROP_FIELDS)})
     wet_f = _num(data, 'wet_freq_hz', p, positive=True)
     if wet_f.ndim != 1:
         raise BasisError(f'{p}: wet_freq_hz must be 1-D')

@@ -66,7 +66,7 @@ import tempfile
 
 import numpy as np
 
-from .basis import (_hydrodynamics, _in_range, _num, _str, _symmetric_psd,
+from .basis import (_hydrodynamics, _in_range, _num, _str, _symmetric_psd, beam_arrays,
                     DEFAULT_DAMPING_RATIO, DENSITY_RANGE, FAMILY_SCHEMA, FREQ_RANGE_HZ,
                     hydro_arrays, load_npz, MASS_RANGE_KG, PROP_FIELDS,
                     SCHEMAS as BASIS_SCHEMAS)
@@ -272,22 +272,9 @@ def _validate(data, p: str, sha: str) -> Family:
                          f'load it with load_basis, or write a family with --wetted-fractions')
     if schema != SCHEMA:
         raise BasisError(f'{p}: schema {schema!r}, expected {SCHEMA!r}')
-    try:
-        prov = json.loads(_str(data, 'provenance', p))
-    except json.JSONDecodeError:
-        raise BasisError(f'{p}: provenance is not valid JSON') from None
-    if not isinstance(prov, dict):
-        raise BasisError(f'{p}: provenance must be a JSON object')
-    nodes = _num(data, 'nodes_x', p)
-    if nodes.ndim != 1 or nodes.size < 2 or np.any(np.diff(nodes) <= 0):
-        raise BasisError(f'{p}: nodes_x must be a strictly increasing 1-D array')
+    prov, nodes, model, props = beam_arrays(data, p)
     n, ne = nodes.size, nodes.size - 1
     nd = 6 * n
-    model = _str(data, 'beam_model', p)
-    if model not in ('euler', 'timoshenko'):
-        raise BasisError(f'{p}: beam_model {model!r}, expected euler|timoshenko')
-    pa = _num(data, 'beam_props', p, (len(PROP_FIELDS), ne))
-    props = BeamProperties(**{f: pa[i].copy() for i, f in enumerate(PROP_FIELDS)})
     s = _num(data, 'wetted_fraction', p)
     if s.ndim != 1:
         raise BasisError(f'{p}: wetted_fraction must be 1-D')
