@@ -20,7 +20,7 @@ import time
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-WRAPPER = r'''
+WRAPPER = r"""
 import json, sys, time
 from hydroelastic_ros.ros import node as N
 from hydroelastic_ros.core import stepper as S, fast as F, runner as R
@@ -59,7 +59,7 @@ def run(self):
             json.dump(acc, f)
 N.HydroelasticNode._run = run
 sys.exit(N.main())
-'''
+"""
 
 
 def main() -> int:
