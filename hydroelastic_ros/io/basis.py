@@ -270,6 +270,7 @@ def load_npz(path: str | Path, what: str, validate):
     """
     import hashlib
     import io as _io
+    import tokenize
     p = Path(path)
     try:
         raw = p.read_bytes()
@@ -279,7 +280,8 @@ def load_npz(path: str | Path, what: str, validate):
         raise BasisError(f'{p}: cannot read {what}: {exc.strerror or exc}') from None
     try:
         data = np.load(_io.BytesIO(raw), allow_pickle=False)
-    except (ValueError, OSError, zipfile.BadZipFile, EOFError, zlib.error) as exc:
+    except (ValueError, OSError, zipfile.BadZipFile, EOFError, zlib.error, SyntaxError,
+            tokenize.TokenError) as exc:
         raise BasisError(f'{p}: not a readable .npz {what} ({type(exc).__name__})') from None
     if not hasattr(data, 'files'):
         raise BasisError(f'{p}: not an .npz archive')
@@ -288,7 +290,9 @@ def load_npz(path: str | Path, what: str, validate):
     except BasisError:
         raise
     except (ValueError, KeyError, TypeError, zipfile.BadZipFile, EOFError, OSError,
-            MemoryError, zlib.error, np.linalg.LinAlgError) as exc:
+            MemoryError, zlib.error, np.linalg.LinAlgError, SyntaxError,
+            tokenize.TokenError) as exc:
+        # (a damaged .npy header reaches numpy's literal parser: SyntaxError, TokenError)
         raise BasisError(f'{p}: corrupt {what} ({type(exc).__name__}: {exc})'[:300]) from None
 
 

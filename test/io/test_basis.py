@@ -206,3 +206,22 @@ def test_fin_outside_the_hull_is_refused(tmp_path):
     _write(tmp_path / 'bad.npz', arrays)
     with pytest.raises(BasisError, match='outside the hull'):
         load_basis(tmp_path / 'bad.npz')
+
+
+def test_damaged_npy_header_is_one_line(tmp_path):
+    """A .npy header that no longer parses (numpy's literal parser) is a BasisError."""
+    import io
+    import zipfile
+
+    buf = io.BytesIO()
+    np.savez(buf, schema=np.array('hydroelastic_basis/1'))
+    with zipfile.ZipFile(buf) as z:
+        member = z.read('schema.npy')
+    assert b"'shape': ()" in member
+    for bad in (b"'shape': ,)", b"'shape': ((", b"'shape': (1,"):
+        p = tmp_path / 'bad.npz'
+        with zipfile.ZipFile(p, 'w') as z:     # a sound archive (CRCs) with a bad header
+            z.writestr('schema.npy', member.replace(b"'shape': ()", bad))
+        with pytest.raises(BasisError) as ei:
+            load_basis(p)
+        assert '\n' not in str(ei.value)
