@@ -8,10 +8,14 @@ heights above the free surface ``z_s``,
 
     s_raw = (z_s − z_t) / (z_n − z_t),      s = clip(s_raw, 0, 1),
 
-the fraction of the axis below the surface, for any pitch. The waterline station is
-x_w = x_tail + s L. For an axis at elevation α to the surface the true waterplane is oblique:
-the hull surface at radius r crosses it within ±r cot α of x_w, so the perpendicular cut the
-family assumes misplaces the wetted boundary by at most ``r_max cot α``. That band, as a
+the fraction of the axis below the surface, for any pitch. The waterline
+station is x_w = x_tail + s L; :attr:`Immersion.gradient` is the body-frame gradient of the
+cut fraction (z_s − z_t)/(z_n − z_t) at x_w, ṡ = gradient · ν wherever 0 < s < 1 (it is
+also given, as the one-sided rate, at a clamped s, for a step that crosses the clamp; 0 for
+a horizontal axis and for a nose-first crossing). For an axis at elevation α to the surface
+the true waterplane is oblique: the hull surface at radius r crosses it within ±r cot α of
+x_w, so the perpendicular cut the family assumes misplaces the wetted boundary by at most
+``r_max cot α``. That band, as a
 fraction of L, is reported (:attr:`Immersion.oblique_band`): the approximation is exact for a
 vertical crossing and its error is stated, never hidden, for a shallow one. A nose-first
 crossing (z_n < z_t while the surface cuts the axis) wets the nose, which a tail-wetted
@@ -79,13 +83,13 @@ class Immersion:
     s_raw: float           # unclamped fraction of the axis below the surface
     s: float               # clamped to [0, 1]
     x_waterline: float     # body-frame station of the cut, x_tail + s L
-    gradient: np.ndarray   # (6,) ds/dt = gradient · ν (body-frame velocity); 0 when clamped
+    gradient: np.ndarray   # (6,) d(s_cut)/dt = gradient · ν of the cut at x_w (module doc)
     oblique_band: float    # r_max cot α / L: the uncertainty of the perpendicular cut
     nose_first: bool       # the nose is the lower end while the surface cuts the axis
 
     @property
     def clamped(self) -> bool:
-        """True when the axis is entirely above or below the surface."""
+        """Return True when the axis is entirely above or below the surface."""
         return not (0.0 < self.s_raw < 1.0)
 
 
@@ -118,7 +122,7 @@ def wetted_fraction(p, R, *, x_tail: float, x_nose: float, z_surface: float,
     s = min(max(s_raw, 0.0), 1.0)
     xw = x_tail + s * L
     grad = np.zeros(6)
-    if 0.0 < s_raw < 1.0 and not nose_first:
+    if c != 0.0 and not nose_first:
         # ds/dt = −(ż of the axis point at x_w) / (c L), ż = R[2,:]·(v + ω × (x_w, 0, 0))
         k = -1.0 / (c * L)
         grad[0:3] = k * R[2, :]
