@@ -61,6 +61,7 @@ class Collected:
     eta_dot: np.ndarray             # (m, k)
     generalized_force: np.ndarray   # (m, k)
     tip_deflection: np.ndarray      # (m, 3)
+    wrench: np.ndarray | None = None  # (m, 6) the command held over the next step
 
     def __len__(self) -> int:
         return int(self.steps.shape[0])
@@ -71,12 +72,15 @@ class Collected:
             z = np.zeros((0, 3))
             zk = np.zeros((0, n_modes))
             return Collected(np.zeros(0, np.int64), np.zeros(0, np.int64), z, np.zeros((0, 4)),
-                             np.zeros((0, 6)), zk, zk.copy(), zk.copy(), z.copy())
+                             np.zeros((0, 6)), zk, zk.copy(), zk.copy(), z.copy(),
+                             np.zeros((0, 6)))
         if len(parts) == 1:
             return parts[0]
+        wrench = (np.concatenate([c.wrench for c in parts])
+                  if all(c.wrench is not None for c in parts) else None)
         return Collected(*(np.concatenate([getattr(c, f) for c in parts])
                            for f in ('steps', 't_ns', 'p', 'q', 'nu', 'eta', 'eta_dot',
-                                     'generalized_force', 'tip_deflection')))
+                                     'generalized_force', 'tip_deflection')), wrench)
 
 
 EVENTS_KEPT = 1000      # the last resets listed in Runner.events (all are counted)
@@ -97,6 +101,12 @@ class ResetEvent:
 
 def state_is_finite(state: State) -> bool:
     """Tell whether every number of the state (pose, velocity, modal coordinates) is finite."""
+    base = state.p.base
+    if (base is not None and state.eta_dot.base is base and state.q.base is base
+            and state.nu.base is base and state.eta.base is base
+            and base.size == 13 + 2 * state.eta.size):
+        # the views of one buffer of exactly these numbers (the compiled stepper's states)
+        return bool(np.isfinite(base).all())
     return bool(np.isfinite(np.concatenate((state.p, state.q, state.nu, state.eta,
                                             state.eta_dot))).all())
 
@@ -294,16 +304,16 @@ class Runner:
             if first == k and k == self._emitted:
                 first += spp
             end, rows = advance_record(self.stepper, self.state, w, stop - k, first - k, spp)
-            bad = ~np.isfinite(rows).all(axis=1)
-            if bad.any():                   # the non-finite policy (module docstring)
-                j = int(np.argmax(bad))
+            k_bad = None
+            if not np.isfinite(rows).all():     # the non-finite policy (module docstring)
+                j = int(np.argmax(~np.isfinite(rows).all(axis=1)))
                 rows = rows[:j]
                 k_bad = first + spp * j
             m = rows.shape[0]
             if m:
                 self._emitted = first + spp * (m - 1)
-                out.append((first, rows, np.asarray(w, dtype=float)))
-            if bad.any():
+                out.append((first, rows, w))
+            if k_bad is not None:
                 self._nonfinite_reset(k_bad)
             else:
                 self.state = end
@@ -332,7 +342,7 @@ class Runner:
                 self.peak_tip = top
         return Collected(steps, self.t0_ns + steps * self.dt_ns, rows[:, 0:3], rows[:, 3:7],
                          rows[:, 7:13], rows[:, 13:13 + k_modes], rows[:, 13 + k_modes:],
-                         gen, tip)
+                         gen, tip, W)
 
     def _batch_outputs(self, rows: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """
