@@ -39,6 +39,8 @@ TYPES = (
     'rosgraph_msgs/msg/Clock',
     'visualization_msgs/msg/MarkerArray',
     'tf2_msgs/msg/TFMessage',
+    'std_msgs/msg/Float64',
+    'std_msgs/msg/Float64MultiArray',
 )
 
 #: Definitions the Python wheels lack (tf2_msgs), vendored beside this script; searched

@@ -75,10 +75,11 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
     import numpy as np
 
     from ..core.config import validate
-    from ..core.runner import Collected, Runner
+    from ..core.exit_stepper import ExitStepper, make_runner
+    from ..core.runner import Collected
     from ..core.stepper import Stepper
     from ..io.background import OrderedWorker
-    from ..io.basis import load_basis
+    from ..io.exit_topics import ExitTopics, is_family, load_model
     from ..io.cdr_fast import decode_wrench
     from ..io.mcap_io import McapWriter, ReadReport, list_topics, read_messages
     from ..io.cdr_fast import output_encoder
@@ -137,17 +138,21 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
         except (ValueError, TypeError) as exc:
             raise ParameterError(f'{src}: recorded parameters: {exc}') from None
     basis_path = args.basis or cfg.basis_file or meta.basis_file or str(default_basis_path())
-    basis = load_basis(basis_path)
+    basis = load_model(basis_path)              # a single basis or a family (by schema)
     if meta.basis_sha256 and meta.basis_sha256 != basis.sha256:
         warn(f'hydroelastic_replay: warning: basis {basis_path} differs from the one recorded '
              f'(sha256 {meta.basis_sha256[:12]} vs {basis.sha256[:12]})')
+    family = is_family(basis)
     try:
-        stepper = Stepper(basis, cfg)
-        structural = StructuralTopics(stepper, world=cfg.world_frame, body=cfg.body_frame)
+        stepper = ExitStepper(basis, cfg) if family else Stepper(basis, cfg)
+        # a family run has the exit topics instead of the structural ones (doc/exit.md)
+        structural = None if family else StructuralTopics(stepper, world=cfg.world_frame,
+                                                          body=cfg.body_frame)
     except ValueError as exc:
         raise ParameterError(str(exc)) from None
+    exit_topics = ExitTopics(stepper) if family else None
     t0 = meta.t0_ns if meta.t0_ns is not None else commands[0][0]
-    runner = Runner(stepper, t0_ns=t0, publish_on_command=meta.publish_on_command)
+    runner = make_runner(stepper, t0_ns=t0, publish_on_command=meta.publish_on_command)
     if args.duration is not None:
         t_end = t0 + int(round(args.duration * 1e9))
     else:
@@ -169,7 +174,8 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
         w.add_topic(cmd_topic if cmd_topic.startswith('/') else '/' + cmd_topic, COMMAND_TYPE)
         for name, typ in OUTPUT_TYPES.items():
             w.add_topic(out_topics[name], typ)
-        for name, typ in structural.topics():
+        for name, typ in (structural.topics() if structural is not None
+                          else exit_topics.topics()):
             w.add_topic(name if name.startswith('/') else '/' + name, typ)
         w.add_metadata(METADATA_NAME, run_metadata(
             t0_ns=t0, source='hydroelastic_replay', basis_file=str(basis_path),
@@ -191,12 +197,18 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
             # the second stage, in the writer thread: encode and frame one window (in order)
             enc = encoder.encode_many(c.t_ns, c.p, c.q, c.nu, c.eta, c.eta_dot,
                                       c.generalized_force, c.tip_deflection)
-            blocks = structural.encode(c.steps, c.t_ns, c.p, c.q, c.nu, c.eta, c.eta_dot,
-                                       c.wrench)
+            if structural is not None:
+                blocks = structural.encode(c.steps, c.t_ns, c.p, c.q, c.nu, c.eta,
+                                           c.eta_dot, c.wrench)
+                more_t, more_d = list(blocks[0].topics), list(blocks[0].datas)
+            else:                        # a family: the exit topics on every row
+                blocks = []
+                more_t, more_d = exit_topics.encode_rows(c.p, c.q)
+                more_t = ['/' + n for n in more_t]
             # /tf has a message on every row: written with the outputs; the decimated
             # structural topics after them (MCAP readers order by log time)
-            w.write_raw_rows(row_topics + list(blocks[0].topics),
-                             [enc[name] for name in OUTPUT_TYPES] + list(blocks[0].datas),
+            w.write_raw_rows(row_topics + more_t,
+                             [enc[name] for name in OUTPUT_TYPES] + more_d,
                              c.t_ns, interleave=window_inserts)
             for blk in blocks[1:]:
                 w.write_raw_rows(['/' + t for t in blk.topics], list(blk.datas), blk.t_ns)

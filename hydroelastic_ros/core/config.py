@@ -123,7 +123,17 @@ SPECS: tuple[ParamSpec, ...] = (
               'must carry it (or an empty frame_id)', read_only=True),
     ParamSpec('record_path', 'string', '', 'Record commands and outputs to this MCAP file '
               '(refuses an existing file); empty = no recording', read_only=True),
+    # water exit and entry (a basis family as basis_file; doc/exit.md)
+    ParamSpec('initial_velocity', 'double_array', [0.0] * 6, 'Initial body velocity of '
+              'base_link [u, v, w, p, q, r] (body frame FLU, m/s and rad/s)', -1e4, 1e4,
+              read_only=True, length=6),
+    ParamSpec('free_surface_z', 'double', 0.0, 'World height of the free surface (m); a basis '
+              'family computes the wetted fraction against it', -1e7, 1e7, read_only=True),
+    ParamSpec('exit_force_model', 'string', 'lagrange', 'Added-mass rate force of a basis '
+              'family run: lagrange (d/dt[(M+A)v] - 1/2 v^T dA/dq v, conserves energy) or '
+              'momentum (von Karman d/dt[(M+A)v], loses 1/2 v^T dA/dt v)', read_only=True),
 )
+EXIT_FORCE_MODELS = ('lagrange', 'momentum')
 SPEC_BY_NAME = {s.name: s for s in SPECS}
 
 
@@ -160,6 +170,9 @@ class RunConfig:
     world_frame: str = 'world'
     body_frame: str = 'base_link'
     record_path: str = ''
+    initial_velocity: tuple[float, ...] = (0.0,) * 6
+    free_surface_z: float = 0.0
+    exit_force_model: str = 'lagrange'
     extra: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
@@ -350,6 +363,9 @@ def validate(values: dict[str, Any], *, allow: tuple[str, ...] = ()) -> RunConfi
         if rate > cfg.publish_rate_hz:
             raise ValueError(f'{name}: {rate:g} Hz exceeds publish_rate_hz '
                              f'{cfg.publish_rate_hz:g} Hz')
+    if cfg.exit_force_model not in EXIT_FORCE_MODELS:
+        raise ValueError(f'exit_force_model: {cfg.exit_force_model!r}, expected one of '
+                         f'{", ".join(EXIT_FORCE_MODELS)}')
     for kind in ('load_station', 'sensor_station'):
         names, xs = getattr(cfg, f'{kind}_names'), getattr(cfg, f'{kind}_x')
         if len(names) != len(xs):

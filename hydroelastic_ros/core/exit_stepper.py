@@ -56,6 +56,7 @@ from .config import check_station, resolve_body_limits, RunConfig
 from .dofs import rigid_shapes
 from .immersion import Immersion, PchipTable, wetted_fraction
 from .rigid import _qmul_exp
+from .runner import Runner
 from .state import Outputs, State
 from .stepper import quaternion_from_rpy, rotation_matrix, select_modes, Stepper
 from .vehicle_loads import VehicleLoads
@@ -213,11 +214,12 @@ class ExitStepper:
     ----------
     family : hydroelastic_ros.io.family.Family (duck-typed: core does not import io)
     config : RunConfig
-    force_model : 'lagrange' or 'momentum'
-    free_surface_z : float
-        World height of the free surface (m).
-    initial_velocity : sequence of 6 floats
-        Body-frame velocity at step 0 (m/s, rad/s).
+    force_model : 'lagrange' or 'momentum', optional
+        Default ``config.exit_force_model``.
+    free_surface_z : float, optional
+        World height of the free surface (m); default ``config.free_surface_z``.
+    initial_velocity : sequence of 6 floats, optional
+        Body-frame velocity at step 0 (m/s, rad/s); default ``config.initial_velocity``.
     viscous : bool
         Apply the family's hull loads (False: potential flow only, for the energy checks).
     exact_ends : bool
@@ -225,9 +227,13 @@ class ExitStepper:
 
     """
 
-    def __init__(self, family, config: RunConfig, *, force_model: str = DEFAULT_FORCE_MODEL,
-                 free_surface_z: float = 0.0, initial_velocity=(0.0,) * 6,
+    def __init__(self, family, config: RunConfig, *, force_model: str | None = None,
+                 free_surface_z: float | None = None, initial_velocity=None,
                  viscous: bool = True, exact_ends: bool = True):
+        force_model = config.exit_force_model if force_model is None else force_model
+        free_surface_z = config.free_surface_z if free_surface_z is None else free_surface_z
+        initial_velocity = (config.initial_velocity if initial_velocity is None
+                            else initial_velocity)
         if force_model not in FORCE_MODELS:
             raise ValueError(f'exit_force_model: {force_model!r}, expected one of '
                              f'{", ".join(FORCE_MODELS)}')
@@ -275,6 +281,7 @@ class ExitStepper:
         Kq[:, :6] = 0.0
         self.Kq = Kq
         self.omega_dry = 2 * np.pi * dry[keep]
+        self.omega = self.omega_dry       # the highest the run sees (wet ones are lower)
         # the exact end paths (their steppers check modal_damping_ratios)
         self.ends = tuple(_End(f, i, cols, Kq, self.Mq, config, names[6 + keep], viscous)
                           for i in (0, s.size - 1))
@@ -643,3 +650,15 @@ class ExitStepper:
                        eta_dot=state.eta_dot,
                        generalized_force=self.generalized_force(state, wrench),
                        tip_deflection=self.tip_rows @ state.eta)
+
+
+class ExitRunner(Runner):
+    """:class:`.runner.Runner` of an :class:`ExitStepper` (its outputs need the position)."""
+
+    def _batch_outputs(self, rows: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.stepper.output_rows(rows, W)
+
+
+def make_runner(stepper, **kw) -> Runner:
+    """Return the runner of ``stepper``: :class:`ExitRunner` for an :class:`ExitStepper`."""
+    return (ExitRunner if isinstance(stepper, ExitStepper) else Runner)(stepper, **kw)

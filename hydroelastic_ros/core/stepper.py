@@ -218,7 +218,7 @@ class Stepper:
         return int(self.omega.size)
 
     def initial_state(self) -> State:
-        """State at step 0: configured pose at rest, modes in static equilibrium."""
+        """State at step 0: configured pose and ``initial_velocity``, modes static."""
         c = self.config
         rpy = np.radians(np.asarray(c.initial_rpy_deg, dtype=float))
         q0 = quaternion_from_rpy(*rpy)
@@ -226,7 +226,8 @@ class Stepper:
         # η₀ = ψᵀ f_g(q₀) / ω², the quasi-static deflection under the initial weight
         eta0 = self.generalized_force(q0, np.zeros(6)) / self.omega ** 2
         return State(step=0, p=np.array(c.initial_position, dtype=float), q=q0,
-                     nu=np.zeros(6), eta=eta0, eta_dot=np.zeros(self.n_modes))
+                     nu=np.array(c.initial_velocity, dtype=float), eta=eta0,
+                     eta_dot=np.zeros(self.n_modes))
 
     def body_wrench(self, wrench: np.ndarray) -> np.ndarray:
         """Generalised force about the origin of a wrench [F, M] applied at the thrust point."""

@@ -131,6 +131,17 @@ class Family:
         return int(self.wetted_fraction.size)
 
     @property
+    def length_m(self) -> float:
+        return self.x_nose_m - self.x_tail_m
+
+    @property
+    def identity(self) -> str:
+        """Short identity for diagnostics: body name, fractions, free surface, content hash."""
+        name = self.provenance.get('body_name', 'body')
+        return (f'{name} family s=0..1 ({self.n_fractions}) {self.free_surface} '
+                f'#{self.sha256[:12]}')
+
+    @property
     def n_coordinates(self) -> int:
         return int(self.coordinate_names.size)
 

@@ -16,6 +16,7 @@ SOURCE_VERSIONS = {
     'nav_msgs': '5.3.6',
     'rosgraph_msgs': '2.0.3',
     'sensor_msgs': '5.3.6',
+    'std_msgs': '5.3.6',
     'tf2_msgs': '0.36.4',
     'visualization_msgs': '5.3.6',
 }
@@ -39,6 +40,10 @@ TYPE_HASHES = {
         'RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf',
     'tf2_msgs/msg/TFMessage':
         'RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087',
+    'std_msgs/msg/Float64':
+        'RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a',
+    'std_msgs/msg/Float64MultiArray':
+        'RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f',
 }
 
 SCHEMAS = {}
@@ -773,4 +778,75 @@ SCHEMAS['tf2_msgs/msg/TFMessage'] = (
     '# The time -1.7 seconds is represented as {sec: -2, nanosec: 3e8}\n'
     '# The time 1.7 seconds is represented as {sec: 1, nanosec: 7e8}\n'
     'uint32 nanosec\n'
+)
+
+SCHEMAS['std_msgs/msg/Float64'] = (
+    '# This was originally provided as an example message.\n'
+    '# It is deprecated as of Foxy\n'
+    '# It is recommended to create your own semantically meaningful message.\n'
+    '# However if you would like to continue using this please use the equivalent in '
+    'example_msgs.\n'
+    '\n'
+    'float64 data\n'
+)
+
+SCHEMAS['std_msgs/msg/Float64MultiArray'] = (
+    '# This was originally provided as an example message.\n'
+    '# It is deprecated as of Foxy\n'
+    '# It is recommended to create your own semantically meaningful message.\n'
+    '# However if you would like to continue using this please use the equivalent in '
+    'example_msgs.\n'
+    '\n'
+    '# Please look at the MultiArrayLayout message definition for\n'
+    '# documentation on all multiarrays.\n'
+    '\n'
+    'MultiArrayLayout  layout        # specification of data layout\n'
+    'float64[]         data          # array of data\n'
+    '\n'
+    '================================================================================\n'
+    'MSG: std_msgs/MultiArrayLayout\n'
+    '# This was originally provided as an example message.\n'
+    '# It is deprecated as of Foxy\n'
+    '# It is recommended to create your own semantically meaningful message.\n'
+    '# However if you would like to continue using this please use the equivalent in '
+    'example_msgs.\n'
+    '\n'
+    '# The multiarray declares a generic multi-dimensional array of a\n'
+    '# particular data type.  Dimensions are ordered from outer most\n'
+    '# to inner most.\n'
+    '#\n'
+    '# Accessors should ALWAYS be written in terms of dimension stride\n'
+    '# and specified outer-most dimension first.\n'
+    '#\n'
+    '# multiarray(i,j,k) = data[data_offset + dim_stride[1]*i + dim_stride[2]*j + k]\n'
+    '#\n'
+    '# A standard, 3-channel 640x480 image with interleaved color channels\n'
+    '# would be specified as:\n'
+    '#\n'
+    '# dim[0].label  = "height"\n'
+    '# dim[0].size   = 480\n'
+    '# dim[0].stride = 3*640*480 = 921600  (note dim[0] stride is just size of image)\n'
+    '# dim[1].label  = "width"\n'
+    '# dim[1].size   = 640\n'
+    '# dim[1].stride = 3*640 = 1920\n'
+    '# dim[2].label  = "channel"\n'
+    '# dim[2].size   = 3\n'
+    '# dim[2].stride = 3\n'
+    '#\n'
+    '# multiarray(i,j,k) refers to the ith row, jth column, and kth channel.\n'
+    '\n'
+    'MultiArrayDimension[] dim # Array of dimension properties\n'
+    'uint32 data_offset        # padding bytes at front of data\n'
+    '\n'
+    '================================================================================\n'
+    'MSG: std_msgs/MultiArrayDimension\n'
+    '# This was originally provided as an example message.\n'
+    '# It is deprecated as of Foxy\n'
+    '# It is recommended to create your own semantically meaningful message.\n'
+    '# However if you would like to continue using this please use the equivalent in '
+    'example_msgs.\n'
+    '\n'
+    'string label   # label of given dimension\n'
+    'uint32 size    # size of given dimension (in type units)\n'
+    'uint32 stride  # stride of given dimension\n'
 )

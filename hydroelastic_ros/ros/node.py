@@ -74,14 +74,15 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import Trigger
 
 from ..core.config import check_value, RunConfig, SPEC_BY_NAME, SPECS, validate
+from ..core.exit_stepper import ExitStepper, make_runner
 from ..core.runner import Runner
 from ..core.state import State
 from ..core.stepper import Stepper
 from ..core.structural import check_stations
 from ..core.vehicle_loads import TERMS as LOAD_TERMS
-from ..io.basis import load_basis
 from ..io.cdr_fast import decode_wrench, output_encoder, WrenchEncoder
 from ..io.errors import HydroelasticError, ParameterError
+from ..io.exit_topics import ExitTopics, is_family, load_model, NoStructural
 from ..io.mcap_io import McapWriter
 from ..io.messages import COMMAND_TYPE, OUTPUTS
 from ..io.params import NODE_NAME, ROS_OWN
@@ -181,10 +182,13 @@ class HydroelasticNode(Node):
         self._lock = threading.Lock()
         cfg = self._config_from_overrides()
         basis_path = cfg.basis_file or str(default_basis_path())
-        self.basis = load_basis(basis_path)          # BasisError on a bad file
+        self.basis = load_model(basis_path)          # BasisError on a bad file
+        self.family = is_family(self.basis)          # a basis family: water exit and entry
         cfg = replace(cfg, basis_file=str(basis_path))
+        if self.family and cfg.debug_wrenches:
+            raise ParameterError('debug_wrenches: not available on a basis family run')
         try:
-            self.stepper = Stepper(self.basis, cfg)
+            self.stepper = (ExitStepper if self.family else Stepper)(self.basis, cfg)
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
         # the stepper resolves the stations and the clamps derived from the body
@@ -192,10 +196,11 @@ class HydroelasticNode(Node):
                            tip_station_x=self.stepper.tip_x)
         self.stepper.config = self.cfg
         try:
-            self.structural = StructuralTopics(self.stepper, world=self.cfg.world_frame,
-                                               body=self.cfg.body_frame)
+            self.structural = NoStructural() if self.family else StructuralTopics(
+                self.stepper, world=self.cfg.world_frame, body=self.cfg.body_frame)
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
+        self.exit_topics = ExitTopics(self.stepper) if self.family else None
         self.parameter_refusals = 0
         self.parameter_refusal = ''
         self._declare(self.cfg)
@@ -222,6 +227,10 @@ class HydroelasticNode(Node):
         self.topic = {o.name: self.resolve_topic_name(o.name) for o in OUTPUTS}
         self.struct_topic = {name: self.resolve_topic_name(name)
                              for name, _ in self.structural.topics()}
+        exit_names = self.exit_topics.topics() if self.family else ()
+        self.exit_topic = {name: self.resolve_topic_name(name) for name, _ in exit_names}
+        self.exit_pub = {name: self.create_publisher(message_class(typ), name, qos)
+                         for name, typ in exit_names}
         self.cmd_topic = self.resolve_topic_name('cmd_wrench')
         self.diag_name = f'{self.get_fully_qualified_name()}: structural state'
         self.writer: McapWriter | None = None
@@ -232,6 +241,8 @@ class HydroelasticNode(Node):
                 self.writer.add_topic(self.topic[o.name], o.msg_type)
             for name, typ in self.structural.topics():
                 self.writer.add_topic(self.struct_topic[name], typ)
+            for name, typ in (self.exit_topics.topics() if self.family else ()):
+                self.writer.add_topic(self.exit_topic[name], typ)
             self.writer.add_topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray')
         # the structural topics (io/structural_topics.py); /tf needs tf2_msgs to publish
         tf_class = None
@@ -433,8 +444,8 @@ class HydroelasticNode(Node):
     def _start(self, t0_ns: int) -> None:
         if self.runner is not None:
             self.nonfinite_before += self.runner.nonfinite_resets
-        self.runner = Runner(self.stepper, t0_ns=t0_ns,
-                             publish_on_command=self.publish_on_command)
+        self.runner = make_runner(self.stepper, t0_ns=t0_ns,
+                                  publish_on_command=self.publish_on_command)
         self.emitted_step = -1
         self.nonfinite_seen = self.nonfinite_before
         self.pending_latency.clear()
@@ -602,6 +613,10 @@ class HydroelasticNode(Node):
                 p.publish(b)
             if self.writer is not None:
                 self.writer.write_raw(self.struct_topic[name], b, t_ns, wall)
+        for name, b in (self.exit_topics.encode_one(out.p, out.q) if self.family else ()):
+            self.exit_pub[name].publish(b)
+            if self.writer is not None:
+                self.writer.write_raw(self.exit_topic[name], b, t_ns, wall)
         if self.debug_pub:
             state = State(k, out.p, out.q, out.nu, out.eta, out.eta_dot)
             terms = self.stepper.load_terms(state, self.runner.current_wrench())
@@ -794,8 +809,13 @@ class HydroelasticNode(Node):
                 problems.append('state went non-finite: reset')
             if r.policy.timed_out:
                 problems.append('command timed out: zero wrench')
-            if self.basis.wetted_fraction >= 1.0 and r.state.p[2] > 0.0:
-                # the free surface is z = 0 (doc/design.md §2); this basis is fully submerged
+            if self.family:                      # the wetted fraction (io/exit_topics.py)
+                exit_kv, exit_problems = self.exit_topics.diagnostic_values(r.state)
+                kv += exit_kv
+                problems += exit_problems
+            elif self.basis.wetted_fraction >= 1.0 and r.state.p[2] > self.cfg.free_surface_z:
+                # the free surface is free_surface_z (default 0, doc/design.md §2); this basis
+                # is fully submerged
                 problems.append('body origin above the free surface: the submerged basis '
                                 'no longer applies')
             if self.parameter_refusals != win.get('refusals', self.parameter_refusals):
