@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test bench basis clean
+.PHONY: setup demo demo-exit test bench basis clean
 
 $(STAMP): setup.py setup.cfg package.xml
 	$(PYTHON) -m venv $(VENV)
@@ -16,6 +16,9 @@ setup: $(STAMP)
 
 demo: $(STAMP)
 	$(PY) scripts/demo.py
+
+demo-exit: $(STAMP)
+	$(PY) scripts/demo_exit.py
 
 test: $(STAMP)
 	$(PY) -m pytest -q test
