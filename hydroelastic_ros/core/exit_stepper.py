@@ -331,6 +331,12 @@ class ExitStepper:
                                    np.zeros(1 + L.n_fins)])
             self.loads = L
             self._load_points = (xp, ix.astype(int), iy.astype(int), iz.astype(int), lens)
+            # wetted share of a strip: (x_w − its tail end) / its length, clipped; the
+            # hull-lift station and fins (no length) are wetted when below the waterline
+            self._points = lens == 0
+            self._strip_lo = xp - 0.5 * lens
+            self._strip_inv = np.where(self._points, 0.0, 1.0 / np.where(self._points, 1.0,
+                                                                          lens))
         self._fast = None
         self._twin = None                # (fixed State, end index, end State)
         self.last_rate_work = 0.0        # −½ v₀ᵀ ΔB v₁ of the last midpoint step (J)
@@ -394,9 +400,8 @@ class ExitStepper:
         xp, ix, iy, iz, lens = self._load_points
         vc = tuple(float(c) for c in self.config.current_velocity)
         f, _ = L.forces(q, v[:6].tolist(), L.elastic_velocity(v[6:]), vc)
-        with np.errstate(invalid='ignore', divide='ignore'):
-            wt = np.where(lens > 0, np.clip((x_w - (xp - 0.5 * lens)) / lens, 0.0, 1.0),
-                          (xp <= x_w).astype(float))
+        wt = np.clip((x_w - self._strip_lo) * self._strip_inv, 0.0, 1.0)
+        wt[self._points] = xp[self._points] <= x_w
         f[ix] *= wt
         f[iy] *= wt
         f[iz] *= wt
