@@ -127,5 +127,19 @@ hydroelastic_node:
     # recording. string, read-only.
     record_path: ""
 
+    # Water exit and entry: with a basis family (hydroelastic_modes --wetted-fractions) as
+    # basis_file the node computes the wetted fraction from the pose (doc/exit.md).
+    # Initial body velocity of base_link [u, v, w, p, q, r] (body frame FLU, m/s and rad/s).
+    # double[6] [-1e4, 1e4], read-only.
+    initial_velocity: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+
+    # World height of the free surface (m); a basis family computes the wetted fraction
+    # against it. double [-1e7, 1e7], read-only.
+    free_surface_z: 0.0
+
+    # Added-mass rate force of a basis family run: lagrange (conserves energy, the default)
+    # or momentum (von Karman, loses 1/2 v^T dA/dt v). string, read-only.
+    exit_force_model: "lagrange"
+
     # ROS: step on /clock (rosgraph_msgs/Clock) instead of wall time. bool.
     use_sim_time: false
