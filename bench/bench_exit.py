@@ -47,7 +47,7 @@ def per_step(fn, n: int, repeats: int = 5) -> float:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[1])
-    ap.add_argument('--family', help='basis family file (default: build the paper body\'s)')
+    ap.add_argument('--family', help='basis family file (default: build the paper body one)')
     ap.add_argument('--steps', type=int, default=400)
     args = ap.parse_args(argv)
     if args.family:

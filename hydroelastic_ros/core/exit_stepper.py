@@ -335,8 +335,8 @@ class ExitStepper:
             # hull-lift station and fins (no length) are wetted when below the waterline
             self._points = lens == 0
             self._strip_lo = xp - 0.5 * lens
-            self._strip_inv = np.where(self._points, 0.0, 1.0 / np.where(self._points, 1.0,
-                                                                          lens))
+            safe = np.where(self._points, 1.0, lens)
+            self._strip_inv = np.where(self._points, 0.0, 1.0 / safe)
         self._fast = None
         self._twin = None                # (fixed State, end index, end State)
         self.last_rate_work = 0.0        # −½ v₀ᵀ ΔB v₁ of the last midpoint step (J)

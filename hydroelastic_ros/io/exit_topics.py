@@ -89,6 +89,7 @@ class ExitTopics:
         self.stepper = stepper
         self.names = tuple(stepper.wet_names)
         self.freq = Float64ArrayEncoder('wet_freq_hz:' + ','.join(self.names), len(self.names))
+        self.s_min = self.s_max = None        # over the outputs encoded one by one (live)
 
     @staticmethod
     def topics() -> list[tuple[str, str]]:
@@ -103,6 +104,8 @@ class ExitTopics:
     def encode_one(self, p, q) -> list[tuple[str, bytes]]:
         """(topic, CDR) of one output step."""
         s, f = self.values(p, q)
+        self.s_min = s if self.s_min is None else min(self.s_min, s)
+        self.s_max = s if self.s_max is None else max(self.s_max, s)
         return [(IMMERSION_TOPIC, encode_float64(s)), (WET_FREQ_TOPIC, self.freq.encode(f))]
 
     def encode_rows(self, p, q) -> tuple[list[str], list[list[bytes]]]:
@@ -126,6 +129,9 @@ class ExitTopics:
               ('exit_force_model', st.force_model), ('exit_path', st.last_path),
               ('free_surface_z', f'{st.free_surface_z:g}')]
         kv += [(f'wet_freq_hz.{n}', f'{v:.6g}') for n, v in zip(self.names, f)]
+        if self.s_min is not None:          # the range of the published wetted fraction
+            kv += [('wetted_fraction_min', f'{self.s_min:.6f}'),
+                   ('wetted_fraction_max', f'{self.s_max:.6f}')]
         problems = []
         if imm.nose_first:
             problems.append(f'nose-first crossing (s = {imm.s:.3f}): outside the tail-wetted '

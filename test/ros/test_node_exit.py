@@ -45,18 +45,24 @@ def test_launch_live_replays_bit_for_bit(tmp_path, domain_id, paper_family_file)
     params = dict(LAUNCH, basis_file=str(paper_family_file), record_path=str(rec))
     with running_node(params, domain_id=domain_id, startup_timeout=60.0) as node:
         node.play([(0.0, [0.0] * 6), (0.05, [200.0, 0.0, 0.0, 0.0, 0.0, 0.0])])
-        # wait for the effect: out of the water (the wetted fraction reaches 0)
-        d = node.diagnostics_until(lambda d: float(d.get('wetted_fraction', 1)) == 0.0,
+        # wait for the effect: out of the water (the published wetted fraction reached 0)
+        d = node.diagnostics_until(lambda d: float(d.get('wetted_fraction_min', 1)) == 0.0,
                                    timeout=30.0)
         assert d['exit_force_model'] == 'lagrange' and d['nose_first'] == 'false'
-        dry = float(d['wet_freq_hz.bend_z_1'])
-        assert dry == pytest.approx(52.6726, rel=1e-4)          # out of water: the dry one
+        assert float(d['wetted_fraction_max']) == 1.0
+        f1 = float(d['wet_freq_hz.bend_z_1'])
+        s = float(d['wetted_fraction'])
+        # the first bending frequency at the current s: dry 52.67 Hz out of the water, the
+        # family's 35.79 Hz fully wetted, in between while crossing
+        assert (f1 == pytest.approx(52.6726, rel=1e-4) if s == 0.0 else 35.7 < f1 < 52.7)
         assert node.stop(signal.SIGTERM) == 0, node.log()[-2000:]
     out = tmp_path / 'replay.mcap'
     assert replay_main([str(rec), '-o', str(out), '-q']) == 0
     imm = by_log_time(rec, '/immersion')
     s = np.array([imm[t][0] for t in sorted(imm)])
-    assert s[0] == 1.0 and s[-1] == 0.0 and np.any((s > 0.05) & (s < 0.95))
+    # fully wetted at the start, out of the water when the node was stopped (possibly back
+    # in since: the stop is not timed), through the crossing in between
+    assert s[0] == 1.0 and s.min() == 0.0 and np.any((s > 0.05) & (s < 0.95))
     for topic in ('/odom', '/modal_state', '/immersion', '/wet_frequencies'):
         live, rep = by_log_time(rec, topic), by_log_time(out, topic)
         common = sorted(set(live) & set(rep))
