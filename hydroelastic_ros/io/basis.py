@@ -258,28 +258,57 @@ def _str(data, key, path, shape=()):
 
 def load_basis(path: str | Path) -> Basis:
     """Load and validate a basis file; any problem is a one-line :class:`BasisError`."""
-    p = Path(path)
+    return load_npz(path, 'basis file', _validate)
+
+
+def load_npz(path: str | Path, what: str, validate):
+    """
+    Read an .npz file safely and return ``validate(data, path, sha256)``.
+
+    No pickles; every read, archive or validation problem is a one-line :class:`BasisError`
+    that names the file and ``what`` it should be (shared by the basis and the family files).
+    """
     import hashlib
+    import io as _io
+    p = Path(path)
     try:
         raw = p.read_bytes()
     except FileNotFoundError:
-        raise BasisError(f'{p}: no such basis file') from None
+        raise BasisError(f'{p}: no such {what}') from None
     except OSError as exc:
-        raise BasisError(f'{p}: cannot read basis file: {exc.strerror or exc}') from None
-    import io as _io
+        raise BasisError(f'{p}: cannot read {what}: {exc.strerror or exc}') from None
     try:
         data = np.load(_io.BytesIO(raw), allow_pickle=False)
     except (ValueError, OSError, zipfile.BadZipFile, EOFError, zlib.error) as exc:
-        raise BasisError(f'{p}: not a readable .npz basis file ({type(exc).__name__})') from None
+        raise BasisError(f'{p}: not a readable .npz {what} ({type(exc).__name__})') from None
     if not hasattr(data, 'files'):
         raise BasisError(f'{p}: not an .npz archive')
     try:
-        return _validate(data, str(p), hashlib.sha256(raw).hexdigest())
+        return validate(data, str(p), hashlib.sha256(raw).hexdigest())
     except BasisError:
         raise
     except (ValueError, KeyError, TypeError, zipfile.BadZipFile, EOFError, OSError,
             MemoryError, zlib.error, np.linalg.LinAlgError) as exc:
-        raise BasisError(f'{p}: corrupt basis file ({type(exc).__name__}: {exc})'[:300]) from None
+        raise BasisError(f'{p}: corrupt {what} ({type(exc).__name__}: {exc})'[:300]) from None
+
+
+def beam_arrays(data, p: str) -> tuple:
+    """Provenance, beam nodes, model and section properties of a basis or family file."""
+    try:
+        prov = json.loads(_str(data, 'provenance', p))
+    except json.JSONDecodeError:
+        raise BasisError(f'{p}: provenance is not valid JSON') from None
+    if not isinstance(prov, dict):
+        raise BasisError(f'{p}: provenance must be a JSON object')
+    nodes = _num(data, 'nodes_x', p)
+    if nodes.ndim != 1 or nodes.size < 2 or np.any(np.diff(nodes) <= 0):
+        raise BasisError(f'{p}: nodes_x must be a strictly increasing 1-D array')
+    model = _str(data, 'beam_model', p)
+    if model not in ('euler', 'timoshenko'):
+        raise BasisError(f'{p}: beam_model {model!r}, expected euler|timoshenko')
+    pa = _num(data, 'beam_props', p, (len(PROP_FIELDS), nodes.size - 1))
+    props = BeamProperties(**{f: pa[i].copy() for i, f in enumerate(PROP_FIELDS)})
+    return prov, nodes, model, props
 
 
 def _validate(data, p: str, sha: str) -> Basis:
@@ -293,22 +322,9 @@ def _validate(data, p: str, sha: str) -> Basis:
         raise BasisError(f'{p}: schema {schema!r} and centre_of_gravity_m go together')
     r_g = (_num(data, 'centre_of_gravity_m', p, (3,)) if 'centre_of_gravity_m' in data.files
            else np.zeros(3))
-    try:
-        prov = json.loads(_str(data, 'provenance', p))
-    except json.JSONDecodeError:
-        raise BasisError(f'{p}: provenance is not valid JSON') from None
-    if not isinstance(prov, dict):
-        raise BasisError(f'{p}: provenance must be a JSON object')
-    nodes = _num(data, 'nodes_x', p)
-    if nodes.ndim != 1 or nodes.size < 2 or np.any(np.diff(nodes) <= 0):
-        raise BasisError(f'{p}: nodes_x must be a strictly increasing 1-D array')
+    prov, nodes, model, props = beam_arrays(data, p)
     n, ne = nodes.size, nodes.size - 1
     nd = 6 * n
-    model = _str(data, 'beam_model', p)
-    if model not in ('euler', 'timoshenko'):
-        raise BasisError(f'{p}: beam_model {model!r}, expected euler|timoshenko')
-    pa = _num(data, 'beam_props', p, (len(PROP_FIELDS), ne))
-    props = BeamProperties(**{f: pa[i].copy() for i, f in enumerate(PROP_FIELDS)})
     wet_f = _num(data, 'wet_freq_hz', p, positive=True)
     if wet_f.ndim != 1:
         raise BasisError(f'{p}: wet_freq_hz must be 1-D')

@@ -59,20 +59,17 @@ matrices stays so, and the result is continuous in s.
 from __future__ import annotations
 
 from dataclasses import dataclass
-import hashlib
-import io as _io
 import json
 import os
 from pathlib import Path
 import tempfile
-import zipfile
-import zlib
 
 import numpy as np
 
-from .basis import (_hydrodynamics, _in_range, _num, _str, _symmetric_psd,
+from .basis import (_hydrodynamics, _in_range, _num, _str, _symmetric_psd, beam_arrays,
                     DEFAULT_DAMPING_RATIO, DENSITY_RANGE, FAMILY_SCHEMA, FREQ_RANGE_HZ,
-                    hydro_arrays, MASS_RANGE_KG, PROP_FIELDS, SCHEMAS as BASIS_SCHEMAS)
+                    hydro_arrays, load_npz, MASS_RANGE_KG, PROP_FIELDS,
+                    SCHEMAS as BASIS_SCHEMAS)
 from .errors import BasisError
 from .. import __version__
 from ..core.beam import BeamProperties
@@ -276,27 +273,7 @@ def save_family(path: str | Path, family: Family) -> None:
 
 def load_family(path: str | Path) -> Family:
     """Load and validate a family file; any problem is a one-line :class:`BasisError`."""
-    p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except FileNotFoundError:
-        raise BasisError(f'{p}: no such basis family file') from None
-    except OSError as exc:
-        raise BasisError(f'{p}: cannot read basis family file: {exc.strerror or exc}') from None
-    try:
-        data = np.load(_io.BytesIO(raw), allow_pickle=False)
-    except (ValueError, OSError, zipfile.BadZipFile, EOFError, zlib.error) as exc:
-        raise BasisError(f'{p}: not a readable .npz file ({type(exc).__name__})') from None
-    if not hasattr(data, 'files'):
-        raise BasisError(f'{p}: not an .npz archive')
-    try:
-        return _validate(data, str(p), hashlib.sha256(raw).hexdigest())
-    except BasisError:
-        raise
-    except (ValueError, KeyError, TypeError, zipfile.BadZipFile, EOFError, OSError,
-            MemoryError, zlib.error, np.linalg.LinAlgError) as exc:
-        raise BasisError(f'{p}: corrupt basis family file ({type(exc).__name__}: '
-                         f'{exc})'[:300]) from None
+    return load_npz(path, 'basis family file', _validate)
 
 
 def _validate(data, p: str, sha: str) -> Family:
@@ -306,22 +283,9 @@ def _validate(data, p: str, sha: str) -> Family:
                          f'load it with load_basis, or write a family with --wetted-fractions')
     if schema != SCHEMA:
         raise BasisError(f'{p}: schema {schema!r}, expected {SCHEMA!r}')
-    try:
-        prov = json.loads(_str(data, 'provenance', p))
-    except json.JSONDecodeError:
-        raise BasisError(f'{p}: provenance is not valid JSON') from None
-    if not isinstance(prov, dict):
-        raise BasisError(f'{p}: provenance must be a JSON object')
-    nodes = _num(data, 'nodes_x', p)
-    if nodes.ndim != 1 or nodes.size < 2 or np.any(np.diff(nodes) <= 0):
-        raise BasisError(f'{p}: nodes_x must be a strictly increasing 1-D array')
+    prov, nodes, model, props = beam_arrays(data, p)
     n, ne = nodes.size, nodes.size - 1
     nd = 6 * n
-    model = _str(data, 'beam_model', p)
-    if model not in ('euler', 'timoshenko'):
-        raise BasisError(f'{p}: beam_model {model!r}, expected euler|timoshenko')
-    pa = _num(data, 'beam_props', p, (len(PROP_FIELDS), ne))
-    props = BeamProperties(**{f: pa[i].copy() for i, f in enumerate(PROP_FIELDS)})
     s = _num(data, 'wetted_fraction', p)
     if s.ndim != 1:
         raise BasisError(f'{p}: wetted_fraction must be 1-D')
