@@ -39,7 +39,8 @@ from .added_mass import beam_added_mass, FluidProblem, plane_dofs
 from .beam import assemble, distributed_mass_matrix, mass_properties
 from .dofs import RIGID_DOFS, rigid_shapes
 from .wet_modes import (_coupled_modes, _generalized, _group_modes, BeamModel, coarse_panels,
-                        COUPLED, displaced_line_density, elastic_eigen, KINDS, Mode, RIGID_OF)
+                        COUPLED, displaced_line_density, dominant_kind, elastic_eigen, KINDS,
+                        Mode, RIGID_OF)
 
 #: Default number of dry elastic modes of each kind kept as coordinates.
 DEFAULT_COORDINATE_MODES = 30
@@ -121,10 +122,7 @@ def _reduced_modes(Kq, Bq, cols_rigid, cols, kinds, Phi, B, groups, n_keep):
         if len(kinds) == 1:
             kind = kinds[0]
         else:
-            full = Phi @ y
-            share = [float(full[groups[k]] @ B[np.ix_(groups[k], groups[k])] @ full[groups[k]])
-                     for k in kinds]
-            kind = kinds[int(np.argmax(share))]
+            kind = dominant_kind(Phi @ y, B, groups, kinds)
         if counts[kind] >= n_keep:
             continue
         counts[kind] += 1

@@ -125,6 +125,13 @@ def _group_modes(K, B, idx, rig, kind, n_keep, *, Mgen, A, Md):
     return modes
 
 
+def dominant_kind(full: np.ndarray, B: np.ndarray, groups, kinds) -> str:
+    """Return the kind whose DOF group carries the largest share of the mode's B-norm."""
+    share = [float(full[groups[k]] @ B[np.ix_(groups[k], groups[k])] @ full[groups[k]])
+             for k in kinds]
+    return kinds[int(np.argmax(share))]
+
+
 def elastic_eigen(Kg: np.ndarray, Bg: np.ndarray, R: np.ndarray) -> tuple:
     """
     Elastic eigenpairs of K y = λ B y on a free body with rigid shapes R (columns).
@@ -156,9 +163,7 @@ def _coupled_modes(K, B, groups, kinds, T, n_keep, *, Mgen, A, Md):
     for j in range(vec.shape[1]):
         full = np.zeros(K.shape[0])
         full[idx] = vec[:, j]
-        share = [float(full[groups[k]] @ B[np.ix_(groups[k], groups[k])] @ full[groups[k]])
-                 for k in kinds]
-        kind = kinds[int(np.argmax(share))]
+        kind = dominant_kind(full, B, groups, kinds)
         if counts[kind] >= n_keep:
             continue
         counts[kind] += 1
