@@ -99,6 +99,15 @@ STRUCTS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
 HEADER_NAME = '_blockstep_layout.h'
 
 
+def _offsets(fields) -> tuple[dict, dict, int]:
+    """Offsets and widths of consecutive ``(name, width)`` fields, and their total size."""
+    offset, width, at = {}, {}, 0
+    for name, n in fields:
+        offset[name], width[name] = at, n
+        at += n
+    return offset, width, at
+
+
 class CoefficientLayout:
     """
     Offsets of the coefficient vector of the compiled stepper, and its packing.
@@ -112,30 +121,10 @@ class CoefficientLayout:
                  per_fin=PER_FIN) -> None:
         self.head, self.per_mode, self.flags = tuple(head), tuple(per_mode), tuple(flags)
         self.per_strip, self.per_fin = tuple(per_strip), tuple(per_fin)
-        self.strip_offset = {}
-        at = 0
-        for name, n in self.per_strip:
-            self.strip_offset[name] = at
-            at += n
-        self.per_strip_size = at
-        self.fin_offset = {}
-        at = 0
-        for name, n in self.per_fin:
-            self.fin_offset[name] = at
-            at += n
-        self.fin_stride = at
-        self.offset, self.width = {}, {}
-        at = 0
-        for name, n in self.head:
-            self.offset[name], self.width[name] = at, n
-            at += n
-        self.head_size = at
-        self.mode_offset, self.mode_width = {}, {}
-        at = 0
-        for name, n in self.per_mode:
-            self.mode_offset[name], self.mode_width[name] = at, n
-            at += n
-        self.per_mode_size = at
+        self.strip_offset, _, self.per_strip_size = _offsets(self.per_strip)
+        self.fin_offset, _, self.fin_stride = _offsets(self.per_fin)
+        self.offset, self.width, self.head_size = _offsets(self.head)
+        self.mode_offset, self.mode_width, self.per_mode_size = _offsets(self.per_mode)
         self.flag = dict(self.flags)
 
     def size(self, k: int, loads=None) -> int:

@@ -135,6 +135,15 @@ class _Fixed:
                 st.pack_into(buf, off, *v)
         return bytes(buf)
 
+    def stamped_rows(self, t_ns, name: str, values, width: int) -> np.ndarray:
+        """(N, L) messages with the stamps ``t_ns`` and one (N, width) float64 field ``name``."""
+        sec, nsec = stamps(t_ns)
+        n = sec.shape[0]
+        raw, s = self.empty(n)
+        s['sec'], s['nanosec'] = sec, nsec
+        s[name] = _rows(values, n, width, name)
+        return raw
+
     def empty(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """(N, L) uint8 array holding N copies of the template, and its structured view."""
         raw = np.empty((n, self.size), dtype=np.uint8)
@@ -268,12 +277,7 @@ class WrenchEncoder:
         return self._f.pack({'sec': sec, 'nanosec': nsec, 'wrench': w})
 
     def encode_many(self, t_ns, wrenches) -> np.ndarray:
-        sec, nsec = stamps(t_ns)
-        n = sec.shape[0]
-        raw, s = self._f.empty(n)
-        s['sec'], s['nanosec'] = sec, nsec
-        s['wrench'] = _rows(wrenches, n, 6, 'wrench')
-        return raw
+        return self._f.stamped_rows(t_ns, 'wrench', wrenches, 6)
 
 
 _CACHE: dict = {}

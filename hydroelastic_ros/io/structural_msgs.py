@@ -73,12 +73,7 @@ class PoseEncoder:
         self.size = self._f.size
 
     def encode_many(self, t_ns, poses) -> np.ndarray:
-        sec, nsec = stamps(t_ns)
-        n = sec.shape[0]
-        raw, s = self._f.empty(n)
-        s['sec'], s['nanosec'] = sec, nsec
-        s['pose'] = _rows(poses, n, 7, 'pose')
-        return raw
+        return self._f.stamped_rows(t_ns, 'pose', poses, 7)
 
 
 def pose_message(t_ns: int, pose, frame: str) -> dict:
