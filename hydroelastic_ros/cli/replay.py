@@ -45,6 +45,7 @@ from ..io.recording import METADATA_NAME, parse_run_metadata, run_metadata
 __all__ = ['METADATA_NAME', 'main', 'replay']
 
 _WINDOW_ROWS = 1024      # publish steps encoded and written per batch (bounded memory)
+_BATCH = True            # step each window in one C call (Runner.defer); tests compare off
 MAX_SHORT_S = 3600.0     # a run this long needs no messages to support it
 MAX_SPAN_S_PER_MESSAGE = 60.0
 
@@ -217,15 +218,53 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
         # window i + 1 steps (io.background; the same bytes as one thread)
         writer = stack.enter_context(OrderedWorker(write_window, depth=2))
 
+        # batched stepping: while deferred, the runner only plans the stretches of a window
+        # (every command in it), and the window is stepped in one C call when it is flushed
+        # (Runner.defer / settle; the GIL stays released, so the writer thread runs beside
+        # it). The primitives of the window are logged: if a number goes non-finite, the
+        # runner goes back to the window's start and steps the same primitives the exact way,
+        # so that the non-finite policy sees every output step, and the output is what the
+        # unbatched loop writes.
+        batching = _BATCH and runner.can_defer()
+        log: list = []
+        window_start = None
+        redoing = False
+
+        def begin_window():
+            nonlocal window_start
+            if batching and not redoing:
+                window_start = runner.snapshot()
+                log.clear()
+                runner.defer()
+
+        def settle() -> bool:
+            # step the deferred window; True if it had to be stepped again the exact way
+            nonlocal stretches, parts, inserts, n_rows, redoing
+            if runner.settle():
+                return False
+            runner.restore(window_start)
+            stretches, parts, inserts, n_rows = [], [], [], 0
+            todo = list(log)
+            log.clear()
+            redoing = True
+            try:
+                for prim in todo:
+                    prim[0](*prim[1:])
+            finally:
+                redoing = False
+            return True
+
         def flush_window():
             nonlocal stretches, parts, inserts, n_rows
-            if not stretches and not parts and not inserts:
+            if settle():        # the redo flushed where the unbatched loop flushes
                 return
-            c = Collected.concatenate([runner.collect_outputs(stretches)] + parts,
-                                      stepper.n_modes)
-            _check_finite(c, src)
-            writer.submit(c, inserts)
-            stretches, parts, inserts, n_rows = [], [], [], 0
+            if stretches or parts or inserts:
+                c = Collected.concatenate([runner.collect_outputs(stretches)] + parts,
+                                          stepper.n_modes)
+                _check_finite(c, src)
+                writer.submit(c, inserts)
+                stretches, parts, inserts, n_rows = [], [], [], 0
+            begin_window()
 
         def emit_one(k, t_ns, out):
             nonlocal n_rows
@@ -238,28 +277,43 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
 
         window_steps = _WINDOW_ROWS * cfg.steps_per_publish
 
+        def states(k_to):
+            # one primitive: the stretches up to step k_to
+            nonlocal n_rows
+            if runner.deferred:
+                log.append((states, k_to))
+            for st_ in runner.advance_states(k_to):
+                stretches.append(st_)
+                n_rows += st_[1].shape[0]
+            if n_rows >= _WINDOW_ROWS:
+                flush_window()
+
+        def command(frame, wrench, t_log, raw, t_pub):
+            # one primitive: a command submitted at its step
+            if runner.deferred:
+                log.append((command, frame, wrench, t_log, raw, t_pub))
+            runner.submit(frame, wrench, t_log)
+            inserts.append((n_rows, ctopic, raw, t_log, t_pub))
+            if n_rows >= _WINDOW_ROWS:
+                flush_window()
+
         def advance(k_target):
             # a window of publish steps at a time: memory bounded whatever the time span
-            nonlocal n_rows
             while runner.state.step < k_target:
-                for st_ in runner.advance_states(min(k_target, runner.state.step + window_steps)):
-                    stretches.append(st_)
-                    n_rows += st_[1].shape[0]
-                if n_rows >= _WINDOW_ROWS:
-                    flush_window()
+                states(min(k_target, runner.state.step + window_steps))
 
+        begin_window()
         for t_log, frame, wrench, raw, t_pub in commands:
             k_c = runner.step_at_or_after(t_log)
             if k_c > k_end:
                 break
             advance(k_c)
-            runner.submit(frame, wrench, t_log)
-            inserts.append((n_rows, ctopic, raw, t_log, t_pub))
-            if n_rows >= _WINDOW_ROWS:
-                flush_window()
+            command(frame, wrench, t_log, raw, t_pub)
         advance(k_end)
+        settle()
         runner.emit_current(emit_one)
         flush_window()
+        settle()
         writer.close()
         steps = runner.state.step
     wall = time.perf_counter() - wall0

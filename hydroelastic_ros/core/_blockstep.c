@@ -97,6 +97,7 @@ typedef struct {
     const double *vc;
     const double *e;
     double *f;
+    double *scratch;      /* 3m doubles: the strip forces of the stages that do not store */
     int store;
 } hydro_ctx;
 
@@ -128,25 +129,34 @@ static void hydro_loads(hydro_ctx *h, const double *qa, const double *n, double 
     ax = u + qr * za - cbx;
     ay = v - p * za - cby;
     az = w - cbz;
-    /* strips: axial and cross-flow drag, sums left to right */
-    for (i = 0; i < m; ++i) {
-        const double x = h->sx[i];
-        const double vx = e[i] + ax;
-        const double vy = x * r + ay + e[m + i];
-        const double vz = x * (-qr) + az + e[2 * m + i];
-        const double fx = -(h->ka[i] * fabs(vx) * vx);
-        const double s = sqrt(vy * vy + vz * vz) * h->kc[i];
-        const double fy = -(s * vy);
-        const double fz = -(s * vz);
-        if (i == 0) {
-            sfx = fx; sfy = fy; sfz = fz; sxfy = x * fy; sxfz = x * fz;
-        } else {
-            sfx += fx; sfy += fy; sfz += fz; sxfy += x * fy; sxfz += x * fz;
+    /* strips: axial and cross-flow drag into o (the stored forces, or scratch), in a loop
+     * without reductions that the compiler can vectorize (sqrt of a sum of squares: no
+     * errno, -fno-math-errno); then the sums, left to right as before */
+    {
+        double *o = f ? f : h->scratch;
+        const double *sx = h->sx, *kc = h->kc, *ka = h->ka;
+        const double *ey = e + m, *ez = e + 2 * m;
+        double *oy = o + m, *oz = o + 2 * m;
+        for (i = 0; i < m; ++i) {
+            const double x = sx[i];
+            const double vx = e[i] + ax;
+            const double vy = x * r + ay + ey[i];
+            const double vz = x * (-qr) + az + ez[i];
+            const double s = sqrt(vy * vy + vz * vz) * kc[i];
+            o[i] = -(ka[i] * fabs(vx) * vx);
+            oy[i] = -(s * vy);
+            oz[i] = -(s * vz);
         }
-        if (f) {
-            f[i] = fx;
-            f[m + i] = fy;
-            f[2 * m + i] = fz;
+        if (m > 0) {
+            sfx = o[0]; sfy = oy[0]; sfz = oz[0];
+            sxfy = sx[0] * oy[0]; sxfz = sx[0] * oz[0];
+        }
+        for (i = 1; i < m; ++i) {
+            sfx += o[i];
+            sfy += oy[i];
+            sfz += oz[i];
+            sxfy += sx[i] * oy[i];
+            sxfz += sx[i] * oz[i];
         }
     }
     a[0] = sfx; a[1] = 0.0; a[2] = 0.0; a[3] = 0.0; a[4] = za * sfx; a[5] = 0.0;
@@ -407,6 +417,7 @@ static void block_step(const hydro_block *b, long long n)
         hctx.vc = b->current;
         hctx.e = ev;
         hctx.f = fv;
+        hctx.scratch = b->work + 2 * nr + k;
         hctx.store = 0;
         hc = &hctx;
     }
@@ -517,22 +528,29 @@ HYDRO_EXPORT long long hydro_block_run(const hydro_block *b, long long n)
  * wrench is one call (two pointer arguments, as hydro_block_run). The steps are taken in
  * sub-blocks of block_step, which gives the same numbers as any other split. Returns n.
  */
+/* the state [p, q, nu, eta, eta_dot] of b into row (13 + 2k doubles) */
+static void store_row(const hydro_block *b, double *row)
+{
+    const long long k = b->k;
+    long long i;
+    for (i = 0; i < 3; ++i) row[i] = b->p[i];
+    for (i = 0; i < 4; ++i) row[3 + i] = b->q[i];
+    for (i = 0; i < 6; ++i) row[7 + i] = b->nu[i];
+    for (i = 0; i < k; ++i) row[13 + i] = b->eta[i];
+    for (i = 0; i < k; ++i) row[13 + k + i] = b->eta_dot[i];
+}
+
 HYDRO_EXPORT long long hydro_block_record(const hydro_block *b, const hydro_record_args *a)
 {
     const long long k = b->k, n = a->n;
     const long long width = 13 + 2 * k;
     const long long stride = a->stride < 1 ? 1 : a->stride;
-    long long j = 0, next = a->first < 0 ? 0 : a->first, i;
+    long long j = 0, next = a->first < 0 ? 0 : a->first;
     double *rec = a->rec;
     while (j < n) {
         long long to;
         if (j == next) {
-            double *row = rec;
-            for (i = 0; i < 3; ++i) row[i] = b->p[i];
-            for (i = 0; i < 4; ++i) row[3 + i] = b->q[i];
-            for (i = 0; i < 6; ++i) row[7 + i] = b->nu[i];
-            for (i = 0; i < k; ++i) row[13 + i] = b->eta[i];
-            for (i = 0; i < k; ++i) row[13 + k + i] = b->eta_dot[i];
+            store_row(b, rec);
             rec += width;
             next += stride;
         }
@@ -541,4 +559,48 @@ HYDRO_EXPORT long long hydro_block_record(const hydro_block *b, const hydro_reco
         j = to;
     }
     return n;
+}
+
+/* 1 if the n doubles at x are all finite */
+static int all_finite(const double *x, long long n)
+{
+    long long i;
+    for (i = 0; i < n; ++i)
+        if (!isfinite(x[i]))
+            return 0;
+    return 1;
+}
+
+/*
+ * hydro_block_ops: a->n_ops stretches in one call, each as hydro_block_record with its own
+ * held wrench (a->wrenches + 6 i), from the state the previous one ended in: stretch i takes
+ * a->n[i] steps and records the states before steps a->first[i], a->first[i] + a->stride,
+ * ... < a->n[i] into a->out[i], then writes the state after its last step as the next row
+ * of a->out[i]. So a replay window of many commands is one call, with the GIL released
+ * throughout (fast.py). The same numbers as one hydro_block_record per stretch. Stops after
+ * the first stretch with a non-finite number in what it wrote, and returns the number of
+ * stretches completed with finite numbers (a->n_ops when all are).
+ */
+HYDRO_EXPORT long long hydro_block_ops(const hydro_block *b, const hydro_ops_args *a)
+{
+    const long long k = b->k, width = 13 + 2 * k;
+    const long long stride = a->stride < 1 ? 1 : a->stride;
+    hydro_block bb = *b;
+    hydro_record_args ra;
+    long long op;
+    for (op = 0; op < a->n_ops; ++op) {
+        const long long n = a->n[op], first = a->first[op] < 0 ? 0 : a->first[op];
+        const long long m = n > first ? (n - first + stride - 1) / stride : 0;
+        bb.wrench = a->wrenches + 6 * op;
+        ra.n = n;
+        ra.first = first;
+        ra.stride = stride;
+        ra.rec = a->out[op];
+        if (n > 0)
+            hydro_block_record(&bb, &ra);
+        store_row(b, a->out[op] + m * width);
+        if (!all_finite(a->out[op], (m + 1) * width))
+            return op;
+    }
+    return a->n_ops;
 }

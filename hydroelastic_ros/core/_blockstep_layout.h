@@ -84,11 +84,20 @@ typedef struct {
     double *rec;
 } hydro_record_args;
 
+typedef struct {
+    long long n_ops;
+    const long long *n;
+    const long long *first;
+    long long stride;
+    const double *wrenches;
+    double *const *out;
+} hydro_ops_args;
+
 /* CRC-32 of the names of the layout values, in order */
-#define HYDRO_LAYOUT_NAMES 2692866654LL
+#define HYDRO_LAYOUT_NAMES 2350928972LL
 
 /* the values hydro_layout() exports, checked by fast.py at load time */
-#define HYDRO_LAYOUT_COUNT 66
+#define HYDRO_LAYOUT_COUNT 73
 #define HYDRO_LAYOUT_VALUES { \
     (long long)(sizeof(double)), \
     (long long)(sizeof(long long)), \
@@ -112,6 +121,13 @@ typedef struct {
     (long long)(offsetof(hydro_record_args, first)), \
     (long long)(offsetof(hydro_record_args, stride)), \
     (long long)(offsetof(hydro_record_args, rec)), \
+    (long long)(sizeof(hydro_ops_args)), \
+    (long long)(offsetof(hydro_ops_args, n_ops)), \
+    (long long)(offsetof(hydro_ops_args, n)), \
+    (long long)(offsetof(hydro_ops_args, first)), \
+    (long long)(offsetof(hydro_ops_args, stride)), \
+    (long long)(offsetof(hydro_ops_args, wrenches)), \
+    (long long)(offsetof(hydro_ops_args, out)), \
     (long long)(C_DT), \
     (long long)(C_G), \
     (long long)(C_W), \

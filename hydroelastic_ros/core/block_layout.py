@@ -8,8 +8,8 @@ here:
   arrays at offsets that are multiples of the number of modes k (:data:`HEAD`,
   :data:`PER_MODE`), packed by :meth:`CoefficientLayout.pack`;
 * the flag bits (:data:`FLAGS`);
-* the two argument structs ``hydro_block`` and ``hydro_record_args`` (:data:`STRUCTS`),
-  from which the :mod:`ctypes` classes are built.
+* the argument structs ``hydro_block``, ``hydro_record_args`` and ``hydro_ops_args``
+  (:data:`STRUCTS`), from which the :mod:`ctypes` classes are built.
 
 The C side includes ``_blockstep_layout.h``, generated from this declaration by
 :func:`c_header` (``python -m hydroelastic_ros.core.block_layout`` rewrites it; a test fails
@@ -87,7 +87,9 @@ FLAGS: tuple[tuple[str, int], ...] = (
 # C types of the struct fields: (C declaration, ctypes type)
 _CTYPES = {'i64': ('long long', ctypes.c_longlong),
            'in': ('const double *', ctypes.c_void_p),
-           'inout': ('double *', ctypes.c_void_p)}
+           'inout': ('double *', ctypes.c_void_p),
+           'in_i64': ('const long long *', ctypes.c_void_p),
+           'out_ptrs': ('double *const *', ctypes.c_void_p)}
 STRUCTS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
     ('hydro_block', (('k', 'i64'), ('flags', 'i64'), ('coef', 'in'), ('wrench', 'in'),
                      ('p', 'inout'), ('q', 'inout'), ('nu', 'inout'), ('eta', 'inout'),
@@ -95,6 +97,11 @@ STRUCTS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
                      ('current', 'in'), ('work', 'inout'))),
     ('hydro_record_args', (('n', 'i64'), ('first', 'i64'), ('stride', 'i64'),
                            ('rec', 'inout'))),
+    # a sequence of stretches in one call (hydro_block_ops): per stretch i, n[i] steps with
+    # the wrench wrenches[6 i:6 i + 6], the states at first[i], first[i] + stride, ... < n[i]
+    # recorded into out[i], followed by the state at the stretch's end
+    ('hydro_ops_args', (('n_ops', 'i64'), ('n', 'in_i64'), ('first', 'in_i64'),
+                        ('stride', 'i64'), ('wrenches', 'in'), ('out', 'out_ptrs'))),
 )
 HEADER_NAME = '_blockstep_layout.h'
 

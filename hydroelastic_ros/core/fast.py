@@ -51,6 +51,7 @@ _lib_error: str | None = None
 
 _Block = ctypes_struct('hydro_block')
 _RecordArgs = ctypes_struct('hydro_record_args')
+_OpsArgs = ctypes_struct('hydro_ops_args')
 
 
 class LayoutError(RuntimeError):
@@ -113,6 +114,7 @@ def load_library():
             check_layout(lib)
             run = lib.hydro_block_run
             rec = lib.hydro_block_record
+            ops = lib.hydro_block_ops
         except (OSError, AttributeError, LayoutError) as exc:
             _lib_error = f'{path}: {exc}'
             _log.warning('compiled stepper not used, the Python stepper runs instead: %s',
@@ -123,6 +125,8 @@ def load_library():
         run.restype = ctypes.c_longlong
         rec.argtypes = [vp, vp]
         rec.restype = ctypes.c_longlong
+        ops.argtypes = [vp, vp]
+        ops.restype = ctypes.c_longlong
         _lib = lib
         return lib
 
@@ -151,7 +155,8 @@ def block_stepper(stepper):
     lib = load_library()
     if lib is None:
         return None
-    return BlockStepper(stepper, lib.hydro_block_run, lib.hydro_block_record)
+    return BlockStepper(stepper, lib.hydro_block_run, lib.hydro_block_record,
+                        lib.hydro_block_ops)
 
 
 class BlockStepper:
@@ -164,9 +169,10 @@ class BlockStepper:
     The packing is :meth:`.block_layout.CoefficientLayout.pack`.
     """
 
-    def __init__(self, stepper, fn, record_fn) -> None:
+    def __init__(self, stepper, fn, record_fn, ops_fn=None) -> None:
         self._fn = fn
         self._rec_fn = record_fn
+        self._ops_fn = ops_fn
         self.coef, self.flags = LAYOUT.pack(stepper)
         k = int(stepper.n_modes)
         self.k = k
@@ -175,12 +181,13 @@ class BlockStepper:
         self._buf = np.zeros(width)
         self._w = np.zeros(6)
         # vehicle loads: the current (world, read from stepper.config at every call) and the
-        # work arrays of the load points (elastic velocity, step-start forces) and the k
-        # generalized forces of the loads
+        # work arrays of the load points (elastic velocity, step-start forces), the k
+        # generalized forces of the loads and the 3m strip forces of the later stages
         self._stepper = stepper
         loads = getattr(stepper, 'loads', None)
         self._vc = np.zeros(3)
-        self._work = np.zeros(2 * loads.n_rows + k if loads is not None else 1)
+        self._work = np.zeros(2 * loads.n_rows + k + 3 * loads.m if loads is not None
+                              else 1)
         base = self._buf.ctypes.data
         item = self._buf.itemsize
         self._block = _Block(k, self.flags, self.coef.ctypes.data, self._w.ctypes.data, base,
@@ -268,6 +275,44 @@ class BlockStepper:
             rows = self._recbuf[:m].copy()
             self._last = out
         return self._state(state, out, n), rows
+
+    def run_ops(self, state: State, ns, firsts, stride: int, wrenches, outs) -> int:
+        """
+        Run stretches back to back from ``state`` in one C call (the GIL released throughout).
+
+        Stretch i holds ``wrenches[i]`` for ``ns[i]`` steps, like :meth:`record` with
+        ``(ns[i], firsts[i], stride)``: its recorded rows go into the first rows of
+        ``outs[i]``, a C-contiguous float64 array of ``record_rows(ns[i], firsts[i],
+        stride) + 1`` rows, and the state after it into the last row. Returns the number of
+        stretches completed with finite numbers (``len(ns)`` when all are; the call stops
+        after the first that is not).
+        """
+        n_ops = len(ns)
+        if self._ops_fn is None:
+            raise RuntimeError('the compiled library has no hydro_block_ops')
+        if not (len(firsts) == len(wrenches) == len(outs) == n_ops) or int(stride) < 1:
+            raise ValueError('run_ops: ns, firsts, wrenches and outs must have one entry per '
+                             'stretch, and stride must be >= 1')
+        if n_ops == 0:
+            return 0
+        width = state_row_width(self.k)
+        n_arr = np.array(ns, dtype=np.int64)
+        f_arr = np.array(firsts, dtype=np.int64)
+        if (n_arr < 1).any() or (f_arr < 0).any():
+            raise ValueError('run_ops: every stretch needs n >= 1 step and first >= 0')
+        W = np.ascontiguousarray(np.array(wrenches, dtype=np.float64).reshape(n_ops, 6))
+        for o, n, f in zip(outs, ns, firsts):
+            if (o.dtype != np.float64 or not o.flags.c_contiguous or not o.flags.writeable
+                    or o.shape != (record_rows(n, f, stride) + 1, width)):
+                raise ValueError('run_ops: an output buffer has the wrong shape or layout')
+        ptrs = np.array([o.__array_interface__['data'][0] for o in outs], dtype=np.uintp)
+        args = _OpsArgs(n_ops, n_arr.ctypes.data, f_arr.ctypes.data, int(stride),
+                        W.ctypes.data, ptrs.ctypes.data)
+        with self._lock:
+            self._load(state, W[0])
+            done = int(self._ops_fn(self._ref, ctypes.byref(args)))
+            self._last = None
+        return done
 
 
 def record_rows(n: int, first: int, stride: int) -> int:

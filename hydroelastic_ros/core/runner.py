@@ -32,6 +32,7 @@ new epoch, every earlier one to the old.
 from __future__ import annotations
 
 from collections import deque
+import copy
 from dataclasses import dataclass, replace
 from typing import Callable
 
@@ -39,8 +40,8 @@ import numpy as np
 
 from .commands import CommandPolicy
 from .config import step_ns
-from .fast import advance_record
-from .state import Outputs, State
+from .fast import advance_record, BlockStepper, record_rows
+from .state import Outputs, State, state_row_width
 from .stepper import Stepper
 
 
@@ -121,6 +122,52 @@ class Applied:
     wrench: np.ndarray | None
 
 
+class _Deferred:
+    """
+    Stretches planned by :meth:`Runner.advance_states` while deferred, stepped in one C call.
+
+    Each stretch gets its own buffer: its recorded rows, then its end state. The rows and
+    the end :class:`State` handed out while planning are views of those buffers, filled by
+    :meth:`run` (:meth:`.fast.BlockStepper.run_ops`).
+    """
+
+    def __init__(self, fastp: BlockStepper, start: State) -> None:
+        self.fastp = fastp
+        self.start = start
+        self.width = state_row_width(fastp.k)
+        self.ns: list[int] = []
+        self.firsts: list[int] = []
+        self.wrenches: list[np.ndarray] = []
+        self.outs: list[np.ndarray] = []
+
+    def record(self, state: State, wrench, n: int, first: int, stride: int
+               ) -> tuple[State, np.ndarray]:
+        """Plan one ``advance_record`` call; return views of the buffer to be filled."""
+        m = record_rows(n, first, stride)
+        buf = np.empty((m + 1, self.width))
+        self.ns.append(n)
+        self.firsts.append(max(first, 0))
+        self.wrenches.append(wrench)
+        self.outs.append(buf)
+        k, end = self.fastp.k, buf[m]
+        return (State(step=state.step + n, p=end[0:3], q=end[3:7], nu=end[7:13],
+                      eta=end[13:13 + k], eta_dot=end[13 + k:]), buf[:m])
+
+    def row(self, state: State) -> np.ndarray | None:
+        """Return the (1, width) buffer row behind a planned end state (None: not one)."""
+        if self.outs and state.p.base is self.outs[-1]:
+            return self.outs[-1][-1:]
+        return None
+
+    def run(self, stride: int) -> bool:
+        """Step every planned stretch; tell whether all their numbers are finite."""
+        if not self.ns:
+            return True
+        done = self.fastp.run_ops(self.start, self.ns, self.firsts, stride, self.wrenches,
+                                  self.outs)
+        return done == len(self.ns)
+
+
 class Runner:
     """Steps a :class:`Stepper` through time with held commands and an output cadence."""
 
@@ -143,6 +190,7 @@ class Runner:
         self.epoch_t_ns = self.t0_ns
         self.nonfinite_resets = 0
         self.events: deque[ResetEvent] = deque(maxlen=EVENTS_KEPT)
+        self._deferred: _Deferred | None = None
         if not state_is_finite(self.state):
             raise ValueError('the initial state is not finite: the basis or the parameters '
                              'give a non-finite static equilibrium')
@@ -281,18 +329,21 @@ class Runner:
         """
         spp = self.spp
         out = []
+        defer = self._deferred
         while self.state.step < k_end:
             k = self.state.step
             due = k != self._emitted and self.is_output_step(k)
-            if due and not state_is_finite(self.state):
+            if due and defer is None and not state_is_finite(self.state):
                 # the non-finite policy, before this step's commands apply (as emit_current)
                 self._nonfinite_reset(k)
             extra = due and k % spp != 0      # a command step off the publish grid
             w = self.current_wrench()
             if extra:                        # a command step: its output, from the state
                 s0 = self.state
-                out.append((k, np.concatenate([s0.p, s0.q, s0.nu, s0.eta, s0.eta_dot])[None],
-                            np.asarray(w, dtype=float)))
+                row = defer.row(s0) if defer is not None else None
+                if row is None:
+                    row = np.concatenate([s0.p, s0.q, s0.nu, s0.eta, s0.eta_dot])[None]
+                out.append((k, row, np.asarray(w, dtype=float)))
                 self._emitted = k
             stop = k_end
             if self._pending:
@@ -303,9 +354,13 @@ class Runner:
             first = -(-k // spp) * spp
             if first == k and k == self._emitted:
                 first += spp
-            end, rows = advance_record(self.stepper, self.state, w, stop - k, first - k, spp)
+            if defer is not None:
+                end, rows = defer.record(self.state, w, stop - k, first - k, spp)
+            else:
+                end, rows = advance_record(self.stepper, self.state, w, stop - k, first - k,
+                                           spp)
             k_bad = None
-            if not np.isfinite(rows).all():     # the non-finite policy (module docstring)
+            if defer is None and not np.isfinite(rows).all():   # the non-finite policy
                 j = int(np.argmax(~np.isfinite(rows).all(axis=1)))
                 rows = rows[:j]
                 k_bad = first + spp * j
@@ -318,6 +373,57 @@ class Runner:
             else:
                 self.state = end
         return out
+
+    # ----------------------------------------------------------------- deferred stepping
+    def can_defer(self) -> bool:
+        """Tell whether :meth:`defer` is available (the compiled stepper runs)."""
+        return isinstance(getattr(self.stepper, '_fast', None), BlockStepper)
+
+    @property
+    def deferred(self) -> bool:
+        """Tell whether :meth:`advance_states` is planning instead of stepping."""
+        return self._deferred is not None
+
+    def defer(self) -> None:
+        """
+        Plan the stretches of :meth:`advance_states` from now on, and step them at :meth:`settle`.
+
+        The replay's batch: a window of many commands is stepped by one C call, with the GIL
+        released throughout. While deferred, the rows and the state that
+        :meth:`advance_states` returns and leaves are views of buffers that :meth:`settle`
+        fills; only their shapes and step numbers may be read before that. The non-finite
+        policy cannot run while planning: :meth:`settle` reports a non-finite number instead,
+        and the caller goes back to a :meth:`snapshot` and steps the same calls the exact way.
+        """
+        if not self.can_defer():
+            raise RuntimeError('deferred stepping needs the compiled stepper')
+        self._deferred = _Deferred(self.stepper._fast, self.state)
+
+    def settle(self) -> bool:
+        """
+        Step what :meth:`defer` planned (nothing if not deferred) and stop deferring.
+
+        Returns False if a recorded or an end state is not finite: the runner's state is then
+        meaningless, and the caller must :meth:`restore` the snapshot taken before
+        :meth:`defer`.
+        """
+        d, self._deferred = self._deferred, None
+        return True if d is None else d.run(self.spp)
+
+    def snapshot(self) -> tuple:
+        """Return everything :meth:`restore` needs to come back to this point."""
+        return (self.state, deque(self._pending), self._emitted, self._command_step,
+                copy.deepcopy(self.policy), self.peak_tip, self.t0_ns, self.epoch,
+                self.epoch_t_ns, self.nonfinite_resets, deque(self.events))
+
+    def restore(self, snap: tuple) -> None:
+        """Go back to a :meth:`snapshot` (stops deferring)."""
+        self._deferred = None
+        (self.state, pending, self._emitted, self._command_step, policy, self.peak_tip,
+         self.t0_ns, self.epoch, self.epoch_t_ns, self.nonfinite_resets, events) = snap
+        self._pending = deque(pending)
+        self.policy = copy.deepcopy(policy)
+        self.events = deque(events, maxlen=EVENTS_KEPT)
 
     def collect_outputs(self, stretches: list) -> Collected:
         """:class:`Collected` outputs of stretches from :meth:`advance_states` (in order)."""
