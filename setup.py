@@ -21,7 +21,9 @@ setup(
     ],
     package_data={package_name: ['data/*.npz']},
     include_package_data=True,
-    install_requires=['setuptools', 'numpy>=1.24', 'scipy>=1.10', 'pyyaml>=6'],
+    # threadpoolctl: one BLAS thread while a model is built (core/blas.py, determinism)
+    install_requires=['setuptools', 'numpy>=1.24', 'scipy>=1.10', 'pyyaml>=6',
+                      'threadpoolctl>=3'],
     extras_require={
         'mcap': ['mcap>=1.5', 'mcap-ros2-support>=0.5'],
         'plots': ['matplotlib>=3.6'],

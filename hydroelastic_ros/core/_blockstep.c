@@ -375,6 +375,51 @@ static void rkmk4(const double *c, long long flags, const double *tau, hydro_ctx
 }
 
 /* n steps of Stepper.step with the held wrench of b, in place on the state of b */
+/* the vehicle-load tables of b's coefficient vector and work arrays (flag HYDRO) */
+static void hydro_setup(const hydro_block *b, hydro_ctx *h)
+{
+    const double *coef = b->coef;
+    const long long k = b->k, m = b->n_strips, nf = b->n_fins;
+    const long long nr = 3 * m + 3 + 3 * nf;
+    const double *strips = coef + C_MODAL + K_STRIDE * k;
+    h->m = m;
+    h->nf = nf;
+    h->sx = strips + S_SX * m;
+    h->kc = strips + S_KC * m;
+    h->ka = strips + S_KA * m;
+    h->fins = strips + S_STRIDE * m;
+    h->za = coef[C_ZA];
+    h->xh = coef[C_XH];
+    h->kh = coef[C_KH];
+    h->vc = b->current;
+    h->e = b->work;
+    h->f = b->work + nr;
+    h->scratch = b->work + 2 * nr + k;
+    h->store = 0;
+}
+
+/* the elastic velocity of the load points, ev = rows @ eta_dot, each row summed left to
+ * right over its non-zero span */
+static void elastic_velocity(const hydro_block *b, const double *eta_dot, double *ev)
+{
+    const long long k = b->k, m = b->n_strips, nf = b->n_fins;
+    const long long nr = 3 * m + 3 + 3 * nf;
+    const double *rows = b->coef + C_MODAL + K_STRIDE * k + S_STRIDE * m + FN_STRIDE * nf;
+    const double *span = rows + nr * k;
+    long long rr, i;
+    for (rr = 0; rr < nr; ++rr) {
+        const double *y = rows + k * rr;
+        const long long lo = (long long)span[2 * rr], hi = (long long)span[2 * rr + 1];
+        double acc = 0.0;
+        if (hi > lo) {
+            acc = y[lo] * eta_dot[lo];
+            for (i = lo + 1; i < hi; ++i)
+                acc += y[i] * eta_dot[i];
+        }
+        ev[rr] = acc;
+    }
+}
+
 static void block_step(const hydro_block *b, long long n)
 {
     const double *coef = b->coef;
@@ -405,20 +450,7 @@ static void block_step(const hydro_block *b, long long n)
     int j;
 
     if (hyd) {
-        hctx.m = m;
-        hctx.nf = nf;
-        hctx.sx = strips + S_SX * m;
-        hctx.kc = strips + S_KC * m;
-        hctx.ka = strips + S_KA * m;
-        hctx.fins = strips + S_STRIDE * m;
-        hctx.za = coef[C_ZA];
-        hctx.xh = coef[C_XH];
-        hctx.kh = coef[C_KH];
-        hctx.vc = b->current;
-        hctx.e = ev;
-        hctx.f = fv;
-        hctx.scratch = b->work + 2 * nr + k;
-        hctx.store = 0;
+        hydro_setup(b, &hctx);
         hc = &hctx;
     }
 
@@ -445,18 +477,7 @@ static void block_step(const hydro_block *b, long long n)
         /* 1. rigid body (with the vehicle loads: the elastic velocity of the load points at
          * the step start, rows @ eta_dot left to right; the first stage stores the forces) */
         if (hyd) {
-            long long rr;
-            for (rr = 0; rr < nr; ++rr) {
-                const double *y = rows + k * rr;
-                const long long lo = (long long)span[2 * rr], hi = (long long)span[2 * rr + 1];
-                double acc = 0.0;
-                if (hi > lo) {
-                    acc = y[lo] * eta_dot[lo];
-                    for (i = lo + 1; i < hi; ++i)
-                        acc += y[i] * eta_dot[i];
-                }
-                ev[rr] = acc;
-            }
+            elastic_velocity(b, eta_dot, ev);
             hctx.store = 1;
         }
         rkmk4(coef, flags, tau, hc, p, q, nu);
@@ -603,4 +624,31 @@ HYDRO_EXPORT long long hydro_block_ops(const hydro_block *b, const hydro_ops_arg
             return op;
     }
     return a->n_ops;
+}
+
+/*
+ * hydro_point_forces: the load-point forces (vehicle_loads.VehicleLoads.forces) of a->m
+ * states, given as rows of 13 + 2k doubles [p, q, nu, eta, eta_dot] at a->states, into the
+ * rows of 3 n_strips + 3 + 3 n_fins doubles at a->out, with the current at b->current: the
+ * forces the first stage of a step from that state stores, for the structural outputs.
+ * Returns a->m (0 without the flag HYDRO).
+ */
+HYDRO_EXPORT long long hydro_point_forces(const hydro_block *b, const hydro_forces_args *a)
+{
+    const long long k = b->k, width = 13 + 2 * k;
+    const long long nr = 3 * b->n_strips + 3 + 3 * b->n_fins;
+    hydro_ctx h;
+    double ext[6];
+    long long r;
+    if (!(b->flags & F_HYDRO))
+        return 0;
+    hydro_setup(b, &h);
+    for (r = 0; r < a->m; ++r) {
+        const double *st = a->states + r * width;
+        elastic_velocity(b, st + 13 + k, b->work);
+        h.f = a->out + r * nr;
+        h.store = 1;
+        hydro_loads(&h, st + 3, st + 7, ext);
+    }
+    return a->m;
 }

@@ -93,11 +93,17 @@ typedef struct {
     double *const *out;
 } hydro_ops_args;
 
+typedef struct {
+    long long m;
+    const double *states;
+    double *out;
+} hydro_forces_args;
+
 /* CRC-32 of the names of the layout values, in order */
-#define HYDRO_LAYOUT_NAMES 2350928972LL
+#define HYDRO_LAYOUT_NAMES 2053371792LL
 
 /* the values hydro_layout() exports, checked by fast.py at load time */
-#define HYDRO_LAYOUT_COUNT 73
+#define HYDRO_LAYOUT_COUNT 77
 #define HYDRO_LAYOUT_VALUES { \
     (long long)(sizeof(double)), \
     (long long)(sizeof(long long)), \
@@ -128,6 +134,10 @@ typedef struct {
     (long long)(offsetof(hydro_ops_args, stride)), \
     (long long)(offsetof(hydro_ops_args, wrenches)), \
     (long long)(offsetof(hydro_ops_args, out)), \
+    (long long)(sizeof(hydro_forces_args)), \
+    (long long)(offsetof(hydro_forces_args, m)), \
+    (long long)(offsetof(hydro_forces_args, states)), \
+    (long long)(offsetof(hydro_forces_args, out)), \
     (long long)(C_DT), \
     (long long)(C_G), \
     (long long)(C_W), \

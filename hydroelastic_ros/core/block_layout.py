@@ -8,8 +8,8 @@ here:
   arrays at offsets that are multiples of the number of modes k (:data:`HEAD`,
   :data:`PER_MODE`), packed by :meth:`CoefficientLayout.pack`;
 * the flag bits (:data:`FLAGS`);
-* the argument structs ``hydro_block``, ``hydro_record_args`` and ``hydro_ops_args``
-  (:data:`STRUCTS`), from which the :mod:`ctypes` classes are built.
+* the argument structs ``hydro_block``, ``hydro_record_args``, ``hydro_ops_args`` and
+  ``hydro_forces_args`` (:data:`STRUCTS`), from which the :mod:`ctypes` classes are built.
 
 The C side includes ``_blockstep_layout.h``, generated from this declaration by
 :func:`c_header` (``python -m hydroelastic_ros.core.block_layout`` rewrites it; a test fails
@@ -102,6 +102,9 @@ STRUCTS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
     # recorded into out[i], followed by the state at the stretch's end
     ('hydro_ops_args', (('n_ops', 'i64'), ('n', 'in_i64'), ('first', 'in_i64'),
                         ('stride', 'i64'), ('wrenches', 'in'), ('out', 'out_ptrs'))),
+    # the load-point forces of m states (hydro_point_forces): rows of 13 + 2k doubles in,
+    # rows of 3 n_strips + 3 + 3 n_fins doubles out
+    ('hydro_forces_args', (('m', 'i64'), ('states', 'in'), ('out', 'inout'))),
 )
 HEADER_NAME = '_blockstep_layout.h'
 

@@ -52,6 +52,7 @@ _lib_error: str | None = None
 _Block = ctypes_struct('hydro_block')
 _RecordArgs = ctypes_struct('hydro_record_args')
 _OpsArgs = ctypes_struct('hydro_ops_args')
+_ForcesArgs = ctypes_struct('hydro_forces_args')
 
 
 class LayoutError(RuntimeError):
@@ -115,6 +116,7 @@ def load_library():
             run = lib.hydro_block_run
             rec = lib.hydro_block_record
             ops = lib.hydro_block_ops
+            forces = lib.hydro_point_forces
         except (OSError, AttributeError, LayoutError) as exc:
             _lib_error = f'{path}: {exc}'
             _log.warning('compiled stepper not used, the Python stepper runs instead: %s',
@@ -127,6 +129,8 @@ def load_library():
         rec.restype = ctypes.c_longlong
         ops.argtypes = [vp, vp]
         ops.restype = ctypes.c_longlong
+        forces.argtypes = [vp, vp]
+        forces.restype = ctypes.c_longlong
         _lib = lib
         return lib
 
@@ -156,7 +160,7 @@ def block_stepper(stepper):
     if lib is None:
         return None
     return BlockStepper(stepper, lib.hydro_block_run, lib.hydro_block_record,
-                        lib.hydro_block_ops)
+                        lib.hydro_block_ops, lib.hydro_point_forces)
 
 
 class BlockStepper:
@@ -169,10 +173,11 @@ class BlockStepper:
     The packing is :meth:`.block_layout.CoefficientLayout.pack`.
     """
 
-    def __init__(self, stepper, fn, record_fn, ops_fn=None) -> None:
+    def __init__(self, stepper, fn, record_fn, ops_fn=None, forces_fn=None) -> None:
         self._fn = fn
         self._rec_fn = record_fn
         self._ops_fn = ops_fn
+        self._forces_fn = forces_fn
         self.coef, self.flags = LAYOUT.pack(stepper)
         k = int(stepper.n_modes)
         self.k = k
@@ -313,6 +318,35 @@ class BlockStepper:
             done = int(self._ops_fn(self._ref, ctypes.byref(args)))
             self._last = None
         return done
+
+    @property
+    def has_point_forces(self) -> bool:
+        """Tell whether :meth:`point_forces` is available (the stepper has vehicle loads)."""
+        return self._forces_fn is not None and bool(self.flags & LAYOUT.flag['HYDRO'])
+
+    def point_forces(self, q, nu, eta_dot, current) -> np.ndarray:
+        """
+        Load-point forces (m, n_rows) of m states, in C: ``VehicleLoads.forces`` per state.
+
+        ``q`` (m, 4), ``nu`` (m, 6), ``eta_dot`` (m, k), ``current`` the world current
+        (3,). The forces the compiled stepper applies at the first stage of a step from each
+        state (each elastic velocity summed left to right over its row's span).
+        """
+        if not self.has_point_forces:
+            raise RuntimeError('the compiled stepper has no vehicle loads to evaluate')
+        q = np.asarray(q, dtype=np.float64).reshape(-1, 4)
+        m, k = q.shape[0], self.k
+        st = np.zeros((m, state_row_width(k)))
+        st[:, 3:7] = q
+        st[:, 7:13] = np.asarray(nu, dtype=np.float64).reshape(m, 6)
+        st[:, 13 + k:] = np.asarray(eta_dot, dtype=np.float64).reshape(m, k)
+        n_rows = self._stepper.loads.n_rows
+        out = np.empty((m, n_rows))
+        args = _ForcesArgs(m, st.ctypes.data, out.ctypes.data)
+        with self._lock:
+            self._vc[...] = current
+            self._forces_fn(self._ref, ctypes.byref(args))
+        return out
 
 
 def record_rows(n: int, first: int, stride: int) -> int:

@@ -37,6 +37,7 @@ import numpy as np
 
 from . import fast
 from .beam import assemble, distributed_mass_matrix, interpolate, point_load_matrix
+from .blas import built_with_one_blas_thread
 from .config import check_station, resolve_body_limits, RunConfig
 from .dofs import NDOF_NODE, rigid_shapes, U, V, W
 from .rigid import _rkmk4, RigidBodyModel, rkmk4_step
@@ -119,6 +120,7 @@ class Stepper:
 
     """
 
+    @built_with_one_blas_thread
     def __init__(self, basis, config: RunConfig):
         self.basis = basis
         self.config = config
@@ -199,6 +201,7 @@ class Stepper:
         x = np.asarray(self.basis.nodes_x, dtype=float)
         self._config = resolve_body_limits(cfg, float(self.basis.mass_kg), float(x[-1] - x[0]))
 
+    @built_with_one_blas_thread
     def set_tip_station(self, x_tip: float) -> None:
         """Move the tip-deflection station (body x, m); the state is unaffected."""
         x = np.asarray(self.basis.nodes_x, dtype=float)

@@ -45,8 +45,10 @@ import math
 import numpy as np
 
 from .beam import interpolate
+from .blas import built_with_one_blas_thread
 from .config import check_station
 from .dofs import NDOF_NODE, rigid_shapes
+from .fast import BlockStepper
 from .vehicle_loads import body_current
 
 __all__ = ['Station', 'StructuralModel', 'StructuralOutputs', 'tributary_weights',
@@ -172,6 +174,7 @@ class StructuralModel:
 
     """
 
+    @built_with_one_blas_thread
     def __init__(self, stepper, load_stations=(), sensor_stations=(), *,
                  section_radius_m=None, youngs_modulus_pa=None,
                  load_components=(0, 1, 2, 3, 4, 5), sensor_components=(0, 1, 2, 3, 4, 5)
@@ -187,6 +190,10 @@ class StructuralModel:
         self.k = k
         self.gravity = st.config.gravity_mps2 > 0
         self.hydro = st.loads
+        fastp = getattr(st, '_fast', None)
+        # the compiled load-point forces when the compiled stepper runs (pure Python: numpy)
+        self._fast = fastp if isinstance(fastp, BlockStepper) and fastp.has_point_forces \
+            else None
         n_h = 0 if st.loads is None else st.loads.n_rows
         self.n_h = n_h
         # ------------------------------------------------------------ internal loads
@@ -280,9 +287,18 @@ class StructuralModel:
         """
         Load-point forces (m, n_rows) of :meth:`.vehicle_loads.VehicleLoads.forces`, vectorised.
 
-        The same formulas, evaluated for m states at once (rows of q, nu, η̇), the fins side
-        by side; elementwise, so a row gives the same bits alone or among many.
+        The same formulas, evaluated for m states at once (rows of q, nu, η̇): in C when the
+        compiled stepper runs (:meth:`.fast.BlockStepper.point_forces`, row by row), else in
+        numpy with the fins side by side (:meth:`hydro_forces_numpy`); either way a row
+        gives the same bits alone or among many, so the node and the replay agree.
         """
+        if self._fast is not None:
+            return self._fast.point_forces(q, nu, eta_dot, vc)
+        return self.hydro_forces_numpy(q, nu, eta_dot, vc)
+
+    def hydro_forces_numpy(self, q: np.ndarray, nu: np.ndarray, eta_dot: np.ndarray,
+                           vc) -> np.ndarray:
+        """:meth:`hydro_forces` in numpy (the pure-Python path)."""
         L = self.hydro
         mrow = q.shape[0]
         e = np.matmul(L.rows, eta_dot[:, :, None])[:, :, 0] if self.k else \
@@ -372,6 +388,8 @@ class StructuralModel:
     def sensor_poses(self, sensor: np.ndarray) -> np.ndarray:
         """(m, n_sensor, 7) poses [x, y, z, qx, qy, qz, qw] in ``base_link`` of sections."""
         m, ns = sensor.shape[:2]
+        if ns == 0:
+            return np.zeros((m, 0, 7))
         pos = sensor[:, :, :3].copy()
         pos[:, :, 0] += self.sensor_x[None, :]
         quat = rotation_vector_quaternion(sensor[:, :, 3:].reshape(-1, 3)).reshape(m, ns, 4)

@@ -33,6 +33,7 @@ __all__ = ['Layout', 'OutputEncoder', 'WrenchEncoder', 'output_encoder', 'encode
 
 _NS = 1_000_000_000
 _I32_MIN, _I32_MAX = -2 ** 31, 2 ** 31 - 1
+_I32, _U32 = struct.Struct('<i'), struct.Struct('<I')
 ENCAPSULATION = b'\x00\x01\x00\x00'    # CDR_LE
 
 
@@ -176,13 +177,6 @@ def _rows(a, n: int, width: int, name: str) -> np.ndarray:
     return a
 
 
-def _source(out, names: tuple[str, ...]) -> list:
-    vals: list = []
-    for n in names:
-        vals.extend(float(v) for v in getattr(out, n))
-    return vals
-
-
 class OutputEncoder:
     """
     CDR of every output topic of :data:`.messages.OUTPUTS` for fixed mode names and frames.
@@ -206,25 +200,51 @@ class OutputEncoder:
             # a field of zero length (no modes) is not in the layout
             self._fields[o.name] = tuple((f, src) for f, src in o.fields if f in fx.fields)
         self.sizes = {name: fx.size for name, fx in self._fixed.items()}
+        # encode(): the sources as one flat list, and per topic the stamp's offsets and
+        # per field its packer and slices of that list
+        k = self.k
+        widths = {'p': 3, 'q': 4, 'nu': 6, 'eta': k, 'eta_dot': k, 'generalized_force': k,
+                  'tip_deflection': 3}
+        at, j = {}, 0
+        for src, w in widths.items():
+            at[src] = (j, j + w)
+            j += w
+        self._flat_width = j
+        self._plan = []
+        for name, fx in self._fixed.items():
+            fields = []
+            for field, src in self._fields[name]:
+                off, st = fx._packers[field]
+                fields.append((off, st, tuple(at[c] for c in src)))
+            self._plan.append((name, fx.template, fx.fields['sec'][0], fx.fields['nanosec'][0],
+                               tuple(fields)))
 
     def encode(self, t_ns: int, out) -> dict[str, bytes]:
         """
         Return {topic: CDR bytes} of one stepper output.
 
         The output is an object with the attributes named in the table: p, q, nu, eta,
-        eta_dot, generalized_force, tip_deflection.
+        eta_dot, generalized_force, tip_deflection. The same bytes as a row of
+        :meth:`encode_many`.
         """
         sec, nsec = _sec_nsec(t_ns)
+        flat = np.concatenate((out.p, out.q, out.nu, out.eta, out.eta_dot,
+                               out.generalized_force, out.tip_deflection)).tolist()
+        if len(flat) != self._flat_width:
+            raise ValueError(f'outputs: expected {self._flat_width} values for {self.k} '
+                             f'modes, got {len(flat)}')
         res = {}
-        for name, fx in self._fixed.items():
-            vals: dict[str, object] = {'sec': sec, 'nanosec': nsec}
-            for field, src in self._fields[name]:
-                v = _source(out, src)
-                if len(v) != fx.fields[field][2]:
-                    raise ValueError(f'{name}.{field}: expected {fx.fields[field][2]} values '
-                                     f'from {"+".join(src)}, got {len(v)}')
-                vals[field] = v
-            res[name] = fx.pack(vals)
+        for name, template, o_sec, o_nsec, fields in self._plan:
+            buf = bytearray(template)
+            _I32.pack_into(buf, o_sec, sec)
+            _U32.pack_into(buf, o_nsec, nsec)
+            for off, st, spans in fields:
+                if len(spans) == 1:
+                    a, b = spans[0]
+                    st.pack_into(buf, off, *flat[a:b])
+                else:
+                    st.pack_into(buf, off, *[v for a, b in spans for v in flat[a:b]])
+            res[name] = bytes(buf)
         return res
 
     def encode_many(self, t_ns, p, q, nu, eta, eta_dot, generalized_force,

@@ -73,19 +73,23 @@ class StructuralTopics:
     def deflection_scale(self, value: float) -> None:
         self.outputs.deflection_scale = float(value)
 
-    def encode_one(self, k: int, t_ns: int, p, q, nu, eta, eta_dot,
-                   wrench) -> list[tuple[str, bytes]]:
+    def encode_one(self, k: int, t_ns: int, p, q, nu, eta, eta_dot, wrench,
+                   want=None) -> list[tuple[str, bytes]]:
         """
         (topic, bytes) of one output step: the messages :meth:`encode` gives for that row.
 
         The live node's path: ``/tf`` on every step, the station topics and the markers on
         their steps, each message packed on its own (the same arrays and bits as a window
-        of the replay).
+        of the replay). ``want`` (a mapping topic → bool, None: all) leaves out the topics
+        that nobody takes; the station loads are still evaluated on their steps, for
+        :attr:`last_stress` and :attr:`peak_stress`.
         """
-        out = [(TF_TOPIC, self.tf_encoder.encode(t_ns, p, q))]
+        out = []
+        if want is None or want.get(TF_TOPIC, False):
+            out.append((TF_TOPIC, self.tf_encoder.encode(t_ns, p, q)))
         o = self.outputs
         do_s = bool(self.station_topics) and o.is_structural_step(k)
-        do_m = o.is_marker_step(k)
+        do_m = o.is_marker_step(k) and (want is None or want.get(MARKER_TOPIC, False))
         if not (do_s or do_m):
             return out
         rows = (q[None], nu[None], eta[None], eta_dot[None],
@@ -93,12 +97,15 @@ class StructuralTopics:
         t = np.array([t_ns], dtype=np.int64)
         if do_s:
             loads, poses = self._stations(*rows)
-            for i, name in enumerate(self.load_names):
-                out.append((self.station_topics[i], self.load_encoder.encode(t_ns, loads[0, i])))
+            topics = self.station_topics
+            for i in range(len(self.load_names)):
+                if want is None or want.get(topics[i], False):
+                    out.append((topics[i], self.load_encoder.encode(t_ns, loads[0, i])))
             nl = len(self.load_names)
             for i in range(len(self.sensor_names)):
-                out.append((self.station_topics[nl + i],
-                            self.pose_encoder.encode_many(t, poses[:, i])[0].tobytes()))
+                if want is None or want.get(topics[nl + i], False):
+                    out.append((topics[nl + i],
+                                self.pose_encoder.encode_many(t, poses[:, i])[0].tobytes()))
         if do_m:
             out.append((MARKER_TOPIC, self._markers(t, *rows)[0].tobytes()))
         return out
@@ -107,11 +114,11 @@ class StructuralTopics:
         ev = self.outputs.evaluate(q, nu, eta, eta_dot, wrench)
         if self.has_stress and self.load_names:
             st = ev['stress']
+            last, tops = st[-1].tolist(), st.max(axis=0).tolist()
             for i, n in enumerate(self.load_names):
-                self.last_stress[n] = float(st[-1, i])
-                top = float(np.max(st[:, i]))
-                if top > self.peak_stress[n]:
-                    self.peak_stress[n] = top
+                self.last_stress[n] = last[i]
+                if tops[i] > self.peak_stress[n]:
+                    self.peak_stress[n] = tops[i]
         return ev['loads'], ev['poses']
 
     def _markers(self, t, q, nu, eta, eta_dot, wrench) -> np.ndarray:

@@ -63,6 +63,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks, UnsupportedEventTypeError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -177,6 +178,8 @@ class HydroelasticNode(Node):
         super().__init__(node_name, automatically_declare_parameters_from_overrides=False,
                          **kwargs)
         self.throttle = Throttle()
+        self._outlets: dict = {}
+        self._always_subscribed: set[str] = set()
         # the stepping lock: held by the stepping thread for a whole tick, taken by the
         # executor for parameter changes, ~/reset and the diagnostics snapshot
         self._lock = threading.Lock()
@@ -217,7 +220,10 @@ class HydroelasticNode(Node):
         qos = QoSProfile(depth=10)
         self.encoder = output_encoder(self.stepper.mode_names, world=self.cfg.world_frame,
                                       body=self.cfg.body_frame)
-        self.pub = {o.name: self.create_publisher(message_class(o.msg_type), o.name, qos)
+        # which output topics have a subscriber (matched events): without a recording, a
+        # topic that nobody takes is neither encoded nor published (io/structural_topics.py)
+        self.subscribed: dict[str, bool] = {}
+        self.pub = {o.name: self._publisher(message_class(o.msg_type), o.name, qos)
                     for o in OUTPUTS}
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', qos)
         # one WrenchStamped per load term, for tuning (off by default: not in the hot path)
@@ -229,7 +235,7 @@ class HydroelasticNode(Node):
                              for name, _ in self.structural.topics()}
         exit_names = self.exit_topics.topics() if self.family else ()
         self.exit_topic = {name: self.resolve_topic_name(name) for name, _ in exit_names}
-        self.exit_pub = {name: self.create_publisher(message_class(typ), name, qos)
+        self.exit_pub = {name: self._publisher(message_class(typ), name, qos)
                          for name, typ in exit_names}
         self.cmd_topic = self.resolve_topic_name('cmd_wrench')
         self.diag_name = f'{self.get_fully_qualified_name()}: structural state'
@@ -255,9 +261,9 @@ class HydroelasticNode(Node):
         for name, typ in self.structural.topics():
             if typ == 'tf2_msgs/msg/TFMessage':
                 if tf_class is not None:
-                    self.struct_pub[name] = self.create_publisher(tf_class, name, qos)
+                    self.struct_pub[name] = self._publisher(tf_class, name, qos)
             else:
-                self.struct_pub[name] = self.create_publisher(message_class(typ), name, qos)
+                self.struct_pub[name] = self._publisher(message_class(typ), name, qos)
 
         # time and statistics (the runner exists once the clock has started)
         self.runner: Runner | None = None
@@ -317,6 +323,34 @@ class HydroelasticNode(Node):
             + (f', recording {self.cfg.record_path}' if self.writer else ''))
 
     # ------------------------------------------------------------ parameters
+    def _publisher(self, msg_class, name: str, qos):
+        """
+        Create a publisher whose subscriber count ``self.subscribed[name]`` follows it.
+
+        By the publisher's matched events, in the executor thread (read by the stepping
+        thread), and again with every diagnostics update; if the middleware has no matched
+        events, the topic counts as always subscribed.
+        """
+        def matched(info, name=name):
+            self.subscribed[name] = info.current_count > 0
+
+        try:
+            pub = self.create_publisher(msg_class, name, qos, event_callbacks=(
+                PublisherEventCallbacks(matched=matched)))
+            self.subscribed[name] = pub.get_subscription_count() > 0
+        except UnsupportedEventTypeError:
+            pub = self.create_publisher(msg_class, name, qos)
+            self.subscribed[name] = True
+            self._always_subscribed.add(name)
+        self._outlets[name] = pub
+        return pub
+
+    def _refresh_subscribed(self) -> None:
+        """Re-read the subscriber counts (a matched event missed is corrected here)."""
+        for name, pub in self._outlets.items():
+            if name not in self._always_subscribed:
+                self.subscribed[name] = pub.get_subscription_count() > 0
+
     def _config_from_overrides(self) -> RunConfig:
         values = {}
         for name, p in self._parameter_overrides.items():
@@ -593,8 +627,10 @@ class HydroelasticNode(Node):
         self.emitted_step = k
         data = self.encoder.encode(t_ns, out)
         pub = self.pub
+        sub = self.subscribed
         for name, b in data.items():
-            pub[name].publish(b)
+            if sub[name]:
+                pub[name].publish(b)
         wall = time.time_ns()
         self.publishes += 1
         if not self.sim_time and wall > t_ns + self.spp * self.runner.dt_ns:
@@ -606,15 +642,18 @@ class HydroelasticNode(Node):
             topic = self.topic
             for name, b in data.items():
                 self.writer.write_raw(topic[name], b, t_ns, wall)
+        want = sub if self.writer is None else None      # a recording takes every topic
         for name, b in self.structural.encode_one(k, t_ns, out.p, out.q, out.nu, out.eta,
-                                                  out.eta_dot, self.runner.current_wrench()):
+                                                  out.eta_dot, self.runner.current_wrench(),
+                                                  want):
             p = self.struct_pub.get(name)
-            if p is not None:
+            if p is not None and sub.get(name, False):
                 p.publish(b)
             if self.writer is not None:
                 self.writer.write_raw(self.struct_topic[name], b, t_ns, wall)
         for name, b in (self.exit_topics.encode_one(out.p, out.q) if self.family else ()):
-            self.exit_pub[name].publish(b)
+            if sub[name]:
+                self.exit_pub[name].publish(b)
             if self.writer is not None:
                 self.writer.write_raw(self.exit_topic[name], b, t_ns, wall)
         if self.debug_pub:
@@ -778,6 +817,7 @@ class HydroelasticNode(Node):
         return out
 
     def _publish_diagnostics(self) -> None:
+        self._refresh_subscribed()
         with self._lock:      # a consistent snapshot, between two ticks
             status = self._diagnostic_status()
         arr = DiagnosticArray(status=[status])
