@@ -219,13 +219,14 @@ class OutputEncoder:
             self._plan.append((name, fx.template, fx.fields['sec'][0], fx.fields['nanosec'][0],
                                tuple(fields)))
 
-    def encode(self, t_ns: int, out) -> dict[str, bytes]:
+    def encode(self, t_ns: int, out, want=None) -> dict[str, bytes]:
         """
         Return {topic: CDR bytes} of one stepper output.
 
         The output is an object with the attributes named in the table: p, q, nu, eta,
         eta_dot, generalized_force, tip_deflection. The same bytes as a row of
-        :meth:`encode_many`.
+        :meth:`encode_many`. ``want`` (a mapping topic → bool, None: all) leaves out the
+        topics it does not want.
         """
         sec, nsec = _sec_nsec(t_ns)
         flat = np.concatenate((out.p, out.q, out.nu, out.eta, out.eta_dot,
@@ -235,6 +236,8 @@ class OutputEncoder:
                              f'modes, got {len(flat)}')
         res = {}
         for name, template, o_sec, o_nsec, fields in self._plan:
+            if want is not None and not want.get(name, False):
+                continue
             buf = bytearray(template)
             _I32.pack_into(buf, o_sec, sec)
             _U32.pack_into(buf, o_nsec, nsec)

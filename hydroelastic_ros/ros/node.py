@@ -625,9 +625,10 @@ class HydroelasticNode(Node):
 
     def _emit(self, k: int, t_ns: int, out) -> None:
         self.emitted_step = k
-        data = self.encoder.encode(t_ns, out)
-        pub = self.pub
         sub = self.subscribed
+        want = sub if self.writer is None else None      # a recording takes every topic
+        data = self.encoder.encode(t_ns, out, want)
+        pub = self.pub
         for name, b in data.items():
             if sub[name]:
                 pub[name].publish(b)
@@ -642,7 +643,6 @@ class HydroelasticNode(Node):
             topic = self.topic
             for name, b in data.items():
                 self.writer.write_raw(topic[name], b, t_ns, wall)
-        want = sub if self.writer is None else None      # a recording takes every topic
         for name, b in self.structural.encode_one(k, t_ns, out.p, out.q, out.nu, out.eta,
                                                   out.eta_dot, self.runner.current_wrench(),
                                                   want):
