@@ -257,12 +257,18 @@ class Stepper:
             np.matmul(self.tip_resid_thrust, W3)[:, :, 0]
         g = self.config.gravity_mps2
         if g > 0:
-            x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-            gb = np.empty((q.shape[0], 3, 1))
-            gb[:, 0, 0] = 2 * (x * z - y * w)
-            gb[:, 1, 0] = 2 * (y * z + x * w)
-            gb[:, 2, 0] = 1 - 2 * (x * x + y * y)
-            gb *= -g                                           # Rᵀ (0, 0, −g)
+            if q.shape[0] == 1:         # one row (the live node): the same IEEE operations
+                x, y, z, w = q[0].tolist()
+                mg = -g
+                gb = np.array([[[(2 * (x * z - y * w)) * mg], [(2 * (y * z + x * w)) * mg],
+                                [(1 - 2 * (x * x + y * y)) * mg]]])
+            else:
+                x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+                gb = np.empty((q.shape[0], 3, 1))
+                gb[:, 0, 0] = 2 * (x * z - y * w)
+                gb[:, 1, 0] = 2 * (y * z + x * w)
+                gb[:, 2, 0] = 1 - 2 * (x * x + y * y)
+                gb *= -g                                       # Rᵀ (0, 0, −g)
             gen = gen + np.matmul(self.psi_gravity, gb)[:, :, 0]
             tip = tip + np.matmul(self.tip_resid_gravity, gb)[:, :, 0]
         return gen, tip

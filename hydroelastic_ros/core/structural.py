@@ -274,6 +274,11 @@ class StructuralModel:
     @staticmethod
     def gravity_body(q: np.ndarray, g: float) -> np.ndarray:
         """Rᵀ(q)(0, 0, −g) of m quaternions (m, 3); the formula of the stepper's outputs."""
+        if q.shape[0] == 1:             # one row (the live node): the same IEEE operations
+            x, y, z, w = q[0].tolist()
+            mg = -g
+            return np.array([[(2 * (x * z - y * w)) * mg, (2 * (y * z + x * w)) * mg,
+                              (1 - 2 * (x * x + y * y)) * mg]])
         x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
         gb = np.empty((q.shape[0], 3))
         gb[:, 0] = 2 * (x * z - y * w)

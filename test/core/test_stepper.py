@@ -286,3 +286,17 @@ def test_moving_the_tip_station_equals_configuring_it(basis):
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
     with pytest.raises(ValueError, match='tip_station_x'):
         a.set_tip_station(99.0)
+
+
+def test_outputs_of_one_row_are_the_bits_of_a_window(basis):
+    """The live node's one-row outputs equal the replay's window rows, bit for bit."""
+    st = Stepper(basis, validate({'gravity_mps2': 9.80665}))
+    rng = np.random.default_rng(7)
+    q = rng.normal(size=(64, 4))
+    q /= np.linalg.norm(q, axis=1)[:, None]
+    eta = rng.normal(0, 1e-3, (64, st.n_modes))
+    W = rng.normal(0, 300, (64, 6))
+    gen, tip = st.output_loads(q, eta, W)
+    for i in range(64):
+        g1, t1 = st.output_loads(q[i], eta[i], W[i])
+        assert np.array_equal(g1[0], gen[i]) and np.array_equal(t1[0], tip[i])
