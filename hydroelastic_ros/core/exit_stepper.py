@@ -31,13 +31,17 @@ implicit midpoint in the fixed coordinates, the discrete momentum balance
 
     B(s₁) v₁ − B(s₀) v₀ = dt [F − G − K z_m − C v_m + Λ]_m,   z₁ = z₀ + dt v_m,
 
-pose by the exponential map of the midpoint velocity. K and C enter linearly (one solve of
-B(s₁) + dt²/4 K + dt/2 C per iteration): unconditionally stable for every elastic mode, and
+pose by the exponential map of the midpoint velocity. K and C enter linearly (the matrix
+B(s₁) + dt²/4 K + dt/2 C of the iteration): unconditionally stable for every elastic mode, and
 an undamped mode keeps its amplitude (its frequency is low by (ωdt)²/12). The discrete energy
 balance is exact for the stiffness and the Kirchhoff terms; the rate term gives exactly
 ΔE = −½ v₀ᵀ ΔB v₁ per step under ``momentum``; under ``lagrange`` Λ = ½ v₀ᵀ(ΔB/Δs)v₁ ∇s_m
 cancels it to O(dt³) per step (exactly for a translation). The nonlinear terms are converged
-by fixed-point iteration to 1e-13 (contraction ~ |ω|dt and |A′| ṡ dt / |B|).
+to 1e-13 by a Newton-like iteration on the residual of those equations, v ← v + M⁻¹ r(v), M
+the iteration matrix at the first iterate minus dt/2 × the hull loads' (approximate)
+Jacobian, one LU per step: its fixed point is the plain iteration's, r(v) = 0, and the
+velocity-squared drag, the stiffest nonlinearity at speed, no longer sets the contraction
+(what remains: |ω|dt and |A′| ṡ dt / |B|, largest at the tail disk).
 
 Damping: C(s) = (1 − s) C₀ + s C₁, C_e the modal damping 2ζω of the end fraction's modes
 (C₀ = diag(2ζω_d) in the dry coordinates, C₁ = B₁Y₁ diag(2ζω₁) Y₁ᵀB₁), so each end path
@@ -50,16 +54,17 @@ import math
 
 import numpy as np
 import scipy.linalg as sla
+from scipy.linalg import lapack
 
 from .beam import distributed_mass_matrix, interpolate, point_load_matrix
 from .config import check_station, resolve_body_limits, RunConfig
 from .dofs import rigid_shapes
-from .immersion import Immersion, PchipTable, wetted_fraction
+from .immersion import fraction_of_axis, Immersion, PchipTable
 from .rigid import _qmul_exp
 from .runner import Runner
 from .state import Outputs, State
 from .stepper import quaternion_from_rpy, rotation_matrix, select_modes, Stepper
-from .vehicle_loads import VehicleLoads
+from .vehicle_loads import body_current, VehicleLoads
 
 FORCE_MODELS = ('lagrange', 'momentum')
 #: The default force model (doc/exit.md §3 gives the reasons).
@@ -68,21 +73,24 @@ _TOL = 1e-13
 _MAX_ITER = 40
 
 
-def _cross(a, b) -> list:
-    """Return a × b of two 3-vectors as a list (np.cross costs ~10 µs a call)."""
-    a0, a1, a2 = a
-    b0, b1, b2 = b
-    return [a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0]
+def _rot(qx: float, qy: float, qz: float, qw: float) -> tuple:
+    """Return the 9 entries (row major) of :func:`.stepper.rotation_matrix`, as floats."""
+    return (1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw),
+            2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw),
+            2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy))
 
 
-def _skew_terms(v: np.ndarray, pi: np.ndarray) -> np.ndarray:
-    """Kirchhoff's terms G(v, π) on the six rigid rows (zeros on the elastic ones)."""
-    g = np.zeros_like(v)
-    vl, pl = v[:6].tolist(), pi[:6].tolist()
-    w, v1, p1, p2 = vl[3:6], vl[0:3], pl[0:3], pl[3:6]
-    a, b, c = _cross(w, p1), _cross(w, p2), _cross(v1, p1)
-    g[0:6] = a + [b[0] + c[0], b[1] + c[1], b[2] + c[2]]
-    return g
+def _unit(q) -> tuple[float, float, float, float]:
+    """Return the quaternion ``q`` divided by its norm, as four floats."""
+    qx, qy, qz, qw = (float(c) for c in q)
+    n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    return qx / n, qy / n, qz / n, qw / n
+
+
+def _lu_solve(lu, b: np.ndarray) -> np.ndarray:
+    """Solve with the factors of :func:`scipy.linalg.lapack.dgetrf` (``(lu, piv)``)."""
+    x, _ = lapack.dgetrs(lu[0], lu[1], b)
+    return x
 
 
 def end_modes(K: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -298,15 +306,33 @@ class ExitStepper:
                          for i in range(s.size)])
         wet = np.asarray(f.wet_freq_hz, dtype=float)
         self.wet_names = tuple(str(w) for w in f.wet_names)
-        parts = [Aq.reshape(s.size, -1), buoy.reshape(s.size, -1),
-                 np.asarray(f.displaced_mass_kg, dtype=float)[:, None],
-                 np.asarray(f.centre_of_buoyancy_m, dtype=float), wet]
-        self._sizes = [p.shape[1] for p in parts]
-        self.table = PchipTable(s, np.hstack(parts))
-        self.fractions = s
+        # three tables: A_q (needed at s₁), the buoyancy data (at s_m), the wet frequencies
+        # (outputs only); PCHIP is entry by entry, so the split changes no number
+        self.table_A = PchipTable(s, Aq.reshape(s.size, -1))
+        # the elastic rows of weight minus buoyancy per unit g_b, E(s) = W_e − buoy(s): PCHIP
+        # commutes with c − y (its slopes come from differences), so that is the same curve
         self.weight_e = Pe.T @ (np.asarray(f.mass_matrix, dtype=float) @ T3)   # (n_e, 3)
+        self.table_b = PchipTable(s, np.hstack([
+            (self.weight_e[None] - buoy).reshape(s.size, -1),
+            np.asarray(f.displaced_mass_kg, dtype=float)[:, None],
+            np.asarray(f.centre_of_buoyancy_m, dtype=float)]))
+        self.table_w = PchipTable(s, wet)
+        self._cache_A = (math.nan, None)
+        self._cache_b = (math.nan, None)
+        self.fractions = s
+        # the midpoint step's constant parts: C(s) = C₀ + s (C₁ − C₀), both symmetric
+        # (symmetrised against the round-off of BY diag BYᵀ), so the iteration matrix
+        # B(s₁) + dt²/4 K + dt/2 C(s_m) is symmetric positive definite (Cholesky)
+        self.C0 = 0.5 * (self.C0 + self.C0.T)
+        self.C1 = 0.5 * (self.C1 + self.C1.T)
+        dt = self.dt
+        self._dC = self.C1 - self.C0
+        self._lhs0 = self.Mq + (0.25 * dt * dt) * Kq + (0.5 * dt) * self.C0
+        self._base_M = self.Mq - (0.25 * dt * dt) * Kq - (0.5 * dt) * self.C0
+        self._base_K = np.ascontiguousarray(dt * Kq[:, 6:])
         self.mass = float(f.mass_kg)
         self.r_g = np.asarray(f.centre_of_gravity_m, dtype=float)
+        self._r_g = tuple(float(c) for c in self.r_g)
         rho = float(f.density_kg_m3)
         self.r_max = float(np.sqrt(ld[-1].max() / (rho * np.pi))) if ld[-1].size else 0.0
         self.thrust_x = check_station('thrust_point_x', self.x_tail if config.thrust_point_x
@@ -337,6 +363,7 @@ class ExitStepper:
             self._strip_lo = xp - 0.5 * lens
             safe = np.where(self._points, 1.0, lens)
             self._strip_inv = np.where(self._points, 0.0, 1.0 / safe)
+            self._init_hull_matrices(L, xp, ix, iy, iz)
         self._fast = None
         self._twin = None                # (fixed State, end index, end State)
         self.last_rate_work = 0.0        # −½ v₀ᵀ ΔB v₁ of the last midpoint step (J)
@@ -353,6 +380,7 @@ class ExitStepper:
     def config(self, cfg: RunConfig) -> None:
         x = np.asarray(self.family.nodes_x, dtype=float)
         self._config = resolve_body_limits(cfg, float(self.family.mass_kg), float(x[-1] - x[0]))
+        self._vc = tuple(float(c) for c in self._config.current_velocity)
         for e in getattr(self, 'ends', ()):
             e.stepper.config = replace(self._config, max_modes=0, max_mode_frequency_hz=0.0)
 
@@ -365,81 +393,238 @@ class ExitStepper:
         self.tip_rows = np.vstack([it['u'][0], it['v'][0], it['w'][0]]) @ self.Phi[:, 6:]
 
     # ------------------------------------------------------------------ tables
+    def _A_at(self, s: float) -> np.ndarray:
+        """A_q(s) (n, n), the last value kept (the next step starts where this one ended)."""
+        key, A = self._cache_A
+        if s != key:
+            A = self.table_A.value(s).reshape(self.n, self.n)
+            self._cache_A = (s, A)
+        return A
+
+    def _b_at(self, s: float) -> np.ndarray:
+        """Buoyancy data at s, flat: E(s) (n_e × 3, weight − buoyancy), displaced mass, centre."""
+        key, b = self._cache_b
+        if s != key:
+            b = self.table_b.value(s)
+            self._cache_b = (s, b)
+        return b
+
     def tables(self, s: float):
         """(A_q, dA_q/ds, buoyancy rows (n_e, 3), displaced mass, centre of buoyancy, wet Hz)."""
-        val, der = self.table.eval(s)
         n, ne = self.n, self._ne
-        a = self._sizes
-        i0, i1, i2, i3 = a[0], a[0] + a[1], a[0] + a[1] + 1, a[0] + a[1] + 4
-        return (val[:i0].reshape(n, n), der[:i0].reshape(n, n), val[i0:i1].reshape(ne, 3),
-                float(val[i1]), val[i2:i3], val[i3:])
+        b = self._b_at(s)
+        return (self._A_at(s), self.table_A.derivative(s).reshape(n, n),
+                self.weight_e - b[:3 * ne].reshape(ne, 3), float(b[3 * ne]), b[3 * ne + 1:],
+                self.table_w.value(s))
 
     def mass_matrix(self, s: float) -> np.ndarray:
         """B(s) = M_q + A_q(s) on the retained coordinates."""
-        return self.Mq + self.tables(s)[0]
+        return self.Mq + self._A_at(s)
 
     def damping_matrix(self, s: float) -> np.ndarray:
         """C(s) = (1 − s) C₀ + s C₁ (module docstring)."""
         return (1.0 - s) * self.C0 + s * self.C1
 
+    def _fraction(self, pz: float, qx: float, qy: float, qz: float, qw: float) -> tuple:
+        """(s_raw, s, x_w, gradient, nose_first) of the height ``pz`` and attitude (floats)."""
+        n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        qx, qy, qz, qw = qx / n, qy / n, qz / n, qw / n
+        return fraction_of_axis(pz, 2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw),
+                                1 - 2 * (qx * qx + qy * qy), self.x_tail, self.x_nose,
+                                self.free_surface_z)
+
     def immersion(self, p, q) -> Immersion:
         """Return the wetted fraction of the pose (p, q) (:func:`.immersion.wetted_fraction`)."""
-        q = np.asarray(q, dtype=float)
-        R = rotation_matrix(q / np.linalg.norm(q))
-        return wetted_fraction(p, R, x_tail=self.x_tail, x_nose=self.x_nose,
-                               z_surface=self.free_surface_z, r_max=self.r_max)
+        qx, qy, qz, qw = (float(c) for c in q)
+        s_raw, s, xw, grad, nose_first = self._fraction(float(p[2]), qx, qy, qz, qw)
+        n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        c = 2 * (qx * qz - qy * qw) / (n * n)
+        sa = abs(c)
+        band = (math.inf if sa == 0.0 else
+                self.r_max * math.sqrt(max(1.0 - sa * sa, 0.0)) / sa / self.length)
+        return Immersion(s_raw=float(s_raw), s=float(s), x_waterline=float(xw),
+                         gradient=np.array(grad), oblique_band=float(band),
+                         nose_first=nose_first)
 
     def wet_frequencies(self, s: float) -> np.ndarray:
         """Return the family's wet frequencies (Hz, ``wet_names`` order) at ``s``, C¹ in s."""
-        return self.tables(s)[5]
+        return self.table_w.value(s)
 
     # ------------------------------------------------------------------ loads
-    def _hull_loads(self, q, v, x_w: float):
-        """Hull loads of :mod:`.vehicle_loads` on the wetted load points: (τ (6), gen (n_e))."""
-        L = self.loads
-        xp, ix, iy, iz, lens = self._load_points
-        vc = tuple(float(c) for c in self.config.current_velocity)
-        f, _ = L.forces(q, v[:6].tolist(), L.elastic_velocity(v[6:]), vc)
-        wt = np.clip((x_w - self._strip_lo) * self._strip_inv, 0.0, 1.0)
-        wt[self._points] = xp[self._points] <= x_w
-        f[ix] *= wt
-        f[iy] *= wt
-        f[iz] *= wt
-        fx, fy, fz = f[ix].sum(), f[iy].sum(), f[iz].sum()
-        za = L.za
-        tau = np.array([fx, fy, fz, -za * fy, za * fx - float(xp @ f[iz]),
-                        float(xp @ f[iy])])
-        return tau, L.generalized_force(f)
+    def _init_hull_matrices(self, L: VehicleLoads, xp, ix, iy, iz) -> None:
+        """
+        Constant matrices of the hull loads: load-point velocities and resultants as products.
 
-    def _external(self, R, q, imm: Immersion, v, wrench_gen, tab):
-        """F: command, weight, buoyancy, hull loads (all rows)."""
-        _, _, buoy_e, m_disp, r_b, _ = tab
-        F = wrench_gen.copy()
-        g = self.config.gravity_mps2
-        if g > 0:
-            gb = R[2, :] * -g                        # Rᵀ (0, 0, −g)
-            W = self.mass * gb
-            F[0:3] += W
-            F[3:6] += _cross(self.r_g.tolist(), W.tolist())
-            Bf = -m_disp * gb
-            F[0:3] += Bf
-            F[3:6] += _cross(r_b.tolist(), Bf.tolist())
-            F[6:] += self.weight_e @ gb - buoy_e @ gb
-        if self.loads is not None and imm.s > 0.0:
-            tau, gen = self._hull_loads(q, v, imm.x_waterline)
-            F[0:6] += tau
-            F[6:] += gen
+        The velocity of every load point relative to the water (:mod:`.vehicle_loads`) is
+        linear in [η̇, a_x, a_y, a_z, r, q] (a = v + ω × (0, 0, z_a) − Rᵀv_c):
+        ``V = self._hull_V @ that``; the rigid resultant about the origin [Σf, Σ r × f] and
+        the generalized force rowsᵀ f are linear in the point forces f: one product
+        ``self._hull_W @ f`` (6 + n_e).
+        """
+        ne = self._ne
+        nr = L.n_rows
+        R5 = np.zeros((nr, 5))
+        R5[ix, 0] = 1.0
+        R5[iy, 1] = 1.0
+        R5[iz, 2] = 1.0
+        R5[iy, 3] = xp
+        R5[iz, 4] = -xp
+        self._hull_V = np.ascontiguousarray(np.hstack([L.rows, R5]))
+        W = np.zeros((6 + ne, nr))
+        za = L.za
+        W[0, ix] = 1.0
+        W[1, iy] = 1.0
+        W[2, iz] = 1.0
+        W[3, iy] = -za
+        W[4, ix] = za
+        W[4, iz] = -xp
+        W[5, iy] = xp
+        W[6:] = L.rows_t
+        self._hull_W = np.ascontiguousarray(W)
+        m = L.m
+        self._slo = np.ascontiguousarray(self._strip_lo[:m])
+        self._sinv = np.ascontiguousarray(self._strip_inv[:m])
+        # strip coefficients per row of the (3, m) strip block: −½ρC_dA share (axial),
+        # −½ρC_dc D ℓ (the two normal directions)
+        kc = -np.asarray(L.kc, dtype=float)
+        self._neg_k3 = np.ascontiguousarray(np.stack([-np.asarray(L.ka, dtype=float), kc, kc]))
+        self._kvec = np.empty(ne + 5)
+        self._fins_x = tuple((float(xp[m + 1 + j]), fn) for j, fn in enumerate(L.fins))
+        # ∂V/∂v on v = [ν, η̇] (n_rows, n): the transpose of _hull_W (virtual work)
+        n = 6 + ne
+        Tk = np.zeros((ne + 5, n))
+        Tk[:ne, 6:] = np.eye(ne)
+        Tk[ne, 0], Tk[ne, 4] = 1.0, za
+        Tk[ne + 1, 1], Tk[ne + 1, 3] = 1.0, -za
+        Tk[ne + 2, 2] = 1.0
+        Tk[ne + 3, 5] = 1.0
+        Tk[ne + 4, 4] = 1.0
+        Hv = self._hull_V @ Tk
+        self._hull_Hv = Hv
+        # Σ_i D_i h_i h_iᵀ over the strip rows as one product: the outer products h_i h_iᵀ
+        # (3m, n²); and the hull lift's (constant) W_yz H_yz
+        m3 = 3 * m
+        self._hull_P = np.ascontiguousarray(np.einsum('ij,ik->ijk', Hv[:m3], Hv[:m3])
+                                            .reshape(m3, n * n))
+        self._hull_JL = (self._hull_W[:, m3 + 1:m3 + 3] @ Hv[m3 + 1:m3 + 3]).copy()
+        self._hull_last = None
+
+    def _hull_jacobian(self) -> np.ndarray:
+        """
+        Return an approximate ∂[τ; gen]/∂v (n, n) of the hull loads at the last evaluation.
+
+        W D H, with H = ∂V/∂v, W = Hᵀ and D the diagonal of the per-point ∂f/∂V of the strip
+        drag (axial 2k|v_x|, normal k(|v_n| + v_y²/|v_n|)) and of the hull lift; the
+        normal-drag coupling v_y v_z k/|v_n| and the fins are left out. The iteration's
+        matrix only has to be close to the Jacobian: the fixed point does not depend on it.
+        """
+        V, kw, S, x_w = self._hull_last
+        L = self.loads
+        m3 = 3 * L.m
+        V3 = V[:m3].reshape(3, -1)
+        D = kw * (S + V3 * V3 / np.where(S > 0.0, S, 1.0))
+        J = (D.reshape(-1) @ self._hull_P).reshape(self.n, self.n)
+        if L.xh <= x_w and L.kh != 0.0:
+            J -= (L.kh * float(V[m3])) * self._hull_JL
+        return J
+
+    def _hull_loads(self, q, v, x_w: float) -> np.ndarray:
+        """
+        Hull loads of :mod:`.vehicle_loads` on the wetted load points: [τ (6), gen (n_e)].
+
+        The same loads as :meth:`.VehicleLoads.forces` (cross-flow and axial drag per strip,
+        hull lift, fins), each strip weighted by its wetted length, the hull-lift station and
+        fins when below x_w; evaluated through the constant matrices of
+        :meth:`_init_hull_matrices` (sums in BLAS order, not the compiled stepper's).
+        """
+        L = self.loads
+        m = L.m
+        m3 = 3 * m
+        ne = self._ne
+        za = L.za
+        u, vv, w, p, qr, r = v[:6].tolist()
+        cbx, cby, cbz = body_current(q, self._vc)
+        k = self._kvec
+        k[:ne] = v[6:]
+        k[ne:] = (u + qr * za - cbx, vv - p * za - cby, w - cbz, r, qr)
+        V = self._hull_V @ k
+        V3 = V[:m3].reshape(3, m)
+        wt = (x_w - self._slo) * self._sinv
+        np.maximum(wt, 0.0, out=wt)
+        np.minimum(wt, 1.0, out=wt)
+        kw = self._neg_k3 * wt                  # (3, m): the strips' coefficients, wetted
+        S = np.empty((3, m))                     # |v_x|, |v_n|, |v_n|
+        np.abs(V3[0], out=S[0])
+        np.hypot(V3[1], V3[2], out=S[1])
+        S[2] = S[1]
+        f = np.empty(L.n_rows)
+        np.multiply(kw * S, V3, out=f[:m3].reshape(3, m))
+        hx, hy, hz = V[m3:m3 + 3].tolist()
+        if L.xh <= x_w:
+            kk = L.kh * hx
+            f[m3:m3 + 3] = (0.0, -(kk * hy), -(kk * hz))
+        else:
+            f[m3:m3 + 3] = 0.0
+        j = m3 + 3
+        for xf, (_, ny, nz, kf, a, stall, cd0, ind) in self._fins_x:
+            if xf > x_w:
+                f[j:j + 3] = 0.0
+                j += 3
+                continue
+            fux, fuy, fuz = V[j:j + 3].tolist()
+            wf = fuy * ny + fuz * nz
+            V2 = fux * fux + wf * wf
+            alpha = min(max(math.atan2(wf, abs(fux)), -stall), stall)
+            cl = a * alpha
+            kd = kf * math.sqrt(V2) * (cd0 + cl * cl * ind)
+            Fn = -(kf * V2 * cl) - kd * wf
+            f[j:j + 3] = (-(kd * fux), Fn * ny, Fn * nz)
+            j += 3
+        self._hull_last = (V, kw, S, x_w)
+        return self._hull_W @ f
+
+    def _external(self, q, r2, s: float, x_w: float, v, wrench_gen) -> np.ndarray:
+        """
+        F: command, weight, buoyancy, hull loads (all rows).
+
+        ``q`` the attitude (4 floats), ``r2`` the third row of its R (world z of the body
+        axes, 3 floats), ``s`` and ``x_w`` its wetted fraction and waterline station.
+        """
+        F, rigid = self._external_parts(q, r2, s, x_w, v, wrench_gen)
+        F[0:6] += rigid
         return F
+
+    def _external_parts(self, q, r2, s: float, x_w: float, v, wrench_gen) -> tuple:
+        """(F without the rigid rows of weight and buoyancy, those six as a float list)."""
+        if self.loads is not None and s > 0.0:
+            F = wrench_gen + self._hull_loads(q, v, x_w)
+        else:
+            F = wrench_gen.copy()
+        g = self.config.gravity_mps2
+        if not g > 0:
+            return F, [0.0] * 6
+        ne = self._ne
+        b = self._b_at(s)
+        m_disp = float(b[3 * ne])
+        rbx, rby, rbz = b[3 * ne + 1:].tolist()
+        gx, gy, gz = -g * r2[0], -g * r2[1], -g * r2[2]           # Rᵀ (0, 0, −g)
+        m = self.mass
+        rgx, rgy, rgz = self._r_g
+        Wx, Wy, Wz = m * gx, m * gy, m * gz
+        Bx, By, Bz = -m_disp * gx, -m_disp * gy, -m_disp * gz
+        F[6:] += b[:3 * ne].reshape(ne, 3) @ (gx, gy, gz)
+        return F, [Wx + Bx, Wy + By, Wz + Bz,
+                   (rgy * Wz - rgz * Wy) + (rby * Bz - rbz * By),
+                   (rgz * Wx - rgx * Wz) + (rbz * Bx - rbx * Bz),
+                   (rgx * Wy - rgy * Wx) + (rbx * By - rby * Bx)]
 
     def generalized_force(self, state: State, wrench) -> np.ndarray:
         """External generalized force on the elastic coordinates at ``state`` (n_e,)."""
-        q = np.asarray(state.q, dtype=float)
-        q = q / np.linalg.norm(q)
-        R = rotation_matrix(q)
+        q = _unit(state.q)
         imm = self.immersion(state.p, q)
         v = np.concatenate([state.nu, state.eta_dot])
-        F = self._external(R, q, imm, v, self.G_cmd @ np.asarray(wrench, dtype=float),
-                           self.tables(imm.s))
+        F = self._external(q, _rot(*q)[6:], imm.s, imm.x_waterline, v,
+                           self.G_cmd @ np.asarray(wrench, dtype=float))
         return F[6:]
 
     # ------------------------------------------------------------------ state
@@ -450,11 +635,10 @@ class ExitStepper:
         p0 = np.array(c.initial_position, dtype=float)
         nu0 = self.initial_velocity.copy()
         imm = self.immersion(p0, q0)
-        tab = self.tables(imm.s)
-        B = self.Mq + tab[0]
-        R = rotation_matrix(q0)
+        B = self.mass_matrix(imm.s)
         v = np.concatenate([nu0, np.zeros(self._ne)])
-        F = self._external(R, q0, imm, v, np.zeros(self.n), tab)
+        qf = tuple(float(c) for c in q0)
+        F = self._external(qf, _rot(*qf)[6:], imm.s, imm.x_waterline, v, np.zeros(self.n))
         # quasi-static: elastic accelerations zero, rigid ones from the rigid rows
         a = np.linalg.solve(B[:6, :6], F[:6])
         eta0 = np.linalg.solve(self.Kq[6:, 6:], F[6:] - B[6:, :6] @ a)
@@ -463,7 +647,7 @@ class ExitStepper:
     def energy(self, state: State) -> dict:
         """Body kinetic ½vᵀM_qv, fluid kinetic ½vᵀA_qv, strain ½ηᵀKη, gravity m g z (J)."""
         s = self.immersion(state.p, state.q).s
-        A = self.tables(s)[0]
+        A = self._A_at(s)
         v = np.concatenate([state.nu, state.eta_dot])
         z = np.concatenate([np.zeros(6), state.eta])
         return {'body_kinetic': 0.5 * v @ self.Mq @ v, 'fluid_kinetic': 0.5 * v @ A @ v,
@@ -573,62 +757,119 @@ class ExitStepper:
         wx, wy, wz = (0.5 * self.dt * (v0[3:6] + v1[3:6])).tolist()
         qm = np.array(_qmul_exp(qx, qy, qz, qw, 0.5 * wx, 0.5 * wy, 0.5 * wz))
         immm = self.immersion(0.5 * (np.asarray(state0.p) + np.asarray(state1.p)), qm)
-        t0, t1, tm = self.tables(imm0.s), self.tables(imm1.s), self.tables(immm.s)
-        F = -(t1[0] - t0[0]) @ (0.5 * (v0 + v1)) / self.dt
+        A0, A1 = self._A_at(imm0.s).copy(), self._A_at(imm1.s)
+        F = -(A1 - A0) @ (0.5 * (v0 + v1)) / self.dt
         if self.lagrange:
-            F[0:6] += self._lagrange_term(v0, v1, t0[0], t1[0], imm1.s - imm0.s, tm[1],
+            dA_mid = self.table_A.derivative(immm.s).reshape(self.n, self.n)
+            F[0:6] += self._lagrange_term(v0, v1, A0, A1, imm1.s - imm0.s, dA_mid,
                                           immm.gradient)
         return F
 
     def _midpoint(self, state: State, wrench: np.ndarray, imm0: Immersion) -> State:
+        """
+        One implicit-midpoint step (module docstring), the iteration in floats where it can.
+
+        Per iteration: the pose at the end and the midpoint (floats), their wetted fractions
+        (:func:`.immersion.fraction_of_axis`), A_q(s₁) and the buoyancy data at s_m (one small
+        product each), F, G and Λ, and one Cholesky solve of the symmetric positive definite
+        B(s₁) + dt²/4 K + dt/2 C(s_m). A′(s_m) is evaluated only where Λ needs it (a turning
+        point of s).
+        """
         dt = self.dt
+        hdt = 0.5 * dt
         wg = self.G_cmd @ wrench
-        p0, q0 = np.asarray(state.p, dtype=float), np.asarray(state.q, dtype=float)
+        px0, py0, pz0 = (float(c) for c in state.p)
+        qx, qy, qz, qw = (float(c) for c in state.q)
         v0 = np.concatenate([state.nu, state.eta_dot])
-        z0 = np.concatenate([np.zeros(6), state.eta])
-        tab0 = self.tables(imm0.s)
-        A0 = tab0[0]
-        pi0 = (self.Mq + A0) @ v0
-        K = self.Kq
-        base = pi0 - dt * (K @ z0) - (0.25 * dt * dt) * (K @ v0)
-        lhs_fixed = self.Mq + (0.25 * dt * dt) * K
+        s0 = imm0.s
+        A0 = self._A_at(s0)
+        Mq = self.Mq
+        Mq6 = Mq[:6]
+        pi0h = 0.5 * ((Mq6 + A0[:6]) @ v0)
+        # B(s₀) v₀ − dt K z₀ − dt²/4 K v₀ − dt/2 C₀ v₀
+        base = (self._base_M + A0) @ v0 - self._base_K @ state.eta
+        dCv0 = self._dC @ v0
         v1 = v0.copy()
-        qx, qy, qz, qw = q0.tolist()
+        lagrange = self.lagrange
+        frac = self._fraction
         it = 0
         for it in range(1, _MAX_ITER + 1):
             vm = 0.5 * (v0 + v1)
-            wx, wy, wz = (dt * vm[3:6]).tolist()
-            qm = np.array(_qmul_exp(qx, qy, qz, qw, 0.5 * wx, 0.5 * wy, 0.5 * wz))
-            q1 = np.array(_qmul_exp(qx, qy, qz, qw, wx, wy, wz))
-            Rm = rotation_matrix(qm)
-            p1 = p0 + dt * (Rm @ vm[0:3])
-            imm1 = self.immersion(p1, q1)
-            immm = self.immersion(0.5 * (p0 + p1), qm)
-            tab1 = self.tables(imm1.s)
-            tabm = self.tables(immm.s)
-            A1 = tab1[0]
-            C = self.damping_matrix(immm.s)
-            F = self._external(Rm, qm, immm, vm, wg, tabm)
-            F = F - _skew_terms(vm, 0.5 * (pi0 + (self.Mq + A1) @ v1))
-            if self.lagrange:
-                F[0:6] += self._lagrange_term(v0, v1, A0, A1, imm1.s - imm0.s, tabm[1],
-                                              immm.gradient)
-            v_new = np.linalg.solve(lhs_fixed + A1 + (0.5 * dt) * C,
-                                    base - (0.5 * dt) * (C @ v0) + dt * F)
-            done = np.max(np.abs(v_new - v1)) <= _TOL * (1.0 + np.max(np.abs(v_new)))
-            v1 = v_new
-            if done or not np.all(np.isfinite(v1)):
+            u, v, w, wx, wy, wz = vm[:6].tolist()
+            wx, wy, wz = dt * wx, dt * wy, dt * wz
+            qm = _qmul_exp(qx, qy, qz, qw, 0.5 * wx, 0.5 * wy, 0.5 * wz)
+            q1 = _qmul_exp(qx, qy, qz, qw, wx, wy, wz)
+            R = _rot(*qm)
+            pz1 = pz0 + dt * (R[6] * u + R[7] * v + R[8] * w)
+            s1 = frac(pz1, *q1)[1]
+            _, sm, xwm, grad, _ = frac(0.5 * (pz0 + pz1), *qm)
+            A1 = self._A_at(s1)
+            F, e6 = self._external_parts(qm, R[6:], sm, xwm, vm, wg)
+            # Kirchhoff's terms G(v_m, π_m) on the rigid rows, π_m = ½ (π₀ + B(s₁) v₁)
+            a0, a1, a2, b0, b1, b2 = (pi0h + 0.5 * ((Mq6 + A1[:6]) @ v1)).tolist()
+            wx, wy, wz = vm[3:6].tolist()
+            e6[0] -= wy * a2 - wz * a1
+            e6[1] -= wz * a0 - wx * a2
+            e6[2] -= wx * a1 - wy * a0
+            e6[3] -= (wy * b2 - wz * b1) + (v * a2 - w * a1)
+            e6[4] -= (wz * b0 - wx * b2) + (w * a0 - u * a2)
+            e6[5] -= (wx * b1 - wy * b0) + (u * a1 - v * a0)
+            if lagrange:
+                lam = self._lagrange_factor(v0, v1, A0, A1, s1 - s0, sm, grad, vm)
+                if lam != 0.0:
+                    for i in range(6):
+                        e6[i] += lam * grad[i]
+            F[0:6] += e6
+            csm = hdt * sm
+            Lm = self._lhs0 + A1 + csm * self._dC
+            r = base - csm * dCv0 + dt * F - Lm @ v1
+            if it == 1:
+                # the step's iteration matrix: B(s₁) + dt²/4 K + dt/2 C − dt/2 ∂F/∂v, the
+                # hull loads' Jacobian at the first iterate (Newton-like; the fixed point,
+                # the discrete equations and their tolerance are those of the plain iteration)
+                lu = self._factor(Lm, self.loads is not None and sm > 0.0, hdt)
+            dv = _lu_solve(lu, r)
+            v1 = v1 + dv
+            dl, vl = dv.tolist(), v1.tolist()
+            d = max(max(dl), -min(dl))
+            if not math.isfinite(sum(dl)) or d <= _TOL * (1.0 + max(max(vl), -min(vl))):
                 break
         self.last_iterations = it
         vm = 0.5 * (v0 + v1)
-        wx, wy, wz = (dt * vm[3:6]).tolist()
-        qm = np.array(_qmul_exp(qx, qy, qz, qw, 0.5 * wx, 0.5 * wy, 0.5 * wz))
-        q1 = np.array(_qmul_exp(qx, qy, qz, qw, wx, wy, wz))
-        p1 = p0 + dt * (rotation_matrix(qm) @ vm[0:3])
-        A1 = self.tables(self.immersion(p1, q1).s)[0]
+        u, v, w, wx, wy, wz = vm[:6].tolist()
+        wx, wy, wz = dt * wx, dt * wy, dt * wz
+        qm = _qmul_exp(qx, qy, qz, qw, 0.5 * wx, 0.5 * wy, 0.5 * wz)
+        q1 = _qmul_exp(qx, qy, qz, qw, wx, wy, wz)
+        R = _rot(*qm)
+        p1 = np.array((px0 + dt * (R[0] * u + R[1] * v + R[2] * w),
+                       py0 + dt * (R[3] * u + R[4] * v + R[5] * w),
+                       pz0 + dt * (R[6] * u + R[7] * v + R[8] * w)))
+        A1 = self._A_at(frac(float(p1[2]), *q1)[1])
         self.last_rate_work = -0.5 * float(v0 @ (A1 - A0) @ v1)
-        return State(step=state.step + 1, p=p1, q=q1, nu=v1[:6].copy(),
+        return State(step=state.step + 1, p=p1, q=np.array(q1), nu=v1[:6].copy(),
                      eta=state.eta + dt * vm[6:], eta_dot=v1[6:].copy())
+
+    def _factor(self, Lm: np.ndarray, hull: bool, hdt: float):
+        """LU factors of ``Lm`` − dt/2 × the hull loads' Jacobian (``hull``), or of ``Lm``."""
+        M = Lm - hdt * self._hull_jacobian() if hull else Lm
+        lu, piv, info = lapack.dgetrf(M)
+        if info != 0 and hull:
+            lu, piv, _ = lapack.dgetrf(Lm)
+        return lu, piv
+
+    def _lagrange_factor(self, v0, v1, A0, A1, ds: float, sm: float, grad, vm) -> float:
+        """Return λ of Λ = λ ∇s_m (:meth:`_lagrange_term`), grad and vm as in the step."""
+        g0, g1, g2, g3, g4, g5 = grad
+        u, v, w, p, q, r = vm[:6].tolist()
+        rate = self.dt * (g0 * u + g1 * v + g2 * w + g3 * p + g4 * q + g5 * r)
+        if abs(ds) > 1e-14 and abs(rate) >= 0.5 * abs(ds):
+            return 0.5 * float(v0 @ (A1 - A0) @ v1) / rate
+        if abs(ds) > 1e-14:
+            return 0.5 * float(v0 @ ((A1 - A0) / ds) @ v1)
+        if not 0.0 < sm < 1.0:              # A′ is 0 at a clamped s (PchipTable.derivative)
+            return 0.0
+        dA = self.table_A.derivative(sm).reshape(self.n, self.n)
+        return 0.5 * float(v0 @ dA @ v1)
 
     # ------------------------------------------------------------------ outputs
     def output_rows(self, rows: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -33,6 +33,7 @@ the surge step near s = 0 (the tail disk's added mass, README); linear interpola
 """
 from __future__ import annotations
 
+from bisect import bisect_right
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,24 +57,34 @@ class PchipTable:
         # PPoly coefficients c[m, i, j]: value = Σ_m c[m] (s − s_i)^(3 − m)
         self._c = np.ascontiguousarray(pp.c)
         self._s = s
-        self._dc = self._c[:3] * np.array([3.0, 2.0, 1.0])[:, None, None]
+        # per segment, the four coefficients as rows (n_s − 1, 4, N): one small product per
+        # evaluation, (h³, h², h, 1) @ c_i, instead of a Horner sweep of array operations
+        self._seg = np.ascontiguousarray(np.moveaxis(self._c, 0, 1))
+        self._lo, self._hi = float(s[0]), float(s[-1])
+        self._knots = s.tolist()
+
+    def _segment(self, s: float) -> tuple[int, float]:
+        k = self._knots
+        i = min(max(bisect_right(k, s) - 1, 0), len(k) - 2)
+        return i, s - k[i]
+
+    def value(self, s: float) -> np.ndarray:
+        """Return the interpolated entries, flat (N,), at ``s`` clamped to the table's range."""
+        s = min(max(float(s), self._lo), self._hi)
+        i, h = self._segment(s)
+        return np.array([h * h * h, h * h, h, 1.0]) @ self._seg[i]
+
+    def derivative(self, s: float) -> np.ndarray:
+        """Return the flat d value / ds (N,) at ``s`` (0 outside the table's open range)."""
+        s = float(s)
+        if not self._lo < s < self._hi:
+            return np.zeros(self._seg.shape[2])
+        i, h = self._segment(s)
+        return np.array([3.0 * h * h, 2.0 * h, 1.0]) @ self._seg[i, :3]
 
     def eval(self, s: float) -> tuple[np.ndarray, np.ndarray]:
         """Return (value, d value / ds) at ``s`` (clamped to the table's range)."""
-        f = self._s
-        inside = f[0] < s < f[-1]
-        s = min(max(s, f[0]), f[-1])
-        i = int(np.searchsorted(f, s, side='right') - 1)
-        i = min(max(i, 0), f.size - 2)
-        h = s - f[i]
-        c = self._c[:, i]
-        val = ((c[0] * h + c[1]) * h + c[2]) * h + c[3]
-        if inside:
-            d = self._dc[:, i]
-            der = (d[0] * h + d[1]) * h + d[2]
-        else:
-            der = np.zeros_like(val)
-        return val.reshape(self.shape), der.reshape(self.shape)
+        return (self.value(s).reshape(self.shape), self.derivative(s).reshape(self.shape))
 
 
 @dataclass(frozen=True)
@@ -106,9 +117,29 @@ def wetted_fraction(p, R, *, x_tail: float, x_nose: float, z_surface: float,
     ``R`` is the body→world rotation, ``p`` the body origin in world; ``r_max`` the largest
     hull radius (for the oblique band).
     """
+    R = np.asarray(R, dtype=float)
+    s_raw, s, xw, grad, nose_first = fraction_of_axis(
+        float(p[2]), float(R[2, 0]), float(R[2, 1]), float(R[2, 2]), x_tail, x_nose, z_surface)
+    c = float(R[2, 0])
+    sa = abs(c)
     L = x_nose - x_tail
-    zt, zn = axis_height(p, R, x_tail, x_nose, z_surface)
-    c = float(R[2, 0])                       # world-z of the body axis, sin α
+    band = np.inf if sa == 0.0 else r_max * np.sqrt(max(1.0 - sa * sa, 0.0)) / sa / L
+    return Immersion(s_raw=float(s_raw), s=float(s), x_waterline=float(xw),
+                     gradient=np.array(grad), oblique_band=float(band), nose_first=nose_first)
+
+
+def fraction_of_axis(pz: float, r20: float, r21: float, r22: float, x_tail: float,
+                     x_nose: float, z_s: float) -> tuple:
+    """
+    Return (s_raw, s, x_w, gradient (6-tuple), nose_first) of :func:`wetted_fraction`, floats.
+
+    ``pz`` is the body origin's world height and (r20, r21, r22) the third row of R (world z
+    of the body axes); the stepper's iterations call this directly (no arrays).
+    """
+    L = x_nose - x_tail
+    zt = pz + r20 * x_tail - z_s
+    zn = pz + r20 * x_nose - z_s
+    c = r20                                  # world-z of the body axis, sin α
     nose_first = False
     if zt <= 0.0 and zn <= 0.0:
         s_raw = 1.0 + min(-zt, -zn) / max(abs(c) * L, 1e-300)
@@ -121,14 +152,10 @@ def wetted_fraction(p, R, *, x_tail: float, x_nose: float, z_surface: float,
         nose_first = True
     s = min(max(s_raw, 0.0), 1.0)
     xw = x_tail + s * L
-    grad = np.zeros(6)
     if c != 0.0 and not nose_first:
         # ds/dt = −(ż of the axis point at x_w) / (c L), ż = R[2,:]·(v + ω × (x_w, 0, 0))
         k = -1.0 / (c * L)
-        grad[0:3] = k * R[2, :]
-        grad[4] = -k * R[2, 2] * xw
-        grad[5] = k * R[2, 1] * xw
-    sa = abs(c)
-    band = np.inf if sa == 0.0 else r_max * np.sqrt(max(1.0 - sa * sa, 0.0)) / sa / L
-    return Immersion(s_raw=float(s_raw), s=float(s), x_waterline=float(xw), gradient=grad,
-                     oblique_band=float(band), nose_first=nose_first)
+        grad = (k * r20, k * r21, k * r22, 0.0, -k * r22 * xw, k * r21 * xw)
+    else:
+        grad = (0.0,) * 6
+    return s_raw, s, xw, grad, nose_first
