@@ -145,9 +145,8 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
     family = is_family(basis)
     try:
         stepper = ExitStepper(basis, cfg) if family else Stepper(basis, cfg)
-        # a family run has the exit topics instead of the structural ones (doc/exit.md)
-        structural = None if family else StructuralTopics(stepper, world=cfg.world_frame,
-                                                          body=cfg.body_frame)
+        # a family run has the exit topics besides the structural ones (doc/exit.md)
+        structural = StructuralTopics(stepper, world=cfg.world_frame, body=cfg.body_frame)
     except ValueError as exc:
         raise ParameterError(str(exc)) from None
     exit_topics = ExitTopics(stepper) if family else None
@@ -174,8 +173,7 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
         w.add_topic(cmd_topic if cmd_topic.startswith('/') else '/' + cmd_topic, COMMAND_TYPE)
         for name, typ in OUTPUT_TYPES.items():
             w.add_topic(out_topics[name], typ)
-        for name, typ in (structural.topics() if structural is not None
-                          else exit_topics.topics()):
+        for name, typ in structural.topics() + (exit_topics.topics() if family else []):
             w.add_topic(name if name.startswith('/') else '/' + name, typ)
         w.add_metadata(METADATA_NAME, run_metadata(
             t0_ns=t0, source='hydroelastic_replay', basis_file=str(basis_path),
@@ -197,14 +195,13 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
             # the second stage, in the writer thread: encode and frame one window (in order)
             enc = encoder.encode_many(c.t_ns, c.p, c.q, c.nu, c.eta, c.eta_dot,
                                       c.generalized_force, c.tip_deflection)
-            if structural is not None:
-                blocks = structural.encode(c.steps, c.t_ns, c.p, c.q, c.nu, c.eta,
-                                           c.eta_dot, c.wrench)
-                more_t, more_d = list(blocks[0].topics), list(blocks[0].datas)
-            else:                        # a family: the exit topics on every row
-                blocks = []
-                more_t, more_d = exit_topics.encode_rows(c.p, c.q)
-                more_t = ['/' + n for n in more_t]
+            blocks = structural.encode(c.steps, c.t_ns, c.p, c.q, c.nu, c.eta,
+                                       c.eta_dot, c.wrench)
+            more_t, more_d = list(blocks[0].topics), list(blocks[0].datas)
+            if family:                   # and the exit topics on every row
+                exit_t, exit_d = exit_topics.encode_rows(c.p, c.q)
+                more_t += ['/' + n for n in exit_t]
+                more_d += exit_d
             # /tf has a message on every row: written with the outputs; the decimated
             # structural topics after them (MCAP readers order by log time)
             w.write_raw_rows(row_topics + more_t,

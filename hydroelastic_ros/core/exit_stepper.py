@@ -535,7 +535,18 @@ class ExitStepper:
         The same loads as :meth:`.VehicleLoads.forces` (cross-flow and axial drag per strip,
         hull lift, fins), each strip weighted by its wetted length, the hull-lift station and
         fins when below x_w; evaluated through the constant matrices of
-        :meth:`_init_hull_matrices` (sums in BLAS order, not the compiled stepper's).
+        :meth:`_init_hull_matrices` (sums in BLAS order, not the compiled stepper's). Keeps
+        what :meth:`_hull_jacobian` needs.
+        """
+        f, self._hull_last = self.hull_point_forces(q, v, x_w)
+        return self._hull_W @ f
+
+    def hull_point_forces(self, q, v, x_w: float) -> tuple:
+        """
+        Return (f, what the Jacobian needs): the wetted load-point forces (n_rows, body axes).
+
+        In the order of :attr:`.VehicleLoads.rows` (strips x, y, z, the hull-lift station,
+        the fins), at attitude ``q`` (4 floats), velocity ``v`` = [ν, η̇], waterline ``x_w``.
         """
         L = self.loads
         m = L.m
@@ -580,8 +591,7 @@ class ExitStepper:
             Fn = -(kf * V2 * cl) - kd * wf
             f[j:j + 3] = (-(kd * fux), Fn * ny, Fn * nz)
             j += 3
-        self._hull_last = (V, kw, S, x_w)
-        return self._hull_W @ f
+        return f, (V, kw, S, x_w)
 
     def _external(self, q, r2, s: float, x_w: float, v, wrench_gen) -> np.ndarray:
         """
@@ -600,9 +610,15 @@ class ExitStepper:
             F = wrench_gen + self._hull_loads(q, v, x_w)
         else:
             F = wrench_gen.copy()
-        g = self.config.gravity_mps2
-        if not g > 0:
+        if not self.config.gravity_mps2 > 0:
             return F, [0.0] * 6
+        grav_e, rigid = self._gravity_parts(r2, s)
+        F[6:] += grav_e
+        return F, rigid
+
+    def _gravity_parts(self, r2, s: float) -> tuple:
+        """Weight and buoyancy at s: (elastic rows (n_e,), the six rigid rows as a list)."""
+        g = self.config.gravity_mps2
         ne = self._ne
         b = self._b_at(s)
         m_disp = float(b[3 * ne])
@@ -612,11 +628,11 @@ class ExitStepper:
         rgx, rgy, rgz = self._r_g
         Wx, Wy, Wz = m * gx, m * gy, m * gz
         Bx, By, Bz = -m_disp * gx, -m_disp * gy, -m_disp * gz
-        F[6:] += b[:3 * ne].reshape(ne, 3) @ (gx, gy, gz)
-        return F, [Wx + Bx, Wy + By, Wz + Bz,
-                   (rgy * Wz - rgz * Wy) + (rby * Bz - rbz * By),
-                   (rgz * Wx - rgx * Wz) + (rbz * Bx - rbx * Bz),
-                   (rgx * Wy - rgy * Wx) + (rbx * By - rby * Bx)]
+        return (b[:3 * ne].reshape(ne, 3) @ (gx, gy, gz),
+                [Wx + Bx, Wy + By, Wz + Bz,
+                 (rgy * Wz - rgz * Wy) + (rby * Bz - rbz * By),
+                 (rgz * Wx - rgx * Wz) + (rbz * Bx - rbx * Bz),
+                 (rgx * Wy - rgy * Wx) + (rbx * By - rby * Bx)])
 
     def generalized_force(self, state: State, wrench) -> np.ndarray:
         """External generalized force on the elastic coordinates at ``state`` (n_e,)."""

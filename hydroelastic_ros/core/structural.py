@@ -483,12 +483,13 @@ class StructuralOutputs:
         """Mask of the output steps (int array) that carry body_markers."""
         return decimated(steps, self.spp, self.marker_ratio)
 
-    def evaluate(self, q, nu, eta, eta_dot, wrench) -> dict[str, np.ndarray]:
+    def evaluate(self, q, nu, eta, eta_dot, wrench, *, p=None) -> dict[str, np.ndarray]:
         """
         Station loads (m, n_load, 6), stress (m, n_load) and sensor poses (m, n_sensor, 7).
 
         See :meth:`StructuralModel.evaluate`; poses are [x, y, z, qx, qy, qz, qw] in
-        ``base_link`` (:meth:`StructuralModel.sensor_poses`).
+        ``base_link`` (:meth:`StructuralModel.sensor_poses`). ``p`` (the positions) is not
+        needed on a single basis (a family run's outputs use it).
         """
         cfg = self.stepper.config
         out = self.model.evaluate(q, nu, eta, eta_dot, wrench, gravity_mps2=cfg.gravity_mps2,
@@ -496,7 +497,7 @@ class StructuralOutputs:
         out['poses'] = self.model.sensor_poses(out['sensor'])
         return out
 
-    def marker_geometry(self, q, nu, eta, eta_dot, wrench) -> dict[str, np.ndarray]:
+    def marker_geometry(self, q, nu, eta, eta_dot, wrench, *, p=None) -> dict[str, np.ndarray]:
         """
         Deformed axis and |bending moment| at :data:`MARKER_POINTS` points, for m states.
 
@@ -507,6 +508,10 @@ class StructuralOutputs:
         cfg = self.stepper.config
         o = self.markers.evaluate(q, nu, eta, eta_dot, wrench, gravity_mps2=cfg.gravity_mps2,
                                   current=cfg.current_velocity)
+        return self._marker_arrays(o)
+
+    def _marker_arrays(self, o: dict) -> dict[str, np.ndarray]:
+        """Points, |M| and colours of the markers' model outputs ``o``."""
         d = o['sensor'] * self.deflection_scale
         pts = d.copy()
         pts[:, :, 0] += self.marker_x[None, :]

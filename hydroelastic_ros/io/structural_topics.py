@@ -7,7 +7,10 @@ the fields of :class:`~hydroelastic_ros.core.runner.Collected`) into CDR blocks 
 ``sensor/<station>`` on the steps of ``structural_rate_hz``, ``body_markers`` on those of
 ``marker_rate_hz`` (:class:`~hydroelastic_ros.core.structural.StructuralOutputs`). The live
 node passes one row at a time and the replay a window of rows; the numbers are the same bits
-either way, so a replay reproduces the live topics.
+either way, so a replay reproduces the live topics. On a basis-family run (an
+:class:`~hydroelastic_ros.core.exit_stepper.ExitStepper`) the numbers come from
+:class:`~hydroelastic_ros.core.exit_structural.FamilyStructuralOutputs` (the wetted fraction
+of each row's pose; doc/exit.md §6), with the same topics and parameters.
 """
 from __future__ import annotations
 
@@ -20,6 +23,7 @@ from .structural_msgs import (load_topic, LOAD_TYPE, MARKER_TOPIC, MARKER_TYPE,
                               MarkerEncoder, PoseEncoder, sensor_topic, SENSOR_TYPE, TF_TOPIC,
                               TF_TYPE, TfEncoder)
 from .structure import section_stress_data
+from ..core.exit_structural import FamilyStructuralOutputs
 from ..core.structural import MARKER_POINTS, StructuralOutputs
 
 __all__ = ['StructuralTopics', 'Block']
@@ -43,7 +47,9 @@ class StructuralTopics:
 
     def __init__(self, stepper, *, world: str, body: str) -> None:
         r, E = section_stress_data(stepper.basis)
-        self.outputs = StructuralOutputs(stepper, section_radius_m=r, youngs_modulus_pa=E)
+        family = hasattr(stepper, 'family')            # an ExitStepper (core/exit_stepper.py)
+        self.outputs = (FamilyStructuralOutputs if family else StructuralOutputs)(
+            stepper, section_radius_m=r, youngs_modulus_pa=E)
         self.has_stress = self.outputs.model.stress_factor is not None
         L = float(stepper.basis.length_m)
         self.load_encoder = WrenchEncoder(body)
@@ -90,9 +96,10 @@ class StructuralTopics:
             return out
         rows = (q[None], nu[None], eta[None], eta_dot[None],
                 np.asarray(wrench, dtype=float)[None])
+        pr = np.asarray(p, dtype=float)[None]
         t = np.array([t_ns], dtype=np.int64)
         if do_s:
-            loads, poses = self._stations(*rows)
+            loads, poses = self._stations(*rows, p=pr)
             for i, name in enumerate(self.load_names):
                 out.append((self.station_topics[i], self.load_encoder.encode(t_ns, loads[0, i])))
             nl = len(self.load_names)
@@ -100,11 +107,11 @@ class StructuralTopics:
                 out.append((self.station_topics[nl + i],
                             self.pose_encoder.encode_many(t, poses[:, i])[0].tobytes()))
         if do_m:
-            out.append((MARKER_TOPIC, self._markers(t, *rows)[0].tobytes()))
+            out.append((MARKER_TOPIC, self._markers(t, *rows, p=pr)[0].tobytes()))
         return out
 
-    def _stations(self, q, nu, eta, eta_dot, wrench):
-        ev = self.outputs.evaluate(q, nu, eta, eta_dot, wrench)
+    def _stations(self, q, nu, eta, eta_dot, wrench, *, p):
+        ev = self.outputs.evaluate(q, nu, eta, eta_dot, wrench, p=p)
         if self.has_stress and self.load_names:
             st = ev['stress']
             for i, n in enumerate(self.load_names):
@@ -114,8 +121,8 @@ class StructuralTopics:
                     self.peak_stress[n] = top
         return ev['loads'], ev['poses']
 
-    def _markers(self, t, q, nu, eta, eta_dot, wrench) -> np.ndarray:
-        g = self.outputs.marker_geometry(q, nu, eta, eta_dot, wrench)
+    def _markers(self, t, q, nu, eta, eta_dot, wrench, *, p) -> np.ndarray:
+        g = self.outputs.marker_geometry(q, nu, eta, eta_dot, wrench, p=p)
         return self.marker_encoder.encode_many(t, g['points'], g['colors'])
 
     def encode(self, steps, t_ns, p, q, nu, eta, eta_dot, wrench) -> list[Block]:
@@ -132,7 +139,8 @@ class StructuralTopics:
         out = [Block((TF_TOPIC,), (self.tf_encoder.encode_many(t_ns, p, q),), t_ns)]
         sel = np.flatnonzero(o.structural_steps(steps))
         if sel.size and self.station_topics:
-            loads, poses = self._stations(q[sel], nu[sel], eta[sel], eta_dot[sel], wrench[sel])
+            loads, poses = self._stations(q[sel], nu[sel], eta[sel], eta_dot[sel], wrench[sel],
+                                          p=p[sel])
             ts = t_ns[sel]
             datas = [self.load_encoder.encode_many(ts, loads[:, i])
                      for i in range(len(self.load_names))]
@@ -141,6 +149,7 @@ class StructuralTopics:
             out.append(Block(self.station_topics, tuple(datas), ts))
         sel = np.flatnonzero(o.marker_steps(steps))
         if sel.size:
-            raw = self._markers(t_ns[sel], q[sel], nu[sel], eta[sel], eta_dot[sel], wrench[sel])
+            raw = self._markers(t_ns[sel], q[sel], nu[sel], eta[sel], eta_dot[sel], wrench[sel],
+                                p=p[sel])
             out.append(Block((MARKER_TOPIC,), (raw,), t_ns[sel]))
         return out

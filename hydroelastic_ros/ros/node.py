@@ -82,7 +82,7 @@ from ..core.structural import check_stations
 from ..core.vehicle_loads import TERMS as LOAD_TERMS
 from ..io.cdr_fast import decode_wrench, output_encoder, WrenchEncoder
 from ..io.errors import HydroelasticError, ParameterError
-from ..io.exit_topics import ExitTopics, is_family, load_model, NoStructural
+from ..io.exit_topics import ExitTopics, is_family, load_model
 from ..io.mcap_io import McapWriter
 from ..io.messages import COMMAND_TYPE, OUTPUTS
 from ..io.params import NODE_NAME, ROS_OWN
@@ -196,8 +196,8 @@ class HydroelasticNode(Node):
                            tip_station_x=self.stepper.tip_x)
         self.stepper.config = self.cfg
         try:
-            self.structural = NoStructural() if self.family else StructuralTopics(
-                self.stepper, world=self.cfg.world_frame, body=self.cfg.body_frame)
+            self.structural = StructuralTopics(self.stepper, world=self.cfg.world_frame,
+                                               body=self.cfg.body_frame)
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
         self.exit_topics = ExitTopics(self.stepper) if self.family else None

@@ -4,13 +4,14 @@ A launch on a basis family: the live node's recording replays bit for bit.
 The node runs the family of the paper body (``basis_file``, detected by schema), launched
 vertically from 10 m depth at 15 m/s (``initial_position``, ``initial_rpy_deg``,
 ``initial_velocity``); /diagnostics reports the wetted fraction, the force model and the
-wet frequencies; the recorded odometry, modal state, ``immersion`` and ``wet_frequencies``
+wet frequencies; the recorded odometry, modal state, ``immersion``, ``wet_frequencies`` and
+the structural topics (``loads/<station>``, ``sensor/<station>``, ``body_markers``, ``/tf``)
 are reproduced by hydroelastic_replay bit for bit, through the crossing.
 """
 import signal
 
 from hydroelastic_ros.cli.replay import main as replay_main
-from hydroelastic_ros.io.mcap_io import read_messages
+from hydroelastic_ros.io.mcap_io import list_topics, read_messages
 from hydroelastic_ros.ros.testing import running_node
 import numpy as np
 import pytest
@@ -18,7 +19,10 @@ import pytest
 pytestmark = pytest.mark.ros
 
 LAUNCH = {'initial_position': [0.0, 0.0, -10.0], 'initial_rpy_deg': [0.0, -90.0, 0.0],
-          'initial_velocity': [15.0, 0.0, 0.0, 0.0, 0.0, 0.0]}
+          'initial_velocity': [15.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+          'sensor_station_names': ['imu'], 'sensor_station_x': [0.5]}
+STRUCTURAL = ('/loads/midship', '/loads/quarter_aft', '/loads/quarter_fwd', '/sensor/imu',
+              '/body_markers', '/tf')
 
 
 def by_log_time(path, topic):
@@ -70,3 +74,20 @@ def test_launch_live_replays_bit_for_bit(tmp_path, domain_id, paper_family_file)
         a = np.array([live[t] for t in common])
         b = np.array([rep[t] for t in common])
         assert np.array_equal(a, b), topic                      # bit for bit
+    # the structural topics of a family run: the same bytes, through the crossing
+    assert set(STRUCTURAL) <= set(list_topics(rec))
+    crossing = {t for t in imm if 0.0 < imm[t][0] < 1.0}
+    for topic in STRUCTURAL:
+        live, rep = raw_by_log_time(rec, topic), raw_by_log_time(out, topic)
+        common = set(live) & set(rep)
+        assert len(common) >= 0.95 * len(live) and len(common & crossing) >= 5, topic
+        assert all(live[t] == rep[t] for t in common), topic     # the same bytes
+    # and they say something: the midship load is finite and not zero during the crossing
+    loads = {r.log_time_ns: r.decode() for r in read_messages(rec, topics=['/loads/midship'])}
+    during = [loads[t].wrench for t in sorted(set(loads) & crossing)]
+    assert during and all(np.isfinite(w.force.x) and np.isfinite(w.torque.y) for w in during)
+    assert max(abs(w.force.x) for w in during) > 0.0
+
+
+def raw_by_log_time(path, topic):
+    return {r.log_time_ns: bytes(r.data) for r in read_messages(path, topics=[topic])}
