@@ -398,6 +398,7 @@ class ExitStepper:
         key, A = self._cache_A
         if s != key:
             A = self.table_A.value(s).reshape(self.n, self.n)
+            A.setflags(write=False)                 # shared: the cache must not be changed
             self._cache_A = (s, A)
         return A
 
@@ -406,6 +407,7 @@ class ExitStepper:
         key, b = self._cache_b
         if s != key:
             b = self.table_b.value(s)
+            b.setflags(write=False)
             self._cache_b = (s, b)
         return b
 
@@ -773,7 +775,7 @@ class ExitStepper:
         wx, wy, wz = (0.5 * self.dt * (v0[3:6] + v1[3:6])).tolist()
         qm = np.array(_qmul_exp(qx, qy, qz, qw, 0.5 * wx, 0.5 * wy, 0.5 * wz))
         immm = self.immersion(0.5 * (np.asarray(state0.p) + np.asarray(state1.p)), qm)
-        A0, A1 = self._A_at(imm0.s).copy(), self._A_at(imm1.s)
+        A0, A1 = self._A_at(imm0.s), self._A_at(imm1.s)
         F = -(A1 - A0) @ (0.5 * (v0 + v1)) / self.dt
         if self.lagrange:
             dA_mid = self.table_A.derivative(immm.s).reshape(self.n, self.n)
