@@ -1,9 +1,18 @@
 """Session fixtures shared by the core, cli and ros tests."""
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+
+# One BLAS thread in this process and in every process it starts, before numpy is imported:
+# the live-node tests compare a node process with a replay in this process bit for bit, and
+# BLAS sums in another order with another thread count. ``hydroelastic_modes`` sets the same
+# variable at import (so a fixture that imports it used to give the node processes one thread
+# while this process, numpy already loaded, kept two: the live/replay checks then failed
+# whenever no earlier test had imported it first).
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
 ROOT = Path(__file__).resolve().parents[1]
 
