@@ -490,7 +490,6 @@ class ExitStepper:
         # −½ρC_dc D ℓ (the two normal directions)
         kc = -np.asarray(L.kc, dtype=float)
         self._neg_k3 = np.ascontiguousarray(np.stack([-np.asarray(L.ka, dtype=float), kc, kc]))
-        self._kvec = np.empty(ne + 5)
         self._fins_x = tuple((float(xp[m + 1 + j]), fn) for j, fn in enumerate(L.fins))
         # ∂V/∂v on v = [ν, η̇] (n_rows, n): the transpose of _hull_W (virtual work)
         n = 6 + ne
@@ -557,7 +556,7 @@ class ExitStepper:
         za = L.za
         u, vv, w, p, qr, r = v[:6].tolist()
         cbx, cby, cbz = body_current(q, self._vc)
-        k = self._kvec
+        k = np.empty(ne + 5)                     # no shared scratch: callers may be threads
         k[:ne] = v[6:]
         k[ne:] = (u + qr * za - cbx, vv - p * za - cby, w - cbz, r, qr)
         V = self._hull_V @ k
@@ -623,14 +622,13 @@ class ExitStepper:
         g = self.config.gravity_mps2
         ne = self._ne
         b = self._b_at(s)
-        m_disp = float(b[3 * ne])
-        rbx, rby, rbz = b[3 * ne + 1:].tolist()
+        m_disp, rbx, rby, rbz = b[3 * ne:].tolist()
         gx, gy, gz = -g * r2[0], -g * r2[1], -g * r2[2]           # Rᵀ (0, 0, −g)
         m = self.mass
         rgx, rgy, rgz = self._r_g
         Wx, Wy, Wz = m * gx, m * gy, m * gz
         Bx, By, Bz = -m_disp * gx, -m_disp * gy, -m_disp * gz
-        return (b[:3 * ne].reshape(ne, 3) @ (gx, gy, gz),
+        return (b[:3 * ne].reshape(ne, 3) @ np.array((gx, gy, gz)),
                 [Wx + Bx, Wy + By, Wz + Bz,
                  (rgy * Wz - rgz * Wy) + (rby * Bz - rbz * By),
                  (rgz * Wx - rgx * Wz) + (rbz * Bx - rbx * Bz),
@@ -803,7 +801,7 @@ class ExitStepper:
         A0 = self._A_at(s0)
         Mq = self.Mq
         Mq6 = Mq[:6]
-        pi0h = 0.5 * ((Mq6 + A0[:6]) @ v0)
+        h0, h1, h2, h3, h4, h5 = (0.5 * ((Mq6 + A0[:6]) @ v0)).tolist()      # ½ π₀
         # B(s₀) v₀ − dt K z₀ − dt²/4 K v₀ − dt/2 C₀ v₀
         base = (self._base_M + A0) @ v0 - self._base_K @ state.eta
         dCv0 = self._dC @ v0
@@ -814,9 +812,9 @@ class ExitStepper:
         for it in range(1, _MAX_ITER + 1):
             vm = 0.5 * (v0 + v1)
             u, v, w, wx, wy, wz = vm[:6].tolist()
-            wx, wy, wz = dt * wx, dt * wy, dt * wz
-            qm = _qmul_exp(qx, qy, qz, qw, 0.5 * wx, 0.5 * wy, 0.5 * wz)
-            q1 = _qmul_exp(qx, qy, qz, qw, wx, wy, wz)
+            tx, ty, tz = dt * wx, dt * wy, dt * wz
+            qm = _qmul_exp(qx, qy, qz, qw, 0.5 * tx, 0.5 * ty, 0.5 * tz)
+            q1 = _qmul_exp(qx, qy, qz, qw, tx, ty, tz)
             R = _rot(*qm)
             pz1 = pz0 + dt * (R[6] * u + R[7] * v + R[8] * w)
             s1 = frac(pz1, *q1)[1]
@@ -824,8 +822,9 @@ class ExitStepper:
             A1 = self._A_at(s1)
             F, e6 = self._external_parts(qm, R[6:], sm, xwm, vm, wg)
             # Kirchhoff's terms G(v_m, π_m) on the rigid rows, π_m = ½ (π₀ + B(s₁) v₁)
-            a0, a1, a2, b0, b1, b2 = (pi0h + 0.5 * ((Mq6 + A1[:6]) @ v1)).tolist()
-            wx, wy, wz = vm[3:6].tolist()
+            c0, c1, c2, c3, c4, c5 = ((Mq6 + A1[:6]) @ v1).tolist()
+            a0, a1, a2 = h0 + 0.5 * c0, h1 + 0.5 * c1, h2 + 0.5 * c2
+            b0, b1, b2 = h3 + 0.5 * c3, h4 + 0.5 * c4, h5 + 0.5 * c5
             e6[0] -= wy * a2 - wz * a1
             e6[1] -= wz * a0 - wx * a2
             e6[2] -= wx * a1 - wy * a0
