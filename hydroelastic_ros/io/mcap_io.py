@@ -104,6 +104,20 @@ _U32 = struct.Struct('<I')
 _NATIVE_LE = sys.byteorder == 'little'
 
 
+def _lz4(data) -> bytes:
+    import lz4.frame
+    return lz4.frame.compress(bytes(data), compression_level=0, content_checksum=False)
+
+
+def _zstd(data) -> bytes:
+    import zstandard
+    return zstandard.ZstdCompressor(level=1).compress(bytes(data))
+
+
+# chunk compressions of the MCAP spec: '' none; lz4 and zstandard come with the mcap package
+_COMPRESS = {'': None, 'lz4': _lz4, 'zstd': _zstd}
+
+
 def _pstr(s: str) -> bytes:
     b = s.encode('utf-8')
     return _U32.pack(len(b)) + b
@@ -140,6 +154,10 @@ class McapWriter:
     finishing leaves a readable file without summary (every closed chunk is recoverable).
     Methods are thread-safe.
 
+    ``compression`` ``'lz4'`` or ``'zstd'`` compresses each chunk (the MCAP chunk
+    compressions that rosbag2 and Foxglove read; ``''``, the default, stores them as they
+    are, as a live recording does).
+
     ``atomic=True`` (a batch program's output): the file is written under a hidden temporary
     name in the same directory and renamed to ``path`` by :meth:`finish`; :meth:`abort` (also
     on an exception inside the ``with`` block) removes it and leaves ``path`` untouched.
@@ -150,8 +168,13 @@ class McapWriter:
     """
 
     def __init__(self, path, *, overwrite: bool = False, chunk_size: int = DEFAULT_CHUNK_SIZE,
-                 max_chunk_age_s: Optional[float] = 0.5, atomic: bool = False) -> None:
+                 max_chunk_age_s: Optional[float] = 0.5, atomic: bool = False,
+                 compression: str = '') -> None:
         self.path = Path(path)
+        if compression not in _COMPRESS:
+            raise RecordingError(f'{self.path}: compression must be one of '
+                                 f'{", ".join(repr(c) for c in _COMPRESS)}, got {compression!r}')
+        self.compression = compression
         self.atomic = bool(atomic)
         self._part: Optional[Path] = None
         if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
@@ -716,11 +739,15 @@ class McapWriter:
         size = len(data)
         t0, t1 = self._chunk_t0, self._chunk_t1
         start = self._pos
-        head = struct.pack('<BQQQQIIQ', _OP_CHUNK, 8 + 8 + 8 + 4 + 4 + 8 + size, t0, t1, size,
-                           zlib.crc32(data), 0, size)
+        comp = self.compression.encode('ascii')
+        records = _COMPRESS[self.compression](data) if comp else data
+        stored = len(records)
+        head = (struct.pack('<BQQQQI', _OP_CHUNK, 8 + 8 + 8 + 4 + 4 + len(comp) + 8 + stored,
+                            t0, t1, size, zlib.crc32(data))
+                + _U32.pack(len(comp)) + comp + struct.pack('<Q', stored))
         self._emit(head)
-        self._emit(data)
-        chunk_length = len(head) + size
+        self._emit(records)
+        chunk_length = len(head) + stored
         mi_start = pos = self._pos
         recs, offs = [], []
         for cid, idx in self._chunk_idx.items():
@@ -731,7 +758,8 @@ class McapWriter:
             recs.append(rec)
         self._emit(b''.join(recs))
         body = (struct.pack('<QQQQI', t0, t1, start, chunk_length, 10 * len(offs)) + b''.join(offs)
-                + struct.pack('<QIQQ', pos - mi_start, 0, size, size))
+                + struct.pack('<QI', pos - mi_start, len(comp)) + comp
+                + struct.pack('<QQ', stored, size))
         self._chunk_indexes.append(_record(_OP_CHUNK_INDEX, body))
         self._chunk = bytearray()
         self._chunk_msgs = 0

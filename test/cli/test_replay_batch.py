@@ -104,3 +104,25 @@ def test_a_diverging_run_resets_at_the_same_steps(monkeypatch, tmp_path):
     assert len(restores) >= 1        # a batched window was stepped again the exact way
     assert sums[0]['nonfinite_resets'] == sums[1]['nonfinite_resets']
     assert outs[0] == outs[1]
+
+
+@pytest.mark.parametrize('compression', ['lz4', 'zstd'])
+def test_compressed_output_holds_the_same_messages(tmp_path, compression):
+    from hydroelastic_ros.io.mcap_io import read_messages
+    outs = {}
+    for c in ('none', compression):
+        (tmp_path / c).mkdir()
+        out = tmp_path / c / 'out.mcap'
+        ns = replay_cli._parser().parse_args([str(DATA / 'golden_input.mcap'), '-o', str(out),
+                                              '-q', '--compression', c, *GOLDEN])
+        replay_cli.replay(ns)
+        outs[c] = out
+    msgs = [[(r.topic, r.log_time_ns, r.data) for r in read_messages(outs[c])]
+            for c in ('none', compression)]
+    assert msgs[0] == msgs[1] and len(msgs[0]) > 1000
+    assert outs[compression].stat().st_size < 0.5 * outs['none'].stat().st_size
+    from mcap.reader import make_reader        # the library reads the compressed chunks too
+    with open(outs[compression], 'rb') as f:
+        reader = make_reader(f)
+        assert {c.compression for c in reader.get_summary().chunk_indexes} == {compression}
+        assert sum(1 for _ in reader.iter_messages()) == len(msgs[0])
