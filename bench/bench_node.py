@@ -141,12 +141,16 @@ def measure_floor(executor: str, rate_hz: float, duration: float) -> tuple[float
     return cpu, stats
 
 
-def measure_node(executor: str, tick: str, poc: str, duration: float) -> dict:
-    from hydroelastic_ros.ros.testing import running_node
+def measure_node(executor: str, tick: str, poc: str, duration: float,
+                 subscribe_all: bool = False) -> dict:
+    from hydroelastic_ros.ros.testing import OUTPUTS, running_node
     params = {'gravity_mps2': 0.0, 'integration_rate_hz': 1000.0, 'publish_rate_hz': 250.0,
               'command_timeout_s': 1.0}
     args = ['--executor', executor, '--tick', tick, '--publish-on-command', poc]
-    with running_node(params, node_args=args, topics=('modal_state',)) as node:
+    # the client takes modal_state only (the node encodes and publishes no topic that nobody
+    # takes), or every output topic (+all)
+    topics = tuple(OUTPUTS) if subscribe_all else ('modal_state',)
+    with running_node(params, node_args=args, topics=topics) as node:
         node.wait_for_outputs(250, timeout=10)
         node.clear()
         a, t0 = cpu_s(node.proc.pid), time.monotonic()
@@ -235,7 +239,8 @@ def main(argv=None) -> int:
     p.add_argument('--floor-duration', type=float, default=20.0,
                    help='seconds per floor measurement')
     p.add_argument('--configs', default='on,off',
-                   help='comma-separated [executor:tick:]on|off (publish_on_command)')
+                   help='comma-separated [executor:tick:]on|off[+all] (publish_on_command; '
+                   '+all: the client subscribes to every output topic, not modal_state only)')
     p.add_argument('--loads', default='idle,busy', help='idle, busy (one CPU burner) or both')
     p.add_argument('--floor', nargs=2, metavar=('EXECUTOR', 'RATE'), help=argparse.SUPPRESS)
     a = p.parse_args(argv)
@@ -260,10 +265,12 @@ def main(argv=None) -> int:
             rows.append((load, 'empty rclpy node, 250 Hz timer',
                          {'cpu_pct': fcpu, 'late_pct': fstats['late_pct']}, None))
             for cfg in a.configs.split(','):
-                parts = cfg.split(':')
+                every = cfg.endswith('+all')
+                parts = cfg.removesuffix('+all').split(':')
                 executor, tick, poc = (parts if len(parts) == 3 else
                                        ['events', 'publish', parts[-1]])
-                r = measure_node(executor, tick, poc, a.duration)
+                r = measure_node(executor, tick, poc, a.duration, every)
+                poc = poc + (', every output subscribed' if every else '')
                 v = verdicts(r, sl['late_pct'])
                 print(f'  [{load}] node {executor}:{tick} publish_on_command={poc}: cpu '
                       f'{r["cpu_pct"]:.1f} % [{_ok(v["cpu"])}]  late {r["late_pct"]:.3f} % '

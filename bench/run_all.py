@@ -2,8 +2,9 @@
 `make bench`: every benchmark, one after another, in one run (about 10 minutes).
 
 The node bench runs the shipped design (stepping thread, EventsExecutor) for 60 s per
-configuration, with publish_on_command on and off, idle and with one CPU burner, beside the
-floors (``python bench/bench_node.py --help``).
+configuration, with publish_on_command on and off (and on with every output topic
+subscribed), idle and with one CPU burner, beside the floors
+(``python bench/bench_node.py --help``).
 """
 from __future__ import annotations
 
@@ -14,7 +15,8 @@ import sys
 HERE = Path(__file__).resolve().parent
 BENCHES = [('bench_bem.py', []), ('bench_modes.py', []), ('bench_replay.py', []),
            ('bench_stepper.py', []), ('bench_structural.py', []), ('bench_exit.py', []),
-           ('bench_node.py', ['--duration', '60', '--configs', 'on,off', '--loads', 'idle,busy'])]
+           ('bench_node.py', ['--duration', '60', '--configs', 'on,off,on+all',
+                             '--loads', 'idle,busy'])]
 
 
 def main() -> int:
