@@ -176,8 +176,12 @@ class LibraryRowsWriter:
     """
 
     def __init__(self, path, *, overwrite: bool = False, max_chunk_age_s=None,
-                 chunk_size: int = 768 * 1024, atomic: bool = False) -> None:
-        # atomic is accepted for the replay's call and ignored: the bench writes fresh files
+                 chunk_size: int = 768 * 1024, atomic: bool = False,
+                 compression: str = '') -> None:
+        # atomic is accepted for the replay's call and ignored: the bench writes fresh files;
+        # the replay's default, no compression, is what this writer does
+        if compression:
+            raise ValueError('LibraryRowsWriter writes uncompressed chunks only')
         from mcap.writer import CompressionType, IndexType, Writer
 
         from hydroelastic_ros.io.mcap_io import DEFAULT_QOS, qos_yaml

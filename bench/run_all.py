@@ -16,7 +16,7 @@ HERE = Path(__file__).resolve().parent
 BENCHES = [('bench_bem.py', []), ('bench_modes.py', []), ('bench_replay.py', []),
            ('bench_stepper.py', []), ('bench_structural.py', []), ('bench_exit.py', []),
            ('bench_node.py', ['--duration', '60', '--configs', 'on,off,on+all',
-                             '--loads', 'idle,busy'])]
+                              '--loads', 'idle,busy'])]
 
 
 def main() -> int:

@@ -50,9 +50,8 @@ from .blas import built_with_one_blas_thread
 from .dofs import rigid_shapes
 from .exit_stepper import _rot, _unit
 from .immersion import PchipTable
-from .structural import (_heaviside, _resultant_rows, _wrench_transport, check_stations,
-                         cut_operator, default_load_stations, MARKER_POINTS,
-                         rotation_vector_quaternion, Station, StructuralOutputs)
+from .structural import (_heaviside, _resultant_rows, _wrench_transport, cut_operator,
+                         rotation_vector_quaternion, StructuralOutputs)
 
 __all__ = ['FamilyStructuralModel', 'FamilyStructuralOutputs']
 
@@ -337,41 +336,14 @@ class FamilyStructuralOutputs(StructuralOutputs):
     ``evaluate`` and ``marker_geometry`` take the positions ``p`` of the rows (keyword).
     """
 
+    MODEL = FamilyStructuralModel
+
     def __init__(self, stepper, *, section_radius_m=None, youngs_modulus_pa=None) -> None:
-        cfg = stepper.config
-        b = stepper.basis
-        x = np.asarray(b.nodes_x, dtype=float)
-        if cfg.load_station_names or cfg.load_station_x:
-            loads = check_stations('load_station', cfg.load_station_names, cfg.load_station_x,
-                                   x)
-        else:
-            loads = default_load_stations(b)
-        sensors = check_stations('sensor_station', cfg.sensor_station_names,
-                                 cfg.sensor_station_x, x)
-        self.stepper = stepper
-        self.model = FamilyStructuralModel(stepper, loads, sensors,
-                                           section_radius_m=section_radius_m,
-                                           youngs_modulus_pa=youngs_modulus_pa)
-        self.load_names = tuple(s.name for s in loads)
-        self.sensor_names = tuple(s.name for s in sensors)
-        self.spp = cfg.steps_per_publish
-        self.structural_ratio = cfg.structural_rate_hz / cfg.publish_rate_hz
-        self.marker_ratio = cfg.marker_rate_hz / cfg.publish_rate_hz
-        xm = np.linspace(x[0], x[-1], MARKER_POINTS)
-        pts = tuple(Station(f'm{i}', float(v)) for i, v in enumerate(xm))
-        self.marker_x = xm
-        self.markers = FamilyStructuralModel(stepper, pts, pts, load_components=(4, 5),
-                                             sensor_components=(0, 1, 2))
+        super().__init__(stepper, section_radius_m=section_radius_m,
+                         youngs_modulus_pa=youngs_modulus_pa)
         # the stations and the markers of one row share its accelerations (a function of the
         # row alone: the same numbers whichever model computes them)
         self.markers._memo = self.model._memo
-        if section_radius_m is not None:
-            r = np.asarray(section_radius_m, dtype=float)
-            e = np.clip(np.searchsorted(x, xm, side='right') - 1, 0, x.size - 2)
-            self.marker_radius = r[e]
-        else:
-            self.marker_radius = None
-        self.deflection_scale = float(cfg.deflection_scale)
 
     def evaluate(self, q, nu, eta, eta_dot, wrench, *, p=None) -> dict[str, np.ndarray]:
         """Station loads, stress and sensor poses of the rows at positions ``p`` (m, 3)."""

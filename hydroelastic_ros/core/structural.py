@@ -457,6 +457,8 @@ class StructuralOutputs:
     parameter).
     """
 
+    MODEL = StructuralModel      # the model of the stations and of the marker points
+
     def __init__(self, stepper, *, section_radius_m=None, youngs_modulus_pa=None) -> None:
         cfg = stepper.config
         b = stepper.basis
@@ -469,8 +471,8 @@ class StructuralOutputs:
         sensors = check_stations('sensor_station', cfg.sensor_station_names,
                                  cfg.sensor_station_x, x)
         self.stepper = stepper
-        self.model = StructuralModel(stepper, loads, sensors, section_radius_m=section_radius_m,
-                                     youngs_modulus_pa=youngs_modulus_pa)
+        self.model = self.MODEL(stepper, loads, sensors, section_radius_m=section_radius_m,
+                                youngs_modulus_pa=youngs_modulus_pa)
         self.load_names = tuple(s.name for s in loads)
         self.sensor_names = tuple(s.name for s in sensors)
         self.spp = cfg.steps_per_publish
@@ -480,8 +482,8 @@ class StructuralOutputs:
         xm = np.linspace(x[0], x[-1], MARKER_POINTS)
         pts = tuple(Station(f'm{i}', float(v)) for i, v in enumerate(xm))
         self.marker_x = xm
-        self.markers = StructuralModel(stepper, pts, pts, load_components=(4, 5),
-                                       sensor_components=(0, 1, 2))
+        self.markers = self.MODEL(stepper, pts, pts, load_components=(4, 5),
+                                  sensor_components=(0, 1, 2))
         if section_radius_m is not None:
             r = np.asarray(section_radius_m, dtype=float)
             e = np.clip(np.searchsorted(x, xm, side='right') - 1, 0, x.size - 2)
