@@ -5,6 +5,13 @@ from pathlib import Path
 
 import pytest
 
+try:   # every property test draws the same examples on every run: CI never depends on a draw
+    from hypothesis import settings as _hypothesis_settings
+    _hypothesis_settings.register_profile('deterministic', derandomize=True, database=None)
+    _hypothesis_settings.load_profile('deterministic')
+except ImportError:     # pragma: no cover - hypothesis is a test dependency
+    pass
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

@@ -313,14 +313,22 @@ class _Scanner:
         _check_start(f, self.path, rep)
         rep.bytes_used = f.tell()
         data_end = False
+        plain = False       # a message record seen outside the chunks
         for rec in self._records(f, size, _Truncated):
             if isinstance(rec, Chunk):
+                if plain:
+                    raise _Corrupt('a chunk after message records outside chunks')
                 msgs = self._chunk(rec)
                 rep.chunks += 1
                 for m in msgs:
                     rep.messages += 1
                     yield m
             elif isinstance(rec, Message):
+                # writers put every message in a chunk or none: a message record between
+                # chunks is a damaged record (e.g. a message index whose opcode flipped)
+                if rep.chunks:
+                    raise _Corrupt('a message record outside the chunks of a chunked file')
+                plain = True
                 if self.want:
                     m = self._message(rec)
                     if m is not None:

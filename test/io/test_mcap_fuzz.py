@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 hypothesis = pytest.importorskip('hypothesis')
-from hypothesis import given, HealthCheck, settings, strategies as st  # noqa: E402, I100
+from hypothesis import example, given, HealthCheck, settings, strategies as st  # noqa: E402, I100, E501
 
 DATA = Path(__file__).resolve().parent.parent / 'data'
 WRENCH = 'geometry_msgs/msg/WrenchStamped'
@@ -88,9 +88,13 @@ mutation = st.tuples(st.sampled_from(['cut', 'flip', 'overwrite', 'length']),
                      st.binary(min_size=1, max_size=64))
 
 
-@settings(database=None, deadline=None, max_examples=150,
+# derandomized: the same examples on every run (CI never depends on the draw); the
+# explicit example is one a random run found (a message index whose opcode 0x07 flipped to
+# 0x05, a message record, was read as a duplicate message)
+@settings(database=None, deadline=None, max_examples=150, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(which=st.sampled_from(['own', 'zstd']), muts=st.lists(mutation, min_size=1, max_size=3))
+@example(which='zstd', muts=[('flip', 3673, 1, b'\x00')])
 def test_damaged_recording_reads_a_prefix_or_one_line(tmp_path, originals, which, muts):
     data = originals[which]
     for m in muts:
@@ -107,7 +111,7 @@ def test_damaged_recording_reads_a_prefix_or_one_line(tmp_path, originals, which
     assert len(got) <= N
 
 
-@settings(database=None, deadline=None, max_examples=12,
+@settings(database=None, deadline=None, max_examples=12, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(which=st.sampled_from(['own', 'zstd']), mut=mutation)
 def test_damaged_recording_replays_or_fails_cleanly(tmp_path, originals, which, mut):
