@@ -45,13 +45,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .beam import distributed_mass_matrix, interpolate
+from .beam import distributed_mass_matrix
 from .blas import built_with_one_blas_thread
 from .dofs import rigid_shapes
 from .exit_stepper import _rot, _unit
 from .immersion import PchipTable
 from .structural import (_heaviside, _resultant_rows, _wrench_transport, cut_operator,
-                         rotation_vector_quaternion, StructuralOutputs)
+                         outer_fibre_stress, rotation_vector_quaternion, section_rows,
+                         stress_factors,
+                         StructuralOutputs)
 
 __all__ = ['FamilyStructuralModel', 'FamilyStructuralOutputs']
 
@@ -146,23 +148,15 @@ class FamilyStructuralModel:
         self._comp = comp
         # ------------------------------------------------------------ stress
         self.stress_factor = None
-        if nl and self.load_components == (0, 1, 2, 3, 4, 5) and \
-                section_radius_m is not None and youngs_modulus_pa is not None:
-            r = np.broadcast_to(np.asarray(section_radius_m, dtype=float), (x.size - 1,))
-            E = np.broadcast_to(np.asarray(youngs_modulus_pa, dtype=float), (x.size - 1,))
-            e = np.array([min(max(int(np.searchsorted(x, s.x, side='right')) - 1, 0),
-                              x.size - 2) for s in self.load_stations])
-            self.stress_factor = np.column_stack([E[e] * r[e] / f.props.EIy[e],
-                                                  E[e] * r[e] / f.props.EIz[e]])
+        if nl and self.load_components == (0, 1, 2, 3, 4, 5):
+            self.stress_factor = stress_factors(x, self.load_stations, f.props,
+                                                section_radius_m, youngs_modulus_pa)
         # ------------------------------------------------------------ sensor sections
         rows = []
         if self.sensor_stations:
-            it = interpolate(x, np.array([s.x for s in self.sensor_stations]), f.beam_model,
-                             f.props)
             Pe = ex.Phi[:, 6:]
-            for i in range(len(self.sensor_stations)):
-                N = np.vstack([it[d][i] for d in ('u', 'v', 'w', 'rx', 'ry', 'rz')])
-                rows.append(N[list(sensor_components)] @ Pe)
+            rows = [N @ Pe for N in section_rows(x, self.sensor_stations, f.beam_model,
+                                                 f.props, sensor_components)]
         self.sensor_matrix = (np.ascontiguousarray(np.vstack(rows)) if rows
                               else np.zeros((0, ex.n_modes)))
         self.sensor_x = np.array([s.x for s in self.sensor_stations], dtype=float)
@@ -303,12 +297,7 @@ class FamilyStructuralModel:
             loads = np.stack([self._loads_row(p[i], q[i], nu[i], eta[i], eta_dot[i], W[i])
                               for i in range(m)]).reshape(m, nl, nc)
             res['loads'] = loads
-            if self.stress_factor is not None:
-                ky = loads[:, :, 4] * self.stress_factor[None, :, 0]
-                kz = loads[:, :, 5] * self.stress_factor[None, :, 1]
-                res['stress'] = np.sqrt(ky * ky + kz * kz)
-            else:
-                res['stress'] = np.full((m, nl), np.nan)
+            res['stress'] = outer_fibre_stress(loads, self.stress_factor)
         else:
             res['loads'] = np.zeros((m, 0, nc))
             res['stress'] = np.zeros((m, 0))

@@ -157,6 +157,39 @@ def rotation_vector_quaternion(rv: np.ndarray) -> np.ndarray:
     return np.column_stack([rv * half[:, None], np.cos(0.5 * th)])
 
 
+def stress_factors(x, stations, props, section_radius_m, youngs_modulus_pa):
+    """
+    Return (n_station, 2) [E r_o / EI_y, E r_o / EI_z] of the element under each station.
+
+    So that σ = sqrt((M_y f_y)² + (M_z f_z)²) is the outer-fibre bending stress; None without
+    section data.
+    """
+    if section_radius_m is None or youngs_modulus_pa is None:
+        return None
+    r = np.broadcast_to(np.asarray(section_radius_m, dtype=float), (x.size - 1,))
+    E = np.broadcast_to(np.asarray(youngs_modulus_pa, dtype=float), (x.size - 1,))
+    e = np.array([min(max(int(np.searchsorted(x, s.x, side='right')) - 1, 0), x.size - 2)
+                  for s in stations])
+    # σ = E r_o sqrt((M_y/EI_y)² + (M_z/EI_z)²)
+    return np.column_stack([E[e] * r[e] / props.EIy[e], E[e] * r[e] / props.EIz[e]])
+
+
+def outer_fibre_stress(loads: np.ndarray, factor) -> np.ndarray:
+    """(m, n_station) outer-fibre bending stress of station loads (m, n, 6); NaN without data."""
+    if factor is None:
+        return np.full(loads.shape[:2], np.nan)
+    ky = loads[:, :, 4] * factor[None, :, 0]
+    kz = loads[:, :, 5] * factor[None, :, 1]
+    return np.sqrt(ky * ky + kz * kz)
+
+
+def section_rows(x, stations, beam_model, props, components) -> list:
+    """Per station the rows of (u, v, w, rx, ry, rz)[components] over the FE DOFs."""
+    f = interpolate(x, np.array([s.x for s in stations]), beam_model, props)
+    return [np.vstack([f[d][i] for d in ('u', 'v', 'w', 'rx', 'ry', 'rz')])[list(components)]
+            for i in range(len(stations))]
+
+
 class StructuralModel:
     """
     Station-load and sensor-section tables of one stepper.
@@ -246,24 +279,14 @@ class StructuralModel:
         self.sensor_components = tuple(sensor_components)
         # ------------------------------------------------------------ stress
         self.stress_factor = None
-        if self.load_stations and self.load_components == (0, 1, 2, 3, 4, 5) and \
-                section_radius_m is not None and \
-                youngs_modulus_pa is not None:
-            r = np.broadcast_to(np.asarray(section_radius_m, dtype=float), (x.size - 1,))
-            E = np.broadcast_to(np.asarray(youngs_modulus_pa, dtype=float), (x.size - 1,))
-            e = np.array([min(max(int(np.searchsorted(x, s.x, side='right')) - 1, 0),
-                              x.size - 2) for s in self.load_stations])
-            # σ = E r_o sqrt((M_y/EI_y)² + (M_z/EI_z)²)
-            self.stress_factor = np.column_stack([E[e] * r[e] / b.props.EIy[e],
-                                                  E[e] * r[e] / b.props.EIz[e]])
+        if self.load_stations and self.load_components == (0, 1, 2, 3, 4, 5):
+            self.stress_factor = stress_factors(x, self.load_stations, b.props,
+                                                section_radius_m, youngs_modulus_pa)
         # ------------------------------------------------------------ sensor sections
         rows = []
         if self.sensor_stations:
-            f = interpolate(x, np.array([s.x for s in self.sensor_stations]), b.beam_model,
-                            b.props)
-            for i in range(len(self.sensor_stations)):
-                N = np.vstack([f[d][i] for d in ('u', 'v', 'w', 'rx', 'ry', 'rz')])
-                N = N[list(sensor_components)]
+            for N in section_rows(x, self.sensor_stations, b.beam_model, b.props,
+                                  sensor_components):
                 Rg = N @ st._resid[:, 6:] if self.gravity else np.zeros((N.shape[0], 3))
                 rows.append(np.hstack([N @ st._resid[:, :6], Rg, N @ psi]))
         self.sensor_matrix = (np.ascontiguousarray(np.vstack(rows)) if rows
@@ -373,12 +396,7 @@ class StructuralModel:
             z = np.concatenate([W, gb, fh, eta, eta_dot], axis=1)
             loads = np.matmul(self.load_matrix, z[:, :, None])[:, :, 0].reshape(mrow, nl, -1)
             res['loads'] = loads
-            if self.stress_factor is not None:
-                ky = loads[:, :, 4] * self.stress_factor[None, :, 0]
-                kz = loads[:, :, 5] * self.stress_factor[None, :, 1]
-                res['stress'] = np.sqrt(ky * ky + kz * kz)
-            else:
-                res['stress'] = np.full((mrow, nl), np.nan)
+            res['stress'] = outer_fibre_stress(loads, self.stress_factor)
         else:
             res['loads'] = np.zeros((mrow, 0, len(self.load_components)))
             res['stress'] = np.zeros((mrow, 0))
