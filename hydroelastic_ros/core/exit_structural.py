@@ -52,8 +52,7 @@ from .exit_stepper import _rot, _unit
 from .immersion import PchipTable
 from .structural import (_heaviside, _resultant_rows, _wrench_transport, cut_operator,
                          outer_fibre_stress, rotation_vector_quaternion, section_rows,
-                         stress_factors,
-                         StructuralOutputs)
+                         stress_factors, StructuralOutputs)
 
 __all__ = ['FamilyStructuralModel', 'FamilyStructuralOutputs']
 
