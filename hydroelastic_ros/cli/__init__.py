@@ -1,6 +1,7 @@
 """Command-line programs."""
 from __future__ import annotations
 
+import argparse
 import sys
 from typing import Any, Callable
 
@@ -39,3 +40,10 @@ def run_program(prog: str, fn: Callable[[Any], Any], args: Any) -> int:
     except KeyboardInterrupt:
         return 130
     return 0
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """ArgumentParser whose usage errors are one line and status 2, as every input error."""
+
+    def error(self, message: str) -> None:  # noqa: D102 - argparse hook
+        self.exit(2, one_line(f'{self.prog}: {message} (see --help)') + '\n')

@@ -25,19 +25,11 @@ from pathlib import Path  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 
-from . import run_program  # noqa: E402
-
-
-class _Parser(argparse.ArgumentParser):
-    """ArgumentParser whose usage errors are one line and status 2, as every input error."""
-
-    def error(self, message: str) -> None:  # noqa: D102 - argparse hook
-        from . import one_line
-        self.exit(2, one_line(f'{self.prog}: {message} (see --help)') + '\n')
+from . import OneLineParser, run_program  # noqa: E402
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog='hydroelastic_modes', description=__doc__.split('\n')[0])
+    p = OneLineParser(prog='hydroelastic_modes', description=__doc__.split('\n')[0])
     p.add_argument('body', help='body description (YAML)')
     p.add_argument('-o', '--output', help='basis file to write (.npz); required with a structure')
     p.add_argument('--json', dest='json_path', help='write the JSON report here')

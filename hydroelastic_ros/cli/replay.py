@@ -39,7 +39,7 @@ from pathlib import Path
 import sys
 import time
 
-from . import run_program
+from . import OneLineParser, run_program
 from ..io.errors import ParameterError, RecordingError
 from ..io.recording import METADATA_NAME, parse_run_metadata, run_metadata
 
@@ -53,7 +53,7 @@ MAX_SPAN_S_PER_MESSAGE = 60.0
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog='hydroelastic_replay', description=__doc__.split('\n')[0])
+    p = OneLineParser(prog='hydroelastic_replay', description=__doc__.split('\n')[0])
     p.add_argument('input', help='input MCAP with geometry_msgs/msg/WrenchStamped commands')
     p.add_argument('-o', '--output', required=True, help='output MCAP to write')
     p.add_argument('--basis', help="basis file (default: the recording's, else the shipped "

@@ -145,3 +145,11 @@ def test_truncated_input_replays_prefix_with_warning(tmp_path):
     assert 'truncated' in r.stderr.lower() and '[input truncated]' in r.stdout
     n = sum(1 for _ in read_messages(out, topics=['/cmd_wrench']))
     assert 0.3 * len(times) < n < 0.6 * len(times)
+
+
+@pytest.mark.parametrize('args', [['--compression', 'foo'], ['--duration', 'abc'], []])
+def test_bad_arguments_give_one_line_and_status_2(tmp_path, args):
+    out = tmp_path / 'o.mcap'
+    r = cli(DATA / 'golden_input.mcap', *(['-o', out] if args else []), *args)
+    assert r.returncode == 2 and not out.exists()
+    assert len(r.stderr.strip().splitlines()) == 1 and '(see --help)' in r.stderr, r.stderr
