@@ -32,6 +32,7 @@ messages per second) is refused unless ``--duration`` asks for it.
 from __future__ import annotations
 
 import argparse
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import ExitStack
 import math
 import os
@@ -47,6 +48,7 @@ __all__ = ['METADATA_NAME', 'main', 'replay']
 
 _WINDOW_ROWS = 1024      # publish steps encoded and written per batch (bounded memory)
 _BATCH = True            # step each window in one C call (Runner.defer); tests compare off
+_WRITER_PROCESS = True   # encode and write in a forked process (else a thread); tests compare
 SWITCH_INTERVAL_S = 0.0005   # the GIL switch interval during a replay (the node's too)
 MAX_SHORT_S = 3600.0     # a run this long needs no messages to support it
 MAX_SPAN_S_PER_MESSAGE = 60.0
@@ -84,7 +86,7 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
     from ..core.exit_stepper import ExitStepper, make_runner
     from ..core.runner import Collected
     from ..core.stepper import Stepper
-    from ..io.background import OrderedWorker
+    from ..io.background import OrderedProcess, OrderedWorker
     from ..io.exit_topics import ExitTopics, is_family, load_model
     from ..io.cdr_fast import decode_wrench
     from ..io.mcap_io import McapWriter, ReadReport, list_topics, read_messages
@@ -218,9 +220,16 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
             for blk in blocks[1:]:
                 w.write_raw_rows(['/' + t for t in blk.topics], list(blk.datas), blk.t_ns)
 
-        # the compiled stepper releases the GIL: window i is encoded and written while
-        # window i + 1 steps (io.background; the same bytes as one thread)
-        writer = stack.enter_context(OrderedWorker(write_window, depth=2))
+        # window i is encoded and written while window i + 1 is planned and stepped
+        # (io.background; the same bytes as one thread): in a forked process, whose GIL is
+        # its own, or else in a thread (the compiled stepper releases the GIL)
+        if _WRITER_PROCESS and hasattr(os, 'fork'):
+            w.flush_file()
+            writer = stack.enter_context(OrderedProcess(write_window, finish=w.finish,
+                                                        abort=w.abort))
+            w.hand_over()
+        else:
+            writer = stack.enter_context(OrderedWorker(write_window, depth=2))
         # both threads hand the GIL over often (numpy and the C stepper release it); with the
         # default 5 ms switch interval the one that waits loses up to 5 ms each time
         # (measured: the 600 s replay about 15 % faster at 0.5 ms)
@@ -228,52 +237,78 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
         sys.setswitchinterval(SWITCH_INTERVAL_S)
 
         # batched stepping: while deferred, the runner only plans the stretches of a window
-        # (every command in it), and the window is stepped in one C call when it is flushed
-        # (Runner.defer / settle; the GIL stays released, so the writer thread runs beside
-        # it). The primitives of the window are logged: if a number goes non-finite, the
-        # runner goes back to the window's start and steps the same primitives the exact way,
-        # so that the non-finite policy sees every output step, and the output is what the
-        # unbatched loop writes.
+        # (every command in it), and the window is stepped in one C call (Runner.defer /
+        # detach; the GIL stays released) in the stepping thread, while the main thread
+        # plans the next window and hands the one before to the writer: a pipeline of plan,
+        # step and write. The primitives of each window are logged: if a number goes
+        # non-finite, the runner goes back to the window's start and steps its primitives
+        # and those planned since the exact way, so that the non-finite policy sees every
+        # output step, and the output is what the unbatched loop writes.
         batching = _BATCH and runner.can_defer()
         log: list = []
         window_start = None
         redoing = False
+        inflight = None          # the window being stepped: (future, snapshot, log, rows)
+        stepping = stack.enter_context(ThreadPoolExecutor(
+            1, thread_name_prefix='hydroelastic-stepping'))
 
         def begin_window():
-            nonlocal window_start
+            nonlocal window_start, log
             if batching and not redoing:
                 window_start = runner.snapshot()
-                log.clear()
+                log = []
                 runner.defer()
 
-        def settle() -> bool:
-            # step the deferred window; True if it had to be stepped again the exact way
-            nonlocal stretches, parts, inserts, n_rows, redoing
-            if runner.settle():
-                return False
-            runner.restore(window_start)
+        def write(rows):
+            w_stretches, w_parts, w_inserts = rows
+            if w_stretches or w_parts or w_inserts:
+                c = Collected.concatenate([runner.collect_outputs(w_stretches)] + w_parts,
+                                          stepper.n_modes)
+                _check_finite(c, src)
+                writer.submit(c, w_inserts)
+
+        def take_rows():
+            nonlocal stretches, parts, inserts, n_rows
+            rows = (stretches, parts, inserts)
             stretches, parts, inserts, n_rows = [], [], [], 0
-            todo = list(log)
-            log.clear()
+            return rows
+
+        def redo(snap, todo):
+            # back to a window's start, its primitives and the later ones the exact way
+            nonlocal redoing
+            runner.restore(snap)
+            take_rows()
             redoing = True
             try:
                 for prim in todo:
                     prim[0](*prim[1:])
             finally:
                 redoing = False
-            return True
 
-        def flush_window():
-            nonlocal stretches, parts, inserts, n_rows
-            if settle():        # the redo flushed where the unbatched loop flushes
-                return
-            if stretches or parts or inserts:
-                c = Collected.concatenate([runner.collect_outputs(stretches)] + parts,
-                                          stepper.n_modes)
-                _check_finite(c, src)
-                writer.submit(c, inserts)
-                stretches, parts, inserts, n_rows = [], [], [], 0
-            begin_window()
+        def flush_window(last: bool = False):
+            # a full window: launch its stepping and write the one before it. ``last`` (the
+            # end): everything is stepped here and the last window's rows stay in the lists
+            nonlocal inflight, stretches, parts, inserts
+            prev, inflight = inflight, None
+            d = runner.detach()
+            cur = (window_start, log, take_rows()) if d is not None else None
+            if prev is not None and not prev[0].result():
+                redo(prev[1], prev[2] + (cur[1] if cur else []))
+                return          # on unbatched up to the next flush, as that loop goes
+            if cur is not None and not last:
+                inflight = (stepping.submit(d.run, runner.spp), cur[0], cur[1], cur[2])
+            if prev is not None:
+                write(prev[3])
+            if cur is None:
+                if not last:    # unbatched rows (after a redo, or no compiled stepper)
+                    write(take_rows())
+            elif last:
+                if not d.run(runner.spp):
+                    redo(cur[0], cur[1])
+                    return
+                stretches, parts, inserts = cur[2]
+            if not last:
+                begin_window()
 
         def emit_one(k, t_ns, out):
             nonlocal n_rows
@@ -319,10 +354,9 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
             advance(k_c)
             command(frame, wrench, t_log, raw, t_pub)
         advance(k_end)
-        settle()
-        runner.emit_current(emit_one)
-        flush_window()
-        settle()
+        flush_window(last=True)         # everything stepped; the last rows in the lists
+        runner.emit_current(emit_one)   # the final step's output, from its real state
+        write(take_rows())
         writer.close()
         steps = runner.state.step
     wall = time.perf_counter() - wall0

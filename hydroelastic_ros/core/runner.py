@@ -154,9 +154,18 @@ class _Deferred:
                       eta=end[13:13 + k], eta_dot=end[13 + k:]), buf[:m])
 
     def row(self, state: State) -> np.ndarray | None:
-        """Return the (1, width) buffer row behind a planned end state (None: not one)."""
+        """
+        Return the (1, width) buffer row behind a planned end state (None: not one).
+
+        Also for the window's start state when it ends the window planned before (whose
+        numbers may still be being computed in another thread: only the view is taken).
+        """
         if self.outs and state.p.base is self.outs[-1]:
             return self.outs[-1][-1:]
+        if state is self.start:
+            base = state.p.base
+            if isinstance(base, np.ndarray) and base.ndim == 2 and base.shape[1] == self.width:
+                return base[-1:]
         return None
 
     def run(self, stride: int) -> bool:
@@ -407,8 +416,19 @@ class Runner:
         meaningless, and the caller must :meth:`restore` the snapshot taken before
         :meth:`defer`.
         """
-        d, self._deferred = self._deferred, None
+        d = self.detach()
         return True if d is None else d.run(self.spp)
+
+    def detach(self) -> '_Deferred | None':
+        """
+        Stop deferring and return the planned window unstepped (None if not deferred).
+
+        Its ``run(stride)`` (the runner's ``spp``) is :meth:`settle`'s work, and may run in
+        another thread while the next window is planned: the plan reads no number of the
+        states it chains from, only their step numbers (the replay's pipeline).
+        """
+        d, self._deferred = self._deferred, None
+        return d
 
     def snapshot(self) -> tuple:
         """Return everything :meth:`restore` needs to come back to this point."""

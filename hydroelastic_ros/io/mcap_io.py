@@ -272,6 +272,32 @@ class McapWriter:
                 pass
             self._remove_part()
 
+    def hand_over(self) -> None:
+        """
+        Leave this writer to a forked child process (:class:`.background.OrderedProcess`).
+
+        Call :meth:`flush_file` before the fork and this in the parent after it: the parent's
+        copy is then finished without writing anything (its file closed, nothing buffered),
+        and only the child writes, finishes or aborts the file. The parent's :meth:`abort`
+        still removes an atomic writer's temporary file, for a child that died without doing
+        so.
+        """
+        with self._lock:
+            self._finished = True
+            try:
+                self._file.close()
+            except OSError:
+                pass
+
+    def flush_file(self) -> None:
+        """Flush what is written so far to the operating system (before a fork)."""
+        with self._lock:
+            try:
+                self._file.flush()
+            except OSError as err:
+                raise RecordingError(f'{self.path}: write failed: {err.strerror or err}') \
+                    from None
+
     def _remove_part(self) -> None:
         if self._part is not None:
             try:

@@ -126,3 +126,22 @@ def test_compressed_output_holds_the_same_messages(tmp_path, compression):
         reader = make_reader(f)
         assert {c.compression for c in reader.get_summary().chunk_indexes} == {compression}
         assert sum(1 for _ in reader.iter_messages()) == len(msgs[0])
+
+
+def test_the_writer_process_writes_what_the_writer_thread_writes(monkeypatch, tmp_path):
+    # the pipeline's last stage in a forked process or in a thread: the same bytes; the
+    # input spans several windows, so windows are planned while others step and are written
+    cmds = [(i * 20_000_000 + 3_000_000 * (i % 4),
+             [100.0 * (i % 3), 0.0, -20.0 * (i % 2), 0.0, 1.0, 0.0]) for i in range(1500)]
+    src = commands(tmp_path / 'in.mcap', cmds)
+    outs = []
+    for proc in (True, False):
+        monkeypatch.setattr(replay_cli, '_WRITER_PROCESS', proc)
+        (tmp_path / str(proc)).mkdir()
+        out = tmp_path / str(proc) / 'out.mcap'
+        ns = replay_cli._parser().parse_args([str(src), '-o', str(out), '-q', *GOLDEN])
+        assert replay_cli.replay(ns)['steps'] > 29_000
+        outs.append(out.read_bytes())
+    assert outs[0] == outs[1]
+    assert sorted(p.name for p in tmp_path.rglob('*') if p.is_file()) == \
+        ['in.mcap', 'out.mcap', 'out.mcap']          # no temporary file left behind
