@@ -11,7 +11,9 @@ by its PID, keeps another core busy) the floors and the node are measured side b
 * the node, once per configuration (``on``/``off``: ``--publish-on-command``; the default
   EventsExecutor and ``--tick publish``; ``executor:tick:on`` selects others), as a separate
   process on its own ROS domain, gravity off so that the generalized force changes only with
-  the command. A client sends a command every 50 ms, alternating two levels, and measures
+  the command. A client (an rclpy node on the EventsExecutor, as the node's; ``@single``: a
+  SingleThreadedExecutor) sends a command every 50 ms, alternating two levels, waits on its
+  subscription callback (not by polling) and measures
 
   * CPU of the node process (% of one core, from /proc/<pid>/stat utime+stime),
   * late publishes: outputs published more than one publish period after their stamp (the
@@ -142,7 +144,7 @@ def measure_floor(executor: str, rate_hz: float, duration: float) -> tuple[float
 
 
 def measure_node(executor: str, tick: str, poc: str, duration: float,
-                 subscribe_all: bool = False) -> dict:
+                 subscribe_all: bool = False, client: str = 'events') -> dict:
     from hydroelastic_ros.ros.testing import OUTPUTS, running_node
     params = {'gravity_mps2': 0.0, 'integration_rate_hz': 1000.0, 'publish_rate_hz': 250.0,
               'command_timeout_s': 1.0}
@@ -150,7 +152,7 @@ def measure_node(executor: str, tick: str, poc: str, duration: float,
     # the client takes modal_state only (the node encodes and publishes no topic that nobody
     # takes), or every output topic (+all)
     topics = tuple(OUTPUTS) if subscribe_all else ('modal_state',)
-    with running_node(params, node_args=args, topics=topics) as node:
+    with running_node(params, node_args=args, topics=topics, executor=client) as node:
         node.wait_for_outputs(250, timeout=10)
         node.clear()
         a, t0 = cpu_s(node.proc.pid), time.monotonic()
@@ -158,28 +160,28 @@ def measure_node(executor: str, tick: str, poc: str, duration: float,
         level = 0
         t_end = t0 + duration
         while time.monotonic() < t_end:
-            before = node.messages('modal_state')
-            eff0 = list(before[-1].effort) if before else None
-            n0 = len(before)
+            seen = node.count('modal_state')
+            last, _ = node.message_range('modal_state', max(seen - 1, 0))
+            eff0 = list(last[-1].effort) if last else None
             level ^= 1
             sent = node.send([0.0, 0.0, 1000.0 * level, 0.0, 0.0, 0.0])
             deadline = time.monotonic() + 0.05
             found = False
-            while time.monotonic() < deadline:
-                msgs = node.messages('modal_state')
-                if len(msgs) > n0:
-                    recv = node.recv_ns['modal_state']
-                    for i in range(n0, len(msgs)):
-                        if eff0 is not None and list(msgs[i].effort) != eff0 and not found:
-                            lat.append((recv[i] - sent) * 1e-9)
-                            found = True
-                            break
-                        eff0 = list(msgs[i].effort)
-                    n0 = len(msgs)
-                if found:
-                    time.sleep(max(0.0, deadline - time.monotonic()))
+            while not found:
+                left = deadline - time.monotonic()
+                if left <= 0:
                     break
-                time.sleep(0.0002)
+                # woken by the client's subscription callback (no polling of the GIL)
+                n = node.wait_beyond('modal_state', seen, left)
+                msgs, recv = node.message_range('modal_state', seen)
+                for m, r in zip(msgs, recv):
+                    if eff0 is not None and list(m.effort) != eff0:
+                        lat.append((r - sent) * 1e-9)
+                        found = True
+                        break
+                    eff0 = list(m.effort)
+                seen = n
+            time.sleep(max(0.0, deadline - time.monotonic()))
         cpu = 100 * (cpu_s(node.proc.pid) - a) / (time.monotonic() - t0)
         out = node.outputs()
         diag = node.diagnostics(timeout=3.0)
@@ -239,8 +241,9 @@ def main(argv=None) -> int:
     p.add_argument('--floor-duration', type=float, default=20.0,
                    help='seconds per floor measurement')
     p.add_argument('--configs', default='on,off',
-                   help='comma-separated [executor:tick:]on|off[+all] (publish_on_command; '
-                   '+all: the client subscribes to every output topic, not modal_state only)')
+                   help='comma-separated [executor:tick:]on|off[+all][@single] (publish_on_command; '
+                   '+all: the client subscribes to every output topic, not modal_state only; '
+                   '@single: the client spins a SingleThreadedExecutor, not the EventsExecutor)')
     p.add_argument('--loads', default='idle,busy', help='idle, busy (one CPU burner) or both')
     p.add_argument('--floor', nargs=2, metavar=('EXECUTOR', 'RATE'), help=argparse.SUPPRESS)
     a = p.parse_args(argv)
@@ -265,12 +268,15 @@ def main(argv=None) -> int:
             rows.append((load, 'empty rclpy node, 250 Hz timer',
                          {'cpu_pct': fcpu, 'late_pct': fstats['late_pct']}, None))
             for cfg in a.configs.split(','):
+                cfg, _, client = cfg.partition('@')
+                client = client or 'events'
                 every = cfg.endswith('+all')
                 parts = cfg.removesuffix('+all').split(':')
                 executor, tick, poc = (parts if len(parts) == 3 else
                                        ['events', 'publish', parts[-1]])
-                r = measure_node(executor, tick, poc, a.duration, every)
-                poc = poc + (', every output subscribed' if every else '')
+                r = measure_node(executor, tick, poc, a.duration, every, client)
+                poc = poc + (', every output subscribed' if every else '') + \
+                    (f', {client} client' if client != 'events' else '')
                 v = verdicts(r, sl['late_pct'])
                 print(f'  [{load}] node {executor}:{tick} publish_on_command={poc}: cpu '
                       f'{r["cpu_pct"]:.1f} % [{_ok(v["cpu"])}]  late {r["late_pct"]:.3f} % '

@@ -62,7 +62,8 @@ class NodeHandle:
     """A running node and an in-process client on its domain (see the module docstring)."""
 
     def __init__(self, proc: subprocess.Popen, *, domain_id: int, namespace: str,
-                 node_name: str, log_path: Path, topics: Sequence[str] = OUTPUTS):
+                 node_name: str, log_path: Path, topics: Sequence[str] = OUTPUTS,
+                 executor: str = 'single'):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import WrenchStamped
@@ -79,6 +80,7 @@ class NodeHandle:
         self.log_path = log_path
         self.returncode: int | None = None
         self._lock = threading.Lock()
+        self._arrived = threading.Condition(self._lock)    # notified on every output message
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id,
                    signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
@@ -98,7 +100,11 @@ class NodeHandle:
         self.cmd_pub = self.client.create_publisher(WrenchStamped, f'{ns}/cmd_wrench', qos)
         self.clock_pub = self.client.create_publisher(Clock, '/clock', QoSProfile(depth=10))
         self._Wrench, self._Clock = WrenchStamped, Clock
-        self.executor = SingleThreadedExecutor(context=self.context)
+        if executor == 'events':
+            from rclpy.experimental import EventsExecutor
+            self.executor = EventsExecutor(context=self.context)
+        else:
+            self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.client)
         self._spin = threading.Thread(target=self._spin_loop, daemon=True)
         self._spin.start()
@@ -117,6 +123,7 @@ class NodeHandle:
             with self._lock:
                 self.received[name].append(msg)
                 self.recv_ns[name].append(t)
+                self._arrived.notify_all()
         return cb
 
     def _diag_collector(self):
@@ -184,6 +191,27 @@ class NodeHandle:
                 self.received[k].clear()
                 self.recv_ns[k].clear()
             self.diag_stamp_ns.clear()
+
+    def wait_beyond(self, topic: str, n: int, timeout: float) -> int:
+        """
+        Wait until more than ``n`` messages of ``topic`` arrived, or ``timeout`` s passed.
+
+        Returns the count. Woken by the subscription callback, not by polling: a waiting
+        caller takes no GIL time from the client's executor thread (the latency bench).
+        """
+        t_end = time.monotonic() + timeout
+        with self._arrived:
+            while len(self.received[topic]) <= n:
+                left = t_end - time.monotonic()
+                if left <= 0:
+                    break
+                self._arrived.wait(left)
+            return len(self.received[topic])
+
+    def message_range(self, topic: str, start: int) -> tuple[list, list]:
+        """Return the messages of ``topic`` from index ``start`` on, and their receipt times."""
+        with self._lock:
+            return self.received[topic][start:], self.recv_ns[topic][start:]
 
     def messages(self, topic: str) -> list:
         with self._lock:
@@ -419,7 +447,8 @@ def running_node(parameters: dict | None = None, *, namespace: str = '',
                  use_sim_time: bool = False, node_args: Sequence[str] = (),
                  command: Sequence[str] | None = None, env: dict | None = None,
                  startup_timeout: float = 30.0, wait_ready: bool = True,
-                 topics: Sequence[str] = OUTPUTS) -> Iterator[NodeHandle]:
+                 topics: Sequence[str] = OUTPUTS,
+                 executor: str = 'single') -> Iterator[NodeHandle]:
     """
     Start the node in a separate process and yield a :class:`NodeHandle`.
 
@@ -450,6 +479,9 @@ def running_node(parameters: dict | None = None, *, namespace: str = '',
     topics : sequence of str
         Output topics to collect (fewer = less load on this process); readiness waits for
         ``modal_state``, so keep it.
+    executor : str
+        The client's executor: ``'single'`` (SingleThreadedExecutor) or ``'events'``
+        (rclpy's EventsExecutor, the node's default; the latency bench's client).
 
     """
     domain_id = random_domain_id() if domain_id is None else int(domain_id)
@@ -474,7 +506,8 @@ def running_node(parameters: dict | None = None, *, namespace: str = '',
     handle = None
     try:
         handle = NodeHandle(proc, domain_id=domain_id, namespace=namespace,
-                            node_name=node_name, log_path=log_path, topics=topics)
+                            node_name=node_name, log_path=log_path, topics=topics,
+                            executor=executor)
         if wait_ready:
             if use_sim_time:
                 handle._param_client(__import__('rcl_interfaces.srv', fromlist=['x'])
