@@ -243,7 +243,8 @@ def main(argv=None) -> int:
     p.add_argument('--configs', default='on,off',
                    help='comma-separated [executor:tick:]on|off[+all][@single] '
                    '(publish_on_command; +all: the client subscribes to every output topic, '
-                   'not modal_state only; @single: the client spins a SingleThreadedExecutor, not the EventsExecutor)')
+                   'not modal_state only; @single: the client spins a SingleThreadedExecutor, '
+                   'not the EventsExecutor)')
     p.add_argument('--loads', default='idle,busy', help='idle, busy (one CPU burner) or both')
     p.add_argument('--floor', nargs=2, metavar=('EXECUTOR', 'RATE'), help=argparse.SUPPRESS)
     a = p.parse_args(argv)
