@@ -246,6 +246,17 @@ class LibraryRowsWriter:
             self._w.finish()
             self._file.close()
 
+    # the replay's writer process (McapWriter's contract): flush before the fork, then the
+    # parent closes its copy without writing and the child finishes (or aborts) the file
+    def flush_file(self) -> None:
+        self._file.flush()
+
+    def hand_over(self) -> None:
+        self._file.close()
+
+    def abort(self) -> None:
+        self._file.close()
+
 
 def compare_writers(seconds: float, repeat: int, tmp: Path) -> dict:
     """Own framing vs the mcap library: whole replay call and writing alone, min of N."""
