@@ -265,11 +265,7 @@ class McapWriter:
             self.finish()
             return
         with self._lock:
-            self._finished = True
-            try:
-                self._file.close()
-            except OSError:
-                pass
+            self.hand_over()          # finished, file closed
             self._remove_part()
 
     def hand_over(self) -> None:
