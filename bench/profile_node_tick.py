@@ -25,19 +25,25 @@ import json, sys, time
 from hydroelastic_ros.ros import node as N
 from hydroelastic_ros.core import stepper as S, fast as F, runner as R
 from hydroelastic_ros.io import cdr_fast as C, structural_topics as ST
+from hydroelastic_ros.ros import lookahead as LA
 import rclpy.publisher as P
 out_path = sys.argv.pop(1)
 acc = {}
 def wrap(cls, name, key):
     orig = getattr(cls, name)
     def timed(*a, **k):
-        t0 = time.thread_time()
+        t0, w0 = time.thread_time(), time.perf_counter()
         try:
             return orig(*a, **k)
         finally:
-            d = acc.setdefault(key, [0.0, 0]); d[0] += time.thread_time() - t0; d[1] += 1
+            d = acc.setdefault(key, [0.0, 0, 0.0])
+            d[0] += time.thread_time() - t0; d[1] += 1; d[2] += time.perf_counter() - w0
     setattr(cls, name, timed)
 for cls, name, key in ((N.HydroelasticNode, '_tick', 'tick'),
+                       (N.HydroelasticNode, '_tick_ahead', 'tick (ahead)'),
+                       (N.HydroelasticNode, '_publish_entry', 'node._publish_entry'),
+                       (LA.Lookahead, 'rewind', 'Lookahead.rewind'),
+                       (LA.Lookahead, 'fill', 'Lookahead.fill'),
                        (R.Runner, 'emit_current', 'Runner.emit_current'),
                        (N.HydroelasticNode, '_emit', 'node._emit'),
                        (N.HydroelasticNode, '_take_command', 'node._take_command'),
@@ -53,7 +59,7 @@ def run(self):
     try:
         orig_run(self)
     finally:
-        acc['stepping thread'] = [time.thread_time() - c0, 0]
+        acc['stepping thread'] = [time.thread_time() - c0, 0, 0.0]
         acc['wall'] = time.monotonic() - w0
         with open(out_path, 'w') as f:
             json.dump(acc, f)
@@ -66,6 +72,7 @@ def main() -> int:
     from hydroelastic_ros.ros.testing import running_node
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[1])
     ap.add_argument('--duration', type=float, default=15.0)
+    ap.add_argument('--tick', default='ahead', help="the node's --tick (ahead, publish)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         wrapper = Path(tmp) / 'wrapper.py'
@@ -74,7 +81,8 @@ def main() -> int:
         params = {'gravity_mps2': 0.0, 'integration_rate_hz': 1000.0,
                   'publish_rate_hz': 250.0, 'command_timeout_s': 1.0}
         with running_node(params, topics=('modal_state',),
-                          command=[sys.executable, str(wrapper), str(result)]) as node:
+                          command=[sys.executable, str(wrapper), str(result)],
+                          node_args=['--tick', args.tick]) as node:
             node.wait_for_outputs(250, timeout=10)
             level, t_end = 0, time.monotonic() + args.duration
             while time.monotonic() < t_end:
@@ -84,9 +92,9 @@ def main() -> int:
         acc = json.loads(result.read_text())
     wall = acc.pop('wall')
     print(f'{"stepping thread, CPU time of":30s} {"% of a core":>11s} {"calls/s":>8s} '
-          f'{"us per call":>11s}')
-    for key, (t, n) in sorted(acc.items(), key=lambda kv: -kv[1][0]):
-        per = f'{1e6 * t / n:11.1f}' if n else f'{"":11s}'
+          f'{"us per call":>11s} {"wall us/call":>12s}')
+    for key, (t, n, w) in sorted(acc.items(), key=lambda kv: -kv[1][0]):
+        per = f'{1e6 * t / n:11.1f} {1e6 * w / n:12.1f}' if n else ''
         print(f'{key:30s} {100 * t / wall:11.2f} {n / wall:8.0f} {per}')
     return 0
 

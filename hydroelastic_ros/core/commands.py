@@ -15,7 +15,8 @@ Command policy shared by the node and the replay, so that both treat inputs the 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import copy
+from dataclasses import dataclass, field, replace
 from math import isfinite
 
 import numpy as np
@@ -54,6 +55,13 @@ class CommandPolicy:
     _held: np.ndarray = field(default_factory=lambda: np.zeros(6))
     _held_time: float | None = None
     _timed_out: bool = True
+
+    def copy(self) -> 'CommandPolicy':
+        """Return an independent policy, as ``copy.deepcopy`` would, for a fraction of its cost."""
+        c = copy.copy(self)
+        c.stats = replace(self.stats)
+        c._held = self._held.copy()
+        return c
 
     def check(self, frame_id: str, wrench) -> tuple[str, np.ndarray | None]:
         """Classify one command; returns (status, wrench to apply or None if rejected)."""

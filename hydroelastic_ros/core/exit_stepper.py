@@ -923,6 +923,23 @@ class ExitRunner(Runner):
     def _batch_outputs(self, rows: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.stepper.output_rows(rows, W)
 
+    def snapshot(self) -> tuple:
+        """
+        Return the runner's snapshot and the stepper's twin of the last state.
+
+        A step from a state on one end continues from that end's own coordinates when the
+        state is the twin's (``ExitStepper._end_twin``): going back to a state therefore
+        also needs the twin of that time, for the same bits.
+        """
+        st = self.stepper
+        return (super().snapshot(), st._twin, st.last_path)
+
+    def restore(self, snap: tuple) -> None:
+        """Go back to a :meth:`snapshot`, the stepper's twin included."""
+        base, twin, path = snap
+        super().restore(base)
+        self.stepper._twin, self.stepper.last_path = twin, path
+
 
 def make_runner(stepper, **kw) -> Runner:
     """Return the runner of ``stepper``: :class:`ExitRunner` for an :class:`ExitStepper`."""

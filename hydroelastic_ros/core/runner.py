@@ -32,7 +32,6 @@ new epoch, every earlier one to the old.
 from __future__ import annotations
 
 from collections import deque
-import copy
 from dataclasses import dataclass, replace
 from typing import Callable
 
@@ -433,7 +432,7 @@ class Runner:
     def snapshot(self) -> tuple:
         """Return everything :meth:`restore` needs to come back to this point."""
         return (self.state, deque(self._pending), self._emitted, self._command_step,
-                copy.deepcopy(self.policy), self.peak_tip, self.t0_ns, self.epoch,
+                self.policy.copy(), self.peak_tip, self.t0_ns, self.epoch,
                 self.epoch_t_ns, self.nonfinite_resets, deque(self.events))
 
     def restore(self, snap: tuple) -> None:
@@ -442,7 +441,7 @@ class Runner:
         (self.state, pending, self._emitted, self._command_step, policy, self.peak_tip,
          self.t0_ns, self.epoch, self.epoch_t_ns, self.nonfinite_resets, events) = snap
         self._pending = deque(pending)
-        self.policy = copy.deepcopy(policy)
+        self.policy = policy.copy()
         self.events = deque(events, maxlen=EVENTS_KEPT)
 
     def collect_outputs(self, stretches: list) -> Collected:

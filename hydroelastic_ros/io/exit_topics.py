@@ -104,17 +104,28 @@ class ExitTopics:
     def encode_one(self, p, q) -> list[tuple[str, bytes]]:
         """(topic, CDR) of one output step."""
         s, f = self.values(p, q)
-        self.s_min = s if self.s_min is None else min(self.s_min, s)
-        self.s_max = s if self.s_max is None else max(self.s_max, s)
+        self.note(s)
         return [(IMMERSION_TOPIC, encode_float64(s)), (WET_FREQ_TOPIC, self.freq.encode(f))]
 
-    def encode_rows(self, p, q) -> tuple[list[str], list[list[bytes]]]:
-        """Topics and one list of messages per topic for output rows ``p`` (m, 3), ``q`` (m, 4)."""
+    def note(self, s: float) -> None:
+        """Take the wetted fraction of one published output into the minimum and maximum."""
+        self.s_min = s if self.s_min is None else min(self.s_min, s)
+        self.s_max = s if self.s_max is None else max(self.s_max, s)
+
+    def encode_rows(self, p, q, fractions: list | None = None
+                    ) -> tuple[list[str], list[list[bytes]]]:
+        """
+        Topics and one list of messages per topic for output rows ``p`` (m, 3), ``q`` (m, 4).
+
+        ``fractions``, if given, receives each row's wetted fraction (for :meth:`note`).
+        """
         imm, fr = [], []
         for pi, qi in zip(p, q):
             s, f = self.values(pi, qi)
             imm.append(encode_float64(s))
             fr.append(self.freq.encode(f))
+            if fractions is not None:
+                fractions.append(s)
         return [IMMERSION_TOPIC, WET_FREQ_TOPIC], [imm, fr]
 
     def diagnostic_values(self, state) -> tuple[list[tuple[str, str]], list[str]]:

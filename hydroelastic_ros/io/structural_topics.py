@@ -36,6 +36,7 @@ class Block:
     topics: tuple[str, ...]
     datas: tuple[np.ndarray, ...]
     t_ns: np.ndarray
+    stress: np.ndarray | None = None     # (N, n_load) outer-fibre stress, Pa (station rows)
 
 
 class StructuralTopics:
@@ -103,7 +104,7 @@ class StructuralTopics:
         pr = np.asarray(p, dtype=float)[None]
         t = np.array([t_ns], dtype=np.int64)
         if do_s:
-            loads, poses = self._stations(*rows, p=pr)
+            loads, poses, _ = self._stations(*rows, p=pr)
             topics = self.station_topics
             for i in range(len(self.load_names)):
                 if want is None or want.get(topics[i], False):
@@ -117,45 +118,66 @@ class StructuralTopics:
             out.append((MARKER_TOPIC, self._markers(t, *rows, p=pr)[0].tobytes()))
         return out
 
-    def _stations(self, q, nu, eta, eta_dot, wrench, *, p):
+    def _stations(self, q, nu, eta, eta_dot, wrench, *, p, track: bool = True):
         ev = self.outputs.evaluate(q, nu, eta, eta_dot, wrench, p=p)
-        if self.has_stress and self.load_names:
-            st = ev['stress']
-            last, tops = st[-1].tolist(), st.max(axis=0).tolist()
-            for i, n in enumerate(self.load_names):
-                self.last_stress[n] = last[i]
-                if tops[i] > self.peak_stress[n]:
-                    self.peak_stress[n] = tops[i]
-        return ev['loads'], ev['poses']
+        stress = ev['stress'] if self.has_stress and self.load_names else None
+        if track and stress is not None:
+            self.note_stress(stress)
+        return ev['loads'], ev['poses'], stress
+
+    def note_stress(self, stress) -> None:
+        """
+        Take stress rows (m, n_load), in time order, into the last and the peak stress.
+
+        ``encode(track=False)`` leaves this to the caller: the live node's lookahead notes a
+        row when it publishes it, so that a row computed ahead and then recomputed (after a
+        command) never counts.
+        """
+        st = np.asarray(stress, dtype=float).reshape(-1, len(self.load_names))
+        if not st.shape[0]:
+            return
+        last, tops = st[-1].tolist(), st.max(axis=0).tolist()
+        for i, n in enumerate(self.load_names):
+            self.last_stress[n] = last[i]
+            if tops[i] > self.peak_stress[n]:
+                self.peak_stress[n] = tops[i]
 
     def _markers(self, t, q, nu, eta, eta_dot, wrench, *, p) -> np.ndarray:
         g = self.outputs.marker_geometry(q, nu, eta, eta_dot, wrench, p=p)
         return self.marker_encoder.encode_many(t, g['points'], g['colors'])
 
-    def encode(self, steps, t_ns, p, q, nu, eta, eta_dot, wrench) -> list[Block]:
+    def encode(self, steps, t_ns, p, q, nu, eta, eta_dot, wrench, want=None,
+               track: bool = True) -> list[Block]:
         """
         Blocks of the rows given (arrays, one row per output step), in topic order.
 
         ``/tf`` for every row; the station topics for the rows of ``structural_rate_hz``;
-        ``body_markers`` for those of ``marker_rate_hz``. Updates :attr:`last_stress` and
-        :attr:`peak_stress` (outer-fibre bending stress per load station, Pa).
+        ``body_markers`` for those of ``marker_rate_hz``. ``want`` (a mapping topic → bool,
+        None: all) leaves out ``/tf`` and the markers when nobody takes them (the stations are
+        always evaluated: their stress is in /diagnostics); a block then may hold fewer
+        topics, and the first block is ``/tf``'s only if it is wanted. With ``track`` the
+        stress updates :attr:`last_stress` and :attr:`peak_stress` (outer-fibre bending stress
+        per load station, Pa); without, the station block carries it for :meth:`note_stress`.
         """
         o = self.outputs
         steps = np.asarray(steps, dtype=np.int64)
         t_ns = np.asarray(t_ns, dtype=np.int64)
-        out = [Block((TF_TOPIC,), (self.tf_encoder.encode_many(t_ns, p, q),), t_ns)]
+        out = []
+        if want is None or want.get(TF_TOPIC, False):
+            out.append(Block((TF_TOPIC,), (self.tf_encoder.encode_many(t_ns, p, q),), t_ns))
         sel = np.flatnonzero(o.structural_steps(steps))
         if sel.size and self.station_topics:
-            loads, poses = self._stations(q[sel], nu[sel], eta[sel], eta_dot[sel], wrench[sel],
-                                          p=p[sel])
+            loads, poses, stress = self._stations(q[sel], nu[sel], eta[sel], eta_dot[sel],
+                                                  wrench[sel], p=p[sel], track=track)
             ts = t_ns[sel]
             datas = [self.load_encoder.encode_many(ts, loads[:, i])
                      for i in range(len(self.load_names))]
             datas += [self.pose_encoder.encode_many(ts, poses[:, i])
                       for i in range(len(self.sensor_names))]
-            out.append(Block(self.station_topics, tuple(datas), ts))
+            out.append(Block(self.station_topics, tuple(datas), ts,
+                             None if track else stress))
         sel = np.flatnonzero(o.marker_steps(steps))
-        if sel.size:
+        if sel.size and (want is None or want.get(MARKER_TOPIC, False)):
             raw = self._markers(t_ns[sel], q[sel], nu[sel], eta[sel], eta_dot[sel], wrench[sel],
                                 p=p[sel])
             out.append(Block((MARKER_TOPIC,), (raw,), t_ns[sel]))

@@ -74,6 +74,7 @@ from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import Trigger
 
+from .lookahead import Lookahead
 from ..core.config import check_value, RunConfig, SPEC_BY_NAME, SPECS, validate
 from ..core.exit_stepper import ExitStepper, make_runner
 from ..core.runner import Runner
@@ -98,6 +99,7 @@ LATENCY_KEPT = 1000          # commands in the latency statistics
 SWITCH_INTERVAL_S = 0.0005   # GIL hand-over bound: the stepping thread waits at most this long
 JOIN_TIMEOUT_S = 5.0
 PENDING_KEPT = 10_000        # commands waiting for their first published effect
+AHEAD_OUTPUTS = 16           # --tick ahead: output steps computed per batch (64 ms at 250 Hz)
 
 _PTYPE = {'double': Parameter.Type.DOUBLE, 'int': Parameter.Type.INTEGER,
           'bool': Parameter.Type.BOOL, 'string': Parameter.Type.STRING,
@@ -173,7 +175,7 @@ def _stamp(msg_stamp, t_ns: int) -> None:
 class HydroelasticNode(Node):
     """The live node (see the module docstring). Raises HydroelasticError at start-up."""
 
-    def __init__(self, *, tick: str = 'publish', publish_on_command: str = 'auto',
+    def __init__(self, *, tick: str = 'ahead', publish_on_command: str = 'auto',
                  node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, automatically_declare_parameters_from_overrides=False,
                          **kwargs)
@@ -211,6 +213,11 @@ class HydroelasticNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.sim_time = bool(self.get_parameter('use_sim_time').value)
         self.tick_mode = tick
+        # --tick ahead (the default with the wall clock): outputs computed in batches ahead
+        # of their deadlines (ros/lookahead.py); /clock drives each step, as with 'publish'
+        self.ahead: Lookahead | None = None
+        self.peak_tip = 0.0          # --tick ahead: over the published outputs
+        self._noted_epoch = 0        # --tick ahead: the last epoch whose start was noted
         self.publish_on_command = (publish_on_command == 'on'
                                    or (publish_on_command == 'auto' and not self.sim_time))
         self.spp = self.cfg.steps_per_publish
@@ -237,6 +244,7 @@ class HydroelasticNode(Node):
         self.exit_topic = {name: self.resolve_topic_name(name) for name, _ in exit_names}
         self.exit_pub = {name: self._publisher(message_class(typ), name, qos)
                          for name, typ in exit_names}
+        self._extra_topic = {**self.struct_topic, **self.exit_topic}   # --tick ahead
         self.cmd_topic = self.resolve_topic_name('cmd_wrench')
         self.diag_name = f'{self.get_fully_qualified_name()}: structural state'
         self.writer: McapWriter | None = None
@@ -264,6 +272,7 @@ class HydroelasticNode(Node):
                     self.struct_pub[name] = self._publisher(tf_class, name, qos)
             else:
                 self.struct_pub[name] = self._publisher(message_class(typ), name, qos)
+        self._extra_pub = {**self.struct_pub, **self.exit_pub}         # --tick ahead
 
         # time and statistics (the runner exists once the clock has started)
         self.runner: Runner | None = None
@@ -296,10 +305,10 @@ class HydroelasticNode(Node):
         self._bell.acquire()
         self._stop = threading.Event()
         self.fatal: HydroelasticError | None = None        # raised by main()
-        period = 1.0 / (self.cfg.publish_rate_hz if tick == 'publish'
-                        else self.cfg.integration_rate_hz)
+        period = 1.0 / (self.cfg.integration_rate_hz if tick == 'step'
+                        else self.cfg.publish_rate_hz)
         self.tick_period_ns = int(round(period * 1e9))
-        self.expected_steps = self.spp if tick == 'publish' else 1
+        self.expected_steps = 1 if tick == 'step' else self.spp
 
         self.create_subscription(WrenchStamped, 'cmd_wrench', self._on_command,
                                  QoSProfile(depth=100), raw=True)
@@ -445,12 +454,16 @@ class HydroelasticNode(Node):
         if not changes:
             return SetParametersResult(successful=True)
         with self._lock:         # between two ticks of the stepping thread: never in a step
+            if self.ahead is not None:   # from the step after the last published one
+                self.ahead.rewind()
             if 'tip_station_x' in changes:
                 try:
                     self.stepper.set_tip_station(changes['tip_station_x'])
                 except ValueError as exc:
                     return SetParametersResult(successful=False, reason=str(exc))
             self._apply_changes(changes)
+            if self.ahead is not None:
+                self.ahead.rebase()
         self._ring()
         return SetParametersResult(successful=True)
 
@@ -480,6 +493,10 @@ class HydroelasticNode(Node):
             self.nonfinite_before += self.runner.nonfinite_resets
         self.runner = make_runner(self.stepper, t0_ns=t0_ns,
                                   publish_on_command=self.publish_on_command)
+        if self.tick_mode == 'ahead' and not self.sim_time:
+            self.ahead = Lookahead(self.runner, self.encoder, self.structural,
+                                   self.exit_topics, n_outputs=AHEAD_OUTPUTS)
+            self._noted_epoch = self.runner.epoch
         self.emitted_step = -1
         self.nonfinite_seen = self.nonfinite_before
         self.pending_latency.clear()
@@ -521,7 +538,7 @@ class HydroelasticNode(Node):
         try:
             while not self._stop.is_set():
                 with self._lock:
-                    deadline = self._tick()
+                    deadline = self._tick() if self.ahead is None else self._tick_ahead()
                     if self.writer is not None and time.monotonic() >= next_flush:
                         next_flush = time.monotonic() + FLUSH_PERIOD_S
                         self.writer.flush()
@@ -607,6 +624,139 @@ class HydroelasticNode(Node):
             nxt = max(r.next_output_step(), nxt)
         return r.t_of(nxt)
 
+    def _tick_ahead(self) -> int:
+        """
+        ``--tick ahead``: take the command, hand out the outputs due, compute ahead.
+
+        Returns the next deadline: the time of the next output computed ahead. A command
+        rewinds to the last published output first (ros/lookahead.py). With
+        ``publish_on_command`` its step is then computed and published at once, one output at
+        a time as ``--tick publish`` does (the shortest way to its output, the same bits).
+        """
+        now_ns = time.time_ns()
+        r = self.runner
+        ah = self.ahead
+        w0 = time.perf_counter()
+        c0 = ah.steps_computed
+        want = self.subscribed if self.writer is None else None
+        slot = self._take_slot()
+        k_limit = r.steps_due(now_ns)
+        n_out = 0
+        try:
+            if slot is not None:
+                ah.rewind()
+                k_cmd = self._take_command(*slot)
+                if k_cmd is not None and self.publish_on_command:
+                    # its output is due at once (at most one step ahead of the clock)
+                    k = max(k_limit, k_cmd)
+                    c1 = r.state.step
+                    r.advance_to(k, self._emit)
+                    r.emit_current(self._emit)
+                    ah.steps_computed += r.state.step - c1
+                    ah.caught_up()
+                    n_out += 1
+            for _ in range(2):         # a late tick may find due steps beyond the queue
+                if not ah.queue:
+                    ah.fill(want=want)
+                for e in ah.pop_due(k_limit):
+                    self._publish_entry(e)
+                    n_out += 1
+                if ah.queue:
+                    break
+        except (ValueError, ArithmeticError) as exc:   # a stepper that refuses its state
+            self.tick_errors += 1
+            self.error_in_window = True
+            if self.throttle('tick_error'):
+                self.get_logger().error(f'step failed ({exc}); reset to the initial state')
+            self._reset('error')
+        self.ticks += 1
+        self.steps_total += ah.steps_computed - c0
+        work = time.perf_counter() - w0
+        if work > self.tick_work_max_s:
+            self.tick_work_max_s = work
+        if n_out > (2 if slot is not None else 1):
+            self.step_overruns += 1
+        if work * 1e9 > self.tick_period_ns:
+            self.tick_overruns += 1
+        if r.policy.timed_out and self.throttle('timeout'):
+            age = r.policy.age(ah.published_step * r.dt_ns * 1e-9)
+            self.get_logger().warn(
+                f'no command for {age:.3f} s (> command_timeout_s '
+                f'{self.cfg.command_timeout_s:g} s): holding zero wrench')
+        t_next = ah.next_time()
+        return t_next if t_next is not None else now_ns + self.tick_period_ns
+
+    def _publish_entry(self, entry) -> None:
+        """Publish and record one output step computed ahead (``--tick ahead``)."""
+        k, t_ns, batch, i = entry
+        self.emitted_step = k
+        sub = self.subscribed
+        writer = self.writer
+        msgs = []
+        for name, arr in batch.outputs.items():
+            on = sub[name]
+            if on or writer is not None:
+                b = arr[i].tobytes()
+                if on:
+                    self.pub[name].publish(b)
+                msgs.append((self.topic[name], b))
+        wall = time.time_ns()
+        self._published(t_ns, wall)
+        tip = batch.tips[i]
+        if tip > self.peak_tip:
+            self.peak_tip = tip
+        stress = batch.stress.get(i)
+        if stress is not None:
+            self.structural.note_stress(stress)
+        if batch.fractions is not None:
+            self.exit_topics.note(batch.fractions[i])
+        if self.runner.epoch != self._noted_epoch:
+            self._note_epochs(t_ns)
+        for topic, datas, j in batch.extra[i]:
+            p = self._extra_pub.get(topic)
+            on = p is not None and sub.get(topic, False)
+            if on or writer is not None:
+                b = batch.message(datas, j)
+                if on:
+                    p.publish(b)
+                msgs.append((self._extra_topic[topic], b))
+        if writer is not None:
+            for topic, b in msgs:
+                writer.write_raw(topic, b, t_ns, wall)
+        if self.debug_pub:
+            c = batch.rows
+            state = State(k, c.p[i], c.q[i], c.nu[i], c.eta[i], c.eta_dot[i])
+            for term, w in self.stepper.load_terms(state, c.wrench[i]).items():
+                self.debug_pub[term].publish(self.debug_encoder.encode(t_ns, w))
+
+    def _note_epochs(self, t_ns: int) -> None:
+        """``--tick ahead``: note the epochs started at or before ``t_ns`` (published)."""
+        for ev in self.runner.events:
+            if ev.epoch <= self._noted_epoch or ev.t_ns > t_ns:
+                continue
+            self._noted_epoch = ev.epoch
+            if ev.reason != 'nonfinite':
+                continue
+            self.nonfinite_seen += 1
+            self.error_in_window = True
+            if self.throttle('nonfinite'):
+                self.get_logger().error(
+                    f'the state went non-finite; reset to the initial state at '
+                    f'{ev.t_ns} ns (nothing non-finite was published; '
+                    f'{self.nonfinite_seen} so far)')
+            if self.writer is not None:
+                self.writer.add_metadata(RESET_METADATA_NAME, {
+                    't_ns': str(ev.t_ns), 'epoch': str(ev.epoch), 'reason': 'nonfinite'})
+
+    def _published(self, t_ns: int, wall: int) -> None:
+        """Count one published output step: deadline, latency of the commands it shows."""
+        self.publishes += 1
+        if not self.sim_time and wall > t_ns + self.spp * self.runner.dt_ns:
+            self.deadline_misses += 1
+        pend = self.pending_latency
+        while pend and pend[0][0] <= t_ns:
+            self.latency_s.append((wall - pend.popleft()[1]) * 1e-9)
+
     def _note_nonfinite(self) -> None:
         """Log, diagnose and record the runner's non-finite resets since the last tick."""
         r = self.runner
@@ -625,6 +775,10 @@ class HydroelasticNode(Node):
 
     def _emit(self, k: int, t_ns: int, out) -> None:
         self.emitted_step = k
+        if self.ahead is not None:        # --tick ahead: a command's step, published at once
+            tip = max(abs(x) for x in out.tip_deflection.tolist())
+            if tip > self.peak_tip:
+                self.peak_tip = tip
         sub = self.subscribed
         want = sub if self.writer is None else None      # a recording takes every topic
         data = self.encoder.encode(t_ns, out, want)
@@ -633,12 +787,7 @@ class HydroelasticNode(Node):
             if sub[name]:
                 pub[name].publish(b)
         wall = time.time_ns()
-        self.publishes += 1
-        if not self.sim_time and wall > t_ns + self.spp * self.runner.dt_ns:
-            self.deadline_misses += 1
-        pend = self.pending_latency
-        while pend and pend[0][0] <= t_ns:
-            self.latency_s.append((wall - pend.popleft()[1]) * 1e-9)
+        self._published(t_ns, wall)
         if self.writer is not None:
             topic = self.topic
             for name, b in data.items():
@@ -699,7 +848,7 @@ class HydroelasticNode(Node):
         # a step whose output is already published keeps the previous command: this one
         # takes effect at the next boundary (and is recorded so)
         now = r.effect_time(now)
-        applied = r.submit(frame_id, wrench, now)
+        applied = (r.submit if self.ahead is None else self.ahead.submit)(frame_id, wrench, now)
         if self.writer is not None:
             self.writer.write_raw(self.cmd_topic, raw, applied.t_ns, now)
         if applied.wrench is not None:
@@ -722,7 +871,17 @@ class HydroelasticNode(Node):
                 f'{self.cfg.max_torque_nm:g} N m clamped; {st.clamped} so far')
 
     def _reset(self, reason: str) -> int:
+        ah = self.ahead
+        if ah is not None:            # from just after the last published step
+            try:
+                ah.rewind()
+            except (ValueError, ArithmeticError):
+                self.runner.restore(ah.base)
         t = self.runner.reset()
+        if ah is not None:
+            ah.restarted()
+            self._noted_epoch = self.runner.epoch
+            self.peak_tip = 0.0
         self._take_slot()             # a command not taken yet is pending: dropped too
         self.emitted_step = -1
         self.pending_latency.clear()
@@ -791,7 +950,8 @@ class HydroelasticNode(Node):
                 ('resets', str(self.resets)),
                 ('max_force_n', f'{self.cfg.max_force_n:g}'),
                 ('max_torque_nm', f'{self.cfg.max_torque_nm:g}'),
-                ('peak_tip_deflection_m', f'{r.peak_tip:.6e}'),
+                ('peak_tip_deflection_m',
+                 f'{r.peak_tip if self.ahead is None else self.peak_tip:.6e}'),
                 *self._structural_values(),
                 ('basis', self.basis.identity), ('basis_file', str(self.cfg.basis_file)),
                 ('modes', str(self.stepper.n_modes)),
@@ -819,7 +979,11 @@ class HydroelasticNode(Node):
     def _publish_diagnostics(self) -> None:
         self._refresh_subscribed()
         with self._lock:      # a consistent snapshot, between two ticks
+            if self.ahead is not None:    # the runner as published, not as computed ahead
+                self.ahead.rewind()
             status = self._diagnostic_status()
+        if self.ahead is not None:
+            self._ring()                  # the stepping thread computes ahead again
         arr = DiagnosticArray(status=[status])
         now = self.get_clock().now().nanoseconds
         _stamp(arr.header.stamp, now)
@@ -888,9 +1052,10 @@ class HydroelasticNode(Node):
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='hydroelastic_node', description=__doc__.split('\n')[1])
-    p.add_argument('--tick', choices=('publish', 'step'), default='publish',
-                   help='the stepping thread wakes at the output steps (default: publish '
-                   'steps and command steps), or at every integration step')
+    p.add_argument('--tick', choices=('ahead', 'publish', 'step'), default='ahead',
+                   help='ahead (default): outputs computed in batches ahead and published at '
+                   'their deadlines; publish: computed at each output step; step: at every '
+                   'integration step (with /clock each message drives the steps)')
     p.add_argument('--publish-on-command', choices=('auto', 'on', 'off'), default='auto',
                    help='also publish the output of the step at which a command takes effect '
                    '(auto: on with the wall clock, off with /clock)')

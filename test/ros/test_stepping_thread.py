@@ -2,7 +2,9 @@
 The node's stepping thread, in this process: start, stop, reset and parameter changes.
 
 The node is built in-process on its own context and domain; the tests synchronise on effects
-(outputs emitted, resets answered), never on sleeps, and assert no timing.
+(outputs emitted, resets answered), never on sleeps, and assert no timing. Each runs with
+``--tick ahead`` (the default: outputs computed in batches ahead, ros/lookahead.py) and with
+``--tick publish`` (computed at each output step).
 """
 import random
 import threading
@@ -17,8 +19,8 @@ pytestmark = pytest.mark.ros
 THREAD = 'hydroelastic_stepping'
 
 
-@pytest.fixture
-def make_node():
+@pytest.fixture(params=['ahead', 'publish'])
+def make_node(request):
     import rclpy
     from rclpy.parameter import Parameter
     ctx = rclpy.Context()
@@ -28,7 +30,7 @@ def make_node():
 
     def make(**params):
         p = {'gravity_mps2': 0.0, 'command_timeout_s': 600.0, **params}
-        node = HydroelasticNode(context=ctx, parameter_overrides=[
+        node = HydroelasticNode(context=ctx, tick=request.param, parameter_overrides=[
             Parameter(k, value=v) for k, v in p.items()])
         nodes.append(node)
         return node
@@ -48,8 +50,17 @@ def wait_until(pred, timeout=10.0, what='a condition'):
 
 
 def record_emits(node):
-    """Record (step, stamp, epoch, position) of every output the node emits."""
+    """Record (step, stamp, epoch, position) of every output the node publishes."""
     seen = []
+    if node.ahead is not None:           # --tick ahead: an entry computed ahead
+        publish = node._publish_entry
+
+        def wrapped_entry(entry):
+            k, t_ns, batch, i = entry
+            seen.append((k, t_ns, node.runner.epoch, batch.rows.p[i].copy()))
+            publish(entry)
+        node._publish_entry = wrapped_entry
+        return seen
     emit = node._emit
 
     def wrapped(k, t_ns, out):
@@ -105,6 +116,17 @@ def test_parameter_change_lands_between_steps(make_node):
         inside.append(st.config is cfg and st.tip_rows is rows)
         return out
     st.advance = slow_advance
+    fastp = getattr(st, '_fast', None)
+    if fastp is not None:                # the compiled stepper: --tick ahead's batches
+        record = fastp.record
+
+        def slow_record(state, wrench, n, first, stride):
+            cfg, rows = st.config, st.tip_rows
+            out = record(state, wrench, n, first, stride)
+            time.sleep(0.0005)
+            inside.append(st.config is cfg and st.tip_rows is rows)
+            return out
+        fastp.record = slow_record
     from rclpy.parameter import Parameter
     x_tip = node.cfg.tip_station_x
     for i in range(40):
