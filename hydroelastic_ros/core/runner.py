@@ -507,6 +507,21 @@ class Runner:
         on_output(k, self.t_of(k), out)
         return True
 
+    def mark_emitted(self) -> bool:
+        """
+        Do :meth:`emit_current`'s bookkeeping for an output emitted elsewhere, without it.
+
+        The live node's lookahead publishes a command step's output before it brings the
+        runner there (ros/lookahead.py): the same rule, the non-finite policy included.
+        """
+        k = self.state.step
+        if k == self._emitted or not self.is_output_step(k):
+            return False
+        if not state_is_finite(self.state):
+            self._nonfinite_reset(k)
+        self._emitted = k
+        return True
+
     def reset(self) -> int:
         """
         Go back to the initial state (a new epoch, see the module docstring).

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.runner import Applied, Runner
+from ..core.state import State
 
 __all__ = ['Batch', 'Lookahead']
 
@@ -79,6 +80,7 @@ class Lookahead:
         self.base = runner.snapshot()
         self.since_base: list[tuple[str, object, int]] = []
         self.published_step = runner.emitted_step    # the last step handed out
+        self.last: tuple | None = None                # the last entry handed out
         self.steps_computed = 0           # integration steps, recomputation included
         self.rewinds = 0
 
@@ -125,13 +127,15 @@ class Lookahead:
         self.marks = []
 
     # ------------------------------------------------------------------ computing
-    def fill(self, k_end: int | None = None, want=None) -> int:
+    def fill(self, k_end: int | None = None, want=None, interrupt=None) -> int:
         """
         Compute output steps up to ``k_end`` (default: ``n_outputs`` publish steps ahead).
 
         ``want`` (topic → bool, None: all) leaves out the structural topics nobody takes.
-        Returns the number of entries added. Exceptions of the stepper propagate; the caller
-        then rewinds (the entries of this call are not queued).
+        Returns the number of entries added. ``interrupt`` (a callable) is asked between the
+        stretches and before the encoding: if true, the batch is abandoned, nothing is
+        queued and -1 is returned (a command waits: it rewinds anyway). Exceptions of the
+        stepper propagate; the caller then rewinds (the entries of this call are not queued).
         """
         r = self.runner
         if not self.queue and r.emitted_step == self.published_step:
@@ -153,7 +157,12 @@ class Lookahead:
             stretches += r.advance_states(k_mark)
             self.marks.append((r.state.step, r.emitted_step, len(self.since_base),
                                r.snapshot()))
+            if interrupt is not None and interrupt():
+                self.steps_computed += r.state.step - k
+                return -1
         self.steps_computed += r.state.step - k
+        if interrupt is not None and interrupt():
+            return -1
         if not stretches:
             return 0
         c = r.collect_outputs(stretches)
@@ -200,15 +209,49 @@ class Lookahead:
         while q and q[0][0] <= k_limit:
             e = q.popleft()
             self.published_step = e[0]
+            self.last = e
             yield e
+
+    def state_at(self, k: int):
+        """
+        Return the state at step ``k`` from the entries alone (None: not known that way).
+
+        From the last entry handed out (at the last published step, < ``k``), stepped with
+        the wrench it held, when the next entry (at or after ``k``) holds the same one and no
+        epoch starts in between: nothing then changes the wrench on the way (no command has
+        been submitted since, else the entries would have been dropped). Only for the
+        compiled stepper, whose stretches give the same bits however they are split.
+        """
+        r = self.runner
+        last, q = self.last, self.queue
+        if last is None or not q or not r.can_defer() or last[0] != self.published_step:
+            return None
+        k0, _, b0, i0 = last
+        k1, t1, b1, i1 = q[0]
+        if not k0 < k <= k1:
+            return None
+        ev = r.events
+        if ev and ev[-1].t_ns > r.t_of(k0):
+            return None
+        if k == k1:
+            c, i = b1.rows, i1
+            return State(k, c.p[i], c.q[i], c.nu[i], c.eta[i], c.eta_dot[i])
+        c0, c1 = b0.rows, b1.rows
+        w = c0.wrench[i0]
+        if not np.array_equal(w, c1.wrench[i1]):
+            return None
+        s0 = State(k0, c0.p[i0], c0.q[i0], c0.nu[i0], c0.eta[i0], c0.eta_dot[i0])
+        return r.stepper.advance(s0, w, k - k0)
 
     def caught_up(self) -> None:
         """Note that the caller published the runner's outputs itself, up to its last one."""
         self.queue.clear()
         self.published_step = self.runner.emitted_step
+        self.last = None
 
     def restarted(self) -> None:
         """Note that the runner went back to the initial state (a reset): nothing published."""
         self.queue.clear()
         self.published_step = self.runner.emitted_step
+        self.last = None
         self.rebase()

@@ -77,7 +77,7 @@ from std_srvs.srv import Trigger
 from .lookahead import Lookahead
 from ..core.config import check_value, RunConfig, SPEC_BY_NAME, SPECS, validate
 from ..core.exit_stepper import ExitStepper, make_runner
-from ..core.runner import Runner
+from ..core.runner import Runner, state_is_finite
 from ..core.state import State
 from ..core.stepper import Stepper
 from ..core.structural import check_stations
@@ -100,6 +100,7 @@ SWITCH_INTERVAL_S = 0.0005   # GIL hand-over bound: the stepping thread waits at
 JOIN_TIMEOUT_S = 5.0
 PENDING_KEPT = 10_000        # commands waiting for their first published effect
 AHEAD_OUTPUTS = 16           # --tick ahead: output steps computed per batch (64 ms at 250 Hz)
+SETTLE_DELAY_NS = 1_000_000  # --tick ahead: a command's output published, its scheduling waits
 
 _PTYPE = {'double': Parameter.Type.DOUBLE, 'int': Parameter.Type.INTEGER,
           'bool': Parameter.Type.BOOL, 'string': Parameter.Type.STRING,
@@ -218,6 +219,7 @@ class HydroelasticNode(Node):
         self.ahead: Lookahead | None = None
         self.peak_tip = 0.0          # --tick ahead: over the published outputs
         self._noted_epoch = 0        # --tick ahead: the last epoch whose start was noted
+        self._cmd_after = None       # --tick ahead: a command published, not scheduled yet
         self.publish_on_command = (publish_on_command == 'on'
                                    or (publish_on_command == 'auto' and not self.sim_time))
         self.spp = self.cfg.steps_per_publish
@@ -455,6 +457,7 @@ class HydroelasticNode(Node):
             return SetParametersResult(successful=True)
         with self._lock:         # between two ticks of the stepping thread: never in a step
             if self.ahead is not None:   # from the step after the last published one
+                self._settle_command()
                 self.ahead.rewind()
             if 'tip_station_x' in changes:
                 try:
@@ -639,10 +642,16 @@ class HydroelasticNode(Node):
         w0 = time.perf_counter()
         c0 = ah.steps_computed
         want = self.subscribed if self.writer is None else None
+        self._settle_command()
         slot = self._take_slot()
         k_limit = r.steps_due(now_ns)
         n_out = 0
         try:
+            if slot is not None and self.publish_on_command and \
+                    self._command_first(slot, k_limit):
+                self.ticks += 1
+                self.steps_total += ah.steps_computed - c0
+                return now_ns + SETTLE_DELAY_NS
             if slot is not None:
                 ah.rewind()
                 k_cmd = self._take_command(*slot)
@@ -656,8 +665,8 @@ class HydroelasticNode(Node):
                     ah.caught_up()
                     n_out += 1
             for _ in range(2):         # a late tick may find due steps beyond the queue
-                if not ah.queue:
-                    ah.fill(want=want)
+                if not ah.queue and ah.fill(want=want, interrupt=self._slot_full) < 0:
+                    break              # a command is waiting: take it first
                 for e in ah.pop_due(k_limit):
                     self._publish_entry(e)
                     n_out += 1
@@ -684,7 +693,73 @@ class HydroelasticNode(Node):
                 f'no command for {age:.3f} s (> command_timeout_s '
                 f'{self.cfg.command_timeout_s:g} s): holding zero wrench')
         t_next = ah.next_time()
+        if self._slot is not None:
+            return now_ns             # a command arrived during the tick: at once
         return t_next if t_next is not None else now_ns + self.tick_period_ns
+
+    def _slot_full(self) -> bool:
+        return self._slot is not None
+
+    def _command_first(self, slot, k_limit: int) -> bool:
+        """
+        ``--tick ahead``: publish a command's step from the entries, then rewind.
+
+        The command's output comes first: the state at its step from the last published
+        entry (:meth:`Lookahead.state_at`), its wrench as the policy will take it. Then the
+        rewind and the command's scheduling, as without this shortcut, give the same step
+        and the same bits (an output computed there again is not published twice). Returns
+        False (nothing done) where the shortcut does not apply.
+        """
+        raw, now, wall = slot
+        fast = decode_wrench(raw)
+        if fast is None:
+            return False
+        frame_id, wrench, _ = fast
+        r, ah = self.runner, self.ahead
+        _, w = r.policy.copy().check(frame_id, wrench)
+        if w is None:
+            return False
+        for e in ah.pop_due(r.step_at_or_after(now) - 1):   # due before the command
+            self._publish_entry(e)
+        e_pub = ah.published_step
+        t_eff = int(now) if r.step_at_or_after(now) > e_pub else r.t_of(e_pub) + 1
+        k_cmd = max(r.step_at_or_after(t_eff), e_pub + 1)
+        if k_cmd < k_limit:               # a late tick: due steps beyond the command's
+            return False
+        state = ah.state_at(k_cmd)
+        if state is None or not state_is_finite(state):
+            return False
+        t_ns = r.t_of(k_cmd)
+        self.pending_latency.append((t_ns, wall))
+        self._emit(k_cmd, t_ns, self.stepper.outputs(state, w), w)
+        # the rest after a short sleep, which leaves the CPU to the message's delivery: the
+        # next lock holder settles it first (_settle_command)
+        self._cmd_after = (raw, now, wall, k_cmd)
+        return True
+
+    def _settle_command(self) -> None:
+        """Schedule the command whose output :meth:`_command_first` published (under the lock)."""
+        if self._cmd_after is None:
+            return
+        raw, now, wall, k_cmd = self._cmd_after
+        self._cmd_after = None
+        r, ah = self.runner, self.ahead
+        try:
+            ah.rewind()
+            k = self._take_command(raw, now, wall, latency=False)
+            c1 = r.state.step
+            if k != k_cmd or not r.is_output_step(k_cmd):   # never: the same rule and inputs
+                raise ArithmeticError(f'command step {k} after its output at {k_cmd}')
+            r.advance_to(k_cmd)
+            r.mark_emitted()
+            ah.steps_computed += r.state.step - c1
+            ah.caught_up()
+        except (ValueError, ArithmeticError) as exc:
+            self.tick_errors += 1
+            self.error_in_window = True
+            if self.throttle('tick_error'):
+                self.get_logger().error(f'step failed ({exc}); reset to the initial state')
+            self._reset('error')
 
     def _publish_entry(self, entry) -> None:
         """Publish and record one output step computed ahead (``--tick ahead``)."""
@@ -773,8 +848,10 @@ class HydroelasticNode(Node):
             self.writer.add_metadata(RESET_METADATA_NAME, {
                 't_ns': str(r.epoch_t_ns), 'epoch': str(r.epoch), 'reason': 'nonfinite'})
 
-    def _emit(self, k: int, t_ns: int, out) -> None:
+    def _emit(self, k: int, t_ns: int, out, wrench=None) -> None:
         self.emitted_step = k
+        if wrench is None:
+            wrench = self.runner.current_wrench()
         if self.ahead is not None:        # --tick ahead: a command's step, published at once
             tip = max(abs(x) for x in out.tip_deflection.tolist())
             if tip > self.peak_tip:
@@ -793,7 +870,7 @@ class HydroelasticNode(Node):
             for name, b in data.items():
                 self.writer.write_raw(topic[name], b, t_ns, wall)
         for name, b in self.structural.encode_one(k, t_ns, out.p, out.q, out.nu, out.eta,
-                                                  out.eta_dot, self.runner.current_wrench(),
+                                                  out.eta_dot, wrench,
                                                   want):
             p = self.struct_pub.get(name)
             if p is not None and sub.get(name, False):
@@ -807,7 +884,7 @@ class HydroelasticNode(Node):
                 self.writer.write_raw(self.exit_topic[name], b, t_ns, wall)
         if self.debug_pub:
             state = State(k, out.p, out.q, out.nu, out.eta, out.eta_dot)
-            terms = self.stepper.load_terms(state, self.runner.current_wrench())
+            terms = self.stepper.load_terms(state, wrench)
             for term, w in terms.items():
                 self.debug_pub[term].publish(self.debug_encoder.encode(t_ns, w))
 
@@ -826,11 +903,12 @@ class HydroelasticNode(Node):
             self._slot = (raw, now, wall)
         self._ring()
 
-    def _take_command(self, raw: bytes, now: int, wall: int) -> int | None:
+    def _take_command(self, raw: bytes, now: int, wall: int, latency: bool = True) -> int | None:
         """
         Validate and schedule a command from the slot (stepping thread, under the lock).
 
-        Returns the step at which it takes effect (None: rejected or malformed).
+        Returns the step at which it takes effect (None: rejected or malformed). ``latency``:
+        count its receipt-to-publish latency (False: already counted).
         """
         fast = decode_wrench(raw)
         if fast is not None:
@@ -851,7 +929,7 @@ class HydroelasticNode(Node):
         applied = (r.submit if self.ahead is None else self.ahead.submit)(frame_id, wrench, now)
         if self.writer is not None:
             self.writer.write_raw(self.cmd_topic, raw, applied.t_ns, now)
-        if applied.wrench is not None:
+        if applied.wrench is not None and latency:
             self.pending_latency.append((applied.t_ns, wall))
         self._warn_command(applied.status, frame_id)
         return applied.step if applied.wrench is not None else None
@@ -896,6 +974,7 @@ class HydroelasticNode(Node):
             response.message = 'not started (no /clock yet)'
             return response
         with self._lock:                  # between two ticks of the stepping thread
+            self._settle_command()
             t = self._reset('request')
             self.resets += 1
             epoch = self.runner.epoch
@@ -980,6 +1059,7 @@ class HydroelasticNode(Node):
         self._refresh_subscribed()
         with self._lock:      # a consistent snapshot, between two ticks
             if self.ahead is not None:    # the runner as published, not as computed ahead
+                self._settle_command()
                 self.ahead.rewind()
             status = self._diagnostic_status()
         if self.ahead is not None:
@@ -1045,6 +1125,8 @@ class HydroelasticNode(Node):
         try:
             self.stop_stepping()
             with self._lock:
+                if self.ahead is not None:     # a command published is recorded too
+                    self._settle_command()
                 self.finish_recording()
         finally:
             super().destroy_node()
