@@ -199,6 +199,8 @@ class Runner:
         self.nonfinite_resets = 0
         self.events: deque[ResetEvent] = deque(maxlen=EVENTS_KEPT)
         self._deferred: _Deferred | None = None
+        # if a list: advance_states appends (step, rows of every step's state from it)
+        self.step_rows: list | None = None
         if not state_is_finite(self.state):
             raise ValueError('the initial state is not finite: the basis or the parameters '
                              'give a non-finite static equilibrium')
@@ -364,6 +366,12 @@ class Runner:
                 first += spp
             if defer is not None:
                 end, rows = defer.record(self.state, w, stop - k, first - k, spp)
+            elif self.step_rows is not None:
+                # every step's state, kept (the live node's lookahead); the output rows are
+                # every spp-th of them: the same numbers as recording those alone
+                end, every = advance_record(self.stepper, self.state, w, stop - k, 0, 1)
+                self.step_rows.append((k, every))
+                rows = every[first - k::spp]
             else:
                 end, rows = advance_record(self.stepper, self.state, w, stop - k, first - k,
                                            spp)

@@ -82,6 +82,10 @@ class Lookahead:
         self.published_step = runner.emitted_step    # the last step handed out
         self.last: tuple | None = None                # the last entry handed out
         self.steps_computed = 0           # integration steps, recomputation included
+        # every step's state of the batches (Runner.step_rows): (first step, rows) chunks
+        self._chunks: list = []
+        if runner.can_defer():
+            runner.step_rows = []
         self.rewinds = 0
 
     # ------------------------------------------------------------------ inputs
@@ -100,6 +104,7 @@ class Lookahead:
         """
         r = self.runner
         self.queue.clear()
+        self._chunks = []
         target = self.published_step + 1
         if not self.since_base and r.emitted_step == self.published_step and \
                 r.state.step == target:
@@ -140,6 +145,9 @@ class Lookahead:
         r = self.runner
         if not self.queue and r.emitted_step == self.published_step:
             self.rebase()                    # everything computed was handed out
+        if r.step_rows is not None:
+            self._chunks = self._chunks[-8:]
+            r.step_rows = self._chunks
         k = r.state.step
         if k_end is None:
             k_end = -(-k // r.spp) * r.spp + (self.n_outputs - 1) * r.spp + 1
@@ -214,34 +222,32 @@ class Lookahead:
 
     def state_at(self, k: int):
         """
-        Return the state at step ``k`` from the entries alone (None: not known that way).
+        Return the state at step ``k`` as computed with the entries (None: not kept).
 
-        From the last entry handed out (at the last published step, < ``k``), stepped with
-        the wrench it held, when the next entry (at or after ``k``) holds the same one and no
-        epoch starts in between: nothing then changes the wrench on the way (no command has
-        been submitted since, else the entries would have been dropped). Only for the
-        compiled stepper, whose stretches give the same bits however they are split.
+        For a step after the last published one and up to the next entry: every step's
+        state of a batch is kept (:attr:`Runner.step_rows`), so a command's step needs no
+        stepping (ros/node.py, ``_command_first``). Only for the compiled stepper.
         """
         r = self.runner
         last, q = self.last, self.queue
-        if last is None or not q or not r.can_defer() or last[0] != self.published_step:
+        if last is None or not q or r.step_rows is None or last[0] != self.published_step:
             return None
-        k0, _, b0, i0 = last
-        k1, t1, b1, i1 = q[0]
+        k0, k1 = last[0], q[0][0]
         if not k0 < k <= k1:
             return None
         ev = r.events
-        if ev and ev[-1].t_ns > r.t_of(k0):
+        if ev and ev[-1].t_ns > r.t_of(k0):     # an epoch starts on the way: not here
             return None
+        n = r.stepper.n_modes
+        for k_first, rows in reversed(self._chunks):
+            if k_first <= k < k_first + rows.shape[0]:
+                row = rows[k - k_first]
+                return State(k, row[0:3], row[3:7], row[7:13], row[13:13 + n], row[13 + n:])
         if k == k1:
-            c, i = b1.rows, i1
-            return State(k, c.p[i], c.q[i], c.nu[i], c.eta[i], c.eta_dot[i])
-        c0, c1 = b0.rows, b1.rows
-        w = c0.wrench[i0]
-        if not np.array_equal(w, c1.wrench[i1]):
-            return None
-        s0 = State(k0, c0.p[i0], c0.q[i0], c0.nu[i0], c0.eta[i0], c0.eta_dot[i0])
-        return r.stepper.advance(s0, w, k - k0)
+            _, _, b1, i1 = q[0]
+            c = b1.rows
+            return State(k, c.p[i1], c.q[i1], c.nu[i1], c.eta[i1], c.eta_dot[i1])
+        return None
 
     def caught_up(self) -> None:
         """Note that the caller published the runner's outputs itself, up to its last one."""
@@ -252,6 +258,7 @@ class Lookahead:
     def restarted(self) -> None:
         """Note that the runner went back to the initial state (a reset): nothing published."""
         self.queue.clear()
+        self._chunks = []
         self.published_step = self.runner.emitted_step
         self.last = None
         self.rebase()

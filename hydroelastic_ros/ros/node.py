@@ -100,7 +100,6 @@ SWITCH_INTERVAL_S = 0.0005   # GIL hand-over bound: the stepping thread waits at
 JOIN_TIMEOUT_S = 5.0
 PENDING_KEPT = 10_000        # commands waiting for their first published effect
 AHEAD_OUTPUTS = 16           # --tick ahead: output steps computed per batch (64 ms at 250 Hz)
-SETTLE_DELAY_NS = 1_000_000  # --tick ahead: a command's output published, its scheduling waits
 
 _PTYPE = {'double': Parameter.Type.DOUBLE, 'int': Parameter.Type.INTEGER,
           'bool': Parameter.Type.BOOL, 'string': Parameter.Type.STRING,
@@ -649,9 +648,12 @@ class HydroelasticNode(Node):
         try:
             if slot is not None and self.publish_on_command and \
                     self._command_first(slot, k_limit):
+                # the rest at the next publish step, not at once: the CPU is left to the
+                # output's delivery (on two cores, work right after a publish delays it)
                 self.ticks += 1
                 self.steps_total += ah.steps_computed - c0
-                return now_ns + SETTLE_DELAY_NS
+                k_cmd = self._cmd_after[3]
+                return r.t_of(max((k_cmd // self.spp + 1) * self.spp, r.steps_due(now_ns) + 1))
             if slot is not None:
                 ah.rewind()
                 k_cmd = self._take_command(*slot)
@@ -664,6 +666,16 @@ class HydroelasticNode(Node):
                     ah.steps_computed += r.state.step - c1
                     ah.caught_up()
                     n_out += 1
+            if not ah.queue and r.emitted_step == ah.published_step and \
+                    r.t_of(r.next_output_step()) <= now_ns:
+                # nothing computed ahead and an output due (the publish step after a
+                # command): this one at once, one step at a time, the batch after it
+                c1 = r.state.step
+                r.advance_to(k_limit, self._emit)
+                r.emit_current(self._emit)
+                ah.steps_computed += r.state.step - c1
+                ah.caught_up()
+                n_out += 1
             for _ in range(2):         # a late tick may find due steps beyond the queue
                 if not ah.queue and ah.fill(want=want, interrupt=self._slot_full) < 0:
                     break              # a command is waiting: take it first
@@ -732,8 +744,7 @@ class HydroelasticNode(Node):
         t_ns = r.t_of(k_cmd)
         self.pending_latency.append((t_ns, wall))
         self._emit(k_cmd, t_ns, self.stepper.outputs(state, w), w)
-        # the rest after a short sleep, which leaves the CPU to the message's delivery: the
-        # next lock holder settles it first (_settle_command)
+        # the rest later (the next lock holder settles it first: _settle_command)
         self._cmd_after = (raw, now, wall, k_cmd)
         return True
 
