@@ -52,7 +52,7 @@ def wait_until(pred, timeout=10.0, what='a condition'):
 def record_emits(node):
     """Record (step, stamp, epoch, position) of every output the node publishes."""
     seen = []
-    if node.ahead is not None:           # --tick ahead: an entry computed ahead
+    if node.ahead is not None:           # --tick ahead: an entry computed ahead (or _emit)
         publish = node._publish_entry
 
         def wrapped_entry(entry):
@@ -60,12 +60,11 @@ def record_emits(node):
             seen.append((k, t_ns, node.runner.epoch, batch.rows.p[i].copy()))
             publish(entry)
         node._publish_entry = wrapped_entry
-        return seen
     emit = node._emit
 
-    def wrapped(k, t_ns, out):
+    def wrapped(k, t_ns, out, *wrench):
         seen.append((k, t_ns, node.runner.epoch, out.p.copy()))
-        emit(k, t_ns, out)
+        emit(k, t_ns, out, *wrench)
     node._emit = wrapped
     return seen
 
