@@ -45,7 +45,12 @@ setup(
     ext_modules=[Extension('hydroelastic_ros.core._blockstep',
                            sources=['hydroelastic_ros/core/_blockstep.c'],
                            depends=['hydroelastic_ros/core/_blockstep_layout.h'],
-                           extra_compile_args=['-O2', '-ffp-contract=off'])],
+                           extra_compile_args=['-O2', '-ffp-contract=off']),
+                 # the live node's native publishing thread (ros/outbox.py): rcl is looked
+                 # up at run time in the librcl.so rclpy loaded, so nothing links to ROS
+                 Extension('hydroelastic_ros.ros._outbox',
+                           sources=['hydroelastic_ros/ros/_outbox.c'],
+                           extra_compile_args=['-O2'], libraries=['dl', 'pthread'])],
     zip_safe=False,
     maintainer='hydroelastic_ros maintainers',
     maintainer_email='maintainers@hydroelastic-ros.invalid',

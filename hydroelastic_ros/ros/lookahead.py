@@ -148,6 +148,12 @@ class Lookahead:
         if r.step_rows is not None:
             self._chunks = self._chunks[-8:]
             r.step_rows = self._chunks
+        # only the latest mark at or before the published step can still serve a rewind
+        keep = 0
+        for j, (step, emitted, _, _) in enumerate(self.marks):
+            if emitted <= self.published_step and step <= self.published_step + 1:
+                keep = j
+        del self.marks[:keep]
         k = r.state.step
         if k_end is None:
             k_end = -(-k // r.spp) * r.spp + (self.n_outputs - 1) * r.spp + 1

@@ -75,6 +75,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import Trigger
 
 from .lookahead import Lookahead
+from .outbox import open_outbox
 from ..core.config import check_value, RunConfig, SPEC_BY_NAME, SPECS, validate
 from ..core.exit_stepper import ExitStepper, make_runner
 from ..core.runner import Runner, state_is_finite
@@ -100,6 +101,8 @@ SWITCH_INTERVAL_S = 0.0005   # GIL hand-over bound: the stepping thread waits at
 JOIN_TIMEOUT_S = 5.0
 PENDING_KEPT = 10_000        # commands waiting for their first published effect
 AHEAD_OUTPUTS = 16           # --tick ahead: output steps computed per batch (64 ms at 250 Hz)
+OUTBOX_STEPS = 64            # --tick ahead, native publishing: steps queued at most
+OUTBOX_LOW = 4               # ... the stepping thread computes the next batch at 4 left
 
 _PTYPE = {'double': Parameter.Type.DOUBLE, 'int': Parameter.Type.INTEGER,
           'bool': Parameter.Type.BOOL, 'string': Parameter.Type.STRING,
@@ -176,7 +179,7 @@ class HydroelasticNode(Node):
     """The live node (see the module docstring). Raises HydroelasticError at start-up."""
 
     def __init__(self, *, tick: str = 'ahead', publish_on_command: str = 'auto',
-                 node_name: str = NODE_NAME, **kwargs):
+                 native_publish: str = 'auto', node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, automatically_declare_parameters_from_overrides=False,
                          **kwargs)
         self.throttle = Throttle()
@@ -219,6 +222,7 @@ class HydroelasticNode(Node):
         self.peak_tip = 0.0          # --tick ahead: over the published outputs
         self._noted_epoch = 0        # --tick ahead: the last epoch whose start was noted
         self._cmd_after = None       # --tick ahead: a command published, not scheduled yet
+        self._unbooked: list = []    # --tick ahead: published natively, not booked yet
         self.publish_on_command = (publish_on_command == 'on'
                                    or (publish_on_command == 'auto' and not self.sim_time))
         self.spp = self.cfg.steps_per_publish
@@ -322,6 +326,14 @@ class HydroelasticNode(Node):
                 QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
         else:
             self._start(self.get_clock().now().nanoseconds)
+        # --tick ahead: a native thread publishes the outputs computed ahead (ros/outbox.py)
+        self.outbox = None
+        if self.ahead is not None and native_publish != 'off':
+            self.outbox, why = open_outbox(OUTBOX_STEPS)
+            if self.outbox is None:
+                self.get_logger().info(f'publishing from Python: {why}')
+        self._ptr = {name: pub.handle.pointer for name, pub in self._outlets.items()}
+        self._ptr.update({('debug', t): p.handle.pointer for t, p in self.debug_pub.items()})
         self.stepping_thread = threading.Thread(target=self._run, name='hydroelastic_stepping',
                                                 daemon=True)
         self.stepping_thread.start()
@@ -329,6 +341,7 @@ class HydroelasticNode(Node):
             f'basis {self.basis.identity} ({self.stepper.n_modes} modes), '
             f'{self.cfg.integration_rate_hz:g} Hz integration, {self.cfg.publish_rate_hz:g} Hz '
             f'publish, tick={tick}, publish_on_command={str(self.publish_on_command).lower()}, '
+            f'native publishing={"on" if self.outbox is not None else "off"}, '
             f'clock={"/clock" if self.sim_time else "wall"}'
             + (f', recording {self.cfg.record_path}' if self.writer else ''))
 
@@ -456,6 +469,7 @@ class HydroelasticNode(Node):
             return SetParametersResult(successful=True)
         with self._lock:         # between two ticks of the stepping thread: never in a step
             if self.ahead is not None:   # from the step after the last published one
+                self._stop_outbox()
                 self._settle_command()
                 self.ahead.rewind()
             if 'tip_station_x' in changes:
@@ -645,6 +659,13 @@ class HydroelasticNode(Node):
         slot = self._take_slot()
         k_limit = r.steps_due(now_ns)
         n_out = 0
+        ob = self.outbox
+        if ob is not None:              # what the native thread published since
+            if slot is not None:        # its bookkeeping after the command's output
+                # (with a recording, first: the recording stays in log-time order)
+                self._stop_outbox(book=self.writer is not None)
+            else:
+                self._collect_published()
         try:
             if slot is not None and self.publish_on_command and \
                     self._command_first(slot, k_limit):
@@ -676,7 +697,12 @@ class HydroelasticNode(Node):
                 ah.steps_computed += r.state.step - c1
                 ah.caught_up()
                 n_out += 1
-            for _ in range(2):         # a late tick may find due steps beyond the queue
+            if ob is not None:           # the native thread publishes; refill at low water
+                if len(ah.queue) <= OUTBOX_LOW:
+                    n = ah.fill(want=want, interrupt=self._slot_full)
+                    if n > 0:
+                        self._push(list(ah.queue)[-n:])
+            for _ in range(0 if ob is not None else 2):   # a late tick: due beyond the queue
                 if not ah.queue and ah.fill(want=want, interrupt=self._slot_full) < 0:
                     break              # a command is waiting: take it first
                 for e in ah.pop_due(k_limit):
@@ -707,7 +733,57 @@ class HydroelasticNode(Node):
         t_next = ah.next_time()
         if self._slot is not None:
             return now_ns             # a command arrived during the tick: at once
+        if ob is not None and ah.queue:
+            q = ah.queue
+            t_next = q[max(len(q) - OUTBOX_LOW, 0)][1]
         return t_next if t_next is not None else now_ns + self.tick_period_ns
+
+    def _push(self, entries) -> None:
+        """Queue entries for the native thread: the messages of the topics subscribed."""
+        sub, ptr, ob = self.subscribed, self._ptr, self.outbox
+        for k, t_ns, batch, i in entries:
+            msgs = [(ptr[name], arr[i].tobytes()) for name, arr in batch.outputs.items()
+                    if sub[name]]
+            for topic, datas, j in batch.extra[i]:
+                if sub.get(topic, False) and topic in self._extra_pub:
+                    msgs.append((ptr[topic], batch.message(datas, j)))
+            if self.debug_pub:
+                c = batch.rows
+                state = State(k, c.p[i], c.q[i], c.nu[i], c.eta[i], c.eta_dot[i])
+                for term, w in self.stepper.load_terms(state, c.wrench[i]).items():
+                    msgs.append((ptr[('debug', term)], self.debug_encoder.encode(t_ns, w)))
+            ob.push(t_ns, k, msgs)
+
+    def _collect_published(self, book: bool = True) -> None:
+        """
+        Take the entries the native thread published (in order) out of the queue.
+
+        Their bookkeeping (statistics, recording) is done here, or with ``book=False`` by
+        the next call of :meth:`_book` (a command's output goes first).
+        """
+        ah = self.ahead
+        for step, wall in self.outbox.drain():
+            e = ah.queue[0] if ah.queue else None
+            if e is None or e[0] != step:     # never: the outbox holds the queue's head
+                raise ArithmeticError(f'outbox published step {step}, expected '
+                                      f'{e[0] if e else None}')
+            for _ in ah.pop_due(step):
+                pass
+            self._unbooked.append((e, wall))
+        if book:
+            self._book()
+
+    def _book(self) -> None:
+        """Do the bookkeeping of the entries published natively and not booked yet."""
+        todo, self._unbooked = self._unbooked, []
+        for e, wall in todo:
+            self._publish_entry(e, wall)
+
+    def _stop_outbox(self, book: bool = True) -> None:
+        """Stop the native thread's publishing here (under the lock) and collect it."""
+        if self.outbox is not None:
+            self.outbox.cancel()
+            self._collect_published(book)
 
     def _slot_full(self) -> bool:
         return self._slot is not None
@@ -750,6 +826,7 @@ class HydroelasticNode(Node):
 
     def _settle_command(self) -> None:
         """Schedule the command whose output :meth:`_command_first` published (under the lock)."""
+        self._book()
         if self._cmd_after is None:
             return
         raw, now, wall, k_cmd = self._cmd_after
@@ -772,21 +849,28 @@ class HydroelasticNode(Node):
                 self.get_logger().error(f'step failed ({exc}); reset to the initial state')
             self._reset('error')
 
-    def _publish_entry(self, entry) -> None:
-        """Publish and record one output step computed ahead (``--tick ahead``)."""
+    def _publish_entry(self, entry, wall: int | None = None) -> None:
+        """
+        Publish and record one output step computed ahead (``--tick ahead``).
+
+        ``wall``: the native thread published it then (ros/outbox.py); only the bookkeeping
+        and the recording are left.
+        """
         k, t_ns, batch, i = entry
         self.emitted_step = k
         sub = self.subscribed
         writer = self.writer
+        native = wall is not None
         msgs = []
         for name, arr in batch.outputs.items():
-            on = sub[name]
+            on = sub[name] and not native
             if on or writer is not None:
                 b = arr[i].tobytes()
                 if on:
                     self.pub[name].publish(b)
                 msgs.append((self.topic[name], b))
-        wall = time.time_ns()
+        if wall is None:
+            wall = time.time_ns()
         self._published(t_ns, wall)
         tip = batch.tips[i]
         if tip > self.peak_tip:
@@ -800,7 +884,7 @@ class HydroelasticNode(Node):
             self._note_epochs(t_ns)
         for topic, datas, j in batch.extra[i]:
             p = self._extra_pub.get(topic)
-            on = p is not None and sub.get(topic, False)
+            on = p is not None and sub.get(topic, False) and not native
             if on or writer is not None:
                 b = batch.message(datas, j)
                 if on:
@@ -809,7 +893,7 @@ class HydroelasticNode(Node):
         if writer is not None:
             for topic, b in msgs:
                 writer.write_raw(topic, b, t_ns, wall)
-        if self.debug_pub:
+        if self.debug_pub and not native:
             c = batch.rows
             state = State(k, c.p[i], c.q[i], c.nu[i], c.eta[i], c.eta_dot[i])
             for term, w in self.stepper.load_terms(state, c.wrench[i]).items():
@@ -985,6 +1069,7 @@ class HydroelasticNode(Node):
             response.message = 'not started (no /clock yet)'
             return response
         with self._lock:                  # between two ticks of the stepping thread
+            self._stop_outbox()
             self._settle_command()
             t = self._reset('request')
             self.resets += 1
@@ -1070,6 +1155,7 @@ class HydroelasticNode(Node):
         self._refresh_subscribed()
         with self._lock:      # a consistent snapshot, between two ticks
             if self.ahead is not None:    # the runner as published, not as computed ahead
+                self._stop_outbox()
                 self._settle_command()
                 self.ahead.rewind()
             status = self._diagnostic_status()
@@ -1137,7 +1223,11 @@ class HydroelasticNode(Node):
             self.stop_stepping()
             with self._lock:
                 if self.ahead is not None:     # a command published is recorded too
+                    self._stop_outbox()
                     self._settle_command()
+                if self.outbox is not None:
+                    self.outbox.close()        # before the publishers go
+                    self.outbox = None
                 self.finish_recording()
         finally:
             super().destroy_node()
@@ -1152,6 +1242,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--publish-on-command', choices=('auto', 'on', 'off'), default='auto',
                    help='also publish the output of the step at which a command takes effect '
                    '(auto: on with the wall clock, off with /clock)')
+    p.add_argument('--native-publish', choices=('auto', 'off'), default='auto',
+                   help='--tick ahead: a native thread publishes the outputs computed ahead '
+                   'through rcl (auto: where librcl is found; off: from Python)')
     p.add_argument('--executor', choices=('events', 'single'), default='events',
                    help='rclpy EventsExecutor (default; about a third of the CPU) or the '
                    'SingleThreadedExecutor')
@@ -1171,7 +1264,7 @@ def main(argv: list[str] | None = None) -> int:
     code = 0
     try:
         try:
-            node = HydroelasticNode(tick=args.tick,
+            node = HydroelasticNode(tick=args.tick, native_publish=args.native_publish,
                                     publish_on_command=args.publish_on_command)
         except HydroelasticError as exc:
             print(f'{NODE_NAME}: {exc}', file=sys.stderr)

@@ -3,8 +3,9 @@ The node's stepping thread, in this process: start, stop, reset and parameter ch
 
 The node is built in-process on its own context and domain; the tests synchronise on effects
 (outputs emitted, resets answered), never on sleeps, and assert no timing. Each runs with
-``--tick ahead`` (the default: outputs computed in batches ahead, ros/lookahead.py) and with
-``--tick publish`` (computed at each output step).
+``--tick ahead`` (the default: outputs computed in batches ahead, ros/lookahead.py, and
+published by the native thread of ros/outbox.py), the same published from Python
+(``--native-publish off``), and ``--tick publish`` (computed at each output step).
 """
 import random
 import threading
@@ -19,7 +20,7 @@ pytestmark = pytest.mark.ros
 THREAD = 'hydroelastic_stepping'
 
 
-@pytest.fixture(params=['ahead', 'publish'])
+@pytest.fixture(params=['ahead', 'ahead-python', 'publish'])
 def make_node(request):
     import rclpy
     from rclpy.parameter import Parameter
@@ -30,8 +31,11 @@ def make_node(request):
 
     def make(**params):
         p = {'gravity_mps2': 0.0, 'command_timeout_s': 600.0, **params}
-        node = HydroelasticNode(context=ctx, tick=request.param, parameter_overrides=[
-            Parameter(k, value=v) for k, v in p.items()])
+        tick, _, python = request.param.partition('-')
+        overrides = [Parameter(k, value=v) for k, v in p.items()]
+        node = HydroelasticNode(context=ctx, tick=tick,
+                                native_publish='off' if python else 'auto',
+                                parameter_overrides=overrides)
         nodes.append(node)
         return node
     yield make
@@ -55,10 +59,10 @@ def record_emits(node):
     if node.ahead is not None:           # --tick ahead: an entry computed ahead (or _emit)
         publish = node._publish_entry
 
-        def wrapped_entry(entry):
+        def wrapped_entry(entry, *wall):
             k, t_ns, batch, i = entry
             seen.append((k, t_ns, node.runner.epoch, batch.rows.p[i].copy()))
-            publish(entry)
+            publish(entry, *wall)
         node._publish_entry = wrapped_entry
     emit = node._emit
 
