@@ -9,7 +9,8 @@ by its PID, keeps another core busy) the floors and the node are measured side b
 * the floors: a plain Python loop sleeping to absolute deadlines at 250 Hz, and an empty
   rclpy node with a 250 Hz timer on the EventsExecutor (``--floor`` runs that node);
 * the node, once per configuration (``on``/``off``: ``--publish-on-command``; the default
-  EventsExecutor and ``--tick ahead``; ``executor:tick:on`` selects others), as a separate
+  EventsExecutor and ``--tick ahead``; ``executor:tick:on`` selects others, ``ahead-python``
+  for ``--tick ahead --native-publish off``), as a separate
   process on its own ROS domain, gravity off so that the generalized force changes only with
   the command. A client (an rclpy node on the EventsExecutor, as the node's; ``@single``: a
   SingleThreadedExecutor) sends a command every 50 ms, alternating two levels, waits on its
@@ -148,7 +149,9 @@ def measure_node(executor: str, tick: str, poc: str, duration: float,
     from hydroelastic_ros.ros.testing import OUTPUTS, running_node
     params = {'gravity_mps2': 0.0, 'integration_rate_hz': 1000.0, 'publish_rate_hz': 250.0,
               'command_timeout_s': 1.0}
-    args = ['--executor', executor, '--tick', tick, '--publish-on-command', poc]
+    tick, _, python = tick.partition('-')        # ahead-python: --native-publish off
+    args = ['--executor', executor, '--tick', tick, '--publish-on-command', poc] + \
+        (['--native-publish', 'off'] if python else [])
     # the client takes modal_state only (the node encodes and publishes no topic that nobody
     # takes), or every output topic (+all)
     topics = tuple(OUTPUTS) if subscribe_all else ('modal_state',)
