@@ -9,7 +9,7 @@ by its PID, keeps another core busy) the floors and the node are measured side b
 * the floors: a plain Python loop sleeping to absolute deadlines at 250 Hz, and an empty
   rclpy node with a 250 Hz timer on the EventsExecutor (``--floor`` runs that node);
 * the node, once per configuration (``on``/``off``: ``--publish-on-command``; the default
-  EventsExecutor and ``--tick ahead``; ``executor:tick:on`` selects others, ``ahead-python``
+  EventsExecutor and ``--tick publish``; ``executor:tick:on`` selects others, ``ahead-python``
   for ``--tick ahead --native-publish off``), as a separate
   process on its own ROS domain, gravity off so that the generalized force changes only with
   the command. A client (an rclpy node on the EventsExecutor, as the node's; ``@single``: a
@@ -277,7 +277,7 @@ def main(argv=None) -> int:
                 every = cfg.endswith('+all')
                 parts = cfg.removesuffix('+all').split(':')
                 executor, tick, poc = (parts if len(parts) == 3 else
-                                       ['events', 'ahead', parts[-1]])
+                                       ['events', 'publish', parts[-1]])
                 r = measure_node(executor, tick, poc, a.duration, every, client)
                 poc = poc + (', every output subscribed' if every else '') + \
                     (f', {client} client' if client != 'events' else '')

@@ -72,7 +72,7 @@ def main() -> int:
     from hydroelastic_ros.ros.testing import running_node
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[1])
     ap.add_argument('--duration', type=float, default=15.0)
-    ap.add_argument('--tick', default='ahead', help="the node's --tick (ahead, publish)")
+    ap.add_argument('--tick', default='publish', help="the node's --tick (publish, ahead)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         wrapper = Path(tmp) / 'wrapper.py'

@@ -15,7 +15,7 @@ import sys
 HERE = Path(__file__).resolve().parent
 BENCHES = [('bench_bem.py', []), ('bench_modes.py', []), ('bench_replay.py', []),
            ('bench_stepper.py', []), ('bench_structural.py', []), ('bench_exit.py', []),
-           ('bench_node.py', ['--duration', '60', '--configs', 'on,off,on+all',
+           ('bench_node.py', ['--duration', '60', '--configs', 'on,off,on+all,events:ahead:on',
                               '--loads', 'idle,busy'])]
 
 

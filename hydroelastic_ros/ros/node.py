@@ -178,7 +178,7 @@ def _stamp(msg_stamp, t_ns: int) -> None:
 class HydroelasticNode(Node):
     """The live node (see the module docstring). Raises HydroelasticError at start-up."""
 
-    def __init__(self, *, tick: str = 'ahead', publish_on_command: str = 'auto',
+    def __init__(self, *, tick: str = 'publish', publish_on_command: str = 'auto',
                  native_publish: str = 'auto', node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, automatically_declare_parameters_from_overrides=False,
                          **kwargs)
@@ -216,8 +216,8 @@ class HydroelasticNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.sim_time = bool(self.get_parameter('use_sim_time').value)
         self.tick_mode = tick
-        # --tick ahead (the default with the wall clock): outputs computed in batches ahead
-        # of their deadlines (ros/lookahead.py); /clock drives each step, as with 'publish'
+        # --tick ahead (wall clock only): outputs computed in batches ahead of their
+        # deadlines (ros/lookahead.py); /clock drives each step, as with 'publish'
         self.ahead: Lookahead | None = None
         self.peak_tip = 0.0          # --tick ahead: over the published outputs
         self._noted_epoch = 0        # --tick ahead: the last epoch whose start was noted
@@ -1235,10 +1235,11 @@ class HydroelasticNode(Node):
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='hydroelastic_node', description=__doc__.split('\n')[1])
-    p.add_argument('--tick', choices=('ahead', 'publish', 'step'), default='ahead',
-                   help='ahead (default): outputs computed in batches ahead and published at '
-                   'their deadlines; publish: computed at each output step; step: at every '
-                   'integration step (with /clock each message drives the steps)')
+    p.add_argument('--tick', choices=('publish', 'ahead', 'step'), default='publish',
+                   help='publish (default): the outputs computed at each output step; ahead: '
+                   'computed in batches ahead and published at their deadlines (less work '
+                   'per output, a slower command path: doc/realtime.md); step: a wake-up at '
+                   'every integration step (with /clock each message drives the steps)')
     p.add_argument('--publish-on-command', choices=('auto', 'on', 'off'), default='auto',
                    help='also publish the output of the step at which a command takes effect '
                    '(auto: on with the wall clock, off with /clock)')

@@ -57,10 +57,12 @@ COMMANDS.insert(7, (0.36, [float('nan'), 0, 0, 0, 0, 0]))
 COMMANDS.insert(12, (0.61, [5e6, 0, 0, 0, 0, 0]))
 
 
-def test_live_recording_replays_to_1e9(tmp_path, domain_id):
+@pytest.mark.parametrize('tick', ['publish', 'ahead'])
+def test_live_recording_replays_to_1e9(tmp_path, domain_id, tick):
+    # --tick ahead: computed in batches ahead, published natively, rewound at each command
     rec = tmp_path / 'live.mcap'
     with running_node({'record_path': str(rec), 'max_force_n': 1e4},
-                      domain_id=domain_id) as node:
+                      domain_id=domain_id, node_args=['--tick', tick]) as node:
         node.play(COMMANDS)
         node.wait_for_outputs(20)
         o = node.outputs()
