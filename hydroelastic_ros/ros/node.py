@@ -610,11 +610,7 @@ class HydroelasticNode(Node):
             r.advance_to(k, self._emit)
             r.emit_current(self._emit)
         except (ValueError, ArithmeticError) as exc:   # a stepper that refuses its state
-            self.tick_errors += 1
-            self.error_in_window = True
-            if self.throttle('tick_error'):
-                self.get_logger().error(f'step failed ({exc}); reset to the initial state')
-            self._reset('error')
+            self._step_failed(exc)
         self.ticks += 1
         self.steps_total += n
         if self.nonfinite_before + r.nonfinite_resets != self.nonfinite_seen:
@@ -680,22 +676,13 @@ class HydroelasticNode(Node):
                 k_cmd = self._take_command(*slot)
                 if k_cmd is not None and self.publish_on_command:
                     # its output is due at once (at most one step ahead of the clock)
-                    k = max(k_limit, k_cmd)
-                    c1 = r.state.step
-                    r.advance_to(k, self._emit)
-                    r.emit_current(self._emit)
-                    ah.steps_computed += r.state.step - c1
-                    ah.caught_up()
+                    self._emit_through(max(k_limit, k_cmd))
                     n_out += 1
             if not ah.queue and r.emitted_step == ah.published_step and \
                     r.t_of(r.next_output_step()) <= now_ns:
                 # nothing computed ahead and an output due (the publish step after a
                 # command): this one at once, one step at a time, the batch after it
-                c1 = r.state.step
-                r.advance_to(k_limit, self._emit)
-                r.emit_current(self._emit)
-                ah.steps_computed += r.state.step - c1
-                ah.caught_up()
+                self._emit_through(k_limit)
                 n_out += 1
             if ob is not None:           # the native thread publishes; refill at low water
                 if len(ah.queue) <= OUTBOX_LOW:
@@ -711,11 +698,7 @@ class HydroelasticNode(Node):
                 if ah.queue:
                     break
         except (ValueError, ArithmeticError) as exc:   # a stepper that refuses its state
-            self.tick_errors += 1
-            self.error_in_window = True
-            if self.throttle('tick_error'):
-                self.get_logger().error(f'step failed ({exc}); reset to the initial state')
-            self._reset('error')
+            self._step_failed(exc)
         self.ticks += 1
         self.steps_total += ah.steps_computed - c0
         work = time.perf_counter() - w0
@@ -785,6 +768,15 @@ class HydroelasticNode(Node):
             self.outbox.cancel()
             self._collect_published(book)
 
+    def _emit_through(self, k: int) -> None:
+        """``--tick ahead``: step to ``k`` and publish its outputs one at a time (caught up)."""
+        r, ah = self.runner, self.ahead
+        c1 = r.state.step
+        r.advance_to(k, self._emit)
+        r.emit_current(self._emit)
+        ah.steps_computed += r.state.step - c1
+        ah.caught_up()
+
     def _slot_full(self) -> bool:
         return self._slot is not None
 
@@ -843,11 +835,7 @@ class HydroelasticNode(Node):
             ah.steps_computed += r.state.step - c1
             ah.caught_up()
         except (ValueError, ArithmeticError) as exc:
-            self.tick_errors += 1
-            self.error_in_window = True
-            if self.throttle('tick_error'):
-                self.get_logger().error(f'step failed ({exc}); reset to the initial state')
-            self._reset('error')
+            self._step_failed(exc)
 
     def _publish_entry(self, entry, wall: int | None = None) -> None:
         """
@@ -926,6 +914,14 @@ class HydroelasticNode(Node):
         pend = self.pending_latency
         while pend and pend[0][0] <= t_ns:
             self.latency_s.append((wall - pend.popleft()[1]) * 1e-9)
+
+    def _step_failed(self, exc: Exception) -> None:
+        """Count, log (throttled) and reset after a stepper that refused its state."""
+        self.tick_errors += 1
+        self.error_in_window = True
+        if self.throttle('tick_error'):
+            self.get_logger().error(f'step failed ({exc}); reset to the initial state')
+        self._reset('error')
 
     def _note_nonfinite(self) -> None:
         """Log, diagnose and record the runner's non-finite resets since the last tick."""
