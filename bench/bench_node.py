@@ -291,7 +291,8 @@ def main(argv=None) -> int:
                       f'[{_ok(v["rtf"])}]  tick work max {r["tick_work_max_ms"]:.2f} ms, '
                       f'overruns tick/step {r["tick_overruns"]}/{r["step_overruns"]} of '
                       f'{r["ticks"]} ticks', flush=True)
-                rows.append((load, f'hydroelastic_node, publish_on_command {poc}', r, v))
+                mode = '' if tick == 'publish' else f', --tick {tick}'
+                rows.append((load, f'hydroelastic_node{mode}, publish_on_command {poc}', r, v))
         finally:
             if burner is not None:
                 burner.__exit__(None, None, None)
