@@ -76,6 +76,7 @@ from std_srvs.srv import Trigger
 
 from .lookahead import Lookahead
 from .outbox import open_outbox
+from ..cli import OneLineParser
 from ..core.config import check_value, RunConfig, SPEC_BY_NAME, SPECS, validate
 from ..core.exit_stepper import ExitStepper, make_runner
 from ..core.runner import Runner, state_is_finite
@@ -1230,7 +1231,7 @@ class HydroelasticNode(Node):
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog='hydroelastic_node', description=__doc__.split('\n')[1])
+    p = OneLineParser(prog='hydroelastic_node', description=__doc__.split('\n')[1])
     p.add_argument('--tick', choices=('publish', 'ahead', 'step'), default='publish',
                    help='publish (default): the outputs computed at each output step; ahead: '
                    'computed in batches ahead and published at their deadlines (less work '

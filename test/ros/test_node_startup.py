@@ -90,3 +90,12 @@ def test_warns_when_the_body_is_above_the_free_surface(domain_id):
                       domain_id=domain_id, namespace='/surfaced') as node:
         d = node.diagnostics()
         assert d['level'] == 1 and 'free surface' in d['message'], d['message']
+
+
+@pytest.mark.parametrize('args', [['--tick', 'bad'], ['--native-publish', 'x'], ['--nope']])
+def test_bad_node_arguments_are_one_line_and_status_2(capsys, args):
+    from hydroelastic_ros.ros.node import main
+    with pytest.raises(SystemExit) as exc:
+        main(['hydroelastic_node'] + args)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and err.count('\n') == 1 and 'hydroelastic_node:' in err
