@@ -86,7 +86,6 @@ class Lookahead:
         self._chunks: list = []
         if runner.can_defer():
             runner.step_rows = []
-        self.rewinds = 0
 
     # ------------------------------------------------------------------ inputs
     def submit(self, frame_id: str, wrench, t_ns: int) -> Applied:
@@ -122,7 +121,6 @@ class Lookahead:
             k0 = r.state.step
             r.advance_states(target)        # outputs not wanted: they were published
             self.steps_computed += r.state.step - k0
-        self.rewinds += 1
         self.rebase()
 
     def rebase(self) -> None:
@@ -263,8 +261,6 @@ class Lookahead:
 
     def restarted(self) -> None:
         """Note that the runner went back to the initial state (a reset): nothing published."""
-        self.queue.clear()
-        self._chunks = []
-        self.published_step = self.runner.emitted_step
-        self.last = None
+        self.caught_up()
+        self._chunks = []       # their step numbers are the old epoch's
         self.rebase()

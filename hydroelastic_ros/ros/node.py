@@ -329,6 +329,7 @@ class HydroelasticNode(Node):
             self._start(self.get_clock().now().nanoseconds)
         # --tick ahead: a native thread publishes the outputs computed ahead (ros/outbox.py)
         self.outbox = None
+        self.native_publish = native_publish
         if self.ahead is not None and native_publish != 'off':
             self.outbox, why = open_outbox(OUTBOX_STEPS)
             if self.outbox is None:
@@ -616,19 +617,7 @@ class HydroelasticNode(Node):
         self.steps_total += n
         if self.nonfinite_before + r.nonfinite_resets != self.nonfinite_seen:
             self._note_nonfinite()
-        work = time.perf_counter() - w0
-        if work > self.tick_work_max_s:
-            self.tick_work_max_s = work
-        if not self.sim_time:
-            if n > self.expected_steps:
-                self.step_overruns += 1
-            if work * 1e9 > self.tick_period_ns:
-                self.tick_overruns += 1
-        if r.policy.timed_out and self.throttle('timeout'):
-            age = r.policy.age(k * r.dt_ns * 1e-9)
-            self.get_logger().warn(
-                f'no command for {age:.3f} s (> command_timeout_s '
-                f'{self.cfg.command_timeout_s:g} s): holding zero wrench')
+        self._tick_done(w0, n > self.expected_steps, k)
         if self.sim_time:
             return None
         r = self.runner
@@ -702,18 +691,7 @@ class HydroelasticNode(Node):
             self._step_failed(exc)
         self.ticks += 1
         self.steps_total += ah.steps_computed - c0
-        work = time.perf_counter() - w0
-        if work > self.tick_work_max_s:
-            self.tick_work_max_s = work
-        if n_out > (2 if slot is not None else 1):
-            self.step_overruns += 1
-        if work * 1e9 > self.tick_period_ns:
-            self.tick_overruns += 1
-        if r.policy.timed_out and self.throttle('timeout'):
-            age = r.policy.age(ah.published_step * r.dt_ns * 1e-9)
-            self.get_logger().warn(
-                f'no command for {age:.3f} s (> command_timeout_s '
-                f'{self.cfg.command_timeout_s:g} s): holding zero wrench')
+        self._tick_done(w0, n_out > (2 if slot is not None else 1), ah.published_step)
         t_next = ah.next_time()
         if self._slot is not None:
             return now_ns             # a command arrived during the tick: at once
@@ -915,6 +893,28 @@ class HydroelasticNode(Node):
         pend = self.pending_latency
         while pend and pend[0][0] <= t_ns:
             self.latency_s.append((wall - pend.popleft()[1]) * 1e-9)
+
+    def _tick_done(self, w0: float, caught_up: bool, k: int) -> None:
+        """
+        Count a tick's work and overruns and warn of a command timeout (both tick paths).
+
+        ``caught_up``: the tick stepped more than one period's steps (a late wake-up); ``k``:
+        the step whose time the command's age is read at.
+        """
+        work = time.perf_counter() - w0
+        if work > self.tick_work_max_s:
+            self.tick_work_max_s = work
+        if not self.sim_time:
+            if caught_up:
+                self.step_overruns += 1
+            if work * 1e9 > self.tick_period_ns:
+                self.tick_overruns += 1
+        r = self.runner
+        if r.policy.timed_out and self.throttle('timeout'):
+            age = r.policy.age(k * r.dt_ns * 1e-9)
+            self.get_logger().warn(
+                f'no command for {age:.3f} s (> command_timeout_s '
+                f'{self.cfg.command_timeout_s:g} s): holding zero wrench')
 
     def _step_failed(self, exc: Exception) -> None:
         """Count, log (throttled) and reset after a stepper that refused its state."""
@@ -1129,7 +1129,9 @@ class HydroelasticNode(Node):
                 ('modes', str(self.stepper.n_modes)),
                 ('clock', 'sim' if self.sim_time else 'wall'),
                 ('tick', 'clock' if self.sim_time else self.tick_mode),
-                ('publish_on_command', str(self.publish_on_command).lower())]
+                ('publish_on_command', str(self.publish_on_command).lower()),
+                ('native_publish', 'on' if self.outbox is not None else 'off'),
+                ('native_publish_errors', str(self.outbox.errors if self.outbox else 0))]
 
     def _structural_values(self) -> list[tuple[str, str]]:
         """Bending stress per load station (last and peak, Pa) and refused parameters."""

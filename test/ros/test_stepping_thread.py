@@ -140,3 +140,14 @@ def test_parameter_change_lands_between_steps(make_node):
         wait_until(lambda: len(inside) > n, what='a step after the change')
     assert len(inside) > 40 and all(inside), 'the configuration changed inside a step'
     assert node.runner.policy.command_timeout_s == 40.0
+
+
+def test_diagnostics_name_the_publishing_and_its_errors(make_node):
+    node = make_node()
+    wait_until(lambda: node.publishes >= 5, what='outputs')
+    with node._lock:
+        kv = {v.key: v.value for v in node._diagnostic_status().values}
+    native = node.outbox is not None
+    assert kv['native_publish'] == ('on' if native else 'off')
+    assert native == (node.tick_mode == 'ahead' and node.native_publish != 'off')
+    assert kv['native_publish_errors'] == '0'
