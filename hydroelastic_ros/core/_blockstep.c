@@ -652,3 +652,92 @@ HYDRO_EXPORT long long hydro_point_forces(const hydro_block *b, const hydro_forc
     }
     return a->m;
 }
+
+/*
+ * The outputs of one state (Stepper.output_loads, one row): the generalized force ψᵀ f of
+ * the wrench w held at the thrust point (and of gravity and buoyancy at attitude q when
+ * F_MODAL_GRAVITY), and the tip deflection tip_rows eta plus the static correction of the
+ * truncated modes to the same loads. Every dot product is summed left to right, so a state
+ * gives the same bits whichever call and however many rows. ``mat``: tip_rows (3 x k),
+ * tip_resid_thrust (3 x 6), tip_resid_gravity (3 x 3), row-major.
+ */
+static void outputs_row(const double *coef, long long k, long long flags, const double *q,
+                        const double *eta, const double *w, const double *mat, double *gen,
+                        double *tip)
+{
+    const double *modal = coef + C_MODAL;
+    const double *pt = modal + K_PSI_THRUST * k;
+    const double *pg = modal + K_PSI_GRAVITY * k;
+    const double *tr = mat, *tt = mat + 3 * k, *tg = mat + 3 * k + 18;
+    const int grav = (flags & F_MODAL_GRAVITY) != 0;
+    double gb[3];
+    long long i, j;
+    if (grav) {
+        const double x = q[0], y = q[1], z = q[2], ww = q[3], mg = -coef[C_G];
+        gb[0] = (2 * (x * z - y * ww)) * mg;
+        gb[1] = (2 * (y * z + x * ww)) * mg;
+        gb[2] = (1 - 2 * (x * x + y * y)) * mg;
+    }
+    for (i = 0; i < k; ++i) {
+        double s = pt[6 * i] * w[0];
+        for (j = 1; j < 6; ++j)
+            s += pt[6 * i + j] * w[j];
+        if (grav) {
+            double sg = pg[3 * i] * gb[0];
+            sg += pg[3 * i + 1] * gb[1];
+            sg += pg[3 * i + 2] * gb[2];
+            s = s + sg;
+        }
+        gen[i] = s;
+    }
+    for (i = 0; i < 3; ++i) {
+        double s = 0.0, st6;
+        if (k > 0) {
+            s = tr[k * i] * eta[0];
+            for (j = 1; j < k; ++j)
+                s += tr[k * i + j] * eta[j];
+        }
+        st6 = tt[6 * i] * w[0];
+        for (j = 1; j < 6; ++j)
+            st6 += tt[6 * i + j] * w[j];
+        s = s + st6;
+        if (grav) {
+            double sg = tg[3 * i] * gb[0];
+            sg += tg[3 * i + 1] * gb[1];
+            sg += tg[3 * i + 2] * gb[2];
+            s = s + sg;
+        }
+        tip[i] = s;
+    }
+}
+
+/*
+ * hydro_outputs: the outputs (outputs_row) of a->m states, attitudes a->q (4 per row) and
+ * modal coordinates a->eta (k per row), with the wrenches a->wrenches (6 per row), into rows
+ * of k + 3 doubles [generalized force, tip deflection] at a->out. Returns a->m.
+ */
+HYDRO_EXPORT long long hydro_outputs(const hydro_block *b, const hydro_outputs_args *a)
+{
+    const long long k = b->k;
+    long long r;
+    for (r = 0; r < a->m; ++r)
+        outputs_row(b->coef, k, b->flags, a->q + 4 * r, a->eta + k * r, a->wrenches + 6 * r,
+                    a->rows, a->out + r * (k + 3), a->out + r * (k + 3) + k);
+    return a->m;
+}
+
+/*
+ * hydro_block_tick: a->n steps as hydro_block_run (none if n <= 0), then the state reached
+ * into a->state (13 + 2k doubles) and its outputs with the held wrench (outputs_row) into
+ * a->out (k + 3 doubles): one call for a live tick. Returns 1 if all of it is finite, else 0.
+ */
+HYDRO_EXPORT long long hydro_block_tick(const hydro_block *b, const hydro_tick_args *a)
+{
+    const long long k = b->k, width = 13 + 2 * k;
+    if (a->n > 0)
+        block_step(b, a->n);
+    store_row(b, a->state);
+    outputs_row(b->coef, k, b->flags, a->state + 3, a->state + 13, b->wrench, a->rows,
+                a->out, a->out + k);
+    return all_finite(a->state, width) && all_finite(a->out, k + 3);
+}

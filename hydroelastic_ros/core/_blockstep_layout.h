@@ -99,11 +99,27 @@ typedef struct {
     double *out;
 } hydro_forces_args;
 
+typedef struct {
+    long long m;
+    const double *q;
+    const double *eta;
+    const double *wrenches;
+    const double *rows;
+    double *out;
+} hydro_outputs_args;
+
+typedef struct {
+    long long n;
+    const double *rows;
+    double *state;
+    double *out;
+} hydro_tick_args;
+
 /* CRC-32 of the names of the layout values, in order */
-#define HYDRO_LAYOUT_NAMES 2053371792LL
+#define HYDRO_LAYOUT_NAMES 1070828036LL
 
 /* the values hydro_layout() exports, checked by fast.py at load time */
-#define HYDRO_LAYOUT_COUNT 77
+#define HYDRO_LAYOUT_COUNT 89
 #define HYDRO_LAYOUT_VALUES { \
     (long long)(sizeof(double)), \
     (long long)(sizeof(long long)), \
@@ -138,6 +154,18 @@ typedef struct {
     (long long)(offsetof(hydro_forces_args, m)), \
     (long long)(offsetof(hydro_forces_args, states)), \
     (long long)(offsetof(hydro_forces_args, out)), \
+    (long long)(sizeof(hydro_outputs_args)), \
+    (long long)(offsetof(hydro_outputs_args, m)), \
+    (long long)(offsetof(hydro_outputs_args, q)), \
+    (long long)(offsetof(hydro_outputs_args, eta)), \
+    (long long)(offsetof(hydro_outputs_args, wrenches)), \
+    (long long)(offsetof(hydro_outputs_args, rows)), \
+    (long long)(offsetof(hydro_outputs_args, out)), \
+    (long long)(sizeof(hydro_tick_args)), \
+    (long long)(offsetof(hydro_tick_args, n)), \
+    (long long)(offsetof(hydro_tick_args, rows)), \
+    (long long)(offsetof(hydro_tick_args, state)), \
+    (long long)(offsetof(hydro_tick_args, out)), \
     (long long)(C_DT), \
     (long long)(C_G), \
     (long long)(C_W), \

@@ -105,6 +105,16 @@ STRUCTS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
     # the load-point forces of m states (hydro_point_forces): rows of 13 + 2k doubles in,
     # rows of 3 n_strips + 3 + 3 n_fins doubles out
     ('hydro_forces_args', (('m', 'i64'), ('states', 'in'), ('out', 'inout'))),
+    # the outputs of m states (hydro_outputs): attitudes (m x 4), modal coordinates (m x k)
+    # and wrenches (m x 6) in, rows of k + 3 doubles [generalized force, tip deflection] out;
+    # ``rows`` the output matrices [tip_rows (3 x k), tip_resid_thrust (3 x 6),
+    # tip_resid_gravity (3 x 3)], row-major
+    ('hydro_outputs_args', (('m', 'i64'), ('q', 'in'), ('eta', 'in'), ('wrenches', 'in'),
+                            ('rows', 'in'), ('out', 'inout'))),
+    # n steps, then the state reached (13 + 2k doubles) into ``state`` and its k + 3 outputs
+    # with the held wrench into ``out`` (hydro_block_tick)
+    ('hydro_tick_args', (('n', 'i64'), ('rows', 'in'), ('state', 'inout'),
+                         ('out', 'inout'))),
 )
 HEADER_NAME = '_blockstep_layout.h'
 

@@ -53,6 +53,8 @@ _Block = ctypes_struct('hydro_block')
 _RecordArgs = ctypes_struct('hydro_record_args')
 _OpsArgs = ctypes_struct('hydro_ops_args')
 _ForcesArgs = ctypes_struct('hydro_forces_args')
+_OutputsArgs = ctypes_struct('hydro_outputs_args')
+_TickArgs = ctypes_struct('hydro_tick_args')
 
 
 class LayoutError(RuntimeError):
@@ -117,6 +119,8 @@ def load_library():
             rec = lib.hydro_block_record
             ops = lib.hydro_block_ops
             forces = lib.hydro_point_forces
+            outs = lib.hydro_outputs
+            tick = lib.hydro_block_tick
         except (OSError, AttributeError, LayoutError) as exc:
             _lib_error = f'{path}: {exc}'
             _log.warning('compiled stepper not used, the Python stepper runs instead: %s',
@@ -131,6 +135,10 @@ def load_library():
         ops.restype = ctypes.c_longlong
         forces.argtypes = [vp, vp]
         forces.restype = ctypes.c_longlong
+        outs.argtypes = [vp, vp]
+        outs.restype = ctypes.c_longlong
+        tick.argtypes = [vp, vp]
+        tick.restype = ctypes.c_longlong
         _lib = lib
         return lib
 
@@ -160,7 +168,8 @@ def block_stepper(stepper):
     if lib is None:
         return None
     return BlockStepper(stepper, lib.hydro_block_run, lib.hydro_block_record,
-                        lib.hydro_block_ops, lib.hydro_point_forces)
+                        lib.hydro_block_ops, lib.hydro_point_forces, lib.hydro_outputs,
+                        lib.hydro_block_tick)
 
 
 class BlockStepper:
@@ -173,11 +182,18 @@ class BlockStepper:
     The packing is :meth:`.block_layout.CoefficientLayout.pack`.
     """
 
-    def __init__(self, stepper, fn, record_fn, ops_fn=None, forces_fn=None) -> None:
+    def __init__(self, stepper, fn, record_fn, ops_fn=None, forces_fn=None, outputs_fn=None,
+                 tick_fn=None) -> None:
         self._fn = fn
         self._rec_fn = record_fn
         self._ops_fn = ops_fn
         self._forces_fn = forces_fn
+        self._outputs_fn = outputs_fn
+        self._tick_fn = tick_fn
+        # the outputs of the last state a call returned: (state, wrench as a tuple, gen, tip)
+        self._tick_out: tuple | None = None
+        self._tick_args = _TickArgs(0, None, None, None)
+        self._tick_ref = ctypes.c_void_p(ctypes.addressof(self._tick_args))
         self.coef, self.flags = LAYOUT.pack(stepper)
         k = int(stepper.n_modes)
         self.k = k
@@ -239,16 +255,73 @@ class BlockStepper:
                      eta=out[13:13 + k], eta_dot=out[13 + k:])
 
     def __call__(self, state: State, wrench, n: int) -> State:
-        """Return the state after ``n`` steps with ``wrench`` held (``state`` itself if n <= 0)."""
+        """
+        Return the state after ``n`` steps with ``wrench`` held (``state`` itself if n <= 0).
+
+        In the same C call, the outputs of the state returned with ``wrench`` held
+        (:meth:`outputs_of` gives them, :meth:`output_loads` bit for bit).
+        """
         n = int(n)
         if n <= 0:
             return state
+        if self._tick_fn is None or self._outputs_fn is None:
+            with self._lock:
+                self._load(state, wrench)
+                self._fn(self._ref, n)
+                out = self._buf.copy()
+                self._last = out
+            return self._state(state, out, n)
+        out = np.empty(self._buf.size)
+        res = np.empty(self.k + 3)
+        a = self._tick_args
         with self._lock:
             self._load(state, wrench)
-            self._fn(self._ref, n)
-            out = self._buf.copy()
+            a.n = n
+            a.rows = self._stepper.output_matrix.ctypes.data
+            a.state = out.ctypes.data
+            a.out = res.ctypes.data
+            self._tick_fn(self._ref, self._tick_ref)
             self._last = out
-        return self._state(state, out, n)
+            new = self._state(state, out, n)
+            self._tick_out = (new, tuple(self._w.tolist()), res[:self.k], res[self.k:])
+        return new
+
+    def outputs_of(self, state: State, wrench) -> tuple[np.ndarray, np.ndarray] | None:
+        """
+        (generalized force, tip deflection) of ``state`` computed with the step that gave it.
+
+        Only for the state the last call returned, with the same wrench held (None
+        otherwise); the numbers of :meth:`output_loads` for that row, bit for bit.
+        """
+        last = self._tick_out
+        if last is None or last[0] is not state:
+            return None
+        if last[1] != tuple(wrench.tolist() if hasattr(wrench, 'tolist') else wrench):
+            return None
+        return last[2], last[3]
+
+    def output_loads(self, q, eta, wrench) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Generalized force (m, k) and tip deflection (m, 3) of m states, in C.
+
+        ``q`` (m, 4), ``eta`` (m, k), ``wrench`` (m, 6): :meth:`Stepper.output_loads
+        <.stepper.Stepper.output_loads>` with every dot product summed left to right, so a
+        row gives the same bits alone or among many, and as the outputs of a step.
+        """
+        q = np.ascontiguousarray(q, dtype=np.float64).reshape(-1, 4)
+        m, k = q.shape[0], self.k
+        eta = np.ascontiguousarray(eta, dtype=np.float64).reshape(m, k)
+        W = np.ascontiguousarray(wrench, dtype=np.float64).reshape(m, 6)
+        out = np.empty((m, k + 3))
+        args = _OutputsArgs(m, q.ctypes.data, eta.ctypes.data, W.ctypes.data,
+                            self._stepper.output_matrix.ctypes.data, out.ctypes.data)
+        self._outputs_fn(self._ref, ctypes.byref(args))
+        return out[:, :k], out[:, k:]
+
+    @property
+    def has_outputs(self) -> bool:
+        """Tell whether :meth:`output_loads` is available in this library."""
+        return self._outputs_fn is not None and self._tick_fn is not None
 
     def record(self, state: State, wrench, n: int, first: int, stride: int
                ) -> tuple[State, np.ndarray]:

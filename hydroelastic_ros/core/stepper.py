@@ -213,6 +213,10 @@ class Stepper:
         self.tip_resid_thrust = tip_resid[:, :6]
         self.tip_resid_gravity = (tip_resid[:, 6:] if self.config.gravity_mps2 > 0
                                   else np.zeros((3, 3)))
+        # the same, one contiguous vector for the compiled outputs (fast.py)
+        self.output_matrix = np.concatenate([self.tip_rows.reshape(-1),
+                                             self.tip_resid_thrust.reshape(-1),
+                                             self.tip_resid_gravity.reshape(-1)])
 
     # ------------------------------------------------------------------ state
     @property
@@ -247,8 +251,12 @@ class Stepper:
         modes plus the quasi-static response of the truncated ones to the same loads
         (mode-acceleration method), so that a steady load gives the exact static
         inertia-relief deflection at any truncation. Every matrix-vector product is a
-        stacked matmul, so one row gives the same bits as many.
+        stacked matmul, so one row gives the same bits as many. With the compiled stepper,
+        the same formula in C (``BlockStepper.output_loads``, every sum left to right).
         """
+        fastp = getattr(self, '_fast', None)
+        if fastp is not None and fastp.has_outputs:
+            return fastp.output_loads(q, eta, wrench)
         q = np.asarray(q, dtype=float).reshape(-1, 4)
         eta = np.ascontiguousarray(eta, dtype=float).reshape(q.shape[0], -1)
         W3 = np.ascontiguousarray(wrench, dtype=float).reshape(q.shape[0], 6)[:, :, None]
@@ -398,6 +406,11 @@ class Stepper:
         ``wrench`` is the command held over the next step (its generalized force is reported
         with the state, as the input that acts on it).
         """
+        got = self._fast.outputs_of(state, wrench) if self._fast is not None else None
+        if got is not None:           # computed with the step that gave the state
+            gen, tip = got
+            return Outputs(p=state.p, q=state.q, nu=state.nu, eta=state.eta,
+                           eta_dot=state.eta_dot, generalized_force=gen, tip_deflection=tip)
         gen, tip = self.output_loads(state.q, state.eta, wrench)
         return Outputs(p=state.p, q=state.q, nu=state.nu, eta=state.eta,
                        eta_dot=state.eta_dot, generalized_force=gen[0], tip_deflection=tip[0])

@@ -26,7 +26,12 @@ from .structure import section_stress_data
 from ..core.exit_structural import FamilyStructuralOutputs
 from ..core.structural import MARKER_POINTS, StructuralOutputs
 
-__all__ = ['StructuralTopics', 'Block']
+__all__ = ['StructuralTopics', 'Block', 'STRESS_BATCH']
+
+# station rows whose loads nobody takes are kept and evaluated this many at a time, only for
+# the stress of /diagnostics: one evaluation of a row costs about as much as one of 25 after
+# the stepping thread's sleep (a batch gives the same bits as its rows one at a time)
+STRESS_BATCH = 25
 
 
 @dataclass(frozen=True)
@@ -62,8 +67,9 @@ class StructuralTopics:
         self.sensor_names = self.outputs.sensor_names
         self.station_topics = (tuple(load_topic(n) for n in self.load_names)
                                + tuple(sensor_topic(n) for n in self.sensor_names))
-        self.last_stress: dict[str, float] = {}
-        self.peak_stress: dict[str, float] = {n: 0.0 for n in self.load_names}
+        self._last_stress: dict[str, float] = {}
+        self._peak_stress: dict[str, float] = {n: 0.0 for n in self.load_names}
+        self._stress_rows: list[tuple] = []      # (p, q, nu, eta, eta_dot, wrench) pending
 
     def topics(self) -> list[tuple[str, str]]:
         """(topic, type) of every structural topic; relative names except ``/tf``."""
@@ -80,6 +86,25 @@ class StructuralTopics:
     def deflection_scale(self, value: float) -> None:
         self.outputs.deflection_scale = float(value)
 
+    @property
+    def last_stress(self) -> dict[str, float]:
+        """Outer-fibre bending stress per load station at the last station step, Pa."""
+        self.settle_stress()
+        return self._last_stress
+
+    @property
+    def peak_stress(self) -> dict[str, float]:
+        """Largest outer-fibre bending stress per load station so far, Pa."""
+        self.settle_stress()
+        return self._peak_stress
+
+    def settle_stress(self) -> None:
+        """Evaluate the station rows kept by :meth:`encode_one` (one batch, in time order)."""
+        rows, self._stress_rows = self._stress_rows, []
+        if rows:
+            p, q, nu, eta, eta_dot, wrench = (np.stack(c) for c in zip(*rows))
+            self._stations(q, nu, eta, eta_dot, wrench, p=p)
+
     def encode_one(self, k: int, t_ns: int, p, q, nu, eta, eta_dot, wrench,
                    want=None) -> list[tuple[str, bytes]]:
         """
@@ -88,8 +113,10 @@ class StructuralTopics:
         The live node's path: ``/tf`` on every step, the station topics and the markers on
         their steps, each message packed on its own (the same arrays and bits as a window
         of the replay). ``want`` (a mapping topic → bool, None: all) leaves out the topics
-        that nobody takes; the station loads are still evaluated on their steps, for
-        :attr:`last_stress` and :attr:`peak_stress`.
+        that nobody takes. The station rows of a step whose station topics nobody takes are
+        kept and evaluated :data:`STRESS_BATCH` at a time, or when :attr:`last_stress` or
+        :attr:`peak_stress` is read, so the stress is the same as if they were evaluated
+        on their steps.
         """
         out = []
         if want is None or want.get(TF_TOPIC, False):
@@ -97,6 +124,16 @@ class StructuralTopics:
         o = self.outputs
         do_s = bool(self.station_topics) and o.is_structural_step(k)
         do_m = o.is_marker_step(k) and (want is None or want.get(MARKER_TOPIC, False))
+        if do_s and want is not None and \
+                not any(want.get(t, False) for t in self.station_topics):
+            if self.has_stress and self.load_names:
+                # only the stress needs these rows: later, in a batch (the states are not
+                # changed in place: a new array per step)
+                self._stress_rows.append((p, q, nu, eta, eta_dot,
+                                          np.asarray(wrench, dtype=float)))
+                if len(self._stress_rows) >= STRESS_BATCH:
+                    self.settle_stress()
+            do_s = False
         if not (do_s or do_m):
             return out
         rows = (q[None], nu[None], eta[None], eta_dot[None],
@@ -133,14 +170,15 @@ class StructuralTopics:
         row when it publishes it, so that a row computed ahead and then recomputed (after a
         command) never counts.
         """
+        self.settle_stress()          # the rows kept before these first
         st = np.asarray(stress, dtype=float).reshape(-1, len(self.load_names))
         if not st.shape[0]:
             return
         last, tops = st[-1].tolist(), st.max(axis=0).tolist()
         for i, n in enumerate(self.load_names):
-            self.last_stress[n] = last[i]
-            if tops[i] > self.peak_stress[n]:
-                self.peak_stress[n] = tops[i]
+            self._last_stress[n] = last[i]
+            if tops[i] > self._peak_stress[n]:
+                self._peak_stress[n] = tops[i]
 
     def _markers(self, t, q, nu, eta, eta_dot, wrench, *, p) -> np.ndarray:
         g = self.outputs.marker_geometry(q, nu, eta, eta_dot, wrench, p=p)

@@ -321,6 +321,10 @@ class HydroelasticNode(Node):
         self.create_service(Trigger, '~/reset', self._on_reset)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAG_PERIOD_S, self._publish_diagnostics, clock=steady)
+        # a full collection takes about 20 ms here: done before the run's clock starts, not
+        # while the stepping thread keeps its deadlines (five late publishes at each start)
+        gc.collect()
+        gc.freeze()   # the start-up objects (basis, stepper, encoders) never need scanning
         if self.sim_time:
             self.create_subscription(
                 ClockMsg, '/clock', self._on_clock,
@@ -494,6 +498,7 @@ class HydroelasticNode(Node):
         the next reset. A replay of a
         recording made before them does not reproduce them: they are logged.
         """
+        self.structural.settle_stress()    # the stress of steps taken under the old values
         self.stepper.config = replace(self.cfg, **changes)
         cfg = self.cfg = self.stepper.config          # with the clamps resolved
         if 'deflection_scale' in changes:
@@ -1275,8 +1280,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             executor = SingleThreadedExecutor()
         executor.add_node(node)
-        gc.collect()
-        gc.freeze()   # the start-up objects (basis, stepper, encoders) never need scanning
+        gc.freeze()   # and the executor's: no collection (no pause), the node already runs
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         try:
             # EventsExecutor.spin() and spin_once() without a timeout (rclpy 7.1.6 wheels)

@@ -401,3 +401,45 @@ def test_current_change_applies_at_the_next_advance(basis):
     for _ in range(50):
         c = st.step(c, np.zeros(6))
     assert b.nu[1] > 0 and b.nu.tobytes() == c.nu.tobytes()
+
+
+@pytest.mark.parametrize('params', [MANOEUVRE, OTHER[0], OTHER[1]])
+def test_compiled_outputs_match_numpy_and_come_with_the_step(basis, params, monkeypatch):
+    """
+    The outputs in C (generalized force, tip deflection): numpy's formula to rounding.
+
+    A row gives the same bits alone, among many and as the outputs the step computed with
+    the state it returned; a moved tip station reaches the C outputs.
+    """
+    st = Stepper(basis, validate(params))
+    assert st._fast is not None and st._fast.has_outputs
+    monkeypatch.setenv(fast.ENV_DISABLE, '1')
+    ref = Stepper(basis, validate(params))
+    assert ref._fast is None
+    rng = np.random.default_rng(11)
+    q = rng.normal(size=(40, 4))
+    q /= np.linalg.norm(q, axis=1)[:, None]
+    eta = rng.normal(0, 1e-3, (40, st.n_modes))
+    W = rng.normal(0, 300, (40, 6))
+    for x_tip in (None, float(basis.x_nose_m) - 0.37 * float(basis.length_m)):
+        if x_tip is not None:
+            st.set_tip_station(x_tip)
+            ref.set_tip_station(x_tip)
+        gen, tip = st.output_loads(q, eta, W)
+        g_ref, t_ref = ref.output_loads(q, eta, W)
+        assert np.max(np.abs(gen - g_ref)) <= 1e-13 * np.max(np.abs(g_ref))
+        assert np.max(np.abs(tip - t_ref)) <= 1e-13 * np.max(np.abs(t_ref))
+        for i in (0, 17, 39):
+            g1, t1 = st.output_loads(q[i], eta[i], W[i])
+            assert np.array_equal(g1[0], gen[i]) and np.array_equal(t1[0], tip[i])
+        # the outputs computed with a step are those of the state it returned, bit for bit
+        s = st.advance(st.initial_state(), W[3], 9)
+        got = st._fast.outputs_of(s, W[3])
+        assert got is not None and st._fast.outputs_of(s, W[4]) is None
+        g2, t2 = st.output_loads(s.q, s.eta, W[3])
+        out = st.outputs(s, W[3])
+        assert np.array_equal(out.generalized_force, g2[0])
+        assert np.array_equal(out.tip_deflection, t2[0])
+        other = st.outputs(s, W[4])           # another wrench: computed, not the step's
+        assert np.array_equal(other.generalized_force, st.output_loads(s.q, s.eta, W[4])[0][0])
+        assert not np.array_equal(other.generalized_force, out.generalized_force)
