@@ -39,7 +39,7 @@ from .state import State, state_row_width
 
 __all__ = ['ENV_DISABLE', 'LayoutError', 'library_path', 'load_library', 'check_layout',
            'unavailable_reason', 'disabled', 'available', 'block_stepper', 'BlockStepper',
-           'advance_record', 'record_rows']
+           'OwnBlock', 'advance_record', 'record_rows']
 
 ENV_DISABLE = 'HYDROELASTIC_PURE_PYTHON'
 _NAME = '_blockstep'
@@ -420,6 +420,49 @@ class BlockStepper:
             self._vc[...] = current
             self._forces_fn(self._ref, ctypes.byref(args))
         return out
+
+
+class OwnBlock:
+    """
+    A ``hydro_block`` of its own buffers on the coefficients of a :class:`BlockStepper`.
+
+    For a second caller of the C stepper that must not share the first one's work buffers:
+    the live node's native stepping thread (ros/native_step.py) steps it in place, with
+    ``hydro_block_tick`` (:attr:`tick_address`), while the stepper itself stays free. The same
+    coefficients and flags give the same bits.
+    """
+
+    def __init__(self, bs: BlockStepper) -> None:
+        self.k = k = bs.k
+        self.coef = bs.coef
+        self.buf = np.zeros(state_row_width(k))
+        self.w = np.zeros(6)
+        self.vc = np.zeros(3)
+        self.work = np.zeros(bs._work.size)
+        b0 = bs._block
+        base, item = self.buf.ctypes.data, self.buf.itemsize
+        self.block = _Block(k, bs.flags, self.coef.ctypes.data, self.w.ctypes.data, base,
+                            base + 3 * item, base + 7 * item, base + 13 * item,
+                            base + (13 + k) * item, b0.n_strips, b0.n_fins,
+                            self.vc.ctypes.data, self.work.ctypes.data)
+        self.address = ctypes.addressof(self.block)
+        self.tick_address = ctypes.cast(bs._tick_fn, ctypes.c_void_p).value
+
+    def load(self, state: State, wrench, current) -> None:
+        """Put ``state``, the held ``wrench`` and the world ``current`` into the buffers."""
+        k = self.k
+        b = self.buf
+        b[0:3], b[3:7], b[7:13] = state.p, state.q, state.nu
+        b[13:13 + k], b[13 + k:] = state.eta, state.eta_dot
+        self.w[...] = np.asarray(wrench, dtype=np.float64)
+        self.vc[...] = current
+
+    def state(self, step: int) -> State:
+        """Return the state in the buffers as a :class:`State` of its own arrays at ``step``."""
+        out = self.buf.copy()
+        k = self.k
+        return State(step=int(step), p=out[0:3], q=out[3:7], nu=out[7:13],
+                     eta=out[13:13 + k], eta_dot=out[13 + k:])
 
 
 def record_rows(n: int, first: int, stride: int) -> int:

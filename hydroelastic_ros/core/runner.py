@@ -500,6 +500,32 @@ class Runner:
             k -= 1
         return k
 
+    @property
+    def has_pending(self) -> bool:
+        """Tell whether a submitted command has not taken effect yet."""
+        return bool(self._pending)
+
+    def timeout_step(self) -> int | None:
+        """Return the first step past the held command's timeout (None: none to come)."""
+        return self._timeout_step()
+
+    def adopt(self, state: State, emitted_step: int) -> None:
+        """
+        Take a state stepped elsewhere, with the held wrench, and the last step emitted.
+
+        The live node's native stepping thread (ros/native_step.py) steps from the
+        runner's state with no command pending and stops before the command timeout, so
+        nothing of the runner's but the state and the emitted step moves on the way.
+        """
+        self.state = state
+        if emitted_step > self._emitted:
+            self._emitted = int(emitted_step)
+
+    def note_peak(self, tip: float) -> None:
+        """Take the largest tip deflection of outputs emitted elsewhere into the peak."""
+        if tip > self.peak_tip:
+            self.peak_tip = tip
+
     def emit_current(self, on_output: Callable[[int, int, Outputs], None]) -> bool:
         """Emit the current step's output if it is an output step not yet emitted."""
         k = self.state.step

@@ -250,6 +250,29 @@ class OutputEncoder:
             res[name] = bytes(buf)
         return res
 
+    def native_plan(self, names) -> list[tuple[str, bytes, int, int, list]]:
+        """
+        Per topic of ``names``: (name, template, sec offset, nanosec offset, fields).
+
+        Each field is (byte offset, index, count): ``count`` float64 copied from the flat row
+        [p, q, nu, eta, eta_dot, generalized_force, tip_deflection] at ``index`` (as
+        :meth:`encode` packs them), for an encoder in C (ros/native_step.py) that gives the
+        same bytes.
+        """
+        out = []
+        for name, template, o_sec, o_nsec, fields in self._plan:
+            if name not in names:
+                continue
+            triples = []
+            for off, st, spans in fields:
+                if st.format.lstrip('<') != 'd' * (st.size // 8):
+                    raise ValueError(f'{name}: a field that is not float64')
+                for a, b in spans:
+                    triples.append((off, a, b - a))
+                    off += 8 * (b - a)
+            out.append((name, template, o_sec, o_nsec, triples))
+        return out
+
     def encode_many(self, t_ns, p, q, nu, eta, eta_dot, generalized_force,
                     tip_deflection) -> dict[str, np.ndarray]:
         """

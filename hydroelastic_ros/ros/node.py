@@ -75,12 +75,13 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import Trigger
 
 from .lookahead import Lookahead
+from .native_step import open_native_stepper
 from .outbox import open_outbox
 from ..cli import OneLineParser
 from ..core.config import check_value, RunConfig, SPEC_BY_NAME, SPECS, validate
 from ..core.exit_stepper import ExitStepper, make_runner
 from ..core.runner import Runner, state_is_finite
-from ..core.state import State
+from ..core.state import Outputs, State
 from ..core.stepper import Stepper
 from ..core.structural import check_stations
 from ..core.vehicle_loads import TERMS as LOAD_TERMS
@@ -96,6 +97,7 @@ from ..io.structural_topics import StructuralTopics
 
 DIAG_PERIOD_S = 1.0
 FLUSH_PERIOD_S = 0.25
+NATIVE_BOOK_NS = 250_000_000   # native stepping: the Python thread books its rows this often
 WARN_PERIOD_S = 1.0
 LATENCY_KEPT = 1000          # commands in the latency statistics
 SWITCH_INTERVAL_S = 0.0005   # GIL hand-over bound: the stepping thread waits at most this long
@@ -339,6 +341,18 @@ class HydroelasticNode(Node):
             if self.outbox is None:
                 self.get_logger().info(f'publishing from Python: {why}')
         self._ptr = {name: pub.handle.pointer for name, pub in self._outlets.items()}
+        # --tick publish: a C thread steps and publishes between two events
+        # (ros/native_step.py); not with /clock, a basis family or the debug wrenches
+        self.native = None
+        self._native_wrench = None      # the wrench it holds
+        self._native_plans: dict = {}   # topics -> OutputEncoder.native_plan
+        self._native_unbooked = None    # rows drained, booked after the next publish
+        self.native_publishes = 0       # output steps it published
+        if tick == 'publish' and native_publish != 'off' and not (
+                self.sim_time or self.family or self.debug_pub):
+            self.native, why = open_native_stepper(self.stepper)
+            if self.native is None:
+                self.get_logger().info(f'stepping in Python only: {why}')
         self._ptr.update({('debug', t): p.handle.pointer for t, p in self.debug_pub.items()})
         self.stepping_thread = threading.Thread(target=self._run, name='hydroelastic_stepping',
                                                 daemon=True)
@@ -347,7 +361,7 @@ class HydroelasticNode(Node):
             f'basis {self.basis.identity} ({self.stepper.n_modes} modes), '
             f'{self.cfg.integration_rate_hz:g} Hz integration, {self.cfg.publish_rate_hz:g} Hz '
             f'publish, tick={tick}, publish_on_command={str(self.publish_on_command).lower()}, '
-            f'native publishing={"on" if self.outbox is not None else "off"}, '
+            f'native publishing={"on" if self.outbox or self.native else "off"}, '
             f'clock={"/clock" if self.sim_time else "wall"}'
             + (f', recording {self.cfg.record_path}' if self.writer else ''))
 
@@ -474,6 +488,7 @@ class HydroelasticNode(Node):
         if not changes:
             return SetParametersResult(successful=True)
         with self._lock:         # between two ticks of the stepping thread: never in a step
+            self._native_take()
             if self.ahead is not None:   # from the step after the last published one
                 self._stop_outbox()
                 self._settle_command()
@@ -561,7 +576,13 @@ class HydroelasticNode(Node):
         try:
             while not self._stop.is_set():
                 with self._lock:
-                    deadline = self._tick() if self.ahead is None else self._tick_ahead()
+                    deadline = None
+                    if self.native is not None and self.native.armed:
+                        deadline = self._native_wake()      # None: taken back
+                    if deadline is None:
+                        deadline = self._tick() if self.ahead is None else self._tick_ahead()
+                        if self.native is not None and deadline is not None:
+                            deadline = self._native_arm(deadline)
                     if self.writer is not None and time.monotonic() >= next_flush:
                         next_flush = time.monotonic() + FLUSH_PERIOD_S
                         self.writer.flush()
@@ -582,6 +603,137 @@ class HydroelasticNode(Node):
         if self.stepping_thread.is_alive() and \
                 self.stepping_thread is not threading.current_thread():
             self.stepping_thread.join(JOIN_TIMEOUT_S)
+
+    # ------------------------------------------------------------ native stepping
+    def _native_topics(self) -> tuple[str, ...] | None:
+        """Return the output topics to publish natively now; None if another one is taken."""
+        names = self.encoder.topics
+        sub = self.subscribed
+        if any(v and n not in names for n, v in sub.items()):
+            return None          # a structural topic (/tf, markers, stations) is taken
+        return tuple(n for n in names if sub.get(n, False))
+
+    def _native_arm(self, deadline: int) -> int:
+        """
+        After a Python tick: hand the steps to the next event to the C thread if it can.
+
+        It can when the current step's output is emitted, no command is pending, the state
+        is finite and only the output topics are taken; it stops before the publish step
+        at or after the command timeout, which the Python thread then takes at its time.
+        Returns when the Python thread wakes next.
+        """
+        r = self.runner
+        if r is None or r.state.step != r.emitted_step or r.has_pending or \
+                not state_is_finite(r.state):
+            return deadline
+        topics = self._native_topics()
+        if topics is None:
+            return deadline
+        k_to = r.timeout_step()
+        nxt = (r.state.step // r.spp + 1) * r.spp
+        if k_to is not None and k_to <= nxt:
+            return deadline
+        plan = self._native_plans.get(topics)
+        if plan is None:
+            plan = self._native_plans[topics] = self.encoder.native_plan(topics)
+        w = r.current_wrench()
+        self.native.arm(r.state, w, t0_ns=r.t0_ns, dt_ns=r.dt_ns, spp=r.spp, k_limit=k_to,
+                        plan=plan, pubs=[self._ptr[n] for n in topics])
+        self._native_wrench = w
+        wake = time.time_ns() + NATIVE_BOOK_NS
+        if k_to is not None:                 # the Python thread takes the timeout's step
+            wake = min(wake, r.t_of(-(-k_to // r.spp) * r.spp))
+        return wake
+
+    def _native_wake(self) -> int | None:
+        """
+        Wake the Python thread while the C thread steps (under the lock).
+
+        Books the rows published; takes the steps back (returns None: tick now) for a
+        command, a change of the topics taken, the C thread stopped by itself (the timeout
+        step, a non-finite state), else returns when to wake next.
+        """
+        g = self.native
+        now = time.time_ns()
+        if self._slot is not None:      # a command: its output first, the rows after it
+            self._native_take(book=False)
+            return None
+        if g.status()['idle'] or self._native_topics() != g.topics:
+            self._native_take()
+            return None
+        self._native_book()
+        return now + NATIVE_BOOK_NS
+
+    def _native_take(self, book: bool = True) -> None:
+        """
+        Stop the C thread (under the lock): its state becomes the runner's, its rows booked.
+
+        ``book=False``: the rows are booked by the next :meth:`_emit`, right after it
+        publishes (a command's output goes first; on two cores the work right after a
+        publish delays its delivery, doc/realtime.md), and in order before its own.
+        """
+        g = self.native
+        if g is None or not g.armed:
+            self._native_book()          # rows left from a stop without booking
+            return
+        last, at, _ = g.stop()
+        self._native_unbooked = g.drain()
+        if book:
+            self._native_book()
+        r = self.runner
+        if at > r.state.step:
+            self.steps_total += at - r.state.step
+            r.adopt(g.state(at), last)
+
+    def _native_book(self) -> None:
+        """Book the rows the C thread published: statistics, stress, the recording."""
+        g = self.native
+        if g is None:
+            return
+        if self._native_unbooked is not None:
+            steps, walls, rows = self._native_unbooked
+            self._native_unbooked = None
+        else:
+            steps, walls, rows = g.drain()
+        n = steps.size
+        if not n:
+            return
+        r = self.runner
+        self.ticks += n
+        self.native_publishes += n
+        for i in range(n):
+            step = int(steps[i])
+            self._book_row(step, r.t_of(step), int(walls[i]), rows[i])
+        r.note_peak(float(np.abs(rows[:, -3:]).max()))
+        self.emitted_step = max(self.emitted_step, int(steps[-1]))
+        work = g.status()['max_work_ns'] * 1e-9
+        if work > self.tick_work_max_s:
+            self.tick_work_max_s = work
+
+    def _book_row(self, step: int, t_ns: int, wall: int, row: np.ndarray) -> None:
+        """
+        Book one output step the C thread published at ``wall``; ``row`` its flat outputs.
+
+        As :meth:`_emit` after its publishing: the statistics, the stress of a station
+        step, and with a recording every topic (the same encoders, so the same bytes).
+        """
+        self._published(t_ns, wall)
+        writer = self.writer
+        if writer is None and not self.structural.outputs.is_structural_step(step):
+            return
+        k = self.stepper.n_modes
+        width = 13 + 2 * k
+        out = Outputs(p=row[0:3], q=row[3:7], nu=row[7:13], eta=row[13:13 + k],
+                      eta_dot=row[13 + k:width], generalized_force=row[width:width + k],
+                      tip_deflection=row[width + k:])
+        if writer is not None:
+            for name, b in self.encoder.encode(t_ns, out).items():
+                writer.write_raw(self.topic[name], b, t_ns, wall)
+        for name, b in self.structural.encode_one(
+                step, t_ns, out.p, out.q, out.nu, out.eta, out.eta_dot, self._native_wrench,
+                None if writer is not None else self.subscribed):
+            if writer is not None:
+                writer.write_raw(self.struct_topic[name], b, t_ns, wall)
 
     def _take_slot(self) -> tuple[bytes, int, int] | None:
         with self._slot_lock:
@@ -961,6 +1113,8 @@ class HydroelasticNode(Node):
             if sub[name]:
                 pub[name].publish(b)
         wall = time.time_ns()
+        if self._native_unbooked is not None:      # the C thread's rows before this one
+            self._native_book()
         self._published(t_ns, wall)
         if self.writer is not None:
             topic = self.topic
@@ -1071,6 +1225,7 @@ class HydroelasticNode(Node):
             response.message = 'not started (no /clock yet)'
             return response
         with self._lock:                  # between two ticks of the stepping thread
+            self._native_take()
             self._stop_outbox()
             self._settle_command()
             t = self._reset('request')
@@ -1135,8 +1290,11 @@ class HydroelasticNode(Node):
                 ('clock', 'sim' if self.sim_time else 'wall'),
                 ('tick', 'clock' if self.sim_time else self.tick_mode),
                 ('publish_on_command', str(self.publish_on_command).lower()),
-                ('native_publish', 'on' if self.outbox is not None else 'off'),
-                ('native_publish_errors', str(self.outbox.errors if self.outbox else 0))]
+                ('native_publish', 'on' if self.outbox or self.native else 'off'),
+                ('native_publishes', str(self.native_publishes)),
+                ('native_publish_errors', str(
+                    (self.outbox.errors if self.outbox else 0)
+                    + (self.native.status()['errors'] if self.native else 0)))]
 
     def _structural_values(self) -> list[tuple[str, str]]:
         """Bending stress per load station (last and peak, Pa) and refused parameters."""
@@ -1158,13 +1316,14 @@ class HydroelasticNode(Node):
     def _publish_diagnostics(self) -> None:
         self._refresh_subscribed()
         with self._lock:      # a consistent snapshot, between two ticks
+            self._native_take()           # the runner where the C thread got to
             if self.ahead is not None:    # the runner as published, not as computed ahead
                 self._stop_outbox()
                 self._settle_command()
                 self.ahead.rewind()
             status = self._diagnostic_status()
-        if self.ahead is not None:
-            self._ring()                  # the stepping thread computes ahead again
+        if self.ahead is not None or self.native is not None:
+            self._ring()                  # the stepping thread computes (or steps) ahead again
         arr = DiagnosticArray(status=[status])
         now = self.get_clock().now().nanoseconds
         _stamp(arr.header.stamp, now)
@@ -1226,6 +1385,10 @@ class HydroelasticNode(Node):
         try:
             self.stop_stepping()
             with self._lock:
+                self._native_take()            # what it published is recorded too
+                if self.native is not None:
+                    self.native.close()        # before the publishers go
+                    self.native = None
                 if self.ahead is not None:     # a command published is recorded too
                     self._stop_outbox()
                     self._settle_command()
@@ -1248,8 +1411,9 @@ def _parser() -> argparse.ArgumentParser:
                    help='also publish the output of the step at which a command takes effect '
                    '(auto: on with the wall clock, off with /clock)')
     p.add_argument('--native-publish', choices=('auto', 'off'), default='auto',
-                   help='--tick ahead: a native thread publishes the outputs computed ahead '
-                   'through rcl (auto: where librcl is found; off: from Python)')
+                   help='auto (default, where librcl is found): with --tick publish, a native '
+                   'thread steps and publishes between two commands; with --tick ahead, it '
+                   'publishes the outputs computed ahead (doc/realtime.md); off: Python only')
     p.add_argument('--executor', choices=('events', 'single'), default='events',
                    help='rclpy EventsExecutor (default; about a third of the CPU) or the '
                    'SingleThreadedExecutor')

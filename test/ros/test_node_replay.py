@@ -65,6 +65,8 @@ def test_live_recording_replays_to_1e9(tmp_path, domain_id, tick):
                       domain_id=domain_id, node_args=['--tick', tick]) as node:
         node.play(COMMANDS)
         node.wait_for_outputs(20)
+        if tick == 'publish':    # between the commands, the C thread stepped and published
+            node.diagnostics_until(lambda d: int(d.get('native_publishes', 0)) > 100)
         o = node.outputs()
         received = {int(t): v for t, v in zip(o['t_ns'], np.hstack(
             [o['eta'], o['eta_dot'], o['generalized_force']]))}

@@ -20,7 +20,7 @@ pytestmark = pytest.mark.ros
 THREAD = 'hydroelastic_stepping'
 
 
-@pytest.fixture(params=['ahead', 'ahead-python', 'publish'])
+@pytest.fixture(params=['ahead', 'ahead-python', 'publish', 'publish-python'])
 def make_node(request):
     import rclpy
     from rclpy.parameter import Parameter
@@ -64,6 +64,13 @@ def record_emits(node):
             seen.append((k, t_ns, node.runner.epoch, batch.rows.p[i].copy()))
             publish(entry, *wall)
         node._publish_entry = wrapped_entry
+    if node.native is not None:          # stepped and published by the C thread
+        book = node._book_row
+
+        def wrapped_row(step, t_ns, wall, row):
+            seen.append((step, t_ns, node.runner.epoch, row[0:3].copy()))
+            book(step, t_ns, wall, row)
+        node._book_row = wrapped_row
     emit = node._emit
 
     def wrapped(k, t_ns, out, *wrench):
@@ -147,7 +154,8 @@ def test_diagnostics_name_the_publishing_and_its_errors(make_node):
     wait_until(lambda: node.publishes >= 5, what='outputs')
     with node._lock:
         kv = {v.key: v.value for v in node._diagnostic_status().values}
-    native = node.outbox is not None
+    native = node.outbox is not None or node.native is not None
     assert kv['native_publish'] == ('on' if native else 'off')
-    assert native == (node.tick_mode == 'ahead' and node.native_publish != 'off')
+    assert native == (node.native_publish != 'off')
+    assert (node.native is not None) == (node.tick_mode == 'publish' and native)
     assert kv['native_publish_errors'] == '0'

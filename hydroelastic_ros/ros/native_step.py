@@ -1,0 +1,173 @@
+"""
+The native stepper: a C thread that steps, encodes and publishes between two commands.
+
+The live node's ``--tick publish`` spends most of a tick's CPU on waking the interpreter
+after a 4 ms sleep, not on the work (doc/realtime.md). Between two events, every publish
+step does the same thing: step to the publish step with the held wrench, compute the
+outputs, fill the CDR templates of the subscribed topics and publish them. :class:`NativeStepper`
+hands that to a C thread (``gen_*`` in ``_outbox.c``): it steps a ``hydro_block`` of its own
+buffers (:class:`~hydroelastic_ros.core.fast.OwnBlock`) with the compiled stepper's
+``hydro_block_tick``, copies the stamp and the float64 fields into each topic's template
+(:meth:`~hydroelastic_ros.io.cdr_fast.OutputEncoder.native_plan`) and publishes with
+``rcl_publish_serialized_message`` on rclpy's ``Publisher.handle.pointer``.
+
+The Python thread arms it from the runner's state at an emitted step, and takes over again
+at the next event: a command, a parameter change, ``~/reset``, the diagnostics snapshot, the
+command timeout (``k_limit``: the thread stops before a publish step at or past it), a
+non-finite state (not published), or its ring of rows filling up. :meth:`stop` stops it
+between two steps; the state it reached becomes the runner's. The rows it published
+(:meth:`drain`: step, wall time, state and outputs) are the Python thread's bookkeeping:
+statistics, stress, the recording. The same stepper, the same coefficients and a split of
+the steps that does not matter give the same bits as the Python path
+(``test/ros/test_native_step.py``).
+
+``NativeStepper(dry=True)`` publishes nothing and keeps the messages (:meth:`capture`);
+``fast=True`` in :meth:`arm` does not sleep (the tests).
+"""
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+from . import outbox
+from ..core.fast import OwnBlock
+
+__all__ = ['NativeStepper', 'open_native_stepper', 'RING_ROWS']
+
+RING_ROWS = 4096          # 16 s at 250 Hz: the Python thread drains every quarter second
+_sigs_set = False
+
+
+def _library():
+    global _sigs_set
+    lib = outbox._library()
+    if lib is None:
+        raise OSError(outbox._lib_error)
+    if not _sigs_set:
+        vp, i64, c_int = ctypes.c_void_p, ctypes.c_int64, ctypes.c_int
+        p64 = ctypes.POINTER(i64)
+        lib.gen_create.argtypes, lib.gen_create.restype = [c_int, c_int], vp
+        lib.gen_arm.argtypes = [vp, vp, vp, vp, vp, i64, i64, i64, i64, i64, i64, i64, c_int,
+                                c_int, ctypes.POINTER(vp), ctypes.POINTER(ctypes.c_char_p),
+                                ctypes.POINTER(ctypes.c_size_t), p64, p64,
+                                ctypes.POINTER(c_int), p64]
+        lib.gen_arm.restype = c_int
+        lib.gen_stop.argtypes, lib.gen_stop.restype = [vp, p64], None
+        lib.gen_drain.argtypes = [vp, vp, vp, vp, c_int]
+        lib.gen_drain.restype = c_int
+        lib.gen_status.argtypes, lib.gen_status.restype = [vp, p64], None
+        lib.gen_capture.argtypes = [vp, vp, ctypes.c_size_t]
+        lib.gen_capture.restype = ctypes.c_size_t
+        lib.gen_destroy.argtypes, lib.gen_destroy.restype = [vp], None
+        _sigs_set = True
+    return lib
+
+
+class NativeStepper:
+    """The C stepping and publishing thread of one stepper (see the module docstring)."""
+
+    def __init__(self, stepper, *, ring: int = RING_ROWS, dry: bool = False) -> None:
+        fastp = getattr(stepper, '_fast', None)
+        if fastp is None or not fastp.has_outputs:
+            raise OSError('the compiled stepper with outputs is not available')
+        self._lib = _library()
+        self.stepper = stepper
+        self.own = OwnBlock(fastp)
+        self.k = k = fastp.k
+        self.width = 13 + 2 * k
+        self.n_flat = self.width + k + 3
+        self._flat = np.zeros(self.n_flat)
+        self.ring = int(ring)
+        self._h = self._lib.gen_create(self.ring, 1 if dry else 0)
+        if not self._h:
+            raise OSError('the native stepping thread could not start' + (
+                '' if dry else ' (rcl_publish_serialized_message not found in librcl.so)'))
+        self.armed = False
+        self.topics: tuple[str, ...] = ()
+        self._keep: tuple = ()
+        self._steps = np.zeros(self.ring, dtype=np.int64)
+        self._walls = np.zeros(self.ring, dtype=np.int64)
+        self._rows = np.zeros((self.ring, self.n_flat))
+
+    def arm(self, state, wrench, *, t0_ns: int, dt_ns: int, spp: int, k_limit: int | None,
+            plan, pubs, fast: bool = False) -> None:
+        """
+        Start stepping from ``state`` (at an emitted step) with ``wrench`` held.
+
+        ``plan``: :meth:`~hydroelastic_ros.io.cdr_fast.OutputEncoder.native_plan` of the
+        topics to publish, ``pubs`` their rcl publisher addresses (any value when dry).
+        ``k_limit``: the thread stops before a publish step at or past it (None: never).
+        """
+        if self.armed:
+            raise RuntimeError('native stepper: already running')
+        self.own.load(state, wrench, self.stepper.config.current_velocity)
+        n = len(plan)
+        templates = [t for _, t, _, _, _ in plan]
+        fields = [x for *_, triples in plan for tr in triples for x in tr]
+        keep = (
+            (ctypes.c_void_p * max(n, 1))(*pubs),
+            (ctypes.c_char_p * max(n, 1))(*templates),
+            (ctypes.c_size_t * max(n, 1))(*[len(t) for t in templates]),
+            (ctypes.c_int64 * max(n, 1))(*[p[2] for p in plan]),
+            (ctypes.c_int64 * max(n, 1))(*[p[3] for p in plan]),
+            (ctypes.c_int * max(n, 1))(*[len(p[4]) for p in plan]),
+            (ctypes.c_int64 * max(len(fields), 1))(*fields))
+        rows = self.stepper.output_matrix
+        rc = self._lib.gen_arm(
+            self._h, self.own.address, self.own.tick_address, rows.ctypes.data,
+            self._flat.ctypes.data, self.width, self.n_flat, int(state.step), int(spp),
+            int(t0_ns), int(dt_ns), -1 if k_limit is None else int(k_limit),
+            1 if fast else 0, n, *keep)
+        if rc != 0:
+            raise RuntimeError(f'native stepper: arm refused ({rc})')
+        self._keep = (keep, templates, rows)      # alive while the thread reads them
+        self.topics = tuple(p[0] for p in plan)
+        self.armed = True
+
+    def stop(self) -> tuple[int, int, bool]:
+        """Stop after the step in progress: (last step published, its state's step, NaN)."""
+        out = (ctypes.c_int64 * 3)()
+        self._lib.gen_stop(self._h, out)
+        self.armed = False
+        return int(out[0]), int(out[1]), bool(out[2])
+
+    def state(self, step: int):
+        """Return the state the thread reached (after :meth:`stop`), as fresh arrays."""
+        return self.own.state(step)
+
+    def drain(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Take the (steps, wall ns, flat rows) published since the last call, in order."""
+        n = self._lib.gen_drain(self._h, self._steps.ctypes.data, self._walls.ctypes.data,
+                                self._rows.ctypes.data, self.ring)
+        return self._steps[:n].copy(), self._walls[:n].copy(), self._rows[:n].copy()
+
+    def status(self) -> dict:
+        """armed, idle (stopped by itself), rows waiting, failed publishes, max work (ns)."""
+        out = (ctypes.c_int64 * 5)()
+        self._lib.gen_status(self._h, out)
+        return dict(zip(('armed', 'idle', 'rows', 'errors', 'max_work_ns'), list(out)))
+
+    def capture(self) -> bytes:
+        """Dry: the messages published since the last call, back to back."""
+        buf = ctypes.create_string_buffer(1 << 22)
+        n = self._lib.gen_capture(self._h, buf, len(buf))
+        return buf.raw[:n]
+
+    def close(self) -> None:
+        """Stop and free the thread (idempotent)."""
+        if self._h:
+            self._lib.gen_destroy(self._h)
+            self._h = None
+            self.armed = False
+
+    def __del__(self):
+        self.close()
+
+
+def open_native_stepper(stepper) -> tuple[NativeStepper | None, str]:
+    """Return (a NativeStepper publishing through rcl, '') or (None, the reason it cannot)."""
+    try:
+        return NativeStepper(stepper), ''
+    except OSError as exc:
+        return None, str(exc)

@@ -1,0 +1,120 @@
+"""
+The native stepper (ros/native_step.py, ``gen_*`` in _outbox.c) publishes the Python path's bytes.
+
+No DDS here: a dry native stepper keeps what it would publish. From the same state and held
+wrench, its messages of every output topic are the bytes the node's per-tick path encodes
+at each publish step, its state after a stop is the runner's bit for bit, and a stop, a new
+wrench and a restart continue the same run. It stops by itself before the step limit, and
+on a non-finite state, which it does not publish.
+"""
+from dataclasses import replace
+import time
+
+from hydroelastic_ros.core.runner import Runner
+from hydroelastic_ros.core.stepper import Stepper
+from hydroelastic_ros.io.cdr_fast import output_encoder
+from hydroelastic_ros.io.exit_topics import load_model
+from hydroelastic_ros.io.messages import OUTPUTS
+from hydroelastic_ros.io.params import load_params
+from hydroelastic_ros.io.paths import default_basis_path
+from hydroelastic_ros.ros.native_step import NativeStepper
+import numpy as np
+import pytest
+
+T0 = 1_000_000_000
+NAMES = tuple(o.name for o in OUTPUTS)
+
+
+@pytest.fixture(scope='module')
+def stepper():
+    cfg = replace(load_params(None), command_timeout_s=100.0)
+    return Stepper(load_model(str(default_basis_path())), cfg)
+
+
+def wait_idle(gen, timeout=20.0):
+    end = time.monotonic() + timeout
+    while not gen.status()['idle']:
+        assert time.monotonic() < end, 'the native stepper never reached its limit'
+        time.sleep(0.01)
+
+
+def test_native_steps_publish_the_python_bytes_and_hand_back_the_state(stepper):
+    cfg = stepper.config
+    enc = output_encoder(stepper.mode_names, world=cfg.world_frame, body=cfg.body_frame)
+    plan = enc.native_plan(NAMES)
+    assert [p[0] for p in plan] == list(NAMES)
+    r = Runner(stepper, t0_ns=T0)
+    expected = []
+
+    def emit(k, t_ns, out):
+        data = enc.encode(t_ns, out)
+        expected.append((k, b''.join(data[n] for n in NAMES)))
+
+    gen = NativeStepper(stepper, dry=True)
+    rng = np.random.default_rng(2)
+    try:
+        for limit in (402, 650, 1001):       # off the publish grid: a part stretch first
+            r.submit(cfg.body_frame, rng.normal(0.0, 400.0, 6), r.t_of(r.state.step))
+            r.emit_current(emit)
+            state0, w = r.state, r.current_wrench()
+            gen.arm(state0, w, t0_ns=T0, dt_ns=r.dt_ns, spp=r.spp, k_limit=limit, plan=plan,
+                    pubs=[0] * len(plan), fast=True)
+            wait_idle(gen)
+            last, at, bad = gen.stop()
+            assert not bad and last == at == (limit - 1) // r.spp * r.spp
+            # the Python path over the same steps
+            expected.clear()
+            r.advance_to(last, emit)
+            r.emit_current(emit)
+            assert expected[0][0] > state0.step and expected[-1][0] == last
+            assert gen.capture() == b''.join(b for _, b in expected)
+            steps, walls, rows = gen.drain()
+            assert steps.tolist() == [k for k, _ in expected] and (walls > 0).all()
+            # the state reached: the runner's at that step, bit for bit; it carries on
+            s = gen.state(last)
+            for f in ('p', 'q', 'nu', 'eta', 'eta_dot'):
+                assert np.array_equal(getattr(s, f), getattr(r.state, f)), f
+            assert np.array_equal(rows[-1, :13 + 2 * stepper.n_modes],
+                                  np.concatenate([s.p, s.q, s.nu, s.eta, s.eta_dot]))
+            out = stepper.outputs(r.state, r.current_wrench())
+            assert np.array_equal(rows[-1, 13 + 2 * stepper.n_modes:],
+                                  np.concatenate([out.generalized_force, out.tip_deflection]))
+            r.state = s
+            r.advance_to(limit)                  # the Python thread takes the limit step
+    finally:
+        gen.close()
+
+
+def test_a_non_finite_state_is_not_published(stepper):
+    cfg = stepper.config
+    enc = output_encoder(stepper.mode_names, world=cfg.world_frame, body=cfg.body_frame)
+    r = Runner(stepper, t0_ns=T0)
+    st = replace(r.state, nu=np.array([np.nan, 0, 0, 0, 0, 0]))
+    gen = NativeStepper(stepper, dry=True)
+    try:
+        gen.arm(st, np.zeros(6), t0_ns=T0, dt_ns=r.dt_ns, spp=r.spp, k_limit=None,
+                plan=enc.native_plan(('modal_state',)), pubs=[0], fast=True)
+        wait_idle(gen)
+        assert gen.stop() == (0, r.spp, True)     # stepped to the first publish step
+        assert gen.capture() == b'' and gen.drain()[0].size == 0
+        assert not np.isfinite(gen.state(r.spp).nu).all()
+    finally:
+        gen.close()
+
+
+def test_arm_refusals_and_close(stepper):
+    cfg = stepper.config
+    enc = output_encoder(stepper.mode_names, world=cfg.world_frame, body=cfg.body_frame)
+    plan = enc.native_plan(('modal_state',))
+    r = Runner(stepper, t0_ns=T0)
+    gen = NativeStepper(stepper, dry=True)
+    kw = dict(t0_ns=T0, dt_ns=r.dt_ns, spp=r.spp, k_limit=None, plan=plan, pubs=[0])
+    gen.arm(r.state, np.zeros(6), **kw)           # real time: nothing due for a while
+    with pytest.raises(RuntimeError, match='already running'):
+        gen.arm(r.state, np.zeros(6), **kw)
+    gen.stop()
+    bad = [(plan[0][0], plan[0][1], plan[0][2], plan[0][3], [(len(plan[0][1]), 0, 1)])]
+    with pytest.raises(RuntimeError, match='refused'):
+        gen.arm(r.state, np.zeros(6), **{**kw, 'plan': bad})
+    gen.close()
+    gen.close()
