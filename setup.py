@@ -46,11 +46,14 @@ setup(
                            sources=['hydroelastic_ros/core/_blockstep.c'],
                            depends=['hydroelastic_ros/core/_blockstep_layout.h'],
                            extra_compile_args=['-O2', '-ffp-contract=off']),
-                 # the live node's native publishing thread (ros/outbox.py): rcl is looked
-                 # up at run time in the librcl.so rclpy loaded, so nothing links to ROS
+                 # the live node's native publishing and stepping threads (ros/outbox.py,
+                 # ros/native_step.py): rcl is looked up at run time in the librcl.so rclpy
+                 # loaded, so nothing links to ROS; unfused, its command-timeout test is
+                 # Python's float test operation by operation
                  Extension('hydroelastic_ros.ros._outbox',
                            sources=['hydroelastic_ros/ros/_outbox.c'],
-                           extra_compile_args=['-O2'], libraries=['dl', 'pthread'])],
+                           extra_compile_args=['-O2', '-ffp-contract=off'],
+                           libraries=['dl', 'pthread', 'm'])],
     zip_safe=False,
     maintainer='hydroelastic_ros maintainers',
     maintainer_email='maintainers@hydroelastic-ros.invalid',

@@ -144,6 +144,100 @@ def measure_floor(executor: str, rate_hz: float, duration: float) -> tuple[float
     return cpu, stats
 
 
+def command_latencies(node, duration: float) -> list[float]:
+    """
+    Send a command every 50 ms for ``duration`` s; the latency of each to its effect.
+
+    From the client's publish to the first modal_state it receives whose effort changed
+    (the command's generalized force), in seconds.
+    """
+    lat = []
+    level = 0
+    t_end = time.monotonic() + duration
+    while time.monotonic() < t_end:
+        seen = node.count('modal_state')
+        last, _ = node.message_range('modal_state', max(seen - 1, 0))
+        eff0 = list(last[-1].effort) if last else None
+        level ^= 1
+        sent = node.send([0.0, 0.0, 1000.0 * level, 0.0, 0.0, 0.0])
+        deadline = time.monotonic() + 0.05
+        found = False
+        while not found:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            # woken by the client's subscription callback (no polling of the GIL)
+            n = node.wait_beyond('modal_state', seen, left)
+            msgs, recv = node.message_range('modal_state', seen)
+            for m, r in zip(msgs, recv):
+                if eff0 is not None and list(m.effort) != eff0:
+                    lat.append((r - sent) * 1e-9)
+                    found = True
+                    break
+                eff0 = list(m.effort)
+            seen = n
+        time.sleep(max(0.0, deadline - time.monotonic()))
+    return lat
+
+
+def echo_main() -> int:
+    """
+    Run the latency floor: a minimal rclpy node that answers each command at once.
+
+    Its cmd_wrench callback (raw bytes, EventsExecutor) publishes a JointState whose effort
+    is the command's force; a 250 Hz timer republishes the last one. Python and rclpy
+    only: what a command costs from the client's publish to its effect with no work at all.
+    """
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.experimental import EventsExecutor
+    from rclpy.signals import SignalHandlerOptions
+    from sensor_msgs.msg import JointState
+
+    from hydroelastic_ros.io.cdr_fast import decode_wrench
+    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+    stop = []
+    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    node = rclpy.create_node('hydroelastic_node')
+    pub = node.create_publisher(JointState, 'modal_state', 10)
+    msg = JointState(name=['m'], position=[0.0], velocity=[0.0], effort=[0.0])
+
+    def publish():
+        msg.header.stamp = node.get_clock().now().to_msg()
+        pub.publish(msg)
+
+    def on_command(raw):
+        got = decode_wrench(raw)
+        if got is not None:
+            msg.effort = [float(got[1][2])]
+            publish()
+    node.create_subscription(WrenchStamped, 'cmd_wrench', on_command, 100, raw=True)
+    node.create_timer(0.004, publish)
+    ex = EventsExecutor()
+    ex.add_node(node)
+    while rclpy.ok() and not stop:
+        ex.spin_once(timeout_sec=0.1)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+def measure_echo(duration: float) -> dict:
+    """Latency and CPU of the echo floor (:func:`echo_main`), with the node bench's client."""
+    from hydroelastic_ros.ros.testing import running_node
+    with running_node({}, topics=('modal_state',), executor='events',
+                      command=[sys.executable, __file__, '--echo']) as node:
+        node.wait_for_outputs(250, timeout=10)
+        node.clear()
+        a, t0 = cpu_s(node.proc.pid), time.monotonic()
+        lat = command_latencies(node, duration)
+        cpu = 100 * (cpu_s(node.proc.pid) - a) / (time.monotonic() - t0)
+    lat = np.array(lat) if lat else np.array([np.nan])
+    return {'cpu_pct': cpu, 'latency_p50_ms': 1e3 * np.percentile(lat, 50),
+            'latency_p99_ms': 1e3 * np.percentile(lat, 99), 'late_pct': float('nan')}
+
+
 def measure_node(executor: str, tick: str, poc: str, duration: float,
                  subscribe_all: bool = False, client: str = 'events') -> dict:
     from hydroelastic_ros.ros.testing import OUTPUTS, running_node
@@ -159,32 +253,7 @@ def measure_node(executor: str, tick: str, poc: str, duration: float,
         node.wait_for_outputs(250, timeout=10)
         node.clear()
         a, t0 = cpu_s(node.proc.pid), time.monotonic()
-        lat = []
-        level = 0
-        t_end = t0 + duration
-        while time.monotonic() < t_end:
-            seen = node.count('modal_state')
-            last, _ = node.message_range('modal_state', max(seen - 1, 0))
-            eff0 = list(last[-1].effort) if last else None
-            level ^= 1
-            sent = node.send([0.0, 0.0, 1000.0 * level, 0.0, 0.0, 0.0])
-            deadline = time.monotonic() + 0.05
-            found = False
-            while not found:
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    break
-                # woken by the client's subscription callback (no polling of the GIL)
-                n = node.wait_beyond('modal_state', seen, left)
-                msgs, recv = node.message_range('modal_state', seen)
-                for m, r in zip(msgs, recv):
-                    if eff0 is not None and list(m.effort) != eff0:
-                        lat.append((r - sent) * 1e-9)
-                        found = True
-                        break
-                    eff0 = list(m.effort)
-                seen = n
-            time.sleep(max(0.0, deadline - time.monotonic()))
+        lat = command_latencies(node, duration)
         cpu = 100 * (cpu_s(node.proc.pid) - a) / (time.monotonic() - t0)
         out = node.outputs()
         diag = node.diagnostics(timeout=3.0)
@@ -250,6 +319,9 @@ def main(argv=None) -> int:
                    'not the EventsExecutor)')
     p.add_argument('--loads', default='idle,busy', help='idle, busy (one CPU burner) or both')
     p.add_argument('--floor', nargs=2, metavar=('EXECUTOR', 'RATE'), help=argparse.SUPPRESS)
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ['--echo']:          # the latency floor (running_node adds --ros-args)
+        return echo_main()
     a = p.parse_args(argv)
     if a.floor:
         return floor_main(a.floor[0], float(a.floor[1]))
@@ -271,6 +343,11 @@ def main(argv=None) -> int:
             rows.append((load, 'sleep loop 250 Hz', {'late_pct': sl['late_pct']}, None))
             rows.append((load, 'empty rclpy node, 250 Hz timer',
                          {'cpu_pct': fcpu, 'late_pct': fstats['late_pct']}, None))
+            echo = measure_echo(a.floor_duration)
+            print(f'  [{load}] latency floor: an rclpy node answering each command in its '
+                  f'callback: p50/p99 {echo["latency_p50_ms"]:.2f}/'
+                  f'{echo["latency_p99_ms"]:.2f} ms', flush=True)
+            rows.append((load, 'echo node (rclpy callback answers the command)', echo, None))
             for cfg in a.configs.split(','):
                 cfg, _, client = cfg.partition('@')
                 client = client or 'events'

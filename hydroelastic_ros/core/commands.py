@@ -64,23 +64,35 @@ class CommandPolicy:
         return c
 
     def check(self, frame_id: str, wrench) -> tuple[str, np.ndarray | None]:
-        """Classify one command; returns (status, wrench to apply or None if rejected)."""
+        """Classify one command and count it; returns (status, wrench to apply or None)."""
+        status, w = self.classify(frame_id, wrench)
+        self.count(status)
+        return status, w
+
+    def count(self, status: str) -> None:
+        """Count one command classified as ``status`` (:meth:`check` is classify and count)."""
         stats = self.stats
         stats.received += 1
+        if status == REJECTED_FRAME:
+            stats.rejected_frame += 1
+        elif status == REJECTED_NONFINITE:
+            stats.rejected_nonfinite += 1
+        else:
+            stats.accepted += 1
+            if status == CLAMPED:
+                stats.clamped += 1
+
+    def classify(self, frame_id: str, wrench) -> tuple[str, np.ndarray | None]:
+        """Return what :meth:`check` does, (status, wrench to apply or None), uncounted."""
         w = np.array(wrench, dtype=float).reshape(6)
         if frame_id not in ('', self.body_frame):
-            stats.rejected_frame += 1
             return REJECTED_FRAME, None
-        # on the six floats, not numpy: a replay checks every recorded command
-        vals = w.tolist()
+        vals = w.tolist()     # on the six floats, not numpy: a replay checks every command
         if not all(map(isfinite, vals)):
-            stats.rejected_nonfinite += 1
             return REJECTED_NONFINITE, None
         fl, tl = self.max_force_n, self.max_torque_nm
-        stats.accepted += 1
         if max(map(abs, vals[:3])) > fl or max(map(abs, vals[3:])) > tl:
             lim = np.array([fl] * 3 + [tl] * 3)
-            stats.clamped += 1
             return CLAMPED, np.clip(w, -lim, lim)
         return ACCEPTED, w
 

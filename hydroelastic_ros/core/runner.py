@@ -491,11 +491,16 @@ class Runner:
         pol = self.policy
         if pol._held_time is None or pol._timed_out:
             return None
+        return self.timeout_step_after(pol._held_time)
+
+    def timeout_step_after(self, held_time: float) -> int:
+        """First step whose start time is past the timeout of a command held from ``held_time``."""
+        pol = self.policy
         # smallest k with k*dt - t_held > timeout (same float test as CommandPolicy.effective)
-        k = int((pol._held_time + pol.command_timeout_s) * 1e9 // self.dt_ns)
-        while (k * self.dt_ns) * 1e-9 - pol._held_time <= pol.command_timeout_s + 1e-12:
+        k = int((held_time + pol.command_timeout_s) * 1e9 // self.dt_ns)
+        while (k * self.dt_ns) * 1e-9 - held_time <= pol.command_timeout_s + 1e-12:
             k += 1
-        while k > 0 and ((k - 1) * self.dt_ns) * 1e-9 - pol._held_time > \
+        while k > 0 and ((k - 1) * self.dt_ns) * 1e-9 - held_time > \
                 pol.command_timeout_s + 1e-12:
             k -= 1
         return k
@@ -520,6 +525,19 @@ class Runner:
         self.state = state
         if emitted_step > self._emitted:
             self._emitted = int(emitted_step)
+
+    def adopt_command(self, k: int, wrench: np.ndarray, applied: bool) -> None:
+        """
+        Take a command given elsewhere at step ``k`` (already checked and counted).
+
+        ``applied``: it took effect there (the runner's state is at or past ``k``), so it
+        is the held command from step ``k``; else it is pending, as after :meth:`submit`.
+        """
+        if applied:
+            self.policy.hold(wrench, (k * self.dt_ns) * 1e-9)
+            self._command_step = int(k)
+        else:
+            self._pending.append((int(k), wrench))
 
     def note_peak(self, tip: float) -> None:
         """Take the largest tip deflection of outputs emitted elsewhere into the peak."""

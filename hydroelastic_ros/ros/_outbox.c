@@ -17,6 +17,7 @@
 #define _GNU_SOURCE
 #include <dlfcn.h>
 #include <errno.h>
+#include <math.h>
 #include <pthread.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -328,6 +329,10 @@ typedef struct {
   double *flat;
   int64_t n_flat;
   int64_t k, state_step, spp, t0, dt, k_limit;
+  double *wrench;      /* the held wrench of the hydro_block (6 doubles) */
+  int cmd_pending, cmd_publish;
+  int64_t cmd_k;
+  double cmd_w[6];
   gen_topic topics[GEN_TOPICS];
   int n_topics;
   int64_t *r_step, *r_wall;
@@ -348,12 +353,22 @@ static void gen_put_u32(uint8_t *p, int64_t v) {
   memcpy(p, &x, 4);
 }
 
-/* one publish step P (called without the lock): step, encode, publish, keep the row */
-static int gen_one(gen_t *g, int64_t P) {
+/* one output step P (called without the lock): step (the wrench w from step kc, if w), encode,
+ * publish, keep the row */
+static int gen_one(gen_t *g, int64_t P, int64_t kc, const double *w) {
   const int64_t t_ns = g->t0 + P * g->dt;
   int64_t w0 = now_ns();
-  g->args.n = P - g->k;
-  int finite = (int)g->tick(g->block, &g->args);
+  int finite;
+  if (w != NULL) {
+    g->args.n = kc - g->k;
+    finite = (int)g->tick(g->block, &g->args);
+    memcpy(g->wrench, w, sizeof(double) * 6);
+    g->args.n = P - kc;
+    finite = (int)g->tick(g->block, &g->args) && finite;
+  } else {
+    g->args.n = P - g->k;
+    finite = (int)g->tick(g->block, &g->args);
+  }
   if (!finite)
     return 0;
   int64_t sec = t_ns / 1000000000LL, nsec = t_ns % 1000000000LL;
@@ -417,20 +432,29 @@ static void *gen_run(void *arg) {
       continue;
     }
     int64_t P = (g->k / g->spp + 1) * g->spp;
-    if ((g->k_limit >= 0 && P >= g->k_limit) || g->r_count >= g->r_cap) {
+    int cmd = g->cmd_pending && g->cmd_k <= P;
+    if (cmd && g->cmd_publish)
+      P = g->cmd_k;              /* the command's step, published at once */
+    if (!cmd && ((g->k_limit >= 0 && P >= g->k_limit) || g->r_count >= g->r_cap)) {
       g->idle = 1;                 /* the Python thread takes over */
       pthread_cond_broadcast(&g->cv);
       continue;
     }
     int64_t t_ns = g->t0 + P * g->dt;
-    if (!g->fast && now_ns() < t_ns) {
+    if (!g->fast && !(cmd && g->cmd_publish) && now_ns() < t_ns) {
       struct timespec ts = {(time_t)(t_ns / 1000000000LL), (long)(t_ns % 1000000000LL)};
       pthread_cond_timedwait(&g->cv, &g->mu, &ts);
-      continue;                    /* a stop, or the time: look again */
+      continue;                    /* a stop, a command, or the time: look again */
+    }
+    double w[6];
+    int64_t kc = g->cmd_k;
+    if (cmd) {
+      memcpy(w, g->cmd_w, sizeof w);
+      g->cmd_pending = 0;
     }
     g->inflight = 1;
     pthread_mutex_unlock(&g->mu);
-    int ok = gen_one(g, P);
+    int ok = gen_one(g, P, kc, cmd ? w : NULL);
     pthread_mutex_lock(&g->mu);
     g->state_step = P;
     if (ok) {
@@ -496,14 +520,15 @@ static void gen_free_topics(gen_t *g) {
  * topic its publisher, template, stamp offsets and nf[i] field triples. `fast`: no sleeping
  * (dry tests). 0, or -1 if running, -2 out of memory, -3 bad arguments.
  */
-int gen_arm(void *p, const void *block, void *tick, const double *rows, double *flat,
+int gen_arm(void *p, const void *block, void *tick, double *wrench, const double *rows,
+            double *flat,
             int64_t width, int64_t n_flat, int64_t k, int64_t spp, int64_t t0, int64_t dt,
             int64_t k_limit, int fast, int n_topics, void **pubs, const uint8_t **templates,
             const size_t *lens, const int64_t *o_sec, const int64_t *o_nsec, const int *nf,
             const int64_t *fields) {
   gen_t *g = (gen_t *)p;
   if (n_topics < 0 || n_topics > GEN_TOPICS || spp < 1 || dt < 1 || width < 13 ||
-      n_flat < width || tick == NULL || block == NULL)
+      n_flat < width || tick == NULL || block == NULL || wrench == NULL)
     return -3;
   pthread_mutex_lock(&g->mu);
   if (g->armed) {
@@ -550,6 +575,8 @@ int gen_arm(void *p, const void *block, void *tick, const double *rows, double *
   }
   g->block = block;
   g->tick = (gen_tick_fn)tick;
+  g->wrench = wrench;
+  g->cmd_pending = 0;
   g->args.rows = rows;
   g->args.state = flat;
   g->args.out = flat + width;
@@ -578,10 +605,64 @@ void gen_stop(void *p, int64_t *out) {
   while (g->inflight)
     pthread_cond_wait(&g->cv, &g->mu);
   g->armed = 0;
+  g->cmd_pending = 0;
   out[0] = g->k;
   out[1] = g->state_step;
   out[2] = g->nonfinite;
   pthread_mutex_unlock(&g->mu);
+}
+
+/*
+ * The first step whose start time is past the timeout of a command held from step kc: the
+ * float test of Runner.timeout_step_after and CommandPolicy.effective, operation by operation
+ * (the start is an estimate; the two loops make it the smallest k that passes).
+ */
+static int64_t gen_timeout_step(int64_t kc, int64_t dt, double timeout) {
+  const double held = (double)(kc * dt) * 1e-9;
+  int64_t k = (int64_t)floor((held + timeout) * 1e9 / (double)dt);
+  if (k < 0)
+    k = 0;
+  while ((double)(k * dt) * 1e-9 - held <= timeout + 1e-12)
+    k++;
+  while (k > 0 && (double)((k - 1) * dt) * 1e-9 - held > timeout + 1e-12)
+    k--;
+  return k;
+}
+
+/*
+ * A command received at t_ns (CLOCK_REALTIME) with the wrench w, for the running thread: it
+ * takes effect at the first step boundary at or after t_ns that is after the last step
+ * published, and with `publish` that step is published at once. Its timeout (`timeout` s,
+ * gen_timeout_step) becomes the step limit. Returns that step and the last step published
+ * in *k_pub, or -1 if the thread is not running, still has a command to apply, or the step
+ * is past the held command's timeout (the Python thread then takes over).
+ */
+int64_t gen_command(void *p, int64_t t_ns, const double *w, int publish, double timeout,
+                    int64_t *k_pub) {
+  gen_t *g = (gen_t *)p;
+  pthread_mutex_lock(&g->mu);
+  while (g->inflight)
+    pthread_cond_wait(&g->cv, &g->mu);
+  if (!g->armed || g->idle || g->stop_req || g->cmd_pending) {
+    pthread_mutex_unlock(&g->mu);
+    return -1;
+  }
+  int64_t d = t_ns - g->t0, k = d > 0 ? (d + g->dt - 1) / g->dt : 0;
+  if (k <= g->k)
+    k = g->k + 1;
+  if (g->k_limit >= 0 && k > g->k_limit) {   /* after the held command's timeout */
+    pthread_mutex_unlock(&g->mu);
+    return -1;
+  }
+  g->cmd_k = k;
+  memcpy(g->cmd_w, w, sizeof g->cmd_w);
+  g->cmd_publish = publish;
+  g->cmd_pending = 1;
+  g->k_limit = gen_timeout_step(k, g->dt, timeout);
+  *k_pub = g->k;
+  pthread_cond_broadcast(&g->cv);
+  pthread_mutex_unlock(&g->mu);
+  return k;
 }
 
 /* Take up to `max` rows published since the last drain, in order: their number. */
@@ -603,7 +684,7 @@ int gen_drain(void *p, int64_t *steps, int64_t *walls, double *rows, int max) {
 }
 
 /* out: [armed, idle (stopped by itself), rows waiting, failed publishes, the longest step's
- * work since armed, ns] */
+ * work since armed (ns), the step limit] */
 void gen_status(void *p, int64_t *out) {
   gen_t *g = (gen_t *)p;
   pthread_mutex_lock(&g->mu);
@@ -612,6 +693,7 @@ void gen_status(void *p, int64_t *out) {
   out[2] = g->r_count;
   out[3] = g->errors;
   out[4] = g->max_work_ns;
+  out[5] = g->k_limit;
   pthread_mutex_unlock(&g->mu);
 }
 

@@ -48,12 +48,14 @@ def _library():
         vp, i64, c_int = ctypes.c_void_p, ctypes.c_int64, ctypes.c_int
         p64 = ctypes.POINTER(i64)
         lib.gen_create.argtypes, lib.gen_create.restype = [c_int, c_int], vp
-        lib.gen_arm.argtypes = [vp, vp, vp, vp, vp, i64, i64, i64, i64, i64, i64, i64, c_int,
+        lib.gen_arm.argtypes = [vp, vp, vp, vp, vp, vp, i64, i64, i64, i64, i64, i64, i64, c_int,
                                 c_int, ctypes.POINTER(vp), ctypes.POINTER(ctypes.c_char_p),
                                 ctypes.POINTER(ctypes.c_size_t), p64, p64,
                                 ctypes.POINTER(c_int), p64]
         lib.gen_arm.restype = c_int
         lib.gen_stop.argtypes, lib.gen_stop.restype = [vp, p64], None
+        lib.gen_command.argtypes = [vp, i64, vp, c_int, ctypes.c_double, p64]
+        lib.gen_command.restype = i64
         lib.gen_drain.argtypes = [vp, vp, vp, vp, c_int]
         lib.gen_drain.restype = c_int
         lib.gen_status.argtypes, lib.gen_status.restype = [vp, p64], None
@@ -89,6 +91,10 @@ class NativeStepper:
         self._steps = np.zeros(self.ring, dtype=np.int64)
         self._walls = np.zeros(self.ring, dtype=np.int64)
         self._rows = np.zeros((self.ring, self.n_flat))
+        self._cmd_w = (ctypes.c_double * 6)()           # gen_command's arguments
+        self._cmd_w_ref = ctypes.addressof(self._cmd_w)
+        self._cmd_kpub = ctypes.c_int64()
+        self._cmd_kpub_ref = ctypes.byref(self._cmd_kpub)
 
     def arm(self, state, wrench, *, t0_ns: int, dt_ns: int, spp: int, k_limit: int | None,
             plan, pubs, fast: bool = False) -> None:
@@ -115,7 +121,8 @@ class NativeStepper:
             (ctypes.c_int64 * max(len(fields), 1))(*fields))
         rows = self.stepper.output_matrix
         rc = self._lib.gen_arm(
-            self._h, self.own.address, self.own.tick_address, rows.ctypes.data,
+            self._h, self.own.address, self.own.tick_address, self.own.w.ctypes.data,
+            rows.ctypes.data,
             self._flat.ctypes.data, self.width, self.n_flat, int(state.step), int(spp),
             int(t0_ns), int(dt_ns), -1 if k_limit is None else int(k_limit),
             1 if fast else 0, n, *keep)
@@ -124,6 +131,22 @@ class NativeStepper:
         self._keep = (keep, templates, rows)      # alive while the thread reads them
         self.topics = tuple(p[0] for p in plan)
         self.armed = True
+
+    def command(self, t_ns: int, wrench, publish: bool, timeout_s: float
+                ) -> tuple[int, int] | None:
+        """
+        Hand a checked command received at ``t_ns`` to the running thread.
+
+        Returns (its step, the last step published before it), or None when the thread
+        cannot take it (not running, a command still to apply, or past the held command's
+        timeout): the Python thread then takes over. With ``publish`` its step is published
+        at once. The step limit becomes its timeout step, computed in C with the float test
+        of ``Runner.timeout_step_after`` (core/runner.py).
+        """
+        self._cmd_w[:] = wrench.tolist() if hasattr(wrench, 'tolist') else wrench
+        k = self._lib.gen_command(self._h, int(t_ns), self._cmd_w_ref, 1 if publish else 0,
+                                  float(timeout_s), self._cmd_kpub_ref)
+        return None if k < 0 else (int(k), int(self._cmd_kpub.value))
 
     def stop(self) -> tuple[int, int, bool]:
         """Stop after the step in progress: (last step published, its state's step, NaN)."""
@@ -143,10 +166,11 @@ class NativeStepper:
         return self._steps[:n].copy(), self._walls[:n].copy(), self._rows[:n].copy()
 
     def status(self) -> dict:
-        """armed, idle (stopped by itself), rows waiting, failed publishes, max work (ns)."""
-        out = (ctypes.c_int64 * 5)()
+        """armed, idle (stopped by itself), rows waiting, failed publishes, max work, limit."""
+        out = (ctypes.c_int64 * 6)()
         self._lib.gen_status(self._h, out)
-        return dict(zip(('armed', 'idle', 'rows', 'errors', 'max_work_ns'), list(out)))
+        return dict(zip(('armed', 'idle', 'rows', 'errors', 'max_work_ns', 'k_limit'),
+                        list(out)))
 
     def capture(self) -> bytes:
         """Dry: the messages published since the last call, back to back."""

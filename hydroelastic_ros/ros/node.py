@@ -344,9 +344,11 @@ class HydroelasticNode(Node):
         # --tick publish: a C thread steps and publishes between two events
         # (ros/native_step.py); not with /clock, a basis family or the debug wrenches
         self.native = None
-        self._native_wrench = None      # the wrench it holds
+        self._native_wrenches: list = []   # (from step, wrench) it holds, in order
         self._native_plans: dict = {}   # topics -> OutputEncoder.native_plan
         self._native_unbooked = None    # rows drained, booked after the next publish
+        self._native_commands: list = []   # (step, wrench) given to it, not adopted yet
+        self._native_limit: int | None = None   # the step it stops before (timeout)
         self.native_publishes = 0       # output steps it published
         if tick == 'publish' and native_publish != 'off' and not (
                 self.sim_time or self.family or self.debug_pub):
@@ -639,9 +641,16 @@ class HydroelasticNode(Node):
         w = r.current_wrench()
         self.native.arm(r.state, w, t0_ns=r.t0_ns, dt_ns=r.dt_ns, spp=r.spp, k_limit=k_to,
                         plan=plan, pubs=[self._ptr[n] for n in topics])
-        self._native_wrench = w
+        self._native_wrenches = [(r.state.step, w)]
+        self._native_limit = k_to
+        return self._native_next_wake()
+
+    def _native_next_wake(self) -> int:
+        """When the Python thread wakes next while the C thread steps."""
         wake = time.time_ns() + NATIVE_BOOK_NS
+        k_to = self._native_limit
         if k_to is not None:                 # the Python thread takes the timeout's step
+            r = self.runner
             wake = min(wake, r.t_of(-(-k_to // r.spp) * r.spp))
         return wake
 
@@ -654,7 +663,6 @@ class HydroelasticNode(Node):
         step, a non-finite state), else returns when to wake next.
         """
         g = self.native
-        now = time.time_ns()
         if self._slot is not None:      # a command: its output first, the rows after it
             self._native_take(book=False)
             return None
@@ -662,7 +670,7 @@ class HydroelasticNode(Node):
             self._native_take()
             return None
         self._native_book()
-        return now + NATIVE_BOOK_NS
+        return self._native_next_wake()
 
     def _native_take(self, book: bool = True) -> None:
         """
@@ -684,6 +692,9 @@ class HydroelasticNode(Node):
         if at > r.state.step:
             self.steps_total += at - r.state.step
             r.adopt(g.state(at), last)
+        for k, w in self._native_commands:      # in order; applied if the state got there
+            r.adopt_command(k, w, applied=k <= r.state.step)
+        self._native_commands.clear()
 
     def _native_book(self) -> None:
         """Book the rows the C thread published: statistics, stress, the recording."""
@@ -729,8 +740,11 @@ class HydroelasticNode(Node):
         if writer is not None:
             for name, b in self.encoder.encode(t_ns, out).items():
                 writer.write_raw(self.topic[name], b, t_ns, wall)
+        ws = self._native_wrenches
+        while len(ws) > 1 and ws[1][0] <= step:      # the wrench held over the next step
+            ws.pop(0)
         for name, b in self.structural.encode_one(
-                step, t_ns, out.p, out.q, out.nu, out.eta, out.eta_dot, self._native_wrench,
+                step, t_ns, out.p, out.q, out.nu, out.eta, out.eta_dot, ws[0][1],
                 None if writer is not None else self.subscribed):
             if writer is not None:
                 writer.write_raw(self.struct_topic[name], b, t_ns, wall)
@@ -1148,11 +1162,52 @@ class HydroelasticNode(Node):
             if self.throttle('noclock'):
                 self.get_logger().warn('command before the first /clock message: dropped')
             return
+        if self.native is not None and self.native.armed and self._native_command(raw, now,
+                                                                                  wall):
+            return
         with self._slot_lock:
             if self._slot is not None:
                 self.commands_superseded += 1
             self._slot = (raw, now, wall)
         self._ring()
+
+    def _native_command(self, raw: bytes, now: int, wall: int) -> bool:
+        """
+        Hand a valid command to the running C thread (the executor thread; False: it cannot).
+
+        The C thread takes it at the first step boundary after its receipt that is after
+        the last step it published, as :meth:`_take_command` would, and publishes that
+        step at once with ``publish_on_command``. It is checked, counted and recorded here;
+        the runner adopts it when the Python thread takes over (:meth:`_native_take`). A
+        command the C thread cannot take (a malformed or rejected one, one after the held
+        command's timeout, one before it applied the last) goes to the slot.
+        """
+        fast = decode_wrench(raw)
+        if fast is None:
+            return False
+        frame_id, wrench, _ = fast
+        with self._lock:
+            g, r = self.native, self.runner
+            if g is None or not g.armed or self._slot is not None:
+                return False
+            status, w = r.policy.classify(frame_id, wrench)
+            if w is None:
+                return False
+            got = g.command(now, w, self.publish_on_command, r.policy.command_timeout_s)
+            if got is None:
+                return False
+            k, k_pub = got
+            self._native_limit = r.timeout_step_after((k * r.dt_ns) * 1e-9)
+            r.policy.count(status)        # counted as the slot path does
+            self._native_commands.append((k, w))
+            self._native_wrenches.append((k, w))
+            t_k = r.t_of(k)
+            if self.writer is not None:     # received after the step published: the next
+                t_rec = now if r.step_at_or_after(now) > k_pub else r.t_of(k_pub) + 1
+                self.writer.write_raw(self.cmd_topic, raw, t_k, t_rec)
+            self.pending_latency.append((t_k, wall))
+            self._warn_command(status, frame_id)
+        return True
 
     def _take_command(self, raw: bytes, now: int, wall: int, latency: bool = True) -> int | None:
         """

@@ -118,3 +118,77 @@ def test_arm_refusals_and_close(stepper):
         gen.arm(r.state, np.zeros(6), **{**kw, 'plan': bad})
     gen.close()
     gen.close()
+
+
+@pytest.mark.parametrize('publish', [True, False])
+def test_a_command_takes_effect_as_on_the_python_path_and_its_timeout_stops_it(stepper,
+                                                                               publish):
+    """
+    A command handed to the running thread: its step and bytes are the per-tick path's.
+
+    With ``publish`` (publish_on_command) its step is published at once, else it shows from
+    the next publish step; the thread stops before the publish step at or past its
+    timeout, whose step is the runner's own (the same float test, in C).
+    """
+    cfg = stepper.config
+    enc = output_encoder(stepper.mode_names, world=cfg.world_frame, body=cfg.body_frame)
+    plan = enc.native_plan(NAMES)
+    t0 = time.time_ns() - 10_000_000
+    r = Runner(stepper, t0_ns=t0, publish_on_command=publish)
+    r.policy.command_timeout_s = 0.0317
+    expected = []
+
+    def emit(k, t_ns, out):
+        data = enc.encode(t_ns, out)
+        expected.append((k, b''.join(data[n] for n in NAMES)))
+
+    r.emit_current(emit)
+    gen = NativeStepper(stepper, dry=True)
+    try:
+        gen.arm(r.state, r.current_wrench(), t0_ns=t0, dt_ns=r.dt_ns, spp=r.spp,
+                k_limit=None, plan=plan, pubs=[0] * len(plan))
+        time.sleep(0.05)                         # the thread publishes on real time
+        w = np.array([120.0, -40.0, 300.0, 2.0, -15.0, 7.0])
+        got = gen.command(time.time_ns(), w, publish, r.policy.command_timeout_s)
+        assert got is not None
+        k, k_pub = got
+        assert k > k_pub and k_pub % r.spp == 0
+        k_to = r.timeout_step_after((k * r.dt_ns) * 1e-9)
+        wait_idle(gen)
+        assert gen.status()['k_limit'] == k_to
+        last, at, bad = gen.stop()
+        assert not bad and last == at == (k_to - 1) // r.spp * r.spp
+        # the per-tick path with the same command at the same step
+        r.submit(cfg.body_frame, w, r.t_of(k))
+        r.advance_to(last, emit)
+        r.emit_current(emit)
+        steps = [e[0] for e in expected[1:]]
+        assert (k in steps) == (publish or k % r.spp == 0)
+        assert gen.capture() == b''.join(b for _, b in expected[1:])
+        assert gen.drain()[0].tolist() == steps
+        s = gen.state(last)
+        for f in ('p', 'q', 'nu', 'eta', 'eta_dot'):
+            assert np.array_equal(getattr(s, f), getattr(r.state, f)), f
+    finally:
+        gen.close()
+
+
+def test_the_timeout_step_in_c_is_the_runners(stepper):
+    """The thread's step limit after a command: Runner.timeout_step_after, for many cases."""
+    cfg = stepper.config
+    enc = output_encoder(stepper.mode_names, world=cfg.world_frame, body=cfg.body_frame)
+    rng = np.random.default_rng(4)
+    gen = NativeStepper(stepper, dry=True)
+    try:
+        for timeout in [0.0, 1e-3, 0.0317, 0.5, 0.123456789, 2.5] + list(rng.uniform(0, 3, 6)):
+            t0 = time.time_ns() - int(rng.integers(0, 10 ** 10))
+            r = Runner(stepper, t0_ns=t0)
+            r.policy.command_timeout_s = float(timeout)
+            gen.arm(r.state, np.zeros(6), t0_ns=t0, dt_ns=r.dt_ns, spp=r.spp, k_limit=None,
+                    plan=enc.native_plan(('modal_state',)), pubs=[0], fast=False)
+            got = gen.command(time.time_ns() + 10 ** 9, np.ones(6), False, timeout)
+            assert got is not None
+            assert gen.status()['k_limit'] == r.timeout_step_after((got[0] * r.dt_ns) * 1e-9)
+            gen.stop()
+    finally:
+        gen.close()
