@@ -6,11 +6,13 @@ Benchmark of ``hydroelastic_node`` at 1 kHz integration / 250 Hz publishing (doc
 For each load (``idle``; ``busy``: one CPU-burning process, started and stopped by this bench
 by its PID, keeps another core busy) the floors and the node are measured side by side:
 
-* the floors: a plain Python loop sleeping to absolute deadlines at 250 Hz, and an empty
-  rclpy node with a 250 Hz timer on the EventsExecutor (``--floor`` runs that node);
+* the floors: a plain Python loop sleeping to absolute deadlines at 250 Hz, an empty
+  rclpy node with a 250 Hz timer on the EventsExecutor (``--floor`` runs that node), and
+  the latency floor, an rclpy node that answers each command in its callback (``--echo``),
+  measured with the same client as the node;
 * the node, once per configuration (``on``/``off``: ``--publish-on-command``; the default
-  EventsExecutor and ``--tick publish``; ``executor:tick:on`` selects others, ``ahead-python``
-  for ``--tick ahead --native-publish off``), as a separate
+  EventsExecutor and ``--tick publish``; ``executor:tick:on`` selects others, ``…-python``
+  for ``--native-publish off``, e.g. ``events:publish-python:on``), as a separate
   process on its own ROS domain, gravity off so that the generalized force changes only with
   the command. A client (an rclpy node on the EventsExecutor, as the node's; ``@single``: a
   SingleThreadedExecutor) sends a command every 50 ms, alternating two levels, waits on its
@@ -243,7 +245,7 @@ def measure_node(executor: str, tick: str, poc: str, duration: float,
     from hydroelastic_ros.ros.testing import OUTPUTS, running_node
     params = {'gravity_mps2': 0.0, 'integration_rate_hz': 1000.0, 'publish_rate_hz': 250.0,
               'command_timeout_s': 1.0}
-    tick, _, python = tick.partition('-')        # ahead-python: --native-publish off
+    tick, _, python = tick.partition('-')        # …-python: --native-publish off
     args = ['--executor', executor, '--tick', tick, '--publish-on-command', poc] + \
         (['--native-publish', 'off'] if python else [])
     # the client takes modal_state only (the node encodes and publishes no topic that nobody
@@ -368,7 +370,8 @@ def main(argv=None) -> int:
                       f'[{_ok(v["rtf"])}]  tick work max {r["tick_work_max_ms"]:.2f} ms, '
                       f'overruns tick/step {r["tick_overruns"]}/{r["step_overruns"]} of '
                       f'{r["ticks"]} ticks', flush=True)
-                mode = '' if tick == 'publish' else f', --tick {tick}'
+                mode = {'publish': '', 'publish-python': ', --native-publish off'}.get(
+                    tick, f', --tick {tick}')
                 rows.append((load, f'hydroelastic_node{mode}, publish_on_command {poc}', r, v))
         finally:
             if burner is not None:

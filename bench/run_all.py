@@ -1,9 +1,10 @@
 """
-`make bench`: every benchmark, one after another, in one run (about 10 minutes).
+`make bench`: every benchmark, one after another, in one run (about 20 minutes).
 
-The node bench runs the shipped design (stepping thread, EventsExecutor) for 60 s per
-configuration, with publish_on_command on and off (and on with every output topic
-subscribed), idle and with one CPU burner, beside the floors
+The node bench runs the shipped design (native stepping between commands, EventsExecutor)
+for 60 s per configuration, with publish_on_command on and off, on with every output topic
+subscribed, on with the stepping in Python only (``--native-publish off``) and on with
+``--tick ahead``, idle and with one CPU burner, beside the floors
 (``python bench/bench_node.py --help``).
 """
 from __future__ import annotations
@@ -15,7 +16,8 @@ import sys
 HERE = Path(__file__).resolve().parent
 BENCHES = [('bench_bem.py', []), ('bench_modes.py', []), ('bench_replay.py', []),
            ('bench_stepper.py', []), ('bench_structural.py', []), ('bench_exit.py', []),
-           ('bench_node.py', ['--duration', '60', '--configs', 'on,off,on+all,events:ahead:on',
+           ('bench_node.py', ['--duration', '60', '--configs',
+                              'on,off,on+all,events:publish-python:on,events:ahead:on',
                               '--loads', 'idle,busy'])]
 
 

@@ -137,6 +137,14 @@ def test_parameter_change_lands_between_steps(make_node):
             inside.append(st.config is cfg and st.tip_rows is rows)
             return out
         fastp.record = slow_record
+    running = []
+    if node.native is not None:          # the C thread: stopped between two steps first
+        apply = node._apply_changes
+
+        def checked_apply(changes):
+            running.append(node.native.armed or node.native.status()['armed'])
+            apply(changes)
+        node._apply_changes = checked_apply
     from rclpy.parameter import Parameter
     x_tip = node.cfg.tip_station_x
     for i in range(40):
@@ -147,6 +155,8 @@ def test_parameter_change_lands_between_steps(make_node):
         wait_until(lambda: len(inside) > n, what='a step after the change')
     assert len(inside) > 40 and all(inside), 'the configuration changed inside a step'
     assert node.runner.policy.command_timeout_s == 40.0
+    assert not any(running), 'the configuration changed while the C thread stepped'
+    assert (len(running) >= 40) == (node.native is not None)
 
 
 def test_diagnostics_name_the_publishing_and_its_errors(make_node):
