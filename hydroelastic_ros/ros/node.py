@@ -625,6 +625,8 @@ class HydroelasticNode(Node):
         Returns when the Python thread wakes next.
         """
         r = self.runner
+        if self._native_unbooked is not None:    # with the wrenches they were stepped with
+            self._native_book()
         if r is None or r.state.step != r.emitted_step or r.has_pending or \
                 not state_is_finite(r.state):
             return deadline
@@ -684,6 +686,8 @@ class HydroelasticNode(Node):
         if g is None or not g.armed:
             self._native_book()          # rows left from a stop without booking
             return
+        if self._native_unbooked is not None:    # rows of an earlier stop, never overwritten
+            self._native_book()
         last, at, _ = g.stop()
         self._native_unbooked = g.drain()
         if book:
