@@ -30,6 +30,11 @@
  * gemv); they are summed here left to right in a fixed order, so results are
  * deterministic. Build without -ffast-math and with -ffp-contract=off.
  *
+ * hydro_outputs gives the outputs of states (Stepper.output_loads: generalized force and tip
+ * deflection, every sum left to right), for the replay's windows and the live node alike;
+ * hydro_block_tick steps and gives the outputs of the state reached in one call (the live
+ * node's native stepping thread, ros/_outbox.c, calls it through a function pointer).
+ *
  * The coefficient offsets, flag bits and argument structs are declared once, in
  * block_layout.py, and come from the header generated from it; hydro_layout() exports the
  * values this library was compiled with, and fast.py refuses to load it if they differ.
@@ -653,6 +658,16 @@ HYDRO_EXPORT long long hydro_point_forces(const hydro_block *b, const hydro_forc
     return a->m;
 }
 
+/* a[0] b[0] + a[1] b[1] + ... + a[n-1] b[n-1], summed left to right (n >= 1) */
+static double dot_lr(const double *a, const double *b, long long n)
+{
+    double s = a[0] * b[0];
+    long long j;
+    for (j = 1; j < n; ++j)
+        s += a[j] * b[j];
+    return s;
+}
+
 /*
  * The outputs of one state (Stepper.output_loads, one row): the generalized force ψᵀ f of
  * the wrench w held at the thrust point (and of gravity and buoyancy at attitude q when
@@ -671,7 +686,7 @@ static void outputs_row(const double *coef, long long k, long long flags, const 
     const double *tr = mat, *tt = mat + 3 * k, *tg = mat + 3 * k + 18;
     const int grav = (flags & F_MODAL_GRAVITY) != 0;
     double gb[3];
-    long long i, j;
+    long long i;
     if (grav) {
         const double x = q[0], y = q[1], z = q[2], ww = q[3], mg = -coef[C_G];
         gb[0] = (2 * (x * z - y * ww)) * mg;
@@ -679,34 +694,16 @@ static void outputs_row(const double *coef, long long k, long long flags, const 
         gb[2] = (1 - 2 * (x * x + y * y)) * mg;
     }
     for (i = 0; i < k; ++i) {
-        double s = pt[6 * i] * w[0];
-        for (j = 1; j < 6; ++j)
-            s += pt[6 * i + j] * w[j];
-        if (grav) {
-            double sg = pg[3 * i] * gb[0];
-            sg += pg[3 * i + 1] * gb[1];
-            sg += pg[3 * i + 2] * gb[2];
-            s = s + sg;
-        }
+        double s = dot_lr(pt + 6 * i, w, 6);
+        if (grav)
+            s = s + dot_lr(pg + 3 * i, gb, 3);
         gen[i] = s;
     }
     for (i = 0; i < 3; ++i) {
-        double s = 0.0, st6;
-        if (k > 0) {
-            s = tr[k * i] * eta[0];
-            for (j = 1; j < k; ++j)
-                s += tr[k * i + j] * eta[j];
-        }
-        st6 = tt[6 * i] * w[0];
-        for (j = 1; j < 6; ++j)
-            st6 += tt[6 * i + j] * w[j];
-        s = s + st6;
-        if (grav) {
-            double sg = tg[3 * i] * gb[0];
-            sg += tg[3 * i + 1] * gb[1];
-            sg += tg[3 * i + 2] * gb[2];
-            s = s + sg;
-        }
+        double s = k > 0 ? dot_lr(tr + k * i, eta, k) : 0.0;
+        s = s + dot_lr(tt + 6 * i, w, 6);
+        if (grav)
+            s = s + dot_lr(tg + 3 * i, gb, 3);
         tip[i] = s;
     }
 }

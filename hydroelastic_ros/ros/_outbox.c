@@ -132,19 +132,26 @@ static void *run(void *arg) {
   return NULL;
 }
 
+/* rcl_publish_serialized_message of the librcl.so that rclpy loaded into *fn (NULL when dry):
+ * 0, or -1 if it is not there. */
+static int find_publish(int dry, ob_publish_fn *fn) {
+  *fn = NULL;
+  if (dry)
+    return 0;
+  void *lib = dlopen("librcl.so", RTLD_NOW | RTLD_NOLOAD);
+  if (lib == NULL)
+    return -1;
+  *fn = (ob_publish_fn)dlsym(lib, "rcl_publish_serialized_message");
+  return *fn != NULL ? 0 : -1;
+}
+
 /* A new outbox of `capacity` steps; NULL if librcl (not dry) or memory is missing. */
 void *ob_create(int capacity, int dry) {
   if (capacity < 1)
     return NULL;
   ob_publish_fn fn = NULL;
-  if (!dry) {
-    void *lib = dlopen("librcl.so", RTLD_NOW | RTLD_NOLOAD);
-    if (lib == NULL)
-      return NULL;
-    fn = (ob_publish_fn)dlsym(lib, "rcl_publish_serialized_message");
-    if (fn == NULL)
-      return NULL;
-  }
+  if (find_publish(dry, &fn) != 0)
+    return NULL;
   ob_t *ob = calloc(1, sizeof *ob);
   if (ob == NULL)
     return NULL;
@@ -475,14 +482,8 @@ void *gen_create(int ring, int dry) {
   if (ring < 1)
     return NULL;
   ob_publish_fn fn = NULL;
-  if (!dry) {
-    void *lib = dlopen("librcl.so", RTLD_NOW | RTLD_NOLOAD);
-    if (lib == NULL)
-      return NULL;
-    fn = (ob_publish_fn)dlsym(lib, "rcl_publish_serialized_message");
-    if (fn == NULL)
-      return NULL;
-  }
+  if (find_publish(dry, &fn) != 0)
+    return NULL;
   gen_t *g = calloc(1, sizeof *g);
   if (g == NULL)
     return NULL;
