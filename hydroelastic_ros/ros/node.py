@@ -1,8 +1,8 @@
 """
 ``hydroelastic_node``: the coupled rigid-elastic stepper behind ROS 2 topics.
 
-    hydroelastic_node [--tick publish|step] [--executor events|single]
-                      [--publish-on-command auto|on|off]
+    hydroelastic_node [--tick publish|ahead|step] [--executor events|single]
+                      [--publish-on-command auto|on|off] [--native-publish auto|off]
                       --ros-args [--params-file node.yaml] [-p name:=value] [-r __ns:=/veh1]
 
 The node wires; :class:`~hydroelastic_ros.core.runner.Runner` computes (doc/design.md §5).
@@ -22,10 +22,15 @@ only runs the subscriptions, the services, the parameter callbacks and the 1 Hz 
 The stepping thread sleeps to absolute deadlines: the time of the next output step
 (:meth:`~..core.runner.Runner.next_output_step`; ``--tick step``: of every integration step),
 or, with sim time, until the next /clock message, which drives each step. At each wake-up it
-advances to ``steps_due(now)``, so a late wake-up catches up and nothing drifts.
+advances to ``steps_due(now)``, so a late wake-up catches up and nothing drifts. With the wall
+clock and ``--tick publish``, between two events a C thread does that instead
+(:mod:`.native_step`: it steps, encodes the subscribed outputs and publishes them through rcl,
+and takes each valid command the executor's callback hands it); the stepping thread books
+what it published every 0.25 s and takes over for every other event.
 
-Commands. The executor's callback only puts the raw message and its receipt time into a
-single latest-wins slot and wakes the stepping thread, which takes it before stepping: the
+Commands. The executor's callback hands a valid command to the running C thread, or else puts
+the raw message and its receipt time into a single latest-wins slot and wakes the stepping
+thread, which takes it before stepping. Either way the
 command takes effect at the first step boundary at or after its receipt, and is recorded with
 log time = that step's time and publish time = receipt time, so that ``hydroelastic_replay``
 reproduces the live run step for step. With ``--publish-on-command on`` (the default with the
