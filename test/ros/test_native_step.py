@@ -190,5 +190,7 @@ def test_the_timeout_step_in_c_is_the_runners(stepper):
             assert got is not None
             assert gen.status()['k_limit'] == r.timeout_step_after((got[0] * r.dt_ns) * 1e-9)
             gen.stop()
+            gen.drain()                 # the rows of its catching up: the ring stays free
+            gen.capture()
     finally:
         gen.close()
