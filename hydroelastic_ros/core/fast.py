@@ -182,8 +182,7 @@ class BlockStepper:
     The packing is :meth:`.block_layout.CoefficientLayout.pack`.
     """
 
-    def __init__(self, stepper, fn, record_fn, ops_fn=None, forces_fn=None, outputs_fn=None,
-                 tick_fn=None) -> None:
+    def __init__(self, stepper, fn, record_fn, ops_fn, forces_fn, outputs_fn, tick_fn) -> None:
         self._fn = fn
         self._rec_fn = record_fn
         self._ops_fn = ops_fn
@@ -264,13 +263,6 @@ class BlockStepper:
         n = int(n)
         if n <= 0:
             return state
-        if self._tick_fn is None or self._outputs_fn is None:
-            with self._lock:
-                self._load(state, wrench)
-                self._fn(self._ref, n)
-                out = self._buf.copy()
-                self._last = out
-            return self._state(state, out, n)
         out = np.empty(self._buf.size)
         res = np.empty(self.k + 3)
         a = self._tick_args

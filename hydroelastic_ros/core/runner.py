@@ -244,16 +244,19 @@ class Runner:
             nxt = min(nxt, max(self._pending[0][0], k))
         return nxt
 
-    def effect_time(self, t_ns: int) -> int:
+    def effect_time(self, t_ns: int, emitted: int | None = None) -> int:
         """
         Return the time from which a command received at ``t_ns`` can take effect.
 
         That is ``t_ns`` itself, unless the output of its step boundary was already emitted
         with the previous command: then the command takes effect at the next boundary (just
         after the last emitted step), and the live node records it with that time.
+        ``emitted``: the last step emitted, when it was emitted elsewhere (the live node's
+        native stepping thread); default the runner's own.
         """
-        if self.step_at_or_after(t_ns) <= self._emitted:
-            return self.t_of(self._emitted) + 1
+        emitted = self._emitted if emitted is None else int(emitted)
+        if self.step_at_or_after(t_ns) <= emitted:
+            return self.t_of(emitted) + 1
         return int(t_ns)
 
     # ----------------------------------------------------------------- inputs

@@ -406,14 +406,13 @@ class Stepper:
         ``wrench`` is the command held over the next step (its generalized force is reported
         with the state, as the input that acts on it).
         """
+        # computed with the step that gave the state, else now
         got = self._fast.outputs_of(state, wrench) if self._fast is not None else None
-        if got is not None:           # computed with the step that gave the state
-            gen, tip = got
-            return Outputs(p=state.p, q=state.q, nu=state.nu, eta=state.eta,
-                           eta_dot=state.eta_dot, generalized_force=gen, tip_deflection=tip)
-        gen, tip = self.output_loads(state.q, state.eta, wrench)
+        if got is None:
+            gen, tip = self.output_loads(state.q, state.eta, wrench)
+            got = gen[0], tip[0]
         return Outputs(p=state.p, q=state.q, nu=state.nu, eta=state.eta,
-                       eta_dot=state.eta_dot, generalized_force=gen[0], tip_deflection=tip[0])
+                       eta_dot=state.eta_dot, generalized_force=got[0], tip_deflection=got[1])
 
     def deflection_field(self, state: State, x_query: np.ndarray | None = None) -> np.ndarray:
         """w(x) = Σ ψ_k(x) η_k as (nq, 3) [u, v, w] in the body frame (default: the nodes)."""

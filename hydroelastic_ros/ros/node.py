@@ -1211,9 +1211,8 @@ class HydroelasticNode(Node):
             self._native_commands.append((k, w))
             self._native_wrenches.append((k, w))
             t_k = r.t_of(k)
-            if self.writer is not None:     # received after the step published: the next
-                t_rec = now if r.step_at_or_after(now) > k_pub else r.t_of(k_pub) + 1
-                self.writer.write_raw(self.cmd_topic, raw, t_k, t_rec)
+            if self.writer is not None:     # as the slot path records it
+                self.writer.write_raw(self.cmd_topic, raw, t_k, r.effect_time(now, k_pub))
             self.pending_latency.append((t_k, wall))
             self._warn_command(status, frame_id)
         return True
