@@ -322,6 +322,51 @@ typedef struct {
 } gen_topic;
 
 #define GEN_TOPICS 16
+#define GEN_FRAME 256        /* the longest body frame the thread compares itself */
+#define GEN_LOG 1024         /* commands the thread took and not booked yet */
+#define GEN_FWD 256          /* messages passed on to the Python thread, not taken yet */
+
+/* rcl_wait_set_t (rcl/wait.h): the entity arrays and their sizes, then the impl pointer */
+typedef struct {
+  const void **subs;
+  size_t n_subs;
+  const void **gcs;
+  size_t n_gcs;
+  const void **timers;
+  size_t n_timers;
+  const void **clients;
+  size_t n_clients;
+  const void **services;
+  size_t n_services;
+  const void **events;
+  size_t n_events;
+  void *impl;
+} gen_wait_set;
+
+typedef struct {       /* the rcl functions of the intake, found in librcl.so / librcutils.so */
+  ob_alloc (*allocator)(void);
+  int (*init)(gen_wait_set *, size_t, size_t, size_t, size_t, size_t, size_t, void *, ob_alloc);
+  int (*fini)(gen_wait_set *);
+  int (*clear)(gen_wait_set *);
+  int (*add_sub)(gen_wait_set *, const void *, size_t *);
+  int (*add_gc)(gen_wait_set *, const void *, size_t *);
+  int (*wait)(gen_wait_set *, int64_t);
+  int (*take)(const void *, ob_serialized *, void *, void *);
+  int (*trigger)(void *);
+} gen_rcl;
+
+typedef struct {       /* a command message the thread took, or one it passes on */
+  uint8_t *data;
+  size_t len;
+  int64_t t_ns, k, k_pub;
+  int status;          /* taken: 0 accepted, 1 clamped */
+  double w[6];         /* taken: the wrench applied */
+} gen_msg;
+
+typedef struct {
+  gen_msg *m;
+  int cap, head, count;
+} gen_queue;
 
 typedef struct {
   pthread_mutex_t mu;
@@ -348,6 +393,22 @@ typedef struct {
   uint8_t *cap;        /* dry: the messages "published", back to back */
   size_t cap_len, cap_size;
   int64_t errors, max_work_ns;
+  /* the command intake (gen_intake): the thread waits on the cmd_wrench subscription */
+  int intake;
+  void *sub, *gc;
+  gen_rcl rcl;
+  gen_wait_set ws;
+  ob_serialized in;
+  uint8_t info[512];   /* rmw_message_info_t, unread */
+  int64_t intake_errors, taken_total;
+  /* the policy of the commands it takes (gen_policy); others go to the Python thread */
+  int pol_set, pol_publish;
+  uint8_t frame[GEN_FRAME];
+  size_t frame_len;
+  double max_force, max_torque, timeout;
+  gen_queue took, fwd;
+  int64_t fwd_dropped;
+  int rung, idle_note; /* for gen_wait: the Python thread's bell, the thread stopped itself */
 } gen_t;
 
 static void gen_put_i32(uint8_t *p, int64_t v) {
@@ -358,6 +419,191 @@ static void gen_put_i32(uint8_t *p, int64_t v) {
 static void gen_put_u32(uint8_t *p, int64_t v) {
   uint32_t x = (uint32_t)v;
   memcpy(p, &x, 4);
+}
+
+/*
+ * The first step whose start time is past the timeout of a command held from step kc: the
+ * float test of Runner.timeout_step_after and CommandPolicy.effective, operation by operation
+ * (the start is an estimate; the two loops make it the smallest k that passes).
+ */
+static int64_t gen_timeout_step(int64_t kc, int64_t dt, double timeout) {
+  const double held = (double)(kc * dt) * 1e-9;
+  int64_t k = (int64_t)floor((held + timeout) * 1e9 / (double)dt);
+  if (k < 0)
+    k = 0;
+  while ((double)(k * dt) * 1e-9 - held <= timeout + 1e-12)
+    k++;
+  while (k > 0 && (double)((k - 1) * dt) * 1e-9 - held > timeout + 1e-12)
+    k--;
+  return k;
+}
+
+/* Wake the stepping thread (under the lock): it waits on the condition or, with the intake,
+ * in rcl_wait on the guard condition too. */
+static void gen_wake(gen_t *g) {
+  pthread_cond_broadcast(&g->cv);
+  if (g->intake)
+    g->rcl.trigger(g->gc);
+}
+
+/* The thread stops by itself (under the lock): the Python thread takes over (gen_wait). */
+static void gen_go_idle(gen_t *g) {
+  g->idle = 1;
+  g->idle_note = 1;
+  pthread_cond_broadcast(&g->cv);
+}
+
+/* gen_command under the lock, without waiting for the step in progress (see gen_command). */
+static int64_t gen_take_command(gen_t *g, int64_t t_ns, const double *w, int publish,
+                                double timeout, int64_t *k_pub) {
+  if (!g->armed || g->idle || g->stop_req || g->cmd_pending || g->inflight)
+    return -1;
+  int64_t d = t_ns - g->t0, k = d > 0 ? (d + g->dt - 1) / g->dt : 0;
+  if (k <= g->k)
+    k = g->k + 1;
+  if (g->k_limit >= 0 && k > g->k_limit)     /* after the held command's timeout */
+    return -1;
+  g->cmd_k = k;
+  memcpy(g->cmd_w, w, sizeof g->cmd_w);
+  g->cmd_publish = publish;
+  g->cmd_pending = 1;
+  g->k_limit = gen_timeout_step(k, g->dt, timeout);
+  *k_pub = g->k;
+  gen_wake(g);
+  return k;
+}
+
+static int gen_push(gen_queue *q, const uint8_t *d, size_t len, int64_t t_ns) {
+  if (q->count >= q->cap)
+    return -1;
+  gen_msg *m = &q->m[(q->head + q->count) % q->cap];
+  m->data = malloc(len > 0 ? len : 1);
+  if (m->data == NULL)
+    return -1;
+  memcpy(m->data, d, len);
+  m->len = len;
+  m->t_ns = t_ns;
+  q->count++;
+  return 0;
+}
+
+/*
+ * A cmd_wrench message the thread may take itself: a little-endian CDR WrenchStamped of
+ * consistent length (io/cdr_fast.decode_wrench), in the body frame or none, with finite
+ * components (CommandPolicy.classify). Returns 0 (accepted) or 1 (clamped to the limits,
+ * as np.clip) with the wrench in w, or -1: the Python thread decides (a rejected or a
+ * malformed message, or one it decodes otherwise).
+ */
+static int gen_classify(const gen_t *g, const uint8_t *d, size_t len, double *w) {
+  if (!g->pol_set || len < 16 || d[0] != 0 || (d[1] != 1 && d[1] != 3))
+    return -1;
+  uint32_t n;
+  memcpy(&n, d + 12, 4);
+  if (n < 1 || (size_t)n > len - 16)
+    return -1;
+  size_t body = 12 + (size_t)n, off = body + (8 - body % 8) % 8;
+  if (4 + off + 48 != len || d[16 + n - 1] != 0)
+    return -1;
+  if (n > 1 && ((size_t)n - 1 != g->frame_len || memcmp(d + 16, g->frame, g->frame_len) != 0))
+    return -1;
+  memcpy(w, d + 4 + off, 48);
+  double mf = 0.0, mt = 0.0;
+  for (int i = 0; i < 6; i++) {
+    if (!isfinite(w[i]))
+      return -1;
+    double a = fabs(w[i]);
+    if (i < 3 && a > mf)
+      mf = a;
+    if (i >= 3 && a > mt)
+      mt = a;
+  }
+  if (mf <= g->max_force && mt <= g->max_torque)
+    return 0;
+  for (int i = 0; i < 6; i++) {
+    double lim = i < 3 ? g->max_force : g->max_torque;
+    w[i] = w[i] < -lim ? -lim : (w[i] > lim ? lim : w[i]);
+  }
+  return 1;
+}
+
+/* One message received at t_ns (under the lock): taken as gen_command would, and logged for
+ * the Python thread's books, or passed on to it (it takes over). */
+static void gen_offer(gen_t *g, const uint8_t *d, size_t len, int64_t t_ns) {
+  double w[6];
+  int64_t k = -1, k_pub = 0;
+  int status = gen_classify(g, d, len, w);
+  if (status >= 0 && g->took.count < g->took.cap)
+    k = gen_take_command(g, t_ns, w, g->pol_publish, g->timeout, &k_pub);
+  if (k >= 0 && gen_push(&g->took, d, len, t_ns) == 0) {
+    gen_msg *m = &g->took.m[(g->took.head + g->took.count - 1) % g->took.cap];
+    m->k = k;
+    m->k_pub = k_pub;
+    m->status = status;
+    memcpy(m->w, w, sizeof w);
+    g->taken_total++;
+    return;
+  }
+  if (k >= 0) {          /* taken but not logged (no memory): the Python thread takes over */
+    g->cmd_pending = 0;
+    gen_go_idle(g);
+  }
+  if (g->fwd.count >= g->fwd.cap) {       /* the oldest goes: the latest wins anyway */
+    free(g->fwd.m[g->fwd.head].data);
+    g->fwd.head = (g->fwd.head + 1) % g->fwd.cap;
+    g->fwd.count--;
+    g->fwd_dropped++;
+  }
+  if (gen_push(&g->fwd, d, len, t_ns) != 0)
+    g->fwd_dropped++;
+  /* the Python thread takes over (gen_wait) and takes this one first: a later command the
+   * thread took itself would otherwise apply before it */
+  if (g->armed && !g->idle)
+    gen_go_idle(g);
+  pthread_cond_broadcast(&g->cv);
+}
+
+/* The intake's wait (called and returning under the lock): until the time `until` (ns,
+ * CLOCK_REALTIME; -1: until woken) or a message, which it takes and offers. */
+static void gen_intake_wait(gen_t *g, int64_t until) {
+  int64_t timeout = -1;
+  if (until >= 0) {
+    timeout = until - now_ns();
+    if (timeout < 0)
+      timeout = 0;
+  }
+  pthread_mutex_unlock(&g->mu);
+  int ready = 0, rc = g->rcl.clear(&g->ws);
+  if (rc == 0)
+    rc = g->rcl.add_sub(&g->ws, g->sub, NULL);
+  if (rc == 0)
+    rc = g->rcl.add_gc(&g->ws, g->gc, NULL);
+  if (rc == 0) {
+    rc = g->rcl.wait(&g->ws, timeout);
+    if (rc == 0)
+      ready = g->ws.subs[0] != NULL;
+    else if (rc == 2)          /* RCL_RET_TIMEOUT */
+      rc = 0;
+  }
+  if (rc != 0) {               /* e.g. the context shut down: not a busy loop */
+    struct timespec ts = {0, 2000000};
+    nanosleep(&ts, NULL);
+  }
+  while (ready) {
+    g->in.buffer_length = 0;
+    rc = g->rcl.take(g->sub, &g->in, g->info, NULL);
+    if (rc != 0) {
+      if (rc != 401)           /* RCL_RET_SUBSCRIPTION_TAKE_FAILED: none left */
+        ready = -1;
+      break;
+    }
+    int64_t t = now_ns();
+    pthread_mutex_lock(&g->mu);
+    gen_offer(g, g->in.buffer, g->in.buffer_length, t);
+    pthread_mutex_unlock(&g->mu);
+  }
+  pthread_mutex_lock(&g->mu);
+  if (rc != 0 || ready < 0)
+    g->intake_errors++;
 }
 
 /* one output step P (called without the lock): step (the wrench w from step kc, if w), encode,
@@ -434,44 +680,51 @@ static void *gen_run(void *arg) {
   gen_t *g = (gen_t *)arg;
   pthread_mutex_lock(&g->mu);
   while (!g->quit) {
-    if (!g->armed || g->idle || g->stop_req) {
+    int64_t until = -1;          /* not stepping: until woken (or a message) */
+    if (g->armed && !g->idle && !g->stop_req) {
+      int64_t P = (g->k / g->spp + 1) * g->spp;
+      int cmd = g->cmd_pending && g->cmd_k <= P;
+      if (cmd && g->cmd_publish)
+        P = g->cmd_k;            /* the command's step, published at once */
+      if (!cmd && ((g->k_limit >= 0 && P >= g->k_limit) || g->r_count >= g->r_cap)) {
+        gen_go_idle(g);          /* the Python thread takes over */
+        continue;
+      }
+      int64_t t_ns = g->t0 + P * g->dt;
+      if (!g->fast && !(cmd && g->cmd_publish) && now_ns() < t_ns) {
+        until = t_ns;
+      } else {
+        double w[6];
+        int64_t kc = g->cmd_k;
+        if (cmd) {
+          memcpy(w, g->cmd_w, sizeof w);
+          g->cmd_pending = 0;
+        }
+        g->inflight = 1;
+        pthread_mutex_unlock(&g->mu);
+        int ok = gen_one(g, P, kc, cmd ? w : NULL);
+        pthread_mutex_lock(&g->mu);
+        g->state_step = P;
+        g->inflight = 0;
+        if (ok) {
+          g->k = P;
+        } else {
+          g->nonfinite = 1;
+          gen_go_idle(g);
+        }
+        pthread_cond_broadcast(&g->cv);
+        continue;
+      }
+    }
+    /* a stop, a command, a message or the time: look again */
+    if (g->intake) {
+      gen_intake_wait(g, until);
+    } else if (until < 0) {
       pthread_cond_wait(&g->cv, &g->mu);
-      continue;
-    }
-    int64_t P = (g->k / g->spp + 1) * g->spp;
-    int cmd = g->cmd_pending && g->cmd_k <= P;
-    if (cmd && g->cmd_publish)
-      P = g->cmd_k;              /* the command's step, published at once */
-    if (!cmd && ((g->k_limit >= 0 && P >= g->k_limit) || g->r_count >= g->r_cap)) {
-      g->idle = 1;                 /* the Python thread takes over */
-      pthread_cond_broadcast(&g->cv);
-      continue;
-    }
-    int64_t t_ns = g->t0 + P * g->dt;
-    if (!g->fast && !(cmd && g->cmd_publish) && now_ns() < t_ns) {
-      struct timespec ts = {(time_t)(t_ns / 1000000000LL), (long)(t_ns % 1000000000LL)};
-      pthread_cond_timedwait(&g->cv, &g->mu, &ts);
-      continue;                    /* a stop, a command, or the time: look again */
-    }
-    double w[6];
-    int64_t kc = g->cmd_k;
-    if (cmd) {
-      memcpy(w, g->cmd_w, sizeof w);
-      g->cmd_pending = 0;
-    }
-    g->inflight = 1;
-    pthread_mutex_unlock(&g->mu);
-    int ok = gen_one(g, P, kc, cmd ? w : NULL);
-    pthread_mutex_lock(&g->mu);
-    g->state_step = P;
-    if (ok) {
-      g->k = P;
     } else {
-      g->nonfinite = 1;
-      g->idle = 1;
+      struct timespec ts = {(time_t)(until / 1000000000LL), (long)(until % 1000000000LL)};
+      pthread_cond_timedwait(&g->cv, &g->mu, &ts);
     }
-    g->inflight = 0;
-    pthread_cond_broadcast(&g->cv);
   }
   pthread_mutex_unlock(&g->mu);
   return NULL;
@@ -491,12 +744,18 @@ void *gen_create(int ring, int dry) {
   g->r_cap = ring;
   g->r_step = calloc((size_t)ring, sizeof(int64_t));
   g->r_wall = calloc((size_t)ring, sizeof(int64_t));
+  g->took.m = calloc(GEN_LOG, sizeof(gen_msg));
+  g->fwd.m = calloc(GEN_FWD, sizeof(gen_msg));
+  g->took.cap = GEN_LOG;
+  g->fwd.cap = GEN_FWD;
   pthread_mutex_init(&g->mu, NULL);
   pthread_cond_init(&g->cv, NULL);
-  if (g->r_step == NULL || g->r_wall == NULL ||
+  if (g->r_step == NULL || g->r_wall == NULL || g->took.m == NULL || g->fwd.m == NULL ||
       pthread_create(&g->th, NULL, gen_run, g) != 0) {
     free(g->r_step);
     free(g->r_wall);
+    free(g->took.m);
+    free(g->fwd.m);
     free(g);
     return NULL;
   }
@@ -590,8 +849,9 @@ int gen_arm(void *p, const void *block, void *tick, double *wrench, const double
   g->fast = fast;
   g->idle = g->nonfinite = g->stop_req = 0;
   g->max_work_ns = 0;
+  g->idle_note = 0;
   g->armed = 1;
-  pthread_cond_broadcast(&g->cv);
+  gen_wake(g);
   pthread_mutex_unlock(&g->mu);
   return 0;
 }
@@ -602,7 +862,7 @@ void gen_stop(void *p, int64_t *out) {
   gen_t *g = (gen_t *)p;
   pthread_mutex_lock(&g->mu);
   g->stop_req = 1;
-  pthread_cond_broadcast(&g->cv);
+  gen_wake(g);
   while (g->inflight)
     pthread_cond_wait(&g->cv, &g->mu);
   g->armed = 0;
@@ -611,23 +871,6 @@ void gen_stop(void *p, int64_t *out) {
   out[1] = g->state_step;
   out[2] = g->nonfinite;
   pthread_mutex_unlock(&g->mu);
-}
-
-/*
- * The first step whose start time is past the timeout of a command held from step kc: the
- * float test of Runner.timeout_step_after and CommandPolicy.effective, operation by operation
- * (the start is an estimate; the two loops make it the smallest k that passes).
- */
-static int64_t gen_timeout_step(int64_t kc, int64_t dt, double timeout) {
-  const double held = (double)(kc * dt) * 1e-9;
-  int64_t k = (int64_t)floor((held + timeout) * 1e9 / (double)dt);
-  if (k < 0)
-    k = 0;
-  while ((double)(k * dt) * 1e-9 - held <= timeout + 1e-12)
-    k++;
-  while (k > 0 && (double)((k - 1) * dt) * 1e-9 - held > timeout + 1e-12)
-    k--;
-  return k;
 }
 
 /*
@@ -644,24 +887,7 @@ int64_t gen_command(void *p, int64_t t_ns, const double *w, int publish, double 
   pthread_mutex_lock(&g->mu);
   while (g->inflight)
     pthread_cond_wait(&g->cv, &g->mu);
-  if (!g->armed || g->idle || g->stop_req || g->cmd_pending) {
-    pthread_mutex_unlock(&g->mu);
-    return -1;
-  }
-  int64_t d = t_ns - g->t0, k = d > 0 ? (d + g->dt - 1) / g->dt : 0;
-  if (k <= g->k)
-    k = g->k + 1;
-  if (g->k_limit >= 0 && k > g->k_limit) {   /* after the held command's timeout */
-    pthread_mutex_unlock(&g->mu);
-    return -1;
-  }
-  g->cmd_k = k;
-  memcpy(g->cmd_w, w, sizeof g->cmd_w);
-  g->cmd_publish = publish;
-  g->cmd_pending = 1;
-  g->k_limit = gen_timeout_step(k, g->dt, timeout);
-  *k_pub = g->k;
-  pthread_cond_broadcast(&g->cv);
+  int64_t k = gen_take_command(g, t_ns, w, publish, timeout, k_pub);
   pthread_mutex_unlock(&g->mu);
   return k;
 }
@@ -685,7 +911,8 @@ int gen_drain(void *p, int64_t *steps, int64_t *walls, double *rows, int max) {
 }
 
 /* out: [armed, idle (stopped by itself), rows waiting, failed publishes, the longest step's
- * work since armed (ns), the step limit] */
+ * work since armed (ns), the step limit, commands taken by the intake in all, messages passed
+ * on and dropped (the queue full), intake errors, intake on] */
 void gen_status(void *p, int64_t *out) {
   gen_t *g = (gen_t *)p;
   pthread_mutex_lock(&g->mu);
@@ -695,7 +922,163 @@ void gen_status(void *p, int64_t *out) {
   out[3] = g->errors;
   out[4] = g->max_work_ns;
   out[5] = g->k_limit;
+  out[6] = g->taken_total;
+  out[7] = g->fwd_dropped;
+  out[8] = g->intake_errors;
+  out[9] = g->intake;
   pthread_mutex_unlock(&g->mu);
+}
+
+/*
+ * The intake: the thread itself waits on the rcl subscription `sub` (cmd_wrench, rclpy's
+ * _rclpy.Subscription.pointer, not added to any executor) and the guard condition `gc` (of
+ * the rcl context `ctx`), takes each message as it arrives and hands a command it can take
+ * (gen_classify, gen_take_command) to the step at once; the others go to the Python thread
+ * (gen_wait, gen_next). A command then costs no interpreter wake-up before its step is
+ * published. 0, or -1 if rcl is missing (or dry), -2 if already on, -3 if rcl refused.
+ */
+int gen_intake(void *p, void *sub, void *gc, void *ctx) {
+  gen_t *g = (gen_t *)p;
+  if (g->publish == NULL || sub == NULL || gc == NULL || ctx == NULL)
+    return -1;
+  void *rcl = dlopen("librcl.so", RTLD_NOW | RTLD_NOLOAD);
+  void *ru = dlopen("librcutils.so", RTLD_NOW | RTLD_NOLOAD);
+  if (rcl == NULL || ru == NULL)
+    return -1;
+  gen_rcl f;
+  *(void **)&f.allocator = dlsym(ru, "rcutils_get_default_allocator");
+  *(void **)&f.init = dlsym(rcl, "rcl_wait_set_init");
+  *(void **)&f.fini = dlsym(rcl, "rcl_wait_set_fini");
+  *(void **)&f.clear = dlsym(rcl, "rcl_wait_set_clear");
+  *(void **)&f.add_sub = dlsym(rcl, "rcl_wait_set_add_subscription");
+  *(void **)&f.add_gc = dlsym(rcl, "rcl_wait_set_add_guard_condition");
+  *(void **)&f.wait = dlsym(rcl, "rcl_wait");
+  *(void **)&f.take = dlsym(rcl, "rcl_take_serialized_message");
+  *(void **)&f.trigger = dlsym(rcl, "rcl_trigger_guard_condition");
+  if (!f.allocator || !f.init || !f.fini || !f.clear || !f.add_sub || !f.add_gc || !f.wait ||
+      !f.take || !f.trigger)
+    return -1;
+  pthread_mutex_lock(&g->mu);
+  if (g->intake) {
+    pthread_mutex_unlock(&g->mu);
+    return -2;
+  }
+  ob_alloc a = f.allocator();
+  memset(&g->ws, 0, sizeof g->ws);
+  if (f.init(&g->ws, 1, 1, 0, 0, 0, 0, ctx, a) != 0) {
+    pthread_mutex_unlock(&g->mu);
+    return -3;
+  }
+  memset(&g->in, 0, sizeof g->in);
+  g->in.buffer = ((void *(*)(size_t, void *))a.allocate)(4096, a.state);
+  if (g->in.buffer == NULL) {
+    f.fini(&g->ws);
+    pthread_mutex_unlock(&g->mu);
+    return -3;
+  }
+  g->in.buffer_capacity = 4096;
+  g->in.allocator = a;
+  g->rcl = f;
+  g->sub = sub;
+  g->gc = gc;
+  g->intake = 1;
+  gen_wake(g);
+  pthread_mutex_unlock(&g->mu);
+  return 0;
+}
+
+/* The policy of the commands the thread takes itself (CommandPolicy: the body frame, the
+ * limits, the timeout; publish_on_command). 0, or -3 if the frame is too long. */
+int gen_policy(void *p, const uint8_t *frame, size_t frame_len, double max_force,
+               double max_torque, double timeout, int publish) {
+  gen_t *g = (gen_t *)p;
+  pthread_mutex_lock(&g->mu);
+  int ok = frame_len <= GEN_FRAME;
+  if (ok) {
+    memcpy(g->frame, frame, frame_len);
+    g->frame_len = frame_len;
+    g->max_force = max_force;
+    g->max_torque = max_torque;
+    g->timeout = timeout;
+    g->pol_publish = publish;
+  }
+  g->pol_set = ok;
+  pthread_mutex_unlock(&g->mu);
+  return ok ? 0 : -3;
+}
+
+/* Offer one message received at t_ns, as the intake does (the tests). */
+void gen_offer_message(void *p, const uint8_t *d, size_t len, int64_t t_ns) {
+  gen_t *g = (gen_t *)p;
+  pthread_mutex_lock(&g->mu);
+  while (g->inflight)
+    pthread_cond_wait(&g->cv, &g->mu);
+  gen_offer(g, d, len, t_ns);
+  pthread_mutex_unlock(&g->mu);
+}
+
+/* The Python thread's sleep: until `until` (CLOCK_REALTIME ns; -1: none), gen_ring, a message
+ * passed on or the thread stopped by itself. Returns 1 (rung) | 2 (messages) | 4 (stopped). */
+int gen_wait(void *p, int64_t until) {
+  gen_t *g = (gen_t *)p;
+  pthread_mutex_lock(&g->mu);
+  while (!g->rung && !g->fwd.count && !g->idle_note) {
+    if (until < 0) {
+      pthread_cond_wait(&g->cv, &g->mu);
+    } else {
+      if (now_ns() >= until)
+        break;
+      struct timespec ts = {(time_t)(until / 1000000000LL), (long)(until % 1000000000LL)};
+      pthread_cond_timedwait(&g->cv, &g->mu, &ts);
+    }
+  }
+  int r = (g->rung ? 1 : 0) | (g->fwd.count ? 2 : 0) | (g->idle_note ? 4 : 0);
+  g->rung = g->idle_note = 0;
+  pthread_mutex_unlock(&g->mu);
+  return r;
+}
+
+/* Wake gen_wait (any thread). */
+void gen_ring(void *p) {
+  gen_t *g = (gen_t *)p;
+  pthread_mutex_lock(&g->mu);
+  g->rung = 1;
+  pthread_cond_broadcast(&g->cv);
+  pthread_mutex_unlock(&g->mu);
+}
+
+/*
+ * The oldest message of the commands taken (which 0) or passed on (1): its bytes into buf
+ * (cap bytes), meta = [receipt ns, step, last step published before it, status] and the
+ * wrench applied in w (taken). Returns its length, -1 if none, or -(length) - 2 if buf is too
+ * small (the message stays).
+ */
+int64_t gen_next(void *p, int which, uint8_t *buf, size_t cap, int64_t *meta, double *w) {
+  gen_t *g = (gen_t *)p;
+  gen_queue *q = which ? &g->fwd : &g->took;
+  pthread_mutex_lock(&g->mu);
+  if (q->count == 0) {
+    pthread_mutex_unlock(&g->mu);
+    return -1;
+  }
+  gen_msg *m = &q->m[q->head];
+  int64_t len = (int64_t)m->len;
+  if (m->len > cap) {
+    pthread_mutex_unlock(&g->mu);
+    return -len - 2;
+  }
+  memcpy(buf, m->data, m->len);
+  meta[0] = m->t_ns;
+  meta[1] = m->k;
+  meta[2] = m->k_pub;
+  meta[3] = m->status;
+  memcpy(w, m->w, sizeof m->w);
+  free(m->data);
+  memset(m, 0, sizeof *m);
+  q->head = (q->head + 1) % q->cap;
+  q->count--;
+  pthread_mutex_unlock(&g->mu);
+  return len;
 }
 
 /* Dry: copy out up to `max` bytes of the messages "published" so far and forget them. */
@@ -718,10 +1101,20 @@ void gen_destroy(void *p) {
   pthread_mutex_lock(&g->mu);
   g->quit = 1;
   g->stop_req = 1;
-  pthread_cond_broadcast(&g->cv);
+  gen_wake(g);
   pthread_mutex_unlock(&g->mu);
   if (g->started)
     pthread_join(g->th, NULL);
+  if (g->intake) {
+    g->rcl.fini(&g->ws);
+    ((void (*)(void *, void *))g->in.allocator.deallocate)(g->in.buffer, g->in.allocator.state);
+  }
+  gen_queue *qs[2] = {&g->took, &g->fwd};
+  for (int i = 0; i < 2; i++) {
+    for (int j = 0; j < qs[i]->count; j++)
+      free(qs[i]->m[(qs[i]->head + j) % qs[i]->cap].data);
+    free(qs[i]->m);
+  }
   gen_free_topics(g);
   pthread_mutex_destroy(&g->mu);
   pthread_cond_destroy(&g->cv);

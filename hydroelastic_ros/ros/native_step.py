@@ -62,6 +62,16 @@ def _library():
         lib.gen_capture.argtypes = [vp, vp, ctypes.c_size_t]
         lib.gen_capture.restype = ctypes.c_size_t
         lib.gen_destroy.argtypes, lib.gen_destroy.restype = [vp], None
+        lib.gen_intake.argtypes, lib.gen_intake.restype = [vp, vp, vp, vp], c_int
+        lib.gen_policy.argtypes = [vp, ctypes.c_char_p, ctypes.c_size_t, ctypes.c_double,
+                                   ctypes.c_double, ctypes.c_double, c_int]
+        lib.gen_policy.restype = c_int
+        lib.gen_offer_message.argtypes = [vp, ctypes.c_char_p, ctypes.c_size_t, i64]
+        lib.gen_offer_message.restype = None
+        lib.gen_wait.argtypes, lib.gen_wait.restype = [vp, i64], c_int
+        lib.gen_ring.argtypes, lib.gen_ring.restype = [vp], None
+        lib.gen_next.argtypes = [vp, c_int, vp, ctypes.c_size_t, p64, vp]
+        lib.gen_next.restype = i64
         _sigs_set = True
     return lib
 
@@ -95,6 +105,10 @@ class NativeStepper:
         self._cmd_w_ref = ctypes.addressof(self._cmd_w)
         self._cmd_kpub = ctypes.c_int64()
         self._cmd_kpub_ref = ctypes.byref(self._cmd_kpub)
+        self.intake_on = False
+        self._msg = ctypes.create_string_buffer(4096)        # gen_next's arguments
+        self._meta = (ctypes.c_int64 * 4)()
+        self._msg_w = (ctypes.c_double * 6)()
 
     def arm(self, state, wrench, *, t0_ns: int, dt_ns: int, spp: int, k_limit: int | None,
             plan, pubs, fast: bool = False) -> None:
@@ -148,6 +162,74 @@ class NativeStepper:
                                   float(timeout_s), self._cmd_kpub_ref)
         return None if k < 0 else (int(k), int(self._cmd_kpub.value))
 
+    def intake(self, sub_ptr: int, guard_ptr: int, context_ptr: int) -> bool:
+        """
+        Let the thread take the commands itself from an rcl subscription (True: it does).
+
+        ``sub_ptr``: an ``rcl_subscription_t`` no executor waits on (``_rclpy.Subscription``
+        ``.pointer``); ``guard_ptr``: an ``rcl_guard_condition_t`` of the context
+        ``context_ptr``, which wakes it. Each command it can take (:meth:`policy`) goes to the
+        step at once and is logged (:meth:`taken`); every other message goes to the Python
+        thread (:meth:`forwarded`, :meth:`wait`).
+        """
+        self.intake_on = self._lib.gen_intake(self._h, sub_ptr, guard_ptr, context_ptr) == 0
+        return self.intake_on
+
+    def policy(self, body_frame: str, max_force_n: float, max_torque_nm: float,
+               timeout_s: float, publish: bool) -> bool:
+        """Set what the thread takes itself (CommandPolicy's rules); False: it takes none."""
+        frame = body_frame.encode('utf-8')
+        return self._lib.gen_policy(self._h, frame, len(frame), float(max_force_n),
+                                    float(max_torque_nm), float(timeout_s),
+                                    1 if publish else 0) == 0
+
+    def offer(self, data: bytes, t_ns: int) -> None:
+        """Offer a serialized cmd_wrench received at ``t_ns``, as the intake does."""
+        self._lib.gen_offer_message(self._h, data, len(data), int(t_ns))
+
+    def wait(self, until_ns: int | None) -> int:
+        """
+        Sleep until ``until_ns`` (time.time_ns; None: no limit) or an event (GIL released).
+
+        Returns 1 (:meth:`wake`) | 2 (messages passed on) | 4 (the thread stopped itself).
+        """
+        return self._lib.gen_wait(self._h, -1 if until_ns is None else int(until_ns))
+
+    def wake(self) -> None:
+        """Wake :meth:`wait` (any thread; a wake-up before the wait is kept)."""
+        self._lib.gen_ring(self._h)
+
+    def _next(self, which: int):
+        while True:
+            n = self._lib.gen_next(self._h, which, self._msg, len(self._msg), self._meta,
+                                   self._msg_w)
+            if n >= -1:
+                break
+            self._msg = ctypes.create_string_buffer(-n - 2)
+        if n < 0:
+            return None
+        m = self._meta
+        return self._msg.raw[:n], int(m[0]), int(m[1]), int(m[2]), int(m[3]), list(self._msg_w)
+
+    def taken(self) -> list[tuple[bytes, int, int, int, int, list]]:
+        """
+        Take the log of the commands the thread took, in order.
+
+        Each: (bytes, receipt ns, step, last step published before it, 0 accepted or 1
+        clamped, the wrench applied).
+        """
+        out = []
+        while (m := self._next(0)) is not None:
+            out.append(m)
+        return out
+
+    def forwarded(self) -> list[tuple[bytes, int]]:
+        """Take the messages passed on to the Python thread: (bytes, receipt ns), in order."""
+        out = []
+        while (m := self._next(1)) is not None:
+            out.append(m[:2])
+        return out
+
     def stop(self) -> tuple[int, int, bool]:
         """Stop after the step in progress: (last step published, its state's step, NaN)."""
         out = (ctypes.c_int64 * 3)()
@@ -166,11 +248,16 @@ class NativeStepper:
         return self._steps[:n].copy(), self._walls[:n].copy(), self._rows[:n].copy()
 
     def status(self) -> dict:
-        """armed, idle (stopped by itself), rows waiting, failed publishes, max work, limit."""
-        out = (ctypes.c_int64 * 6)()
+        """
+        Return armed, idle (stopped by itself), rows waiting, failed publishes, max work, limit.
+
+        And of the intake: commands taken in all, messages passed on and dropped (its queue
+        full), rcl errors, on (1) or off.
+        """
+        out = (ctypes.c_int64 * 10)()
         self._lib.gen_status(self._h, out)
-        return dict(zip(('armed', 'idle', 'rows', 'errors', 'max_work_ns', 'k_limit'),
-                        list(out)))
+        return dict(zip(('armed', 'idle', 'rows', 'errors', 'max_work_ns', 'k_limit',
+                         'taken', 'dropped', 'intake_errors', 'intake'), list(out)))
 
     def capture(self) -> bytes:
         """Dry: the messages published since the last call, back to back."""

@@ -83,6 +83,7 @@ from .lookahead import Lookahead
 from .native_step import open_native_stepper
 from .outbox import open_outbox
 from ..cli import OneLineParser
+from ..core.commands import ACCEPTED, CLAMPED
 from ..core.config import check_value, RunConfig, SPEC_BY_NAME, SPECS, validate
 from ..core.exit_stepper import ExitStepper, make_runner
 from ..core.runner import Runner, state_is_finite
@@ -187,7 +188,8 @@ class HydroelasticNode(Node):
     """The live node (see the module docstring). Raises HydroelasticError at start-up."""
 
     def __init__(self, *, tick: str = 'publish', publish_on_command: str = 'auto',
-                 native_publish: str = 'auto', node_name: str = NODE_NAME, **kwargs):
+                 native_publish: str = 'auto', command_intake: str = 'native',
+                 node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, automatically_declare_parameters_from_overrides=False,
                          **kwargs)
         self.throttle = Throttle()
@@ -323,8 +325,6 @@ class HydroelasticNode(Node):
         self.tick_period_ns = int(round(period * 1e9))
         self.expected_steps = 1 if tick == 'step' else self.spp
 
-        self.create_subscription(WrenchStamped, 'cmd_wrench', self._on_command,
-                                 QoSProfile(depth=100), raw=True)
         self.create_service(Trigger, '~/reset', self._on_reset)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAG_PERIOD_S, self._publish_diagnostics, clock=steady)
@@ -360,6 +360,14 @@ class HydroelasticNode(Node):
             self.native, why = open_native_stepper(self.stepper)
             if self.native is None:
                 self.get_logger().info(f'stepping in Python only: {why}')
+        # cmd_wrench: taken by the C thread itself where it steps (no interpreter wake-up
+        # before a command's step is published), else by the executor (_on_command)
+        self._cmd_sub = self._cmd_guard = None
+        self.intake = self.native is not None and command_intake == 'native' and \
+            self._open_intake()
+        if not self.intake:
+            self.create_subscription(WrenchStamped, 'cmd_wrench', self._on_command,
+                                     QoSProfile(depth=100), raw=True)
         self._ptr.update({('debug', t): p.handle.pointer for t, p in self.debug_pub.items()})
         self.stepping_thread = threading.Thread(target=self._run, name='hydroelastic_stepping',
                                                 daemon=True)
@@ -369,6 +377,7 @@ class HydroelasticNode(Node):
             f'{self.cfg.integration_rate_hz:g} Hz integration, {self.cfg.publish_rate_hz:g} Hz '
             f'publish, tick={tick}, publish_on_command={str(self.publish_on_command).lower()}, '
             f'native publishing={"on" if self.outbox or self.native else "off"}, '
+            f'command intake={"native" if self.intake else "executor"}, '
             f'clock={"/clock" if self.sim_time else "wall"}'
             + (f', recording {self.cfg.record_path}' if self.writer else ''))
 
@@ -400,6 +409,40 @@ class HydroelasticNode(Node):
         for name, pub in self._outlets.items():
             if name not in self._always_subscribed:
                 self.subscribed[name] = pub.get_subscription_count() > 0
+
+    def _open_intake(self) -> bool:
+        """
+        Let the C thread take cmd_wrench itself (True: it does).
+
+        An rcl subscription of this node that no executor waits on (rclpy's own binding, so
+        the QoS, the name's expansion and remapping are rclpy's), and a guard condition
+        that wakes the thread; both live until :meth:`destroy_node`.
+        """
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        from rclpy.type_support import check_is_valid_msg_type
+        check_is_valid_msg_type(WrenchStamped)      # imports its type support
+        try:
+            with self.handle:
+                sub = _rclpy.Subscription(self.handle, WrenchStamped, 'cmd_wrench',
+                                          QoSProfile(depth=100).get_c_qos_profile())
+            guard = _rclpy.GuardCondition(self.context.handle)
+        except (RuntimeError, ValueError, AttributeError, TypeError) as exc:
+            self.get_logger().info(f'commands taken by the executor: {exc}')
+            return False
+        if not self.native.intake(sub.pointer, guard.pointer, self.context.handle.pointer):
+            sub.destroy_when_not_in_use()
+            guard.destroy_when_not_in_use()
+            self.get_logger().info('commands taken by the executor: rcl_wait not found')
+            return False
+        self._cmd_sub, self._cmd_guard = sub, guard
+        return True
+
+    def _close_intake(self) -> None:
+        """Destroy the intake's subscription and guard (after the C thread is gone)."""
+        for h in (self._cmd_sub, self._cmd_guard):
+            if h is not None:
+                h.destroy_when_not_in_use()
+        self._cmd_sub = self._cmd_guard = None
 
     def _config_from_overrides(self) -> RunConfig:
         values = {}
@@ -571,6 +614,10 @@ class HydroelasticNode(Node):
 
     def _ring(self) -> None:
         """Wake the stepping thread (any thread may call it)."""
+        g = self.native
+        if self.intake and g is not None:       # it sleeps in NativeStepper.wait
+            g.wake()
+            return
         try:
             self._bell.release()
         except RuntimeError:     # already rung
@@ -596,6 +643,11 @@ class HydroelasticNode(Node):
                 # a ring after the tick took the slot leaves the bell open: no lost wake-up
                 if deadline is None:                 # /clock: woken by the next message
                     self._bell.acquire(timeout=0.1)
+                    continue
+                if self.intake:           # woken by the C thread too: commands it passes on
+                    if self.native.wait(deadline) & 2:
+                        for raw, t in self.native.forwarded():
+                            self._put_slot(raw, t, t)
                     continue
                 wait = (deadline - time.time_ns()) * 1e-9
                 if wait > 0:
@@ -646,6 +698,10 @@ class HydroelasticNode(Node):
         if plan is None:
             plan = self._native_plans[topics] = self.encoder.native_plan(topics)
         w = r.current_wrench()
+        if self.intake:
+            pol = r.policy
+            self.native.policy(pol.body_frame, pol.max_force_n, pol.max_torque_nm,
+                               pol.command_timeout_s, self.publish_on_command)
         self.native.arm(r.state, w, t0_ns=r.t0_ns, dt_ns=r.dt_ns, spp=r.spp, k_limit=k_to,
                         plan=plan, pubs=[self._ptr[n] for n in topics])
         self._native_wrenches = [(r.state.step, w)]
@@ -695,6 +751,7 @@ class HydroelasticNode(Node):
             self._native_book()
         last, at, _ = g.stop()
         self._native_unbooked = g.drain()
+        self._native_book_commands()
         if book:
             self._native_book()
         r = self.runner
@@ -715,6 +772,8 @@ class HydroelasticNode(Node):
             self._native_unbooked = None
         else:
             steps, walls, rows = g.drain()
+        # after the rows: a command applied at a step drained is in the log by now
+        self._native_book_commands()
         n = steps.size
         if not n:
             return
@@ -729,6 +788,34 @@ class HydroelasticNode(Node):
         work = g.status()['max_work_ns'] * 1e-9
         if work > self.tick_work_max_s:
             self.tick_work_max_s = work
+
+    def _native_book_commands(self) -> None:
+        """Book the commands the C thread took itself (the intake), in order."""
+        g = self.native
+        if g is None or not g.intake_on:
+            return
+        for raw, now, k, k_pub, clamped, w in g.taken():
+            self._native_booked(raw, now, now, decode_wrench(raw)[0], np.array(w), k, k_pub,
+                                CLAMPED if clamped else ACCEPTED)
+
+    def _native_booked(self, raw: bytes, now: int, wall: int, frame_id: str, w: np.ndarray,
+                       k: int, k_pub: int, status: str) -> None:
+        """
+        Book a command the C thread took at step ``k`` (``k_pub``: the last step published).
+
+        Counted, recorded and timed as the slot path does; the runner adopts it when the
+        Python thread takes over (:meth:`_native_take`).
+        """
+        r = self.runner
+        self._native_limit = r.timeout_step_after((k * r.dt_ns) * 1e-9)
+        r.policy.count(status)
+        self._native_commands.append((k, w))
+        self._native_wrenches.append((k, w))
+        t_k = r.t_of(k)
+        if self.writer is not None:     # as the slot path records it
+            self.writer.write_raw(self.cmd_topic, raw, t_k, r.effect_time(now, k_pub))
+        self.pending_latency.append((t_k, wall))
+        self._warn_command(status, frame_id)
 
     def _book_row(self, step: int, t_ns: int, wall: int, row: np.ndarray) -> None:
         """
@@ -1174,11 +1261,15 @@ class HydroelasticNode(Node):
         if self.native is not None and self.native.armed and self._native_command(raw, now,
                                                                                   wall):
             return
+        self._put_slot(raw, now, wall)
+        self._ring()
+
+    def _put_slot(self, raw: bytes, now: int, wall: int) -> None:
+        """Put a command received at ``now`` (node clock) into the slot: the latest wins."""
         with self._slot_lock:
             if self._slot is not None:
                 self.commands_superseded += 1
             self._slot = (raw, now, wall)
-        self._ring()
 
     def _native_command(self, raw: bytes, now: int, wall: int) -> bool:
         """
@@ -1205,16 +1296,7 @@ class HydroelasticNode(Node):
             got = g.command(now, w, self.publish_on_command, r.policy.command_timeout_s)
             if got is None:
                 return False
-            k, k_pub = got
-            self._native_limit = r.timeout_step_after((k * r.dt_ns) * 1e-9)
-            r.policy.count(status)        # counted as the slot path does
-            self._native_commands.append((k, w))
-            self._native_wrenches.append((k, w))
-            t_k = r.t_of(k)
-            if self.writer is not None:     # as the slot path records it
-                self.writer.write_raw(self.cmd_topic, raw, t_k, r.effect_time(now, k_pub))
-            self.pending_latency.append((t_k, wall))
-            self._warn_command(status, frame_id)
+            self._native_booked(raw, now, wall, frame_id, w, *got, status)
         return True
 
     def _take_command(self, raw: bytes, now: int, wall: int, latency: bool = True) -> int | None:
@@ -1355,9 +1437,20 @@ class HydroelasticNode(Node):
                 ('publish_on_command', str(self.publish_on_command).lower()),
                 ('native_publish', 'on' if self.outbox or self.native else 'off'),
                 ('native_publishes', str(self.native_publishes)),
+                ('command_intake', 'native' if self.intake else 'executor'),
+                *self._intake_values(),
                 ('native_publish_errors', str(
                     (self.outbox.errors if self.outbox else 0)
                     + (self.native.status()['errors'] if self.native else 0)))]
+
+    def _intake_values(self) -> list[tuple[str, str]]:
+        """Report the intake: commands the C thread took itself, messages dropped, errors."""
+        if not self.intake or self.native is None:
+            return []
+        st = self.native.status()
+        return [('native_commands', str(st['taken'])),
+                ('intake_dropped', str(st['dropped'])),
+                ('intake_errors', str(st['intake_errors']))]
 
     def _structural_values(self) -> list[tuple[str, str]]:
         """Bending stress per load station (last and peak, Pa) and refused parameters."""
@@ -1452,6 +1545,7 @@ class HydroelasticNode(Node):
                 if self.native is not None:
                     self.native.close()        # before the publishers go
                     self.native = None
+                self._close_intake()
                 if self.ahead is not None:     # a command published is recorded too
                     self._stop_outbox()
                     self._settle_command()
@@ -1477,6 +1571,10 @@ def _parser() -> argparse.ArgumentParser:
                    help='auto (default, where librcl is found): with --tick publish, a native '
                    'thread steps and publishes between two commands; with --tick ahead, it '
                    'publishes the outputs computed ahead (doc/realtime.md); off: Python only')
+    p.add_argument('--command-intake', choices=('native', 'executor'), default='native',
+                   help='native (default, with the native thread): that thread takes '
+                   'cmd_wrench itself and publishes the step of a command with no interpreter '
+                   'wake-up; executor: the rclpy executor takes it (doc/realtime.md)')
     p.add_argument('--executor', choices=('events', 'single'), default='events',
                    help='rclpy EventsExecutor (default; about a third of the CPU) or the '
                    'SingleThreadedExecutor')
@@ -1497,6 +1595,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         try:
             node = HydroelasticNode(tick=args.tick, native_publish=args.native_publish,
+                                    command_intake=args.command_intake,
                                     publish_on_command=args.publish_on_command)
         except HydroelasticError as exc:
             print(f'{NODE_NAME}: {exc}', file=sys.stderr)
