@@ -590,10 +590,10 @@ static void gen_intake_wait(gen_t *g, int64_t until) {
   }
   while (ready) {
     g->in.buffer_length = 0;
-    rc = g->rcl.take(g->sub, &g->in, g->info, NULL);
-    if (rc != 0) {
-      if (rc != 401)           /* RCL_RET_SUBSCRIPTION_TAKE_FAILED: none left */
-        ready = -1;
+    int taken = g->rcl.take(g->sub, &g->in, g->info, NULL);
+    if (taken != 0) {
+      if (taken != 401)        /* RCL_RET_SUBSCRIPTION_TAKE_FAILED: none left */
+        rc = taken;
       break;
     }
     int64_t t = now_ns();
@@ -602,7 +602,7 @@ static void gen_intake_wait(gen_t *g, int64_t until) {
     pthread_mutex_unlock(&g->mu);
   }
   pthread_mutex_lock(&g->mu);
-  if (rc != 0 || ready < 0)
+  if (rc != 0)
     g->intake_errors++;
 }
 

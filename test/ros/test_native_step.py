@@ -120,15 +120,27 @@ def test_arm_refusals_and_close(stepper):
     gen.close()
 
 
+def wrench_cdr(frame_id, w) -> bytes:
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.serialization import serialize_message
+    m = WrenchStamped()
+    m.header.frame_id = frame_id
+    f, t = m.wrench.force, m.wrench.torque
+    f.x, f.y, f.z, t.x, t.y, t.z = (float(v) for v in w)
+    return serialize_message(m)
+
+
+@pytest.mark.parametrize('via', ['command', 'intake'])
 @pytest.mark.parametrize('publish', [True, False])
 def test_a_command_takes_effect_as_on_the_python_path_and_its_timeout_stops_it(stepper,
-                                                                               publish):
+                                                                               publish, via):
     """
     A command handed to the running thread: its step and bytes are the per-tick path's.
 
     With ``publish`` (publish_on_command) its step is published at once, else it shows from
     the next publish step; the thread stops before the publish step at or past its
-    timeout, whose step is the runner's own (the same float test, in C).
+    timeout, whose step is the runner's own (the same float test, in C). ``intake``: the
+    serialized message offered as the thread's own subscription does, logged with its step.
     """
     cfg = stepper.config
     enc = output_encoder(stepper.mode_names, world=cfg.world_frame, body=cfg.body_frame)
@@ -149,7 +161,18 @@ def test_a_command_takes_effect_as_on_the_python_path_and_its_timeout_stops_it(s
                 k_limit=None, plan=plan, pubs=[0] * len(plan))
         time.sleep(0.05)                         # the thread publishes on real time
         w = np.array([120.0, -40.0, 300.0, 2.0, -15.0, 7.0])
-        got = gen.command(time.time_ns(), w, publish, r.policy.command_timeout_s)
+        if via == 'command':
+            got = gen.command(time.time_ns(), w, publish, r.policy.command_timeout_s)
+        else:
+            pol = r.policy
+            assert gen.policy(pol.body_frame, pol.max_force_n, pol.max_torque_nm,
+                              pol.command_timeout_s, publish)
+            raw = wrench_cdr(cfg.body_frame, w)
+            gen.offer(raw, time.time_ns())
+            (raw2, _, k, k_pub, clamped, w2), = gen.taken()
+            assert raw2 == raw and clamped == 0 and w2 == w.tolist()
+            assert gen.forwarded() == [] and gen.status()['taken'] == 1
+            got = k, k_pub
         assert got is not None
         k, k_pub = got
         assert k > k_pub and k_pub % r.spp == 0
@@ -192,5 +215,65 @@ def test_the_timeout_step_in_c_is_the_runners(stepper):
             gen.stop()
             gen.drain()                 # the rows of its catching up: the ring stays free
             gen.capture()
+    finally:
+        gen.close()
+
+
+def test_the_intake_takes_what_the_policy_accepts_and_passes_on_the_rest(stepper):
+    """
+    The thread takes a command the policy accepts or clamps, with its wrench bit for bit.
+
+    CommandPolicy.classify decides the same for every case: a wrong frame, a NaN, an Inf, a
+    clamped force or torque, an empty frame. A message it cannot decode as the Python path
+    does (truncated, big-endian, a trailing byte) goes to the Python thread, and so does
+    every message without a policy set; a message passed on while it steps stops it
+    (the Python thread takes over) and wakes :meth:`NativeStepper.wait`.
+    """
+    from hydroelastic_ros.core.commands import CommandPolicy
+    cfg = stepper.config
+    enc = output_encoder(stepper.mode_names, world=cfg.world_frame, body=cfg.body_frame)
+    pol = CommandPolicy(max_force_n=1000.0, max_torque_nm=50.0, body_frame='hull_x',
+                        command_timeout_s=5.0)
+    ok = wrench_cdr('hull_x', [1, 2, 3, 4, 5, 6])
+    cases = [('hull_x', [1, 2, 3, 4, 5, 6]), ('', [-7, 0, 1e3, -50, 50, 0]),
+             ('hull_x', [1000.5, -3e9, 0, 0, 0, 0]), ('hull_x', [0, 0, 0, 51, -50, 1e300]),
+             ('hull_y', [1, 2, 3, 4, 5, 6]), ('hull_', [0] * 6), ('hull_xx', [0] * 6),
+             ('hull_x', [float('nan'), 0, 0, 0, 0, 0]), ('hull_x', [0, 0, 0, 0, 0, -np.inf]),
+             ('base_link', [0] * 6)]
+    raws = [wrench_cdr(f, w) for f, w in cases]
+    raws += [ok[:-1], ok + b'\0', b'\x00\x00' + ok[2:], ok[:20]]    # not decoded in C
+    expect = [pol.classify(f, w) for f, w in cases] + [('malformed', None)] * 4
+    gen = NativeStepper(stepper, dry=True)
+    try:
+        t0 = time.time_ns()
+        r = Runner(stepper, t0_ns=t0)
+        assert gen.wait(0) == 0                   # nothing to report: at once
+        gen.offer(ok, time.time_ns())             # no policy yet: passed on
+        assert [m[0] for m in gen.forwarded()] == [ok]
+        assert gen.policy(pol.body_frame, pol.max_force_n, pol.max_torque_nm,
+                          pol.command_timeout_s, True)
+        for raw, (status, w) in zip(raws, expect):
+            gen.arm(r.state, np.zeros(6), t0_ns=t0, dt_ns=r.dt_ns, spp=r.spp, k_limit=None,
+                    plan=enc.native_plan(('modal_state',)), pubs=[0])
+            t = time.time_ns()
+            gen.offer(raw, t)
+            taken, fwd = gen.taken(), gen.forwarded()
+            if w is None:
+                assert taken == [] and fwd == [(raw, t)], status
+                assert gen.status()['idle'] == 1     # it stopped for the Python thread
+                assert gen.wait(None) & 6 == 4       # woken: stopped (the messages taken)
+            else:
+                assert fwd == [] and len(taken) == 1, status
+                assert taken[0][4] == (status == 'clamped')
+                assert np.array_equal(taken[0][5], w), status
+            gen.stop()
+            gen.drain()
+            gen.capture()
+        gen.wake()
+        assert gen.wait(None) == 1                # a wake-up before the wait is kept
+        until = time.time_ns() + 20_000_000
+        assert gen.wait(until) == 0 and time.time_ns() >= until
+        assert not gen.policy('x' * 300, 1.0, 1.0, 1.0, True)    # too long: takes none
+        assert gen.status()['intake'] == 0 and not gen.intake(0, 0, 0)   # dry: no rcl
     finally:
         gen.close()

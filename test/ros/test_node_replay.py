@@ -57,16 +57,27 @@ COMMANDS.insert(7, (0.36, [float('nan'), 0, 0, 0, 0, 0]))
 COMMANDS.insert(12, (0.61, [5e6, 0, 0, 0, 0, 0]))
 
 
-@pytest.mark.parametrize('tick', ['publish', 'ahead'])
+@pytest.mark.parametrize('tick', ['publish', 'publish-executor', 'ahead'])
 def test_live_recording_replays_to_1e9(tmp_path, domain_id, tick):
     # --tick ahead: computed in batches ahead, published natively, rewound at each command
     rec = tmp_path / 'live.mcap'
-    with running_node({'record_path': str(rec), 'max_force_n': 1e4},
-                      domain_id=domain_id, node_args=['--tick', tick]) as node:
+    # publish-executor: the commands are taken by the executor, not the C thread
+    tick, _, intake = tick.partition('-')
+    with running_node({'record_path': str(rec), 'max_force_n': 1e4}, domain_id=domain_id,
+                      node_args=['--tick', tick, '--command-intake', intake or 'native']
+                      ) as node:
         node.play(COMMANDS)
         node.wait_for_outputs(20)
         if tick == 'publish':    # between the commands, the C thread stepped and published
-            node.diagnostics_until(lambda d: int(d.get('native_publishes', 0)) > 100)
+            d = node.diagnostics_until(lambda d: int(d.get('native_publishes', 0)) > 100)
+            # it took the commands itself, but for the NaN one (the Python thread rejects it)
+            assert d['command_intake'] == ('executor' if intake else 'native')
+            if not intake:
+                # (most of them: one during a diagnostics snapshot goes to the Python thread)
+                d = node.diagnostics_until(
+                    lambda d: int(d['native_commands']) >= len(COMMANDS) // 2)
+                assert int(d['native_commands']) < len(COMMANDS)
+                assert d['intake_dropped'] == d['intake_errors'] == '0'
         o = node.outputs()
         received = {int(t): v for t, v in zip(o['t_ns'], np.hstack(
             [o['eta'], o['eta_dot'], o['generalized_force']]))}

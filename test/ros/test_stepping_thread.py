@@ -3,9 +3,11 @@ The node's stepping thread, in this process: start, stop, reset and parameter ch
 
 The node is built in-process on its own context and domain; the tests synchronise on effects
 (outputs emitted, resets answered), never on sleeps, and assert no timing. Each runs with
-``--tick ahead`` (the default: outputs computed in batches ahead, ros/lookahead.py, and
-published by the native thread of ros/outbox.py), the same published from Python
-(``--native-publish off``), and ``--tick publish`` (computed at each output step).
+``--tick ahead`` (outputs computed in batches ahead, ros/lookahead.py, and published by the
+native thread of ros/outbox.py), the same published from Python (``--native-publish off``),
+and ``--tick publish`` (the default: stepped and published by the C thread of
+ros/native_step.py between two events, which takes the commands itself), the same with the
+commands taken by the executor (``--command-intake executor``) and all in Python.
 """
 import random
 import threading
@@ -20,7 +22,8 @@ pytestmark = pytest.mark.ros
 THREAD = 'hydroelastic_stepping'
 
 
-@pytest.fixture(params=['ahead', 'ahead-python', 'publish', 'publish-python'])
+@pytest.fixture(params=['ahead', 'ahead-python', 'publish', 'publish-executor',
+                        'publish-python'])
 def make_node(request):
     import rclpy
     from rclpy.parameter import Parameter
@@ -31,10 +34,11 @@ def make_node(request):
 
     def make(**params):
         p = {'gravity_mps2': 0.0, 'command_timeout_s': 600.0, **params}
-        tick, _, python = request.param.partition('-')
+        tick, _, how = request.param.partition('-')
         overrides = [Parameter(k, value=v) for k, v in p.items()]
         node = HydroelasticNode(context=ctx, tick=tick,
-                                native_publish='off' if python else 'auto',
+                                native_publish='off' if how == 'python' else 'auto',
+                                command_intake='executor' if how == 'executor' else 'native',
                                 parameter_overrides=overrides)
         nodes.append(node)
         return node
@@ -169,3 +173,8 @@ def test_diagnostics_name_the_publishing_and_its_errors(make_node):
     assert native == (node.native_publish != 'off')
     assert (node.native is not None) == (node.tick_mode == 'publish' and native)
     assert kv['native_publish_errors'] == '0'
+    # the C thread takes cmd_wrench itself: no rclpy subscription, else the executor's
+    assert kv['command_intake'] == ('native' if node.intake else 'executor')
+    cmd = [s for s in node.subscriptions if s.topic_name.endswith('/cmd_wrench')]
+    assert len(cmd) == (0 if node.intake else 1)
+    assert not node.intake or node.native is not None
