@@ -245,9 +245,11 @@ def measure_node(executor: str, tick: str, poc: str, duration: float,
     from hydroelastic_ros.ros.testing import OUTPUTS, running_node
     params = {'gravity_mps2': 0.0, 'integration_rate_hz': 1000.0, 'publish_rate_hz': 250.0,
               'command_timeout_s': 1.0}
-    tick, _, python = tick.partition('-')        # …-python: --native-publish off
+    # …-python: --native-publish off; …-executor: --command-intake executor
+    tick, _, how = tick.partition('-')
     args = ['--executor', executor, '--tick', tick, '--publish-on-command', poc] + \
-        (['--native-publish', 'off'] if python else [])
+        (['--native-publish', 'off'] if how == 'python' else []) + \
+        (['--command-intake', 'executor'] if how == 'executor' else [])
     # the client takes modal_state only (the node encodes and publishes no topic that nobody
     # takes), or every output topic (+all)
     topics = tuple(OUTPUTS) if subscribe_all else ('modal_state',)
@@ -370,7 +372,8 @@ def main(argv=None) -> int:
                       f'[{_ok(v["rtf"])}]  tick work max {r["tick_work_max_ms"]:.2f} ms, '
                       f'overruns tick/step {r["tick_overruns"]}/{r["step_overruns"]} of '
                       f'{r["ticks"]} ticks', flush=True)
-                mode = {'publish': '', 'publish-python': ', --native-publish off'}.get(
+                mode = {'publish': '', 'publish-python': ', --native-publish off',
+                        'publish-executor': ', --command-intake executor'}.get(
                     tick, f', --tick {tick}')
                 rows.append((load, f'hydroelastic_node{mode}, publish_on_command {poc}', r, v))
         finally:

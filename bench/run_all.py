@@ -1,10 +1,12 @@
 """
-`make bench`: every benchmark, one after another, in one run (about 20 minutes).
+`make bench`: every benchmark, one after another, in one run (about 23 minutes).
 
-The node bench runs the shipped design (native stepping between commands, EventsExecutor)
-for 60 s per configuration, with publish_on_command on and off, on with every output topic
-subscribed, on with the stepping in Python only (``--native-publish off``) and on with
-``--tick ahead``, idle and with one CPU burner, beside the floors
+The node bench runs the shipped design (native stepping between commands, the commands taken
+by the C thread, EventsExecutor) for 60 s per configuration, with publish_on_command on and
+off, on with every output topic subscribed, on with the commands taken by the executor
+(``--command-intake executor``), on with the stepping in Python only
+(``--native-publish off``) and on with ``--tick ahead``, idle and with one CPU burner,
+beside the floors
 (``python bench/bench_node.py --help``).
 """
 from __future__ import annotations
@@ -17,7 +19,8 @@ HERE = Path(__file__).resolve().parent
 BENCHES = [('bench_bem.py', []), ('bench_modes.py', []), ('bench_replay.py', []),
            ('bench_stepper.py', []), ('bench_structural.py', []), ('bench_exit.py', []),
            ('bench_node.py', ['--duration', '60', '--configs',
-                              'on,off,on+all,events:publish-python:on,events:ahead:on',
+                              'on,off,on+all,events:publish-executor:on,'
+                              'events:publish-python:on,events:ahead:on',
                               '--loads', 'idle,busy'])]
 
 

@@ -3,6 +3,7 @@
 
     hydroelastic_node [--tick publish|ahead|step] [--executor events|single]
                       [--publish-on-command auto|on|off] [--native-publish auto|off]
+                      [--command-intake native|executor]
                       --ros-args [--params-file node.yaml] [-p name:=value] [-r __ns:=/veh1]
 
 The node wires; :class:`~hydroelastic_ros.core.runner.Runner` computes (doc/design.md §5).
@@ -24,13 +25,15 @@ The stepping thread sleeps to absolute deadlines: the time of the next output st
 or, with sim time, until the next /clock message, which drives each step. At each wake-up it
 advances to ``steps_due(now)``, so a late wake-up catches up and nothing drifts. With the wall
 clock and ``--tick publish``, between two events a C thread does that instead
-(:mod:`.native_step`: it steps, encodes the subscribed outputs and publishes them through rcl,
-and takes each valid command the executor's callback hands it); the stepping thread books
-what it published every 0.25 s and takes over for every other event.
+(:mod:`.native_step`: it steps, encodes the subscribed outputs and publishes them through rcl);
+the stepping thread books what it published every 0.25 s and takes over for every other event.
 
-Commands. The executor's callback hands a valid command to the running C thread, or else puts
-the raw message and its receipt time into a single latest-wins slot and wakes the stepping
-thread, which takes it before stepping. Either way the
+Commands. The C thread takes ``cmd_wrench`` itself (an rcl subscription no executor waits on)
+and applies each command it can (accepted or clamped by the policy's rules) at once; every
+other message goes to the stepping thread. With ``--command-intake executor``, or without the
+C thread, the executor's callback takes it: it hands a valid command to the running C thread.
+A command neither takes goes, with its receipt time, into a single latest-wins slot, and the
+stepping thread takes it before stepping. Either way the
 command takes effect at the first step boundary at or after its receipt, and is recorded with
 log time = that step's time and publish time = receipt time, so that ``hydroelastic_replay``
 reproduces the live run step for step. With ``--publish-on-command on`` (the default with the
