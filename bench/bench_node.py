@@ -12,7 +12,8 @@ by its PID, keeps another core busy) the floors and the node are measured side b
   measured with the same client as the node;
 * the node, once per configuration (``on``/``off``: ``--publish-on-command``; the default
   EventsExecutor and ``--tick publish``; ``executor:tick:on`` selects others, ``…-python``
-  for ``--native-publish off``, e.g. ``events:publish-python:on``), as a separate
+  for ``--native-publish off``, e.g. ``events:publish-python:on``, ``…-executor`` for
+  ``--command-intake executor``), as a separate
   process on its own ROS domain, gravity off so that the generalized force changes only with
   the command. A client (an rclpy node on the EventsExecutor, as the node's; ``@single``: a
   SingleThreadedExecutor) sends a command every 50 ms, alternating two levels, waits on its
@@ -24,7 +25,9 @@ by its PID, keeps another core busy) the floors and the node are measured side b
   * command-to-state latency: from the client's publish to the first modal_state it receives
     whose effort differs from the one before (end to end over DDS), p50/p99/max, and the
     node's own receipt-to-publish p99,
-  * the real-time factor: stamp span / receipt span of modal_state over the run.
+  * the real-time factor: stamp span / receipt span of modal_state over the run,
+  * the VM's steal time over the same span (/proc/stat, % of all CPUs' time): the share the
+    hypervisor gave to others, which neither the node nor the floors can help.
 
 Targets (issue 8): CPU <= 10 % of one core, late publishes <= the sleep loop + 0.1 pp,
 latency p99 <= 2 ms, real-time factor 1.000 +/- 0.001 over 60 s, under both loads. The last
@@ -50,6 +53,18 @@ TICKS = os.sysconf('SC_CLK_TCK')
 def cpu_s(pid: int) -> float:
     f = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
     return (int(f[11]) + int(f[12])) / TICKS
+
+
+def steal_ticks() -> tuple[int, int]:
+    """Return (steal, total) of the machine's CPU time in clock ticks (/proc/stat, all CPUs)."""
+    f = [int(x) for x in Path('/proc/stat').read_text().split('\n', 1)[0].split()[1:]]
+    return f[7] if len(f) > 7 else 0, sum(f[:8])
+
+
+def steal_pct(before: tuple[int, int]) -> float:
+    """Return the share of the CPU time the hypervisor stole since ``before`` (%)."""
+    s, t = steal_ticks()
+    return 100.0 * (s - before[0]) / max(t - before[1], 1)
 
 
 def floor_main(executor: str, rate_hz: float) -> int:
@@ -111,6 +126,7 @@ def sleep_floor(rate_hz: float, duration: float) -> dict:
 
     A plain Python loop sleeps to a fixed schedule.
     """
+    st = steal_ticks()
     period = 1.0 / rate_hz
     late = []
     nxt = time.perf_counter()
@@ -123,7 +139,8 @@ def sleep_floor(rate_hz: float, duration: float) -> dict:
         late.append(time.perf_counter() - nxt)
     late = np.array(late)
     return {'late_pct': 100 * float(np.mean(late > period)),
-            'late_p99_ms': 1e3 * float(np.percentile(late, 99))}   # same definition, no skips
+            'late_p99_ms': 1e3 * float(np.percentile(late, 99)),   # same definition, no skips
+            'steal_pct': steal_pct(st)}
 
 
 def measure_floor(executor: str, rate_hz: float, duration: float) -> tuple[float, dict]:
@@ -232,12 +249,14 @@ def measure_echo(duration: float) -> dict:
                       command=[sys.executable, __file__, '--echo']) as node:
         node.wait_for_outputs(250, timeout=10)
         node.clear()
-        a, t0 = cpu_s(node.proc.pid), time.monotonic()
+        a, t0, st = cpu_s(node.proc.pid), time.monotonic(), steal_ticks()
         lat = command_latencies(node, duration)
         cpu = 100 * (cpu_s(node.proc.pid) - a) / (time.monotonic() - t0)
+        steal = steal_pct(st)
     lat = np.array(lat) if lat else np.array([np.nan])
     return {'cpu_pct': cpu, 'latency_p50_ms': 1e3 * np.percentile(lat, 50),
-            'latency_p99_ms': 1e3 * np.percentile(lat, 99), 'late_pct': float('nan')}
+            'latency_p99_ms': 1e3 * np.percentile(lat, 99), 'late_pct': float('nan'),
+            'steal_pct': steal}
 
 
 def measure_node(executor: str, tick: str, poc: str, duration: float,
@@ -256,9 +275,10 @@ def measure_node(executor: str, tick: str, poc: str, duration: float,
     with running_node(params, node_args=args, topics=topics, executor=client) as node:
         node.wait_for_outputs(250, timeout=10)
         node.clear()
-        a, t0 = cpu_s(node.proc.pid), time.monotonic()
+        a, t0, st = cpu_s(node.proc.pid), time.monotonic(), steal_ticks()
         lat = command_latencies(node, duration)
         cpu = 100 * (cpu_s(node.proc.pid) - a) / (time.monotonic() - t0)
+        steal = steal_pct(st)
         out = node.outputs()
         diag = node.diagnostics(timeout=3.0)
     stamps, recv = out['t_ns'], out['recv_ns']
@@ -274,7 +294,8 @@ def measure_node(executor: str, tick: str, poc: str, duration: float,
             'publishes_per_s': pubs / max(float(diag['step_time_s']) - stamps[0] * 1e-9, 1e-9),
             'tick_work_max_ms': float(diag['tick_work_max_ms']),
             'tick_overruns': int(diag['tick_overruns']),
-            'step_overruns': int(diag['step_overruns']), 'ticks': int(diag['ticks'])}
+            'step_overruns': int(diag['step_overruns']), 'ticks': int(diag['ticks']),
+            'steal_pct': steal}
 
 
 class Burner:
@@ -341,16 +362,18 @@ def main(argv=None) -> int:
             sl = sleep_floor(250.0, a.floor_duration)
             fcpu, fstats = measure_floor('events', 250.0, a.floor_duration)
             print(f'  [{load}] floors: sleep loop {sl["late_pct"]:.3f} % late (p99 lateness '
-                  f'{sl["late_p99_ms"]:.2f} ms); empty rclpy node, 250 Hz timer: cpu '
+                  f'{sl["late_p99_ms"]:.2f} ms, steal {sl["steal_pct"]:.2f} %); empty rclpy '
+                  f'node, 250 Hz timer: cpu '
                   f'{fcpu:.1f} %, {fstats["late_pct"]:.3f} % late (p99 '
                   f'{fstats["late_p99_ms"]:.2f} ms)', flush=True)
-            rows.append((load, 'sleep loop 250 Hz', {'late_pct': sl['late_pct']}, None))
+            rows.append((load, 'sleep loop 250 Hz', sl, None))
             rows.append((load, 'empty rclpy node, 250 Hz timer',
                          {'cpu_pct': fcpu, 'late_pct': fstats['late_pct']}, None))
             echo = measure_echo(a.floor_duration)
             print(f'  [{load}] latency floor: an rclpy node answering each command in its '
                   f'callback: p50/p99 {echo["latency_p50_ms"]:.2f}/'
-                  f'{echo["latency_p99_ms"]:.2f} ms', flush=True)
+                  f'{echo["latency_p99_ms"]:.2f} ms (steal {echo["steal_pct"]:.2f} %)',
+                  flush=True)
             rows.append((load, 'echo node (rclpy callback answers the command)', echo, None))
             for cfg in a.configs.split(','):
                 cfg, _, client = cfg.partition('@')
@@ -371,7 +394,7 @@ def main(argv=None) -> int:
                       f'{r["node_latency_p99_ms"]:.2f} ms)  RTF {r["rtf"]:.5f} '
                       f'[{_ok(v["rtf"])}]  tick work max {r["tick_work_max_ms"]:.2f} ms, '
                       f'overruns tick/step {r["tick_overruns"]}/{r["step_overruns"]} of '
-                      f'{r["ticks"]} ticks', flush=True)
+                      f'{r["ticks"]} ticks; steal {r["steal_pct"]:.2f} %', flush=True)
                 mode = {'publish': '', 'publish-python': ', --native-publish off',
                         'publish-executor': ', --command-intake executor'}.get(
                     tick, f', --tick {tick}')
@@ -380,8 +403,8 @@ def main(argv=None) -> int:
             if burner is not None:
                 burner.__exit__(None, None, None)
     print('\n| load | loop | CPU (% of a core) | late publishes | latency p50 / p99 (ms) '
-          '| RTF | targets |')
-    print('|---|---|---|---|---|---|---|')
+          '| RTF | VM steal | targets |')
+    print('|---|---|---|---|---|---|---|---|')
     for load, name, r, v in rows:
         cpu = f'{r["cpu_pct"]:.1f}' if 'cpu_pct' in r else '–'
         lat = (f'{r["latency_p50_ms"]:.2f} / {r["latency_p99_ms"]:.2f}'
@@ -389,7 +412,9 @@ def main(argv=None) -> int:
         rtf = f'{r["rtf"]:.4f}' if 'rtf' in r else '–'
         tv = '–' if v is None else ('all met' if all(v.values()) else
                                     'missed: ' + ', '.join(k for k, ok in v.items() if not ok))
-        print(f'| {load} | {name} | {cpu} | {r["late_pct"]:.3f} % | {lat} | {rtf} | {tv} |')
+        steal = f'{r["steal_pct"]:.2f} %' if 'steal_pct' in r else '–'
+        print(f'| {load} | {name} | {cpu} | {r["late_pct"]:.3f} % | {lat} | {rtf} | {steal} '
+              f'| {tv} |')
     return 0
 
 

@@ -453,7 +453,8 @@ static void gen_go_idle(gen_t *g) {
   pthread_cond_broadcast(&g->cv);
 }
 
-/* gen_command under the lock, without waiting for the step in progress (see gen_command). */
+/* gen_command under the lock, without waiting for the step in progress and without waking
+ * the thread (see gen_command). */
 static int64_t gen_take_command(gen_t *g, int64_t t_ns, const double *w, int publish,
                                 double timeout, int64_t *k_pub) {
   if (!g->armed || g->idle || g->stop_req || g->cmd_pending || g->inflight)
@@ -469,7 +470,6 @@ static int64_t gen_take_command(gen_t *g, int64_t t_ns, const double *w, int pub
   g->cmd_pending = 1;
   g->k_limit = gen_timeout_step(k, g->dt, timeout);
   *k_pub = g->k;
-  gen_wake(g);
   return k;
 }
 
@@ -888,6 +888,8 @@ int64_t gen_command(void *p, int64_t t_ns, const double *w, int publish, double 
   while (g->inflight)
     pthread_cond_wait(&g->cv, &g->mu);
   int64_t k = gen_take_command(g, t_ns, w, publish, timeout, k_pub);
+  if (k >= 0)
+    gen_wake(g);
   pthread_mutex_unlock(&g->mu);
   return k;
 }
@@ -1014,6 +1016,7 @@ void gen_offer_message(void *p, const uint8_t *d, size_t len, int64_t t_ns) {
   while (g->inflight)
     pthread_cond_wait(&g->cv, &g->mu);
   gen_offer(g, d, len, t_ns);
+  gen_wake(g);             /* from another thread than the stepping one */
   pthread_mutex_unlock(&g->mu);
 }
 
