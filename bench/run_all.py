@@ -1,5 +1,5 @@
 """
-`make bench`: every benchmark, one after another, in one run (about 23 minutes).
+`make bench`: every benchmark, one after another, in one run (about 17 minutes).
 
 The node bench runs the shipped design (native stepping between commands, the commands taken
 by the C thread, EventsExecutor) for 60 s per configuration, with publish_on_command on and
