@@ -102,11 +102,13 @@ from ..io.messages import COMMAND_TYPE, OUTPUTS
 from ..io.params import NODE_NAME, ROS_OWN
 from ..io.paths import default_basis_path
 from ..io.recording import METADATA_NAME, RESET_METADATA_NAME, run_metadata
+from ..io.structural_msgs import MARKER_TOPIC
 from ..io.structural_topics import StructuralTopics
 
 DIAG_PERIOD_S = 1.0
 FLUSH_PERIOD_S = 0.25
 NATIVE_BOOK_NS = 250_000_000   # native stepping: the Python thread books its rows this often
+NATIVE_LAG_NS = 1_000_000       # ... and a station or marker step's this long after its time
 WARN_PERIOD_S = 1.0
 LATENCY_KEPT = 1000          # commands in the latency statistics
 SWITCH_INTERVAL_S = 0.0005   # GIL hand-over bound: the stepping thread waits at most this long
@@ -291,6 +293,9 @@ class HydroelasticNode(Node):
             else:
                 self.struct_pub[name] = self._publisher(message_class(typ), name, qos)
         self._extra_pub = {**self.struct_pub, **self.exit_pub}         # --tick ahead
+        # published by the Python thread from the native thread's rows (not /tf: every step)
+        self._booked_live = (tuple(self.structural.station_topics),
+                             (MARKER_TOPIC,) if MARKER_TOPIC in self.struct_pub else ())
 
         # time and statistics (the runner exists once the clock has started)
         self.runner: Runner | None = None
@@ -668,12 +673,26 @@ class HydroelasticNode(Node):
 
     # ------------------------------------------------------------ native stepping
     def _native_topics(self) -> tuple[str, ...] | None:
-        """Return the output topics to publish natively now; None if another one is taken."""
+        """
+        Return the output topics to publish natively now; None if another one is taken.
+
+        The station topics and the markers do not count: the Python thread publishes them
+        from the C thread's rows, just after their steps (:meth:`_native_next_wake`).
+        """
         names = self.encoder.topics
         sub = self.subscribed
-        if any(v and n not in names for n, v in sub.items()):
-            return None          # a structural topic (/tf, markers, stations) is taken
+        stations, markers = self._booked_live
+        if any(v and n not in names and n not in stations and n not in markers
+               for n, v in sub.items()):
+            return None          # /tf (every output step) or an exit topic is taken
         return tuple(n for n in names if sub.get(n, False))
+
+    def _live_structural(self) -> tuple[bool, bool]:
+        """Return whether a station topic and whether the markers have a subscriber."""
+        sub = self.subscribed
+        stations, markers = self._booked_live
+        return (any(sub.get(n, False) for n in stations),
+                any(sub.get(n, False) for n in markers))
 
     def _native_arm(self, deadline: int) -> int:
         """
@@ -712,8 +731,24 @@ class HydroelasticNode(Node):
         return self._native_next_wake()
 
     def _native_next_wake(self) -> int:
-        """When the Python thread wakes next while the C thread steps."""
+        """
+        When the Python thread wakes next while the C thread steps.
+
+        Every 0.25 s to book its rows; just after the next station or marker step if such a
+        topic is taken (it publishes them from the rows); at the timeout's publish step.
+        """
         wake = time.time_ns() + NATIVE_BOOK_NS
+        stations, markers = self._live_structural()
+        if stations or markers:
+            r, o = self.runner, self.structural.outputs
+            spp = r.spp
+            k = (max(self.emitted_step, r.state.step) // spp + 1) * spp
+            t_max = wake - NATIVE_LAG_NS
+            while r.t_of(k) < t_max:
+                if (stations and o.is_structural_step(k)) or (markers and o.is_marker_step(k)):
+                    wake = r.t_of(k) + NATIVE_LAG_NS
+                    break
+                k += spp
         k_to = self._native_limit
         if k_to is not None:                 # the Python thread takes the timeout's step
             r = self.runner
@@ -825,11 +860,15 @@ class HydroelasticNode(Node):
         Book one output step the C thread published at ``wall``; ``row`` its flat outputs.
 
         As :meth:`_emit` after its publishing: the statistics, the stress of a station
-        step, and with a recording every topic (the same encoders, so the same bytes).
+        step, the station topics and the markers that are taken (published now, a moment
+        after the step), and with a recording every topic (the same encoders, so the same
+        bytes).
         """
         self._published(t_ns, wall)
         writer = self.writer
-        if writer is None and not self.structural.outputs.is_structural_step(step):
+        o = self.structural.outputs
+        if writer is None and not o.is_structural_step(step) and not (
+                o.is_marker_step(step) and self._live_structural()[1]):
             return
         k = self.stepper.n_modes
         width = 13 + 2 * k
@@ -842,9 +881,13 @@ class HydroelasticNode(Node):
         ws = self._native_wrenches
         while len(ws) > 1 and ws[1][0] <= step:      # the wrench held over the next step
             ws.pop(0)
+        sub = self.subscribed
         for name, b in self.structural.encode_one(
                 step, t_ns, out.p, out.q, out.nu, out.eta, out.eta_dot, ws[0][1],
-                None if writer is not None else self.subscribed):
+                None if writer is not None else sub):
+            p = self.struct_pub.get(name)
+            if p is not None and sub.get(name, False):     # a station topic or the markers
+                p.publish(b)
             if writer is not None:
                 writer.write_raw(self.struct_topic[name], b, t_ns, wall)
 

@@ -55,6 +55,10 @@ def test_live_structural_topics_replay_bit_for_bit(tmp_path, domain_id):
         node.wait_for(lambda: len(loads) >= 20 and len(markers) >= 8 and len(poses) >= 20,
                       timeout=20.0, what='structural topics')
         d = node.diagnostics_until(lambda d: float(d.get('max_stress_pa', 0)) > 0)
+        # the C thread keeps stepping with these taken: the Python thread publishes them
+        # from its rows
+        n0 = int(d['native_publishes'])
+        node.diagnostics_until(lambda d: int(d['native_publishes']) > n0 + 100)
         assert float(d['stress_pa.midship']) >= 0.0 and 'fin_root' in d['load_stations']
         assert loads[-1].header.frame_id == 'base_link'
         assert len(markers[-1].markers) == 2
@@ -67,6 +71,21 @@ def test_live_structural_topics_replay_bit_for_bit(tmp_path, domain_id):
         common = sorted(set(live) & set(rep))
         assert len(common) >= (8 if topic == '/body_markers' else 20), (topic, len(common))
         assert all(live[t] == rep[t] for t in common), topic     # the same bytes
+    # what was published is what was recorded (field by field: rclpy's serializer leaves the
+    # padding bytes undefined, so its bytes are not comparable)
+    from rclpy.serialization import deserialize_message
+    for topic, got in (('/loads/midship', loads), ('/sensor/imu', poses),
+                       ('/body_markers', markers)):
+        recorded = _by_time(rec, topic)
+        stamps = [_stamp(m) for m in got]
+        assert len(got) >= 8 and all(t in recorded for t in stamps), topic
+        assert all(m == deserialize_message(recorded[t], type(m))
+                   for m, t in zip(got, stamps)), topic
+
+
+def _stamp(m) -> int:
+    h = m.markers[0].header if hasattr(m, 'markers') else m.header
+    return h.stamp.sec * 1_000_000_000 + h.stamp.nanosec
 
 
 def test_runtime_station_change_is_refused_with_a_reason_and_scale_is_writable(domain_id):
