@@ -198,6 +198,17 @@ class TfEncoder:
         self._f = _Fixed(lo)
         self.size = self._f.size
 
+    def native_plan(self) -> tuple[str, bytes, int, int, list]:
+        """
+        Return (topic, template, sec offset, nanosec offset, fields) for the native thread.
+
+        As :meth:`~hydroelastic_ros.io.cdr_fast.OutputEncoder.native_plan`: the transform is
+        the first seven float64 of the flat row, p then q (ros/native_step.py).
+        """
+        f = self._f.fields
+        return (TF_TOPIC, self._f.template, f['sec'][0], f['nanosec'][0],
+                [(f['transform'][0], 0, 7)])
+
     def encode(self, t_ns: int, p, q) -> bytes:
         """One message (the bytes of a row of :meth:`encode_many`)."""
         sec, nsec = _sec_nsec(t_ns)

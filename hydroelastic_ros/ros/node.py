@@ -102,7 +102,7 @@ from ..io.messages import COMMAND_TYPE, OUTPUTS
 from ..io.params import NODE_NAME, ROS_OWN
 from ..io.paths import default_basis_path
 from ..io.recording import METADATA_NAME, RESET_METADATA_NAME, run_metadata
-from ..io.structural_msgs import MARKER_TOPIC
+from ..io.structural_msgs import MARKER_TOPIC, TF_TOPIC
 from ..io.structural_topics import StructuralTopics
 
 DIAG_PERIOD_S = 1.0
@@ -293,7 +293,10 @@ class HydroelasticNode(Node):
             else:
                 self.struct_pub[name] = self._publisher(message_class(typ), name, qos)
         self._extra_pub = {**self.struct_pub, **self.exit_pub}         # --tick ahead
-        # published by the Python thread from the native thread's rows (not /tf: every step)
+        # with native stepping: /tf published by the C thread (every output step), the
+        # station topics and the markers by the Python thread from its rows
+        self._tf_plan = (self.structural.tf_encoder.native_plan()
+                         if TF_TOPIC in self.struct_pub else None)
         self._booked_live = (tuple(self.structural.station_topics),
                              (MARKER_TOPIC,) if MARKER_TOPIC in self.struct_pub else ())
 
@@ -676,15 +679,16 @@ class HydroelasticNode(Node):
         """
         Return the output topics to publish natively now; None if another one is taken.
 
-        The station topics and the markers do not count: the Python thread publishes them
-        from the C thread's rows, just after their steps (:meth:`_native_next_wake`).
+        ``/tf`` is one of them (its transform is p and q). The station topics and the markers
+        do not count: the Python thread publishes them from the C thread's rows, just after
+        their steps (:meth:`_native_next_wake`).
         """
-        names = self.encoder.topics
+        names = self.encoder.topics + ((TF_TOPIC,) if self._tf_plan is not None else ())
         sub = self.subscribed
         stations, markers = self._booked_live
         if any(v and n not in names and n not in stations and n not in markers
                for n, v in sub.items()):
-            return None          # /tf (every output step) or an exit topic is taken
+            return None          # an exit topic is taken
         return tuple(n for n in names if sub.get(n, False))
 
     def _live_structural(self) -> tuple[bool, bool]:
@@ -718,7 +722,8 @@ class HydroelasticNode(Node):
             return deadline
         plan = self._native_plans.get(topics)
         if plan is None:
-            plan = self._native_plans[topics] = self.encoder.native_plan(topics)
+            plan = self._native_plans[topics] = self.encoder.native_plan(topics) + (
+                [self._tf_plan] if TF_TOPIC in topics else [])
         w = r.current_wrench()
         if self.intake:
             pol = r.policy
@@ -885,9 +890,8 @@ class HydroelasticNode(Node):
         for name, b in self.structural.encode_one(
                 step, t_ns, out.p, out.q, out.nu, out.eta, out.eta_dot, ws[0][1],
                 None if writer is not None else sub):
-            p = self.struct_pub.get(name)
-            if p is not None and sub.get(name, False):     # a station topic or the markers
-                p.publish(b)
+            if name != TF_TOPIC and sub.get(name, False):  # a station topic, the markers
+                self.struct_pub[name].publish(b)
             if writer is not None:
                 writer.write_raw(self.struct_topic[name], b, t_ns, wall)
 

@@ -17,6 +17,7 @@ from hydroelastic_ros.io.exit_topics import load_model
 from hydroelastic_ros.io.messages import OUTPUTS
 from hydroelastic_ros.io.params import load_params
 from hydroelastic_ros.io.paths import default_basis_path
+from hydroelastic_ros.io.structural_msgs import TfEncoder
 from hydroelastic_ros.ros.native_step import NativeStepper
 import numpy as np
 import pytest
@@ -39,16 +40,18 @@ def wait_idle(gen, timeout=20.0):
 
 
 def test_native_steps_publish_the_python_bytes_and_hand_back_the_state(stepper):
+    """Every output topic and /tf (TfEncoder.native_plan): the Python encoders' bytes."""
     cfg = stepper.config
     enc = output_encoder(stepper.mode_names, world=cfg.world_frame, body=cfg.body_frame)
-    plan = enc.native_plan(NAMES)
-    assert [p[0] for p in plan] == list(NAMES)
+    tf = TfEncoder(cfg.world_frame, cfg.body_frame)
+    plan = enc.native_plan(NAMES) + [tf.native_plan()]
+    assert [p[0] for p in plan] == list(NAMES) + ['/tf']
     r = Runner(stepper, t0_ns=T0)
     expected = []
 
     def emit(k, t_ns, out):
         data = enc.encode(t_ns, out)
-        expected.append((k, b''.join(data[n] for n in NAMES)))
+        expected.append((k, b''.join(data[n] for n in NAMES) + tf.encode(t_ns, out.p, out.q)))
 
     gen = NativeStepper(stepper, dry=True)
     rng = np.random.default_rng(2)
