@@ -336,7 +336,7 @@ def main(argv=None) -> int:
     p.add_argument('--duration', type=float, default=60.0,
                    help='seconds per node configuration (targets: 60)')
     p.add_argument('--floor-duration', type=float, default=20.0,
-                   help='seconds per floor measurement')
+                   help='seconds per floor measurement (the sleep loop: --duration)')
     p.add_argument('--configs', default='on,off',
                    help='comma-separated [executor:tick:]on|off[+all][@single] '
                    '(publish_on_command; +all: the client subscribes to every output topic, '
@@ -359,7 +359,9 @@ def main(argv=None) -> int:
             burner.__enter__()
             print(f'  [{load}] CPU burner started, pid {burner.proc.pid}', flush=True)
         try:
-            sl = sleep_floor(250.0, a.floor_duration)
+            # as long as a node run: a VM stall of tens of ms (its steal time) comes about
+            # once a minute here, and a shorter floor would miss it more often than the node
+            sl = sleep_floor(250.0, a.duration)
             fcpu, fstats = measure_floor('events', 250.0, a.floor_duration)
             print(f'  [{load}] floors: sleep loop {sl["late_pct"]:.3f} % late (p99 lateness '
                   f'{sl["late_p99_ms"]:.2f} ms, steal {sl["steal_pct"]:.2f} %); empty rclpy '

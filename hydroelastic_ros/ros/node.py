@@ -1522,12 +1522,18 @@ class HydroelasticNode(Node):
     def _publish_diagnostics(self) -> None:
         self._refresh_subscribed()
         with self._lock:      # a consistent snapshot, between two ticks
+            native = self.native is not None and self.native.armed
             self._native_take()           # the runner where the C thread got to
             if self.ahead is not None:    # the runner as published, not as computed ahead
                 self._stop_outbox()
                 self._settle_command()
                 self.ahead.rewind()
             status = self._diagnostic_status()
+            if native and self._slot is None:
+                # the C thread steps on at once (if nothing else is due): its next publish
+                # step does not wait for the stepping thread to wake, which on a loaded
+                # machine made late publishes around every snapshot
+                self._native_arm(0)
         if self.ahead is not None or self.native is not None:
             self._ring()                  # the stepping thread computes (or steps) ahead again
         arr = DiagnosticArray(status=[status])
