@@ -67,6 +67,16 @@ def steal_pct(before: tuple[int, int]) -> float:
     return 100.0 * (s - before[0]) / max(t - before[1], 1)
 
 
+def spin_until_stopped(node, ex, stop: list) -> None:
+    """Spin ``node`` on ``ex`` in 0.1 s slices until ``stop`` fills (a signal), then shut down."""
+    import rclpy
+    ex.add_node(node)
+    while rclpy.ok() and not stop:
+        ex.spin_once(timeout_sec=0.1)
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
 def floor_main(executor: str, rate_hz: float) -> int:
     """
     Run an empty node with one timer and print the lateness of its callbacks.
@@ -91,11 +101,7 @@ def floor_main(executor: str, rate_hz: float) -> int:
         ex = EventsExecutor()
     else:
         ex = SingleThreadedExecutor()
-    ex.add_node(node)
-    while rclpy.ok() and not stop:
-        ex.spin_once(timeout_sec=0.1)
-    node.destroy_node()
-    rclpy.try_shutdown()
+    spin_until_stopped(node, ex, stop)
     t = np.array(stamps[int(2 * rate_hz):])          # skip start-up
     print(json.dumps(slot_misses(t, period)), flush=True)
     return 0
@@ -234,12 +240,23 @@ def echo_main() -> int:
     node.create_subscription(WrenchStamped, 'cmd_wrench', on_command, 100, raw=True)
     node.create_timer(0.004, publish)
     ex = EventsExecutor()
-    ex.add_node(node)
-    while rclpy.ok() and not stop:
-        ex.spin_once(timeout_sec=0.1)
-    node.destroy_node()
-    rclpy.try_shutdown()
+    spin_until_stopped(node, ex, stop)
     return 0
+
+
+def measure_commands(node, duration: float) -> tuple[np.ndarray, float, float]:
+    """
+    Run :func:`command_latencies` on a started node: (latencies s, CPU %, VM steal %).
+
+    After its first outputs; CPU of the node process and the machine's steal time over the
+    same span.
+    """
+    node.wait_for_outputs(250, timeout=10)
+    node.clear()
+    a, t0, st = cpu_s(node.proc.pid), time.monotonic(), steal_ticks()
+    lat = command_latencies(node, duration)
+    cpu = 100 * (cpu_s(node.proc.pid) - a) / (time.monotonic() - t0)
+    return (np.array(lat) if lat else np.array([np.nan])), cpu, steal_pct(st)
 
 
 def measure_echo(duration: float) -> dict:
@@ -247,13 +264,7 @@ def measure_echo(duration: float) -> dict:
     from hydroelastic_ros.ros.testing import running_node
     with running_node({}, topics=('modal_state',), executor='events',
                       command=[sys.executable, __file__, '--echo']) as node:
-        node.wait_for_outputs(250, timeout=10)
-        node.clear()
-        a, t0, st = cpu_s(node.proc.pid), time.monotonic(), steal_ticks()
-        lat = command_latencies(node, duration)
-        cpu = 100 * (cpu_s(node.proc.pid) - a) / (time.monotonic() - t0)
-        steal = steal_pct(st)
-    lat = np.array(lat) if lat else np.array([np.nan])
+        lat, cpu, steal = measure_commands(node, duration)
     return {'cpu_pct': cpu, 'latency_p50_ms': 1e3 * np.percentile(lat, 50),
             'latency_p99_ms': 1e3 * np.percentile(lat, 99), 'late_pct': float('nan'),
             'steal_pct': steal}
@@ -273,18 +284,12 @@ def measure_node(executor: str, tick: str, poc: str, duration: float,
     # takes), or every output topic (+all)
     topics = tuple(OUTPUTS) if subscribe_all else ('modal_state',)
     with running_node(params, node_args=args, topics=topics, executor=client) as node:
-        node.wait_for_outputs(250, timeout=10)
-        node.clear()
-        a, t0, st = cpu_s(node.proc.pid), time.monotonic(), steal_ticks()
-        lat = command_latencies(node, duration)
-        cpu = 100 * (cpu_s(node.proc.pid) - a) / (time.monotonic() - t0)
-        steal = steal_pct(st)
+        lat, cpu, steal = measure_commands(node, duration)
         out = node.outputs()
         diag = node.diagnostics(timeout=3.0)
     stamps, recv = out['t_ns'], out['recv_ns']
     span_s = (stamps[-1] - stamps[0]) * 1e-9
     rtf = span_s / ((recv[-1] - recv[0]) * 1e-9)
-    lat = np.array(lat) if lat else np.array([np.nan])
     pubs = int(diag['publishes'])
     return {'cpu_pct': cpu, 'rtf': rtf, 'latency_p50_ms': 1e3 * np.percentile(lat, 50),
             'latency_p99_ms': 1e3 * np.percentile(lat, 99), 'latency_max_ms': 1e3 * lat.max(),

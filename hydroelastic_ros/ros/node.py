@@ -838,7 +838,9 @@ class HydroelasticNode(Node):
         if g is None or not g.intake_on:
             return
         for raw, now, k, k_pub, clamped, w in g.taken():
-            self._native_booked(raw, now, now, decode_wrench(raw)[0], np.array(w), k, k_pub,
+            # no decoding again: only a rejected frame's warning names the frame, and the C
+            # thread takes no such command
+            self._native_booked(raw, now, now, '', np.array(w), k, k_pub,
                                 CLAMPED if clamped else ACCEPTED)
 
     def _native_booked(self, raw: bytes, now: int, wall: int, frame_id: str, w: np.ndarray,
