@@ -155,9 +155,14 @@ def test_parameter_change_lands_between_steps(make_node):
         res = node.set_parameters([Parameter('tip_station_x', value=x_tip - 0.01 * (i % 2)),
                                    Parameter('command_timeout_s', value=1.0 + i)])
         assert all(r.successful for r in res)
-        n = len(inside)
-        wait_until(lambda: len(inside) > n, what='a step after the change')
-    assert len(inside) > 40 and all(inside), 'the configuration changed inside a step'
+        n, q = len(inside), node.native_publishes
+        # a step after the change: in Python, or in the C thread, which the Python thread
+        # may re-arm without a step of its own (the change landed just after a publish step)
+        wait_until(lambda: len(inside) > n or (node.native is not None and
+                                               node.native_publishes > q),
+                   what='a step after the change')
+    assert all(inside), 'the configuration changed inside a step'
+    assert len(inside) > (0 if node.native is not None else 40)
     assert node.runner.policy.command_timeout_s == 40.0
     assert not any(running), 'the configuration changed while the C thread stepped'
     assert (len(running) >= 40) == (node.native is not None)
