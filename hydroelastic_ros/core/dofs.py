@@ -32,11 +32,6 @@ COMPONENTS = ('u', 'v', 'w', 'rx', 'ry', 'rz')
 RIGID_DOFS = ('surge', 'sway', 'heave', 'roll', 'pitch', 'yaw')
 
 
-def dof(node: int, component: int) -> int:
-    """Global index of ``component`` (0..5) at ``node``."""
-    return NDOF_NODE * node + component
-
-
 def rigid_shapes(nodes_x: np.ndarray, origin_x: float = 0.0) -> np.ndarray:
     """
     Nodal displacement of the six unit rigid motions about ``(origin_x, 0, 0)``.

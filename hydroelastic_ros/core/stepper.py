@@ -39,7 +39,7 @@ from . import fast
 from .beam import assemble, distributed_mass_matrix, interpolate, point_load_matrix
 from .blas import built_with_one_blas_thread
 from .config import check_station, resolve_body_limits, RunConfig
-from .dofs import NDOF_NODE, rigid_shapes, U, V, W
+from .dofs import rigid_shapes
 from .rigid import _rkmk4, RigidBodyModel, rkmk4_step
 from .state import Outputs, State
 from .vehicle_loads import TERMS, VehicleLoads
@@ -413,14 +413,3 @@ class Stepper:
             got = gen[0], tip[0]
         return Outputs(p=state.p, q=state.q, nu=state.nu, eta=state.eta,
                        eta_dot=state.eta_dot, generalized_force=got[0], tip_deflection=got[1])
-
-    def deflection_field(self, state: State, x_query: np.ndarray | None = None) -> np.ndarray:
-        """w(x) = Σ ψ_k(x) η_k as (nq, 3) [u, v, w] in the body frame (default: the nodes)."""
-        if x_query is None:
-            n = self.station_x.size
-            d = self.psi @ state.eta
-            return np.column_stack([d[U::NDOF_NODE], d[V::NDOF_NODE], d[W::NDOF_NODE]])[:n]
-        f = interpolate(self.station_x, np.asarray(x_query, dtype=float),
-                        self.basis.beam_model, self.basis.props)
-        d = self.psi @ state.eta
-        return np.column_stack([f['u'] @ d, f['v'] @ d, f['w'] @ d])

@@ -7,9 +7,10 @@ with attributes too) is encoded as XCDR1 little endian with the 4-byte encapsula
 ``00 01 00 00``, every primitive aligned to its size relative to the end of that header,
 strings with their terminating NUL counted in the length, sequences with a uint32 count.
 Missing fields take the definition's default value (else zero, ``''`` or False); fixed-size
-arrays are padded or cut to their size, bounded sequences cut to their bound, as rosbag2
-and ``mcap_ros2``'s encoder do (byte-identical, test/io/test_cdr_dict.py). The fixed-layout
-fast path of the published outputs is :mod:`.cdr_fast`.
+arrays are padded or cut to their size, bounded sequences cut to their bound, as
+``mcap_ros2``'s encoder does (byte-identical: test/io/test_mcap_io.py for the shipped
+messages, test/io/test_cdr_dict.py for the padding and cutting). The fixed-layout fast path
+of the published outputs is :mod:`.cdr_fast`.
 
 Standard library only; the definition text is parsed here (no private ``mcap_ros2`` module).
 """

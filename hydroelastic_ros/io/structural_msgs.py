@@ -29,7 +29,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .cdr_fast import _Fixed, _rows, _sec_nsec, Layout, stamps, WrenchEncoder
+from .cdr_fast import _Fixed, _rows, _sec_nsec, Layout, stamps
 from .messages import header
 
 __all__ = ['LOAD_TYPE', 'SENSOR_TYPE', 'MARKER_TYPE', 'TF_TYPE', 'MARKER_TOPIC', 'TF_TOPIC',
@@ -56,10 +56,6 @@ def load_topic(name: str) -> str:
 def sensor_topic(name: str) -> str:
     """Relative topic of a sensor section."""
     return f'sensor/{name}'
-
-
-class LoadEncoder(WrenchEncoder):
-    """WrenchStamped of station loads in the body frame (:class:`.cdr_fast.WrenchEncoder`)."""
 
 
 class PoseEncoder:
