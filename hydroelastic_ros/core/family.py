@@ -27,7 +27,12 @@ mode's full FE shape is Φ y, from which its generalized masses and C_a follow a
 basis (:func:`~.wet_modes._generalized`). The truncation of Φ_d is the only difference from
 the full FE solve; the tests bound it at the endpoints.
 
-At s = 0 there is no fluid: A = 0 and the wet modes are the dry ones.
+At s = 0 there is no fluid: A = 0 and the wet modes are the dry ones. Their C_a is stored as
+0, the coefficient of a zero added mass (as for torsion, which moves no fluid): the ratio
+ψᵀAψ / ∫ρπr²ψ² is 0/0 there, and its limit s → 0⁺ is no finite number to store in general
+(for a flat tail the axial C_a grows like 1/s, since the end's added mass stays while the
+displaced mass vanishes: axial_1 of the paper body has 0.73, 1.2, 2.9, 6.3 at s = 0.1, 0.05,
+0.02, 0.01).
 """
 from __future__ import annotations
 
@@ -71,7 +76,7 @@ class FamilyResult:
     wet_names: list[str]
     wet_kind: list[str]
     wet_freq_hz: np.ndarray            # (n_s, k)
-    wet_ca: np.ndarray                 # (n_s, k), NaN where undefined
+    wet_ca: np.ndarray                 # (n_s, k), 0 at s = 0 (no added mass)
     wet_added_mass: np.ndarray         # (n_s, k) displacement-normalised ψᵀAψ (kg)
     wet_shapes_q: np.ndarray           # (n_s, n_q, k), yᵀ(M_q + A_q)y = 1
     wetted_volume: np.ndarray          # (n_s,) m³
@@ -235,8 +240,8 @@ def solve_family(beam: BeamModel, problems: list[FluidProblem | None], fractions
                              f'{s[0]:g} (an off-axis mass swaps their classification)')
     k = len(names)
     f_hz = np.array([[m.freq_hz for m, _ in per] for per in rows])
-    ca = np.array([[np.nan if (m.ca is None or prob is None) else m.ca for m, _ in per]
-                   for per, prob in zip(rows, problems)])
+    ca = np.array([[0.0 if prob is None else (np.nan if m.ca is None else m.ca)
+                    for m, _ in per] for per, prob in zip(rows, problems)])
     gadd = np.array([[m.gen_added_mass for m, _ in per] for per in rows])
     shapes = np.stack([np.column_stack([y for _, y in per]) for per in rows]) if k else \
         np.zeros((ns, nq, 0))

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import json
 import os
 from pathlib import Path
-import tempfile
+import secrets
 import zipfile
 import zlib
 
@@ -165,12 +165,25 @@ def save_basis(path: str | Path, basis: Basis) -> None:
         arrays.update(hydro_arrays(basis.hydrodynamics))
     p = Path(path)
     check_basis(basis, str(p))
+    atomic_write(p, lambda fh: np.savez_compressed(fh, **arrays))
+
+
+def atomic_write(path: str | Path, write) -> None:
+    """
+    Write ``path`` through ``write(fh)`` (binary) into a new file beside it, then rename it.
+
+    An existing ``path`` is replaced only by a complete file. The file is created with mode
+    0o666 less the process umask, as ``open`` would (0o644 under umask 022), not
+    ``tempfile.mkstemp``'s 0o600; a missing parent directory is created.
+    """
+    p = Path(path)
     if p.parent and not p.parent.exists():
         p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f'.{p.name}.', suffix='.tmp', dir=p.parent)
+    tmp = p.parent / f'.{p.name}.{secrets.token_hex(8)}.tmp'
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)   # the kernel applies umask
     try:
         with os.fdopen(fd, 'wb') as fh:
-            np.savez_compressed(fh, **arrays)
+            write(fh)
         os.replace(tmp, p)
     except BaseException:
         os.unlink(tmp)

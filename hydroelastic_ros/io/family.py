@@ -35,7 +35,8 @@ Per fraction (leading axis n_s, ``wetted_fraction`` strictly increasing in [0, 1
     positive (shapes can veer with s: interpolate the matrices, not these).
 ``wet_ca`` (n_s, k), ``wet_added_mass_kg`` (n_s, k)
     C_a and ψᵀAψ of each mode with ψ = Φy scaled to unit maximum displacement, as in a
-    basis; C_a is NaN at s = 0 (no displaced fluid).
+    basis; C_a is 0 at s = 0, where the added mass is zero (the ratio to the displaced
+    fluid is 0/0 there and has no finite limit in general: :mod:`..core.family`).
 ``x_waterline_m`` (n_s,)
     Where the free surface crosses the axis: x_tail + s L (at s = 1 under ``none`` the body
     is fully submerged in unbounded fluid, the paper's Case A; under ``phi_zero`` its nose
@@ -60,15 +61,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import json
-import os
 from pathlib import Path
-import tempfile
 
 import numpy as np
 
-from .basis import (_hydrodynamics, _in_range, _num, _str, _symmetric_psd, beam_arrays,
-                    DEFAULT_DAMPING_RATIO, DENSITY_RANGE, FAMILY_SCHEMA, FREQ_RANGE_HZ,
-                    hydro_arrays, load_npz, MASS_RANGE_KG, PROP_FIELDS,
+from .basis import (_hydrodynamics, _in_range, _num, _str, _symmetric_psd, atomic_write,
+                    beam_arrays, DEFAULT_DAMPING_RATIO, DENSITY_RANGE, FAMILY_SCHEMA,
+                    FREQ_RANGE_HZ, hydro_arrays, load_npz, MASS_RANGE_KG, PROP_FIELDS,
                     SCHEMAS as BASIS_SCHEMAS)
 from .errors import BasisError
 from .. import __version__
@@ -259,16 +258,7 @@ def save_family(path: str | Path, family: Family) -> None:
         arrays[k] = np.asarray(getattr(family, k), dtype='U32')
     if family.hydrodynamics is not None:
         arrays.update(hydro_arrays(family.hydrodynamics))
-    if p.parent and not p.parent.exists():
-        p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f'.{p.name}.', suffix='.tmp', dir=p.parent)
-    try:
-        with os.fdopen(fd, 'wb') as fh:
-            np.savez_compressed(fh, **arrays)
-        os.replace(tmp, p)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+    atomic_write(p, lambda fh: np.savez_compressed(fh, **arrays))
 
 
 def load_family(path: str | Path) -> Family:
@@ -301,10 +291,6 @@ def _validate(data, p: str, sha: str) -> Family:
     fs = _str(data, 'free_surface', p)
     if fs not in ('none', 'phi_zero'):
         raise BasisError(f'{p}: free_surface {fs!r}, expected none|phi_zero')
-    ca = _get_float(data, 'wet_ca', p, (ns, k))
-    dry = s == 0
-    if not np.all(np.isfinite(ca[~dry])):
-        raise BasisError(f"{p}: array 'wet_ca' has non-finite values at a wetted fraction")
     fam = Family(
         nodes_x=nodes, beam_model=model, props=props,
         mass_matrix=_num(data, 'mass_matrix', p, (nd, nd)),
@@ -317,7 +303,8 @@ def _validate(data, p: str, sha: str) -> Family:
         rigid_added_mass=_num(data, 'rigid_added_mass', p, (ns, 6, 6)),
         wet_freq_hz=_num(data, 'wet_freq_hz', p, (ns, k)), wet_names=wet_names,
         wet_kind=_str(data, 'wet_kind', p, (k,)),
-        wet_shapes_q=_num(data, 'wet_shapes_q', p, (ns, nq, k)), wet_ca=ca,
+        wet_shapes_q=_num(data, 'wet_shapes_q', p, (ns, nq, k)),
+        wet_ca=_num(data, 'wet_ca', p, (ns, k)),
         wet_added_mass_kg=_num(data, 'wet_added_mass_kg', p, (ns, k)),
         damping_ratio=_num(data, 'damping_ratio', p, (k,)),
         x_waterline_m=_num(data, 'x_waterline_m', p, (ns,)),
@@ -347,16 +334,6 @@ def _get_text(data, key, p):
     return arr
 
 
-def _get_float(data, key, p, shape):
-    if key not in data.files:
-        raise BasisError(f'{p}: missing array {key!r} (not a {SCHEMA} file?)')
-    arr = data[key]
-    if arr.dtype.kind != 'f' or arr.shape != shape:
-        raise BasisError(f'{p}: array {key!r} must be float of shape {shape}, got '
-                         f'{arr.dtype} {arr.shape}')
-    return np.asarray(arr, dtype=float)
-
-
 def check_family(f: Family, p: str = 'family') -> None:
     """
     Refuse a non-physical or inconsistent family, with one line.
@@ -369,8 +346,7 @@ def check_family(f: Family, p: str = 'family') -> None:
     s = check_fractions(f.wetted_fraction, name=f'{p}: wetted_fraction')
     for name in _PER_FRACTION + _NUMERIC + _SCALARS:
         a = np.asarray(getattr(f, name), dtype=float)
-        ok = np.isfinite(a) if name != 'wet_ca' else np.isfinite(a[s > 0])
-        if not np.all(ok):
+        if not np.all(np.isfinite(a)):
             raise BasisError(f'{p}: array {name!r} has non-finite values')
     _in_range(p, 'wet_freq_hz', f.wet_freq_hz, *FREQ_RANGE_HZ, 'Hz')
     _in_range(p, 'dry_freq_hz', f.dry_freq_hz, *FREQ_RANGE_HZ, 'Hz')

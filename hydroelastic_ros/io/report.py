@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .basis import atomic_write
 from ..core.added_mass import FluidProblem
 from ..core.dofs import RIGID_DOFS
 
@@ -140,7 +141,9 @@ def hydrodynamics_report(h) -> dict:
 
 
 def write_report(path: str | Path, report: dict) -> None:
-    Path(path).write_text(json.dumps(report, indent=1, allow_nan=False) + '\n')
+    """Write ``report`` as JSON to ``path``, atomically, with the umask's mode."""
+    text = (json.dumps(report, indent=1, allow_nan=False) + '\n').encode()
+    atomic_write(path, lambda fh: fh.write(text))
 
 
 def table1(report: dict) -> str:
@@ -183,7 +186,8 @@ def build_family_report(family) -> dict:
 
     Each fraction gives the waterline, wetted volume, displaced mass, centre of buoyancy, the
     6×6 rigid added mass with C_a of surge, heave and pitch, the added-mass convergence, and
-    per wet mode its dry and wet frequency, their ratio, ψᵀAψ and C_a.
+    per wet mode its dry and wet frequency, their ratio, ψᵀAψ and C_a. Every C_a is None
+    where the fraction displaces no fluid (s = 0: a ratio to zero).
     """
     dry = dict(zip(family.coordinate_names[6:], family.dry_freq_hz))
     out = {
@@ -209,7 +213,7 @@ def build_family_report(family) -> dict:
                           'f_dry_hz': None if fd is None else float(fd), 'f_wet_hz': fw,
                           'ratio': None if fd is None else fw / float(fd),
                           'generalized_added_mass_kg': float(family.wet_added_mass_kg[i, j]),
-                          'Ca': None if not np.isfinite(ca) else float(ca)})
+                          'Ca': float(ca) if disp > 0 else None})
         out['fractions'].append({
             'wetted_fraction': float(s), 'x_waterline_m': float(family.x_waterline_m[i]),
             'wetted_volume_m3': float(family.wetted_volume_m3[i]),

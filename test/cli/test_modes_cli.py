@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
+import stat
 import subprocess
 import sys
 
@@ -117,3 +119,21 @@ def test_report_has_the_hydrodynamics_section_and_cg(run, tmp_path):
     assert h['provenance']['strip_cdc'].startswith('default: ')
     assert h['X_uu_kg_m'] < 0 and h['Y_vv_hull_kg_m'] < 0 and h['fins'] == []
     assert load_basis(tmp_path / 'b.npz').hydrodynamics.axial_cd == 0.2
+
+
+@pytest.mark.parametrize('mask', [0o022, 0o002])
+def test_written_files_follow_the_umask(tmp_path, mask):
+    """Basis, family and reports get mode 0o666 less the umask, as open() gives (not 0o600)."""
+    old = os.umask(mask)
+    try:
+        assert main([str(BODY), '-o', str(tmp_path / 'b.npz'), '--json',
+                     str(tmp_path / 'b.json'), '-q']) == 0
+        assert main([str(BODY), '-o', str(tmp_path / 'f.npz'), '--json',
+                     str(tmp_path / 'f.json'), '--wetted-fractions', '0:1:3',
+                     '--coordinate-modes', '4', '-q']) == 0
+    finally:
+        os.umask(old)
+    names = ['b.json', 'b.npz', 'f.json', 'f.npz']
+    assert sorted(os.listdir(tmp_path)) == names            # no temporary file left behind
+    modes = {n: oct(stat.S_IMODE((tmp_path / n).stat().st_mode)) for n in names}
+    assert modes == {n: oct(0o666 & ~mask) for n in names}

@@ -70,7 +70,8 @@ def test_dry_fraction_equals_dry_modes(case):
     dry = {m.name: m.freq_hz for m in singles[1.0].dry}
     for j, name in enumerate(fam.wet_names):
         assert fam.wet_freq_hz[0, j] == pytest.approx(dry[name], rel=1e-9), name
-    assert fam.wetted_volume[0] == 0.0 and np.all(np.isnan(fam.wet_ca[0]))
+    # no added mass, so C_a = 0 (finite: the ratio to the zero displaced mass has no limit)
+    assert fam.wetted_volume[0] == 0.0 and np.all(fam.wet_ca[0] == 0.0)
 
 
 def test_coordinates_fixed_and_matrices_psd(case):

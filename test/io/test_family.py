@@ -55,6 +55,19 @@ def test_family_file_report_and_plot(run):
     assert (run / 'plots' / 'family_frequencies.png').stat().st_size > 10_000
 
 
+def test_every_array_is_finite(run):
+    """Every numeric array of a written family is finite, the s = 0 row included."""
+    a = _arrays(run / 'f.npz')
+    bad = [k for k, v in a.items() if v.dtype.kind in 'fc' and not np.all(np.isfinite(v))]
+    assert bad == []
+    assert a['wetted_fraction'][0] == 0 and np.all(a['wet_ca'][0] == 0.0)
+    assert np.all(a['wet_added_mass_kg'][0] == 0.0)
+    assert np.all(a['wet_ca'][1:, a['wet_kind'] != 'torsion'] > 0)   # wetted: C_a > 0
+    r = json.loads((run / 'f.json').read_text())      # the report: no C_a without fluid
+    assert all(m['Ca'] is None for m in r['fractions'][0]['modes'])
+    assert all(m['Ca'] is not None for fr in r['fractions'][1:] for m in fr['modes'])
+
+
 def test_round_trip(run, tmp_path):
     f = load_family(run / 'f.npz')
     save_family(tmp_path / 'copy.npz', f)
@@ -89,6 +102,8 @@ def test_schemas_refuse_each_other(run):
     (lambda a: a['added_mass_q'][0].__setitem__((6, 6), 1.0), 's = 0'),
     (lambda a: a['added_mass_q'][2].__setitem__((6, 7), 5.0), 'not symmetric'),
     (lambda a: a['wet_freq_hz'].__setitem__((1, 0), np.nan), 'non-finite'),
+    (lambda a: a['wet_ca'].__setitem__((0, 0), np.nan), "'wet_ca' has non-finite values$"),
+    (lambda a: a['wet_ca'].__setitem__((2, 3), np.inf), "'wet_ca' has non-finite values$"),
     (lambda a: a['wet_shapes_q'].__setitem__((3, 7, 0), 10.0), 'mass-normalised'),
     (lambda a: a.pop('stiffness_q'), 'missing array'),
 ])
