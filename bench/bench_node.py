@@ -10,10 +10,9 @@ by its PID, keeps another core busy) the floors and the node are measured side b
   rclpy node with a 250 Hz timer on the EventsExecutor (``--floor`` runs that node), and
   the latency floor, an rclpy node that answers each command in its callback (``--echo``),
   measured with the same client as the node;
-* the node, once per configuration (``on``/``off``: ``--publish-on-command``; the default
-  EventsExecutor and ``--tick publish``; ``executor:tick:on`` selects others, ``…-python``
-  for ``--native-publish off``, e.g. ``events:publish-python:on``, ``…-executor`` for
-  ``--command-intake executor``), as a separate
+* the node, once per configuration (``on``/``off``: ``--publish-on-command``; the native
+  loop by default; ``python:on`` for ``--native-publish off``, ``executor:on`` for the
+  native loop with the commands taken by the executor, its fallback), as a separate
   process on its own ROS domain, gravity off so that the generalized force changes only with
   the command. A client (an rclpy node on the EventsExecutor, as the node's; ``@single``: a
   SingleThreadedExecutor) sends a command every 50 ms, alternating two levels, waits on its
@@ -270,16 +269,15 @@ def measure_echo(duration: float) -> dict:
             'steal_pct': steal}
 
 
-def measure_node(executor: str, tick: str, poc: str, duration: float,
+def measure_node(loop: str, poc: str, duration: float,
                  subscribe_all: bool = False, client: str = 'events') -> dict:
     from hydroelastic_ros.ros.testing import OUTPUTS, running_node
     params = {'gravity_mps2': 0.0, 'integration_rate_hz': 1000.0, 'publish_rate_hz': 250.0,
               'command_timeout_s': 1.0}
-    # …-python: --native-publish off; …-executor: --command-intake executor
-    tick, _, how = tick.partition('-')
-    args = ['--executor', executor, '--tick', tick, '--publish-on-command', poc] + \
-        (['--native-publish', 'off'] if how == 'python' else []) + \
-        (['--command-intake', 'executor'] if how == 'executor' else [])
+    # python: --native-publish off; executor: --command-intake executor
+    args = ['--publish-on-command', poc] + \
+        (['--native-publish', 'off'] if loop == 'python' else []) + \
+        (['--command-intake', 'executor'] if loop == 'executor' else [])
     # the client takes modal_state only (the node encodes and publishes no topic that nobody
     # takes), or every output topic (+all)
     topics = tuple(OUTPUTS) if subscribe_all else ('modal_state',)
@@ -343,7 +341,7 @@ def main(argv=None) -> int:
     p.add_argument('--floor-duration', type=float, default=20.0,
                    help='seconds per floor measurement (the sleep loop: --duration)')
     p.add_argument('--configs', default='on,off',
-                   help='comma-separated [executor:tick:]on|off[+all][@single] '
+                   help='comma-separated [native:|executor:|python:]on|off[+all][@single] '
                    '(publish_on_command; +all: the client subscribes to every output topic, '
                    'not modal_state only; @single: the client spins a SingleThreadedExecutor, '
                    'not the EventsExecutor)')
@@ -386,14 +384,13 @@ def main(argv=None) -> int:
                 cfg, _, client = cfg.partition('@')
                 client = client or 'events'
                 every = cfg.endswith('+all')
-                parts = cfg.removesuffix('+all').split(':')
-                executor, tick, poc = (parts if len(parts) == 3 else
-                                       ['events', 'publish', parts[-1]])
-                r = measure_node(executor, tick, poc, a.duration, every, client)
+                loop, _, poc = cfg.removesuffix('+all').rpartition(':')
+                loop = loop or 'native'
+                r = measure_node(loop, poc, a.duration, every, client)
                 poc = poc + (', every output subscribed' if every else '') + \
                     (f', {client} client' if client != 'events' else '')
                 v = verdicts(r, sl['late_pct'])
-                print(f'  [{load}] node {executor}:{tick} publish_on_command={poc}: cpu '
+                print(f'  [{load}] node {loop} loop, publish_on_command={poc}: cpu '
                       f'{r["cpu_pct"]:.1f} % [{_ok(v["cpu"])}]  late {r["late_pct"]:.3f} % '
                       f'[{_ok(v["late"])}]  latency p50/p99/max {r["latency_p50_ms"]:.2f}/'
                       f'{r["latency_p99_ms"]:.2f}/{r["latency_max_ms"]:.2f} ms '
@@ -402,9 +399,8 @@ def main(argv=None) -> int:
                       f'[{_ok(v["rtf"])}]  tick work max {r["tick_work_max_ms"]:.2f} ms, '
                       f'overruns tick/step {r["tick_overruns"]}/{r["step_overruns"]} of '
                       f'{r["ticks"]} ticks; steal {r["steal_pct"]:.2f} %', flush=True)
-                mode = {'publish': '', 'publish-python': ', --native-publish off',
-                        'publish-executor': ', --command-intake executor'}.get(
-                    tick, f', --tick {tick}')
+                mode = {'native': '', 'python': ', --native-publish off',
+                        'executor': ', commands taken by the executor'}[loop]
                 rows.append((load, f'hydroelastic_node{mode}, publish_on_command {poc}', r, v))
         finally:
             if burner is not None:

@@ -25,7 +25,6 @@ import json, sys, time
 from hydroelastic_ros.ros import node as N
 from hydroelastic_ros.core import stepper as S, fast as F, runner as R
 from hydroelastic_ros.io import cdr_fast as C, structural_topics as ST
-from hydroelastic_ros.ros import lookahead as LA
 import rclpy.publisher as P
 out_path = sys.argv.pop(1)
 acc = {}
@@ -40,10 +39,6 @@ def wrap(cls, name, key):
             d[0] += time.thread_time() - t0; d[1] += 1; d[2] += time.perf_counter() - w0
     setattr(cls, name, timed)
 for cls, name, key in ((N.HydroelasticNode, '_tick', 'tick'),
-                       (N.HydroelasticNode, '_tick_ahead', 'tick (ahead)'),
-                       (N.HydroelasticNode, '_publish_entry', 'node._publish_entry'),
-                       (LA.Lookahead, 'rewind', 'Lookahead.rewind'),
-                       (LA.Lookahead, 'fill', 'Lookahead.fill'),
                        (R.Runner, 'emit_current', 'Runner.emit_current'),
                        (N.HydroelasticNode, '_emit', 'node._emit'),
                        (N.HydroelasticNode, '_take_command', 'node._take_command'),
@@ -72,7 +67,8 @@ def main() -> int:
     from hydroelastic_ros.ros.testing import running_node
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[1])
     ap.add_argument('--duration', type=float, default=15.0)
-    ap.add_argument('--tick', default='publish', help="the node's --tick (publish, ahead)")
+    ap.add_argument('--native-publish', default='off',
+                    help="the node's --native-publish (off: every tick in Python, profiled)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         wrapper = Path(tmp) / 'wrapper.py'
@@ -82,7 +78,7 @@ def main() -> int:
                   'publish_rate_hz': 250.0, 'command_timeout_s': 1.0}
         with running_node(params, topics=('modal_state',),
                           command=[sys.executable, str(wrapper), str(result)],
-                          node_args=['--tick', args.tick]) as node:
+                          node_args=['--native-publish', args.native_publish]) as node:
             node.wait_for_outputs(250, timeout=10)
             level, t_end = 0, time.monotonic() + args.duration
             while time.monotonic() < t_end:

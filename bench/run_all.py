@@ -4,9 +4,8 @@
 The node bench runs the shipped design (native stepping between commands, the commands taken
 by the C thread, EventsExecutor) for 60 s per configuration, with publish_on_command on and
 off, on with every output topic subscribed, on with the commands taken by the executor
-(``--command-intake executor``), on with the stepping in Python only
-(``--native-publish off``) and on with ``--tick ahead``, idle and with one CPU burner,
-beside the floors
+(the native loop's fallback), and on with the Python loop (``--native-publish off``), idle
+and with one CPU burner, beside the floors
 (``python bench/bench_node.py --help``).
 """
 from __future__ import annotations
@@ -19,8 +18,7 @@ HERE = Path(__file__).resolve().parent
 BENCHES = [('bench_bem.py', []), ('bench_modes.py', []), ('bench_replay.py', []),
            ('bench_stepper.py', []), ('bench_structural.py', []), ('bench_exit.py', []),
            ('bench_node.py', ['--duration', '60', '--configs',
-                              'on,off,on+all,events:publish-executor:on,'
-                              'events:publish-python:on,events:ahead:on',
+                              'on,off,on+all,executor:on,python:on',
                               '--loads', 'idle,busy'])]
 
 

@@ -27,23 +27,40 @@ the steps that does not matter give the same bits as the Python path
 from __future__ import annotations
 
 import ctypes
+import glob
+import importlib.machinery
+import os
 
 import numpy as np
 
-from . import outbox
 from ..core.fast import OwnBlock
 
 __all__ = ['NativeStepper', 'open_native_stepper', 'RING_ROWS']
 
 RING_ROWS = 4096          # 16 s at 250 Hz: the Python thread drains every quarter second
+_NAME = '_outbox'
 _sigs_set = False
+_lib: ctypes.CDLL | None = None
+
+
+def _load() -> ctypes.CDLL:
+    """Load the compiled ``_outbox`` library next to this file, once (OSError: not there)."""
+    global _lib
+    if _lib is not None:
+        return _lib
+    here = os.path.dirname(os.path.abspath(__file__))
+    paths = [os.path.join(here, _NAME + s) for s in importlib.machinery.EXTENSION_SUFFIXES]
+    paths = [p for p in paths if os.path.isfile(p)] or \
+        sorted(glob.glob(os.path.join(here, _NAME + '*.so')))
+    if not paths:
+        raise OSError(f'compiled {_NAME} library not found next to native_step.py')
+    _lib = ctypes.CDLL(paths[0])
+    return _lib
 
 
 def _library():
     global _sigs_set
-    lib = outbox._library()
-    if lib is None:
-        raise OSError(outbox._lib_error)
+    lib = _load()
     if not _sigs_set:
         vp, i64, c_int = ctypes.c_void_p, ctypes.c_int64, ctypes.c_int
         p64 = ctypes.POINTER(i64)

@@ -1,9 +1,7 @@
 """
 ``hydroelastic_node``: the coupled rigid-elastic stepper behind ROS 2 topics.
 
-    hydroelastic_node [--tick publish|ahead|step] [--executor events|single]
-                      [--publish-on-command auto|on|off] [--native-publish auto|off]
-                      [--command-intake native|executor]
+    hydroelastic_node [--publish-on-command auto|on|off] [--native-publish auto|off]
                       --ros-args [--params-file node.yaml] [-p name:=value] [-r __ns:=/veh1]
 
 The node wires; :class:`~hydroelastic_ros.core.runner.Runner` computes (doc/design.md §5).
@@ -21,17 +19,18 @@ Threads (doc/realtime.md). Step k is due at t_k on the node clock (wall time, or
 ``use_sim_time``). A dedicated stepping thread steps and publishes; the rclpy executor thread
 only runs the subscriptions, the services, the parameter callbacks and the 1 Hz diagnostics.
 The stepping thread sleeps to absolute deadlines: the time of the next output step
-(:meth:`~..core.runner.Runner.next_output_step`; ``--tick step``: of every integration step),
+(:meth:`~..core.runner.Runner.next_output_step`),
 or, with sim time, until the next /clock message, which drives each step. At each wake-up it
 advances to ``steps_due(now)``, so a late wake-up catches up and nothing drifts. With the wall
-clock and ``--tick publish``, between two events a C thread does that instead
+clock, between two events a C thread does that instead
 (:mod:`.native_step`: it steps, encodes the subscribed outputs and publishes them through rcl);
 the stepping thread books what it published every 0.25 s and takes over for every other event.
 
 Commands. The C thread takes ``cmd_wrench`` itself (an rcl subscription no executor waits on)
 and applies each command it can (accepted or clamped by the policy's rules) at once; every
-other message goes to the stepping thread. With ``--command-intake executor``, or without the
-C thread, the executor's callback takes it: it hands a valid command to the running C thread.
+other message goes to the stepping thread. Where the C thread cannot open its own
+subscription, the executor's callback takes the command: it hands a valid one to the running C
+thread.
 A command neither takes goes, with its receipt time, into a single latest-wins slot, and the
 stepping thread takes it before stepping. Either way the
 command takes effect at the first step boundary at or after its receipt, and is recorded with
@@ -72,7 +71,8 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, UnsupportedEventTypeError
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -82,9 +82,7 @@ from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import Trigger
 
-from .lookahead import Lookahead
 from .native_step import open_native_stepper
-from .outbox import open_outbox
 from ..cli import OneLineParser
 from ..core.commands import ACCEPTED, CLAMPED
 from ..core.config import check_value, RunConfig, SPEC_BY_NAME, SPECS, validate
@@ -114,9 +112,6 @@ LATENCY_KEPT = 1000          # commands in the latency statistics
 SWITCH_INTERVAL_S = 0.0005   # GIL hand-over bound: the stepping thread waits at most this long
 JOIN_TIMEOUT_S = 5.0
 PENDING_KEPT = 10_000        # commands waiting for their first published effect
-AHEAD_OUTPUTS = 16           # --tick ahead: output steps computed per batch (64 ms at 250 Hz)
-OUTBOX_STEPS = 64            # --tick ahead, native publishing: steps queued at most
-OUTBOX_LOW = 4               # ... the stepping thread computes the next batch at 4 left
 
 _PTYPE = {'double': Parameter.Type.DOUBLE, 'int': Parameter.Type.INTEGER,
           'bool': Parameter.Type.BOOL, 'string': Parameter.Type.STRING,
@@ -192,7 +187,7 @@ def _stamp(msg_stamp, t_ns: int) -> None:
 class HydroelasticNode(Node):
     """The live node (see the module docstring). Raises HydroelasticError at start-up."""
 
-    def __init__(self, *, tick: str = 'publish', publish_on_command: str = 'auto',
+    def __init__(self, *, publish_on_command: str = 'auto',
                  native_publish: str = 'auto', command_intake: str = 'native',
                  node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, automatically_declare_parameters_from_overrides=False,
@@ -230,14 +225,6 @@ class HydroelasticNode(Node):
         self.add_pre_set_parameters_callback(self._before_set_parameters)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.sim_time = bool(self.get_parameter('use_sim_time').value)
-        self.tick_mode = tick
-        # --tick ahead (wall clock only): outputs computed in batches ahead of their
-        # deadlines (ros/lookahead.py); /clock drives each step, as with 'publish'
-        self.ahead: Lookahead | None = None
-        self.peak_tip = 0.0          # --tick ahead: over the published outputs
-        self._noted_epoch = 0        # --tick ahead: the last epoch whose start was noted
-        self._cmd_after = None       # --tick ahead: a command published, not scheduled yet
-        self._unbooked: list = []    # --tick ahead: published natively, not booked yet
         self.publish_on_command = (publish_on_command == 'on'
                                    or (publish_on_command == 'auto' and not self.sim_time))
         self.spp = self.cfg.steps_per_publish
@@ -264,7 +251,6 @@ class HydroelasticNode(Node):
         self.exit_topic = {name: self.resolve_topic_name(name) for name, _ in exit_names}
         self.exit_pub = {name: self._publisher(message_class(typ), name, qos)
                          for name, typ in exit_names}
-        self._extra_topic = {**self.struct_topic, **self.exit_topic}   # --tick ahead
         self.cmd_topic = self.resolve_topic_name('cmd_wrench')
         self.diag_name = f'{self.get_fully_qualified_name()}: structural state'
         self.writer: McapWriter | None = None
@@ -292,7 +278,6 @@ class HydroelasticNode(Node):
                     self.struct_pub[name] = self._publisher(tf_class, name, qos)
             else:
                 self.struct_pub[name] = self._publisher(message_class(typ), name, qos)
-        self._extra_pub = {**self.struct_pub, **self.exit_pub}         # --tick ahead
         # with native stepping: /tf published by the C thread (every output step), the
         # station topics and the markers by the Python thread from its rows
         self._tf_plan = (self.structural.tf_encoder.native_plan()
@@ -331,10 +316,7 @@ class HydroelasticNode(Node):
         self._bell.acquire()
         self._stop = threading.Event()
         self.fatal: HydroelasticError | None = None        # raised by main()
-        period = 1.0 / (self.cfg.integration_rate_hz if tick == 'step'
-                        else self.cfg.publish_rate_hz)
-        self.tick_period_ns = int(round(period * 1e9))
-        self.expected_steps = 1 if tick == 'step' else self.spp
+        self.tick_period_ns = int(round(1e9 / self.cfg.publish_rate_hz))
 
         self.create_service(Trigger, '~/reset', self._on_reset)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -349,15 +331,9 @@ class HydroelasticNode(Node):
                 QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
         else:
             self._start(self.get_clock().now().nanoseconds)
-        # --tick ahead: a native thread publishes the outputs computed ahead (ros/outbox.py)
-        self.outbox = None
         self.native_publish = native_publish
-        if self.ahead is not None and native_publish != 'off':
-            self.outbox, why = open_outbox(OUTBOX_STEPS)
-            if self.outbox is None:
-                self.get_logger().info(f'publishing from Python: {why}')
         self._ptr = {name: pub.handle.pointer for name, pub in self._outlets.items()}
-        # --tick publish: a C thread steps and publishes between two events
+        # a C thread steps and publishes between two events
         # (ros/native_step.py); not with /clock, a basis family or the debug wrenches
         self.native = None
         self._native_wrenches: list = []   # (from step, wrench) it holds, in order
@@ -366,7 +342,7 @@ class HydroelasticNode(Node):
         self._native_commands: list = []   # (step, wrench) given to it, not adopted yet
         self._native_limit: int | None = None   # the step it stops before (timeout)
         self.native_publishes = 0       # output steps it published
-        if tick == 'publish' and native_publish != 'off' and not (
+        if native_publish != 'off' and not (
                 self.sim_time or self.family or self.debug_pub):
             self.native, why = open_native_stepper(self.stepper)
             if self.native is None:
@@ -386,8 +362,8 @@ class HydroelasticNode(Node):
         self.get_logger().info(
             f'basis {self.basis.identity} ({self.stepper.n_modes} modes), '
             f'{self.cfg.integration_rate_hz:g} Hz integration, {self.cfg.publish_rate_hz:g} Hz '
-            f'publish, tick={tick}, publish_on_command={str(self.publish_on_command).lower()}, '
-            f'native publishing={"on" if self.outbox or self.native else "off"}, '
+            f'publish, publish_on_command={str(self.publish_on_command).lower()}, '
+            f'native publishing={"on" if self.native else "off"}, '
             f'command intake={"native" if self.intake else "executor"}, '
             f'clock={"/clock" if self.sim_time else "wall"}'
             + (f', recording {self.cfg.record_path}' if self.writer else ''))
@@ -550,18 +526,12 @@ class HydroelasticNode(Node):
             return SetParametersResult(successful=True)
         with self._lock:         # between two ticks of the stepping thread: never in a step
             self._native_take()
-            if self.ahead is not None:   # from the step after the last published one
-                self._stop_outbox()
-                self._settle_command()
-                self.ahead.rewind()
             if 'tip_station_x' in changes:
                 try:
                     self.stepper.set_tip_station(changes['tip_station_x'])
                 except ValueError as exc:
                     return SetParametersResult(successful=False, reason=str(exc))
             self._apply_changes(changes)
-            if self.ahead is not None:
-                self.ahead.rebase()
         self._ring()
         return SetParametersResult(successful=True)
 
@@ -592,10 +562,6 @@ class HydroelasticNode(Node):
             self.nonfinite_before += self.runner.nonfinite_resets
         self.runner = make_runner(self.stepper, t0_ns=t0_ns,
                                   publish_on_command=self.publish_on_command)
-        if self.tick_mode == 'ahead' and not self.sim_time:
-            self.ahead = Lookahead(self.runner, self.encoder, self.structural,
-                                   self.exit_topics, n_outputs=AHEAD_OUTPUTS)
-            self._noted_epoch = self.runner.epoch
         self.emitted_step = -1
         self.nonfinite_seen = self.nonfinite_before
         self.pending_latency.clear()
@@ -645,7 +611,7 @@ class HydroelasticNode(Node):
                     if self.native is not None and self.native.armed:
                         deadline = self._native_wake()      # None: taken back
                     if deadline is None:
-                        deadline = self._tick() if self.ahead is None else self._tick_ahead()
+                        deadline = self._tick()
                         if self.native is not None and deadline is not None:
                             deadline = self._native_arm(deadline)
                     if self.writer is not None and time.monotonic() >= next_flush:
@@ -936,273 +902,11 @@ class HydroelasticNode(Node):
         self.steps_total += n
         if self.nonfinite_before + r.nonfinite_resets != self.nonfinite_seen:
             self._note_nonfinite()
-        self._tick_done(w0, n > self.expected_steps, k)
+        self._tick_done(w0, n > self.spp, k)
         if self.sim_time:
             return None
         r = self.runner
-        nxt = r.state.step + 1
-        if self.tick_mode == 'publish':
-            nxt = max(r.next_output_step(), nxt)
-        return r.t_of(nxt)
-
-    def _tick_ahead(self) -> int:
-        """
-        ``--tick ahead``: take the command, hand out the outputs due, compute ahead.
-
-        Returns the next deadline: the time of the next output computed ahead. A command
-        rewinds to the last published output first (ros/lookahead.py). With
-        ``publish_on_command`` its step is then computed and published at once, one output at
-        a time as ``--tick publish`` does (the shortest way to its output, the same bits).
-        """
-        now_ns = time.time_ns()
-        r = self.runner
-        ah = self.ahead
-        w0 = time.perf_counter()
-        c0 = ah.steps_computed
-        want = self.subscribed if self.writer is None else None
-        self._settle_command()
-        slot = self._take_slot()
-        k_limit = r.steps_due(now_ns)
-        n_out = 0
-        ob = self.outbox
-        if ob is not None:              # what the native thread published since
-            if slot is not None:        # its bookkeeping after the command's output
-                # (with a recording, first: the recording stays in log-time order)
-                self._stop_outbox(book=self.writer is not None)
-            else:
-                self._collect_published()
-        try:
-            if slot is not None and self.publish_on_command and \
-                    self._command_first(slot, k_limit):
-                # the rest at the next publish step, not at once: the CPU is left to the
-                # output's delivery (on two cores, work right after a publish delays it)
-                self.ticks += 1
-                self.steps_total += ah.steps_computed - c0
-                k_cmd = self._cmd_after[3]
-                return r.t_of(max((k_cmd // self.spp + 1) * self.spp, r.steps_due(now_ns) + 1))
-            if slot is not None:
-                ah.rewind()
-                k_cmd = self._take_command(*slot)
-                if k_cmd is not None and self.publish_on_command:
-                    # its output is due at once (at most one step ahead of the clock)
-                    self._emit_through(max(k_limit, k_cmd))
-                    n_out += 1
-            if not ah.queue and r.emitted_step == ah.published_step and \
-                    r.t_of(r.next_output_step()) <= now_ns:
-                # nothing computed ahead and an output due (the publish step after a
-                # command): this one at once, one step at a time, the batch after it
-                self._emit_through(k_limit)
-                n_out += 1
-            if ob is not None:           # the native thread publishes; refill at low water
-                if len(ah.queue) <= OUTBOX_LOW:
-                    n = ah.fill(want=want, interrupt=self._slot_full)
-                    if n > 0:
-                        self._push(list(ah.queue)[-n:])
-            for _ in range(0 if ob is not None else 2):   # a late tick: due beyond the queue
-                if not ah.queue and ah.fill(want=want, interrupt=self._slot_full) < 0:
-                    break              # a command is waiting: take it first
-                for e in ah.pop_due(k_limit):
-                    self._publish_entry(e)
-                    n_out += 1
-                if ah.queue:
-                    break
-        except (ValueError, ArithmeticError) as exc:   # a stepper that refuses its state
-            self._step_failed(exc)
-        self.ticks += 1
-        self.steps_total += ah.steps_computed - c0
-        self._tick_done(w0, n_out > (2 if slot is not None else 1), ah.published_step)
-        t_next = ah.next_time()
-        if self._slot is not None:
-            return now_ns             # a command arrived during the tick: at once
-        if ob is not None and ah.queue:
-            q = ah.queue
-            t_next = q[max(len(q) - OUTBOX_LOW, 0)][1]
-        return t_next if t_next is not None else now_ns + self.tick_period_ns
-
-    def _push(self, entries) -> None:
-        """Queue entries for the native thread: the messages of the topics subscribed."""
-        sub, ptr, ob = self.subscribed, self._ptr, self.outbox
-        for k, t_ns, batch, i in entries:
-            msgs = [(ptr[name], arr[i].tobytes()) for name, arr in batch.outputs.items()
-                    if sub[name]]
-            for topic, datas, j in batch.extra[i]:
-                if sub.get(topic, False) and topic in self._extra_pub:
-                    msgs.append((ptr[topic], batch.message(datas, j)))
-            if self.debug_pub:
-                c = batch.rows
-                state = State(k, c.p[i], c.q[i], c.nu[i], c.eta[i], c.eta_dot[i])
-                for term, w in self.stepper.load_terms(state, c.wrench[i]).items():
-                    msgs.append((ptr[('debug', term)], self.debug_encoder.encode(t_ns, w)))
-            ob.push(t_ns, k, msgs)
-
-    def _collect_published(self, book: bool = True) -> None:
-        """
-        Take the entries the native thread published (in order) out of the queue.
-
-        Their bookkeeping (statistics, recording) is done here, or with ``book=False`` by
-        the next call of :meth:`_book` (a command's output goes first).
-        """
-        ah = self.ahead
-        for step, wall in self.outbox.drain():
-            e = ah.queue[0] if ah.queue else None
-            if e is None or e[0] != step:     # never: the outbox holds the queue's head
-                raise ArithmeticError(f'outbox published step {step}, expected '
-                                      f'{e[0] if e else None}')
-            for _ in ah.pop_due(step):
-                pass
-            self._unbooked.append((e, wall))
-        if book:
-            self._book()
-
-    def _book(self) -> None:
-        """Do the bookkeeping of the entries published natively and not booked yet."""
-        todo, self._unbooked = self._unbooked, []
-        for e, wall in todo:
-            self._publish_entry(e, wall)
-
-    def _stop_outbox(self, book: bool = True) -> None:
-        """Stop the native thread's publishing here (under the lock) and collect it."""
-        if self.outbox is not None:
-            self.outbox.cancel()
-            self._collect_published(book)
-
-    def _emit_through(self, k: int) -> None:
-        """``--tick ahead``: step to ``k`` and publish its outputs one at a time (caught up)."""
-        r, ah = self.runner, self.ahead
-        c1 = r.state.step
-        r.advance_to(k, self._emit)
-        r.emit_current(self._emit)
-        ah.steps_computed += r.state.step - c1
-        ah.caught_up()
-
-    def _slot_full(self) -> bool:
-        return self._slot is not None
-
-    def _command_first(self, slot, k_limit: int) -> bool:
-        """
-        ``--tick ahead``: publish a command's step from the entries, then rewind.
-
-        The command's output comes first: the state at its step from the last published
-        entry (:meth:`Lookahead.state_at`), its wrench as the policy will take it. Then the
-        rewind and the command's scheduling, as without this shortcut, give the same step
-        and the same bits (an output computed there again is not published twice). Returns
-        False (nothing done) where the shortcut does not apply.
-        """
-        raw, now, wall = slot
-        fast = decode_wrench(raw)
-        if fast is None:
-            return False
-        frame_id, wrench, _ = fast
-        r, ah = self.runner, self.ahead
-        _, w = r.policy.copy().check(frame_id, wrench)
-        if w is None:
-            return False
-        for e in ah.pop_due(r.step_at_or_after(now) - 1):   # due before the command
-            self._publish_entry(e)
-        e_pub = ah.published_step
-        t_eff = int(now) if r.step_at_or_after(now) > e_pub else r.t_of(e_pub) + 1
-        k_cmd = max(r.step_at_or_after(t_eff), e_pub + 1)
-        if k_cmd < k_limit:               # a late tick: due steps beyond the command's
-            return False
-        state = ah.state_at(k_cmd)
-        if state is None or not state_is_finite(state):
-            return False
-        t_ns = r.t_of(k_cmd)
-        self.pending_latency.append((t_ns, wall))
-        self._emit(k_cmd, t_ns, self.stepper.outputs(state, w), w)
-        # the rest later (the next lock holder settles it first: _settle_command)
-        self._cmd_after = (raw, now, wall, k_cmd)
-        return True
-
-    def _settle_command(self) -> None:
-        """Schedule the command whose output :meth:`_command_first` published (under the lock)."""
-        self._book()
-        if self._cmd_after is None:
-            return
-        raw, now, wall, k_cmd = self._cmd_after
-        self._cmd_after = None
-        r, ah = self.runner, self.ahead
-        try:
-            ah.rewind()
-            k = self._take_command(raw, now, wall, latency=False)
-            c1 = r.state.step
-            if k != k_cmd or not r.is_output_step(k_cmd):   # never: the same rule and inputs
-                raise ArithmeticError(f'command step {k} after its output at {k_cmd}')
-            r.advance_to(k_cmd)
-            r.mark_emitted()
-            ah.steps_computed += r.state.step - c1
-            ah.caught_up()
-        except (ValueError, ArithmeticError) as exc:
-            self._step_failed(exc)
-
-    def _publish_entry(self, entry, wall: int | None = None) -> None:
-        """
-        Publish and record one output step computed ahead (``--tick ahead``).
-
-        ``wall``: the native thread published it then (ros/outbox.py); only the bookkeeping
-        and the recording are left.
-        """
-        k, t_ns, batch, i = entry
-        self.emitted_step = k
-        sub = self.subscribed
-        writer = self.writer
-        native = wall is not None
-        msgs = []
-        for name, arr in batch.outputs.items():
-            on = sub[name] and not native
-            if on or writer is not None:
-                b = arr[i].tobytes()
-                if on:
-                    self.pub[name].publish(b)
-                msgs.append((self.topic[name], b))
-        if wall is None:
-            wall = time.time_ns()
-        self._published(t_ns, wall)
-        tip = batch.tips[i]
-        if tip > self.peak_tip:
-            self.peak_tip = tip
-        stress = batch.stress.get(i)
-        if stress is not None:
-            self.structural.note_stress(stress)
-        if batch.fractions is not None:
-            self.exit_topics.note(batch.fractions[i])
-        if self.runner.epoch != self._noted_epoch:
-            self._note_epochs(t_ns)
-        for topic, datas, j in batch.extra[i]:
-            p = self._extra_pub.get(topic)
-            on = p is not None and sub.get(topic, False) and not native
-            if on or writer is not None:
-                b = batch.message(datas, j)
-                if on:
-                    p.publish(b)
-                msgs.append((self._extra_topic[topic], b))
-        if writer is not None:
-            for topic, b in msgs:
-                writer.write_raw(topic, b, t_ns, wall)
-        if self.debug_pub and not native:
-            c = batch.rows
-            state = State(k, c.p[i], c.q[i], c.nu[i], c.eta[i], c.eta_dot[i])
-            for term, w in self.stepper.load_terms(state, c.wrench[i]).items():
-                self.debug_pub[term].publish(self.debug_encoder.encode(t_ns, w))
-
-    def _note_epochs(self, t_ns: int) -> None:
-        """``--tick ahead``: note the epochs started at or before ``t_ns`` (published)."""
-        for ev in self.runner.events:
-            if ev.epoch <= self._noted_epoch or ev.t_ns > t_ns:
-                continue
-            self._noted_epoch = ev.epoch
-            if ev.reason != 'nonfinite':
-                continue
-            self.nonfinite_seen += 1
-            self.error_in_window = True
-            if self.throttle('nonfinite'):
-                self.get_logger().error(
-                    f'the state went non-finite; reset to the initial state at '
-                    f'{ev.t_ns} ns (nothing non-finite was published; '
-                    f'{self.nonfinite_seen} so far)')
-            if self.writer is not None:
-                self.writer.add_metadata(RESET_METADATA_NAME, {
-                    't_ns': str(ev.t_ns), 'epoch': str(ev.epoch), 'reason': 'nonfinite'})
+        return r.t_of(max(r.next_output_step(), r.state.step + 1))
 
     def _published(self, t_ns: int, wall: int) -> None:
         """Count one published output step: deadline, latency of the commands it shows."""
@@ -1215,7 +919,7 @@ class HydroelasticNode(Node):
 
     def _tick_done(self, w0: float, caught_up: bool, k: int) -> None:
         """
-        Count a tick's work and overruns and warn of a command timeout (both tick paths).
+        Count a tick's work and overruns and warn of a command timeout.
 
         ``caught_up``: the tick stepped more than one period's steps (a late wake-up); ``k``:
         the step whose time the command's age is read at.
@@ -1263,10 +967,6 @@ class HydroelasticNode(Node):
         self.emitted_step = k
         if wrench is None:
             wrench = self.runner.current_wrench()
-        if self.ahead is not None:        # --tick ahead: a command's step, published at once
-            tip = max(abs(x) for x in out.tip_deflection.tolist())
-            if tip > self.peak_tip:
-                self.peak_tip = tip
         sub = self.subscribed
         want = sub if self.writer is None else None      # a recording takes every topic
         data = self.encoder.encode(t_ns, out, want)
@@ -1374,7 +1074,7 @@ class HydroelasticNode(Node):
         # a step whose output is already published keeps the previous command: this one
         # takes effect at the next boundary (and is recorded so)
         now = r.effect_time(now)
-        applied = (r.submit if self.ahead is None else self.ahead.submit)(frame_id, wrench, now)
+        applied = r.submit(frame_id, wrench, now)
         if self.writer is not None:
             self.writer.write_raw(self.cmd_topic, raw, applied.t_ns, now)
         if applied.wrench is not None and latency:
@@ -1397,17 +1097,7 @@ class HydroelasticNode(Node):
                 f'{self.cfg.max_torque_nm:g} N m clamped; {st.clamped} so far')
 
     def _reset(self, reason: str) -> int:
-        ah = self.ahead
-        if ah is not None:            # from just after the last published step
-            try:
-                ah.rewind()
-            except (ValueError, ArithmeticError):
-                self.runner.restore(ah.base)
         t = self.runner.reset()
-        if ah is not None:
-            ah.restarted()
-            self._noted_epoch = self.runner.epoch
-            self.peak_tip = 0.0
         self._take_slot()             # a command not taken yet is pending: dropped too
         self.emitted_step = -1
         self.pending_latency.clear()
@@ -1423,8 +1113,6 @@ class HydroelasticNode(Node):
             return response
         with self._lock:                  # between two ticks of the stepping thread
             self._native_take()
-            self._stop_outbox()
-            self._settle_command()
             t = self._reset('request')
             self.resets += 1
             epoch = self.runner.epoch
@@ -1479,21 +1167,19 @@ class HydroelasticNode(Node):
                 ('resets', str(self.resets)),
                 ('max_force_n', f'{self.cfg.max_force_n:g}'),
                 ('max_torque_nm', f'{self.cfg.max_torque_nm:g}'),
-                ('peak_tip_deflection_m',
-                 f'{r.peak_tip if self.ahead is None else self.peak_tip:.6e}'),
+                ('peak_tip_deflection_m', f'{r.peak_tip:.6e}'),
                 *self._structural_values(),
                 ('basis', self.basis.identity), ('basis_file', str(self.cfg.basis_file)),
                 ('modes', str(self.stepper.n_modes)),
                 ('clock', 'sim' if self.sim_time else 'wall'),
-                ('tick', 'clock' if self.sim_time else self.tick_mode),
+                ('tick', 'clock' if self.sim_time else 'publish'),
                 ('publish_on_command', str(self.publish_on_command).lower()),
-                ('native_publish', 'on' if self.outbox or self.native else 'off'),
+                ('native_publish', 'on' if self.native else 'off'),
                 ('native_publishes', str(self.native_publishes)),
                 ('command_intake', 'native' if self.intake else 'executor'),
                 *self._intake_values(),
                 ('native_publish_errors', str(
-                    (self.outbox.errors if self.outbox else 0)
-                    + (self.native.status()['errors'] if self.native else 0)))]
+                    self.native.status()['errors'] if self.native else 0))]
 
     def _intake_values(self) -> list[tuple[str, str]]:
         """Report the intake: commands the C thread took itself, messages dropped, errors."""
@@ -1526,18 +1212,14 @@ class HydroelasticNode(Node):
         with self._lock:      # a consistent snapshot, between two ticks
             native = self.native is not None and self.native.armed
             self._native_take()           # the runner where the C thread got to
-            if self.ahead is not None:    # the runner as published, not as computed ahead
-                self._stop_outbox()
-                self._settle_command()
-                self.ahead.rewind()
             status = self._diagnostic_status()
             if native and self._slot is None:
                 # the C thread steps on at once (if nothing else is due): its next publish
                 # step does not wait for the stepping thread to wake, which on a loaded
                 # machine made late publishes around every snapshot
                 self._native_arm(0)
-        if self.ahead is not None or self.native is not None:
-            self._ring()                  # the stepping thread computes (or steps) ahead again
+        if self.native is not None:
+            self._ring()                  # the stepping thread (or the C thread) steps again
         arr = DiagnosticArray(status=[status])
         now = self.get_clock().now().nanoseconds
         _stamp(arr.header.stamp, now)
@@ -1604,12 +1286,6 @@ class HydroelasticNode(Node):
                     self.native.close()        # before the publishers go
                     self.native = None
                 self._close_intake()
-                if self.ahead is not None:     # a command published is recorded too
-                    self._stop_outbox()
-                    self._settle_command()
-                if self.outbox is not None:
-                    self.outbox.close()        # before the publishers go
-                    self.outbox = None
                 self.finish_recording()
         finally:
             super().destroy_node()
@@ -1617,25 +1293,17 @@ class HydroelasticNode(Node):
 
 def _parser() -> argparse.ArgumentParser:
     p = OneLineParser(prog='hydroelastic_node', description=__doc__.split('\n')[1])
-    p.add_argument('--tick', choices=('publish', 'ahead', 'step'), default='publish',
-                   help='publish (default): the outputs computed at each output step; ahead: '
-                   'computed in batches ahead and published at their deadlines (less work '
-                   'per output, a slower command path: doc/realtime.md); step: a wake-up at '
-                   'every integration step (with /clock each message drives the steps)')
     p.add_argument('--publish-on-command', choices=('auto', 'on', 'off'), default='auto',
                    help='also publish the output of the step at which a command takes effect '
                    '(auto: on with the wall clock, off with /clock)')
     p.add_argument('--native-publish', choices=('auto', 'off'), default='auto',
-                   help='auto (default, where librcl is found): with --tick publish, a native '
-                   'thread steps and publishes between two commands; with --tick ahead, it '
-                   'publishes the outputs computed ahead (doc/realtime.md); off: Python only')
+                   help='auto (default, where librcl is found): a native thread steps, '
+                   'publishes and takes commands between two events (doc/realtime.md); off: '
+                   'Python only')
+    # the executor's command callback in place of the C thread's own subscription: what
+    # the node falls back to by itself; kept for the tests that compare the two
     p.add_argument('--command-intake', choices=('native', 'executor'), default='native',
-                   help='native (default, with the native thread): that thread takes '
-                   'cmd_wrench itself and publishes the step of a command with no interpreter '
-                   'wake-up; executor: the rclpy executor takes it (doc/realtime.md)')
-    p.add_argument('--executor', choices=('events', 'single'), default='events',
-                   help='rclpy EventsExecutor (default; about a third of the CPU) or the '
-                   'SingleThreadedExecutor')
+                   help=argparse.SUPPRESS)
     return p
 
 
@@ -1652,17 +1320,13 @@ def main(argv: list[str] | None = None) -> int:
     code = 0
     try:
         try:
-            node = HydroelasticNode(tick=args.tick, native_publish=args.native_publish,
+            node = HydroelasticNode(native_publish=args.native_publish,
                                     command_intake=args.command_intake,
                                     publish_on_command=args.publish_on_command)
         except HydroelasticError as exc:
             print(f'{NODE_NAME}: {exc}', file=sys.stderr)
             return 2
-        if args.executor == 'events':
-            from rclpy.experimental import EventsExecutor
-            executor = EventsExecutor()
-        else:
-            executor = SingleThreadedExecutor()
+        executor = EventsExecutor()
         executor.add_node(node)
         gc.freeze()   # and the executor's: no collection (no pause), the node already runs
         sys.setswitchinterval(SWITCH_INTERVAL_S)

@@ -466,7 +466,7 @@ def running_node(parameters: dict | None = None, *, namespace: str = '',
         The node steps on ``/clock`` (drive it with :meth:`NodeHandle.run_sim`); readiness
         is then the node's parameter service, not its first output.
     node_args : sequence of str
-        Extra arguments before ``--ros-args`` (``--tick step``, ``--executor single``,
+        Extra arguments before ``--ros-args`` (``--native-publish off``,
         ``--publish-on-command off``).
     command : sequence of str, optional
         The executable (default ``python -m hydroelastic_ros.ros.node``).

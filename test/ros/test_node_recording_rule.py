@@ -17,13 +17,13 @@ pytestmark = pytest.mark.ros
 PUBLISH_NS = 4_000_000
 
 
-@pytest.mark.parametrize('sig, tick', [(signal.SIGINT, 'publish'), (signal.SIGTERM, 'publish'),
-                                       (signal.SIGINT, 'ahead')])
+@pytest.mark.parametrize('sig, native', [(signal.SIGINT, 'auto'), (signal.SIGTERM, 'auto'),
+                                         (signal.SIGINT, 'off')])
 def test_signal_finishes_the_recording_with_its_output_steps(tmp_path, domain_id,
-                                                             node_params, sig, tick):
+                                                             node_params, sig, native):
     rec = tmp_path / 'rule.mcap'
     with running_node(node_params(record_path=str(rec), command_timeout_s=600.0),
-                      domain_id=domain_id, node_args=['--tick', tick]) as node:
+                      domain_id=domain_id, node_args=['--native-publish', native]) as node:
         for i in range(8):
             node.send([0.0, 0.0, 100.0 * (i + 1), 0.0, 0.0, 0.0])
             node.wait_for_outputs(3)

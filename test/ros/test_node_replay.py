@@ -57,18 +57,18 @@ COMMANDS.insert(7, (0.36, [float('nan'), 0, 0, 0, 0, 0]))
 COMMANDS.insert(12, (0.61, [5e6, 0, 0, 0, 0, 0]))
 
 
-@pytest.mark.parametrize('tick', ['publish', 'publish-executor', 'ahead'])
-def test_live_recording_replays_to_1e9(tmp_path, domain_id, tick):
-    # --tick ahead: computed in batches ahead, published natively, rewound at each command
+@pytest.mark.parametrize('loop', ['native', 'native-executor', 'python'])
+def test_live_recording_replays_to_1e9(tmp_path, domain_id, loop):
+    # python: --native-publish off, every step in the Python loop
     rec = tmp_path / 'live.mcap'
-    # publish-executor: the commands are taken by the executor, not the C thread
-    tick, _, intake = tick.partition('-')
+    # native-executor: the commands are taken by the executor, not the C thread
+    loop, _, intake = loop.partition('-')
     with running_node({'record_path': str(rec), 'max_force_n': 1e4}, domain_id=domain_id,
-                      node_args=['--tick', tick, '--command-intake', intake or 'native']
-                      ) as node:
+                      node_args=['--native-publish', 'auto' if loop == 'native' else 'off',
+                                 '--command-intake', intake or 'native']) as node:
         node.play(COMMANDS)
         node.wait_for_outputs(20)
-        if tick == 'publish':    # between the commands, the C thread stepped and published
+        if loop == 'native':     # between the commands, the C thread stepped and published
             d = node.diagnostics_until(lambda d: int(d.get('native_publishes', 0)) > 100)
             # it took the commands itself, but for the NaN one (the Python thread rejects it)
             assert d['command_intake'] == ('executor' if intake else 'native')

@@ -92,7 +92,8 @@ def test_warns_when_the_body_is_above_the_free_surface(domain_id):
         assert d['level'] == 1 and 'free surface' in d['message'], d['message']
 
 
-@pytest.mark.parametrize('args', [['--tick', 'bad'], ['--native-publish', 'x'], ['--nope']])
+@pytest.mark.parametrize('args', [['--publish-on-command', 'bad'], ['--native-publish', 'x'],
+                                  ['--nope'], ['--tick', 'ahead']])
 def test_bad_node_arguments_are_one_line_and_status_2(capsys, args):
     from hydroelastic_ros.ros.node import main
     with pytest.raises(SystemExit) as exc:

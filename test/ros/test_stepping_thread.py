@@ -2,12 +2,10 @@
 The node's stepping thread, in this process: start, stop, reset and parameter changes.
 
 The node is built in-process on its own context and domain; the tests synchronise on effects
-(outputs emitted, resets answered), never on sleeps, and assert no timing. Each runs with
-``--tick ahead`` (outputs computed in batches ahead, ros/lookahead.py, and published by the
-native thread of ros/outbox.py), the same published from Python (``--native-publish off``),
-and ``--tick publish`` (the default: stepped and published by the C thread of
-ros/native_step.py between two events, which takes the commands itself), the same with the
-commands taken by the executor (``--command-intake executor``) and all in Python.
+(outputs emitted, resets answered), never on sleeps, and assert no timing. Each runs with the
+default (stepped and published by the C thread of ros/native_step.py between two events,
+which takes the commands itself), with the commands taken by the executor (the fallback
+where the C thread cannot subscribe) and all in Python (``--native-publish off``).
 """
 import random
 import threading
@@ -22,8 +20,7 @@ pytestmark = pytest.mark.ros
 THREAD = 'hydroelastic_stepping'
 
 
-@pytest.fixture(params=['ahead', 'ahead-python', 'publish', 'publish-executor',
-                        'publish-python'])
+@pytest.fixture(params=['native', 'executor', 'python'])
 def make_node(request):
     import rclpy
     from rclpy.parameter import Parameter
@@ -34,9 +31,9 @@ def make_node(request):
 
     def make(**params):
         p = {'gravity_mps2': 0.0, 'command_timeout_s': 600.0, **params}
-        tick, _, how = request.param.partition('-')
+        how = request.param
         overrides = [Parameter(k, value=v) for k, v in p.items()]
-        node = HydroelasticNode(context=ctx, tick=tick,
+        node = HydroelasticNode(context=ctx,
                                 native_publish='off' if how == 'python' else 'auto',
                                 command_intake='executor' if how == 'executor' else 'native',
                                 parameter_overrides=overrides)
@@ -60,14 +57,6 @@ def wait_until(pred, timeout=10.0, what='a condition'):
 def record_emits(node):
     """Record (step, stamp, epoch, position) of every output the node publishes."""
     seen = []
-    if node.ahead is not None:           # --tick ahead: an entry computed ahead (or _emit)
-        publish = node._publish_entry
-
-        def wrapped_entry(entry, *wall):
-            k, t_ns, batch, i = entry
-            seen.append((k, t_ns, node.runner.epoch, batch.rows.p[i].copy()))
-            publish(entry, *wall)
-        node._publish_entry = wrapped_entry
     if node.native is not None:          # stepped and published by the C thread
         book = node._book_row
 
@@ -130,17 +119,6 @@ def test_parameter_change_lands_between_steps(make_node):
         inside.append(st.config is cfg and st.tip_rows is rows)
         return out
     st.advance = slow_advance
-    fastp = getattr(st, '_fast', None)
-    if fastp is not None:                # the compiled stepper: --tick ahead's batches
-        record = fastp.record
-
-        def slow_record(state, wrench, n, first, stride):
-            cfg, rows = st.config, st.tip_rows
-            out = record(state, wrench, n, first, stride)
-            time.sleep(0.0005)
-            inside.append(st.config is cfg and st.tip_rows is rows)
-            return out
-        fastp.record = slow_record
     running = []
     if node.native is not None:          # the C thread: stopped between two steps first
         apply = node._apply_changes
@@ -173,10 +151,9 @@ def test_diagnostics_name_the_publishing_and_its_errors(make_node):
     wait_until(lambda: node.publishes >= 5, what='outputs')
     with node._lock:
         kv = {v.key: v.value for v in node._diagnostic_status().values}
-    native = node.outbox is not None or node.native is not None
+    native = node.native is not None
     assert kv['native_publish'] == ('on' if native else 'off')
     assert native == (node.native_publish != 'off')
-    assert (node.native is not None) == (node.tick_mode == 'publish' and native)
     assert kv['native_publish_errors'] == '0'
     # the C thread takes cmd_wrench itself: no rclpy subscription, else the executor's
     assert kv['command_intake'] == ('native' if node.intake else 'executor')
