@@ -16,6 +16,7 @@ pytestmark = pytest.mark.ros
 
 FZ = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
 STEP_NS = 1_000_000          # one integration step at the default 1 kHz
+OUTPUT_TOPICS = ('odom', 'pose', 'modal_state', 'tip_deflection')
 
 
 @pytest.fixture(scope='module')
@@ -53,30 +54,49 @@ def effort_after(node, wrench, frame_id='base_link', n=5, changes=True):
     return np.array(node.wait_for_stamp(d1['stamp_ns'] + STEP_NS + 1, n)[-1].effort)
 
 
-def diagnostics_until(node, pred, timeout=5.0):
-    """Return the first diagnostics message (1 Hz) for which ``pred`` holds."""
+def diagnostics_until(node, pred, timeout=30.0):
+    """
+    Return the first diagnostics message (1 Hz) for which ``pred`` holds.
+
+    The wait ends at the first such message; ``timeout`` is only the safety net.
+    """
     return node.diagnostics_until(pred, timeout)
 
 
+def diagnostics_past(node, t_ns):
+    """
+    Return the first diagnostics whose state is at or past the step stamped ``t_ns``.
+
+    What it reports (counters, flags) then includes everything that step showed. Its stamp
+    is the node's clock when it was sent, which may run ahead of the stepping: the step it
+    reports is ``step_time_s`` (to the microsecond; a step is 1 ms).
+    """
+    return diagnostics_until(node, lambda d: float(d['step_time_s']) * 1e9
+                             > t_ns - STEP_NS / 2)
+
+
 def test_topic_names_and_types(node):
-    for topic in ('odom', 'pose', 'modal_state', 'tip_deflection'):
+    for topic in OUTPUT_TOPICS:
         node.wait_for_outputs(1, topic=topic)
     node.diagnostics()
-    deadline = time.monotonic() + 10
     want = {'/odom': 'nav_msgs/msg/Odometry', '/pose': 'geometry_msgs/msg/PoseStamped',
             '/modal_state': 'sensor_msgs/msg/JointState',
             '/tip_deflection': 'geometry_msgs/msg/Vector3Stamped',
             '/cmd_wrench': 'geometry_msgs/msg/WrenchStamped',
             '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray'}
-    while True:
-        topics = dict((k, v) for k, v in node.client.get_topic_names_and_types())
-        if all(k in topics for k in want) or time.monotonic() > deadline:
-            break
-        time.sleep(0.1)
+    reset = '/hydroelastic_node/reset'
+
+    def graph():
+        # the client's view of the graph fills in as discovery goes: wait for every name
+        # (topics and the service), then check the types
+        topics = dict(node.client.get_topic_names_and_types())
+        services = dict(node.client.get_service_names_and_types())
+        return (topics, services) if all(k in topics for k in want) and reset in services \
+            else None
+    topics, services = node.wait_for(graph, 30.0, 'the topics and the reset service')
     for name, typ in want.items():
         assert topics.get(name) == [typ], (name, topics.get(name))
-    services = dict(node.client.get_service_names_and_types())
-    assert services.get('/hydroelastic_node/reset') == ['std_srvs/srv/Trigger']
+    assert services.get(reset) == ['std_srvs/srv/Trigger']
     ms = node.messages('modal_state')[-1]
     assert ms.header.frame_id == 'base_link' and len(ms.name) == len(ms.position) > 0
     od = node.messages('odom')[-1]
@@ -84,19 +104,38 @@ def test_topic_names_and_types(node):
     assert node.messages('tip_deflection')[-1].header.frame_id == 'base_link'
 
 
-def test_rates_within_5_percent_and_stamps_on_the_step_grid(node):
+def test_stamps_on_the_step_grid_at_the_publish_rate_without_gaps(node):
+    """
+    Check the publish rate from the stamps: on the step grid, one period apart, no gaps.
+
+    The rate is that of the stamps (the node's clock, t_k = t0 + k dt), not of the receipt
+    times: a loaded machine delivers in stalls and bursts. How late the node publishes is
+    measured by ``make bench`` (bench/bench_node.py). No command is sent here, so every
+    output step is a publish step (``steps_per_publish`` apart, from step 0).
+    """
+    got = node.get_parameters(['integration_rate_hz', 'publish_rate_hz'])
+    rate = got['publish_rate_hz']
+    step_ns = round(1e9 / got['integration_rate_hz'])
+    period_ns = round(1e9 / rate)
+    t0 = int(node.diagnostics()['epoch_start_ns'])       # epoch 0: no reset yet
     node.clear()
-    for topic in ('odom', 'pose', 'modal_state', 'tip_deflection'):
-        node.wait_for_outputs(625, topic=topic, timeout=10.0)     # 2.5 s at 250 Hz
-    rates = {}
-    for topic in ('odom', 'pose', 'modal_state', 'tip_deflection'):
-        recv = np.array(node.recv_ns[topic][:625]) * 1e-9
-        rates[topic] = (len(recv) - 1) / (recv[-1] - recv[0])
-    print('measured rates (Hz):', {k: round(v, 2) for k, v in rates.items()})
-    for topic, r in rates.items():
-        assert abs(r - 250.0) / 250.0 < 0.05, (topic, r)
-    t = node.outputs()['t_ns']
-    assert np.all(np.diff(t) == 4_000_000), 'one output per publish step, stamped t_k'
+    n = 2 * int(rate) + 1                                  # 2 s of stamps
+    stamps = {}
+    for topic in OUTPUT_TOPICS:
+        node.wait_for_outputs(n, topic=topic, timeout=30.0)
+        stamps[topic] = np.array([stamp_ns(m) for m in node.messages(topic)], np.int64)
+    for topic, t in stamps.items():
+        assert np.all((t - t0) % step_ns == 0), (topic, 'a stamp off the step grid')
+        assert np.all((t - t0) % period_ns == 0), (topic, 'a stamp off the publish steps')
+        gaps = np.flatnonzero(np.diff(t) != period_ns)
+        assert gaps.size == 0, (topic, 'not one period apart', [
+            (int(t[i]), int(t[i + 1] - t[i])) for i in gaps[:5]])
+        # the rate of the stamps, exactly: len - 1 periods over the span
+        assert (t.size - 1) * 1e9 / (t[-1] - t[0]) == rate, topic
+    # the four topics carry the same output steps
+    first, last = max(t[0] for t in stamps.values()), min(t[-1] for t in stamps.values())
+    common = [t[(t >= first) & (t <= last)] for t in stamps.values()]
+    assert all(np.array_equal(c, common[0]) for c in common) and common[0].size >= n // 2
 
 
 def test_command_to_state_latency(node):
@@ -117,16 +156,14 @@ def test_command_to_state_latency(node):
         n0 = len(before)
         wall = time.time_ns()          # the node's clock (its stamps) is the wall clock
         sent = node.send([0.0, 0.0, 100.0 * (1 + i % 2), 0.0, 0.0, 0.0])
-        t_end = time.monotonic() + 0.5
-        while time.monotonic() < t_end:
-            msgs = node.messages('modal_state')
-            hit = [j for j in range(n0, len(msgs)) if list(msgs[j].effort) != e0]
-            if hit:
-                lat.append((node.recv_ns['modal_state'][hit[0]] - sent) * 1e-9)
-                stamps.append(stamp_ns(msgs[hit[0]]))
-                sent_ns.append(wall)
-                break
-            time.sleep(0.0005)
+
+        def first_change():
+            msgs, recv = node.message_range('modal_state', n0)
+            return next(((m, t) for m, t in zip(msgs, recv) if list(m.effort) != e0), None)
+        msg, t_recv = node.wait_for(first_change, 30.0, f'command {i} to show in the state')
+        lat.append((t_recv - sent) * 1e-9)
+        stamps.append(stamp_ns(msg))
+        sent_ns.append(wall)
         node.wait_for_outputs(5)
     diag = node.diagnostics()
     lat = np.array(lat) * 1e3
@@ -207,13 +244,13 @@ def test_command_timeout_falls_back_to_zero_and_warns(node):
     # zero once the command is older than command_timeout_s (0.4 s), not before
     assert stamp_ns(late[0]) - t_on >= 400_000_000 - 2 * STEP_NS
     np.testing.assert_array_equal(np.array(late[-1].effort), 0.0)
-    d = node.diagnostics()
+    d = diagnostics_past(node, stamp_ns(late[0]))
     assert d['command_timed_out'] == 'true' and d['level'] == 1
     assert 'timed out' in d['message']
     assert 'holding zero wrench' in node.log()
     assert node.set_parameters({'command_timeout_s': 600.0})[0].successful
     effort_after(node, [0, 0, 10.0, 0, 0, 0])           # a new command clears it
-    d = node.diagnostics()
+    d = diagnostics_past(node, stamp_ns(node.messages('modal_state')[-1]))
     assert d['command_timed_out'] == 'false'
     assert node.set_parameters({'command_timeout_s': 600.0})[0].successful
 
