@@ -61,6 +61,18 @@
 #define F_RG 16
 #define F_HYDRO 32
 
+/* the command policy (core/commands.py): status codes, and the timeout test
+ * of CommandPolicy.effective (commands.timed_out), operation by operation */
+#define HYDRO_CMD_ACCEPTED 0
+#define HYDRO_CMD_CLAMPED 1
+#define HYDRO_CMD_NONFINITE 2
+#define HYDRO_CMD_FRAME 3
+#define HYDRO_CMD_TIMEOUT_TOL 0x1.19799812dea11p-40   /* 1e-12 s */
+static inline int hydro_cmd_timed_out(double age, double timeout)
+{
+    return age > timeout + HYDRO_CMD_TIMEOUT_TOL;
+}
+
 typedef struct {
     long long k;
     long long flags;
@@ -115,11 +127,51 @@ typedef struct {
     double *out;
 } hydro_tick_args;
 
-/* CRC-32 of the names of the layout values, in order */
-#define HYDRO_LAYOUT_NAMES 1070828036LL
+typedef struct {
+    const void *block;
+    const void *tick;
+    double *wrench;
+    const double *rows;
+    double *flat;
+    long long width;
+    long long n_flat;
+    long long k;
+    long long spp;
+    long long t0;
+    long long dt;
+    long long k_limit;
+    long long fast;
+    long long n_topics;
+    void *const *pubs;
+    const unsigned char *const *templates;
+    const long long *lens;
+    const long long *o_sec;
+    const long long *o_nsec;
+    const long long *nf;
+    const long long *fields;
+} hydro_arm_args;
 
-/* the values hydro_layout() exports, checked by fast.py at load time */
-#define HYDRO_LAYOUT_COUNT 89
+typedef struct {
+    long long armed;
+    long long idle;
+    long long rows;
+    long long errors;
+    long long max_work_ns;
+    long long k_limit;
+    long long taken;
+    long long dropped;
+    long long intake_errors;
+    long long intake;
+} hydro_loop_status;
+
+/* CRC-32 of the names of the layout values, in order */
+#define HYDRO_LAYOUT_NAMES 4213835520LL
+/* CRC-32 of this text without these two lines (block_layout.layout_values) */
+#define HYDRO_LAYOUT_HASH 3121771225LL
+
+/* the values hydro_layout() and native_layout() export, checked when the
+ * libraries load (fast.check_layout) */
+#define HYDRO_LAYOUT_COUNT 127
 #define HYDRO_LAYOUT_VALUES { \
     (long long)(sizeof(double)), \
     (long long)(sizeof(long long)), \
@@ -166,6 +218,39 @@ typedef struct {
     (long long)(offsetof(hydro_tick_args, rows)), \
     (long long)(offsetof(hydro_tick_args, state)), \
     (long long)(offsetof(hydro_tick_args, out)), \
+    (long long)(sizeof(hydro_arm_args)), \
+    (long long)(offsetof(hydro_arm_args, block)), \
+    (long long)(offsetof(hydro_arm_args, tick)), \
+    (long long)(offsetof(hydro_arm_args, wrench)), \
+    (long long)(offsetof(hydro_arm_args, rows)), \
+    (long long)(offsetof(hydro_arm_args, flat)), \
+    (long long)(offsetof(hydro_arm_args, width)), \
+    (long long)(offsetof(hydro_arm_args, n_flat)), \
+    (long long)(offsetof(hydro_arm_args, k)), \
+    (long long)(offsetof(hydro_arm_args, spp)), \
+    (long long)(offsetof(hydro_arm_args, t0)), \
+    (long long)(offsetof(hydro_arm_args, dt)), \
+    (long long)(offsetof(hydro_arm_args, k_limit)), \
+    (long long)(offsetof(hydro_arm_args, fast)), \
+    (long long)(offsetof(hydro_arm_args, n_topics)), \
+    (long long)(offsetof(hydro_arm_args, pubs)), \
+    (long long)(offsetof(hydro_arm_args, templates)), \
+    (long long)(offsetof(hydro_arm_args, lens)), \
+    (long long)(offsetof(hydro_arm_args, o_sec)), \
+    (long long)(offsetof(hydro_arm_args, o_nsec)), \
+    (long long)(offsetof(hydro_arm_args, nf)), \
+    (long long)(offsetof(hydro_arm_args, fields)), \
+    (long long)(sizeof(hydro_loop_status)), \
+    (long long)(offsetof(hydro_loop_status, armed)), \
+    (long long)(offsetof(hydro_loop_status, idle)), \
+    (long long)(offsetof(hydro_loop_status, rows)), \
+    (long long)(offsetof(hydro_loop_status, errors)), \
+    (long long)(offsetof(hydro_loop_status, max_work_ns)), \
+    (long long)(offsetof(hydro_loop_status, k_limit)), \
+    (long long)(offsetof(hydro_loop_status, taken)), \
+    (long long)(offsetof(hydro_loop_status, dropped)), \
+    (long long)(offsetof(hydro_loop_status, intake_errors)), \
+    (long long)(offsetof(hydro_loop_status, intake)), \
     (long long)(C_DT), \
     (long long)(C_G), \
     (long long)(C_W), \
@@ -209,7 +294,12 @@ typedef struct {
     (long long)(F_MODAL_GRAVITY), \
     (long long)(F_RG), \
     (long long)(F_HYDRO), \
+    (long long)(HYDRO_CMD_ACCEPTED), \
+    (long long)(HYDRO_CMD_CLAMPED), \
+    (long long)(HYDRO_CMD_NONFINITE), \
+    (long long)(HYDRO_CMD_FRAME), \
     (long long)(HYDRO_LAYOUT_NAMES), \
+    (long long)(HYDRO_LAYOUT_HASH), \
 }
 
 #endif

@@ -8,16 +8,23 @@ here:
   arrays at offsets that are multiples of the number of modes k (:data:`HEAD`,
   :data:`PER_MODE`), packed by :meth:`CoefficientLayout.pack`;
 * the flag bits (:data:`FLAGS`);
-* the argument structs ``hydro_block``, ``hydro_record_args``, ``hydro_ops_args`` and
-  ``hydro_forces_args`` (:data:`STRUCTS`), from which the :mod:`ctypes` classes are built.
+* the argument structs of the stepper (``hydro_block``, ``hydro_record_args``,
+  ``hydro_ops_args``, ``hydro_forces_args``, ``hydro_outputs_args``, ``hydro_tick_args``)
+  and of the live node's native loop (``hydro_arm_args``, ``hydro_loop_status``:
+  ``ros/_native_loop.c``) (:data:`STRUCTS`), from which the :mod:`ctypes` classes are built;
+* the command-policy constants the native loop applies, and its timeout test
+  (:data:`COMMAND_CODES`, ``HYDRO_CMD_TIMEOUT_TOL`` and ``hydro_cmd_timed_out``, from
+  :mod:`.commands`).
 
 The C side includes ``_blockstep_layout.h``, generated from this declaration by
 :func:`c_header` (``python -m hydroelastic_ros.core.block_layout`` rewrites it; a test fails
-when the file and the declaration differ). The compiled library also exports the values it
-was built with (``hydro_layout``: sizes, field offsets, coefficient offsets and flags, in the
-order of :func:`layout_values`); :mod:`.fast` refuses to load a library whose values differ
-from the ones computed here, and the Python stepper runs instead. A stale or mismatched
-build is thus an error message, never a silent misreading of memory.
+when the file and the declaration differ). Each compiled library also exports the values it
+was built with (``hydro_layout`` in ``_blockstep``, ``native_layout`` in ``_native_loop``:
+sizes, field offsets, coefficient offsets, flags and command codes, then a CRC-32 of the
+names and one of the header's text, in the order of :func:`layout_values`);
+:func:`.fast.check_layout` refuses a library whose values differ from the ones computed
+here, and the Python stepper (or the Python loop) runs instead. A stale or mismatched build
+is thus an error message, never a silent misreading of memory.
 
 Core layer: numpy and ctypes only.
 """
@@ -30,8 +37,10 @@ import zlib
 
 import numpy as np
 
-__all__ = ['HEAD', 'PER_MODE', 'PER_STRIP', 'PER_FIN', 'FLAGS', 'STRUCTS', 'CoefficientLayout',
-           'LAYOUT',
+from .commands import COMMAND_STATUSES, TIMEOUT_TOLERANCE_S
+
+__all__ = ['HEAD', 'PER_MODE', 'PER_STRIP', 'PER_FIN', 'FLAGS', 'STRUCTS', 'COMMAND_CODES',
+           'CoefficientLayout', 'LAYOUT',
            'ctypes_struct', 'layout_values', 'c_header', 'HEADER_NAME', 'header_path']
 
 # (name, number of doubles), in order; offsets follow from the sizes
@@ -89,7 +98,10 @@ _CTYPES = {'i64': ('long long', ctypes.c_longlong),
            'in': ('const double *', ctypes.c_void_p),
            'inout': ('double *', ctypes.c_void_p),
            'in_i64': ('const long long *', ctypes.c_void_p),
-           'out_ptrs': ('double *const *', ctypes.c_void_p)}
+           'out_ptrs': ('double *const *', ctypes.c_void_p),
+           'in_ptr': ('const void *', ctypes.c_void_p),
+           'in_ptrs': ('void *const *', ctypes.c_void_p),
+           'in_bytes': ('const unsigned char *const *', ctypes.c_void_p)}
 STRUCTS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
     ('hydro_block', (('k', 'i64'), ('flags', 'i64'), ('coef', 'in'), ('wrench', 'in'),
                      ('p', 'inout'), ('q', 'inout'), ('nu', 'inout'), ('eta', 'inout'),
@@ -115,7 +127,34 @@ STRUCTS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
     # with the held wrench into ``out`` (hydro_block_tick)
     ('hydro_tick_args', (('n', 'i64'), ('rows', 'in'), ('state', 'inout'),
                          ('out', 'inout'))),
+    # the live node's native loop (ros/_native_loop.c gen_arm): step the hydro_block
+    # ``block`` with hydro_block_tick (``tick``) and its held wrench ``wrench``, the output
+    # matrices ``rows`` and the flat row buffer ``flat`` (n_flat doubles: the state of
+    # ``width``, then the outputs), from the last step published ``k``, publishing every
+    # ``spp`` steps at t0 + step dt (ns), stopping before ``k_limit`` (-1: none), without
+    # sleeping if ``fast``; then per topic i its rcl publisher, its CDR template of lens[i]
+    # bytes, its stamp offsets and nf[i] field triples (byte offset, index into the flat
+    # row, count) in ``fields``
+    ('hydro_arm_args', (('block', 'in_ptr'), ('tick', 'in_ptr'), ('wrench', 'inout'),
+                        ('rows', 'in'), ('flat', 'inout'), ('width', 'i64'),
+                        ('n_flat', 'i64'), ('k', 'i64'), ('spp', 'i64'), ('t0', 'i64'),
+                        ('dt', 'i64'), ('k_limit', 'i64'), ('fast', 'i64'),
+                        ('n_topics', 'i64'), ('pubs', 'in_ptrs'), ('templates', 'in_bytes'),
+                        ('lens', 'in_i64'), ('o_sec', 'in_i64'), ('o_nsec', 'in_i64'),
+                        ('nf', 'in_i64'), ('fields', 'in_i64'))),
+    # what the native loop reports (gen_status): running, stopped by itself, rows not
+    # drained, failed publishes, the longest step's work since armed (ns), the step limit;
+    # of its command intake: commands taken in all, messages passed on and dropped, rcl
+    # errors, on (1) or off
+    ('hydro_loop_status', (('armed', 'i64'), ('idle', 'i64'), ('rows', 'i64'),
+                           ('errors', 'i64'), ('max_work_ns', 'i64'), ('k_limit', 'i64'),
+                           ('taken', 'i64'), ('dropped', 'i64'), ('intake_errors', 'i64'),
+                           ('intake', 'i64'))),
 )
+# the codes of the command statuses in C (core/commands.py: the native loop takes only the
+# accepted and the clamped ones), HYDRO_CMD_<NAME>
+COMMAND_CODES: tuple[tuple[str, int], ...] = tuple(
+    (status.upper(), code) for code, status in enumerate(COMMAND_STATUSES))
 HEADER_NAME = '_blockstep_layout.h'
 
 
@@ -260,14 +299,21 @@ def layout_values(layout: CoefficientLayout = LAYOUT, structs=STRUCTS
     out.append(('FN_STRIDE', 'FN_STRIDE', layout.fin_stride))
     for name, bit in layout.flags:
         out.append((f'F_{name}', f'F_{name}', bit))
+    for name, code in COMMAND_CODES:
+        out.append((f'HYDRO_CMD_{name}', f'HYDRO_CMD_{name}', code))
     # the names in order (equal offsets of reordered equal-width entries are caught by this)
     out.append(('names', 'HYDRO_LAYOUT_NAMES', zlib.crc32(
         ' '.join(name for name, _, _ in out).encode('ascii'))))
+    # the header's text: what no compiled value shows (the timeout tolerance, the types)
+    out.append(('hash', 'HYDRO_LAYOUT_HASH', 0))
+    out[-1] = ('hash', 'HYDRO_LAYOUT_HASH', zlib.crc32(
+        '\n'.join(_header_lines(layout, structs, out, None)).encode('ascii')))
     return out
 
 
-def c_header(layout: CoefficientLayout = LAYOUT, structs=STRUCTS) -> str:
-    """Text of ``_blockstep_layout.h`` for this declaration."""
+def _header_lines(layout: CoefficientLayout, structs, values, text_hash: int | None
+                  ) -> list[str]:
+    """Lines of ``_blockstep_layout.h``; without the hash line when ``text_hash`` is None."""
     lines = ['/*',
              ' * Generated from hydroelastic_ros/core/block_layout.py by',
              ' *   python -m hydroelastic_ros.core.block_layout',
@@ -302,20 +348,40 @@ def c_header(layout: CoefficientLayout = LAYOUT, structs=STRUCTS) -> str:
     lines.append('')
     for name, bit in layout.flags:
         lines.append(f'#define F_{name} {bit}')
+    lines += ['', '/* the command policy (core/commands.py): status codes, and the timeout test',
+              ' * of CommandPolicy.effective (commands.timed_out), operation by operation */']
+    for name, code in COMMAND_CODES:
+        lines.append(f'#define HYDRO_CMD_{name} {code}')
+    lines += [f'#define HYDRO_CMD_TIMEOUT_TOL {TIMEOUT_TOLERANCE_S.hex()}   '
+              f'/* {TIMEOUT_TOLERANCE_S!r} s */',
+              'static inline int hydro_cmd_timed_out(double age, double timeout)',
+              '{',
+              '    return age > timeout + HYDRO_CMD_TIMEOUT_TOL;',
+              '}']
     for sname, fields in structs:
         lines += ['', 'typedef struct {']
         lines += [f'    {_CTYPES[t][0]}{"" if _CTYPES[t][0].endswith("*") else " "}{f};'
                   for f, t in fields]
         lines.append(f'}} {sname};')
-    values = layout_values(layout, structs)
+    names = next(v for n, _, v in values if n == 'names')
     lines += ['', '/* CRC-32 of the names of the layout values, in order */',
-              f'#define HYDRO_LAYOUT_NAMES {values[-1][2]}LL']
-    lines += ['', '/* the values hydro_layout() exports, checked by fast.py at load time */',
+              f'#define HYDRO_LAYOUT_NAMES {names}LL']
+    if text_hash is not None:
+        lines += ['/* CRC-32 of this text without these two lines (block_layout.layout_values) */',
+                  f'#define HYDRO_LAYOUT_HASH {text_hash}LL']
+    lines += ['', '/* the values hydro_layout() and native_layout() export, checked when the',
+              ' * libraries load (fast.check_layout) */',
               '#define HYDRO_LAYOUT_COUNT ' + str(len(values)),
               '#define HYDRO_LAYOUT_VALUES { \\']
     lines += [f'    (long long)({expr}), \\' for _, expr, _ in values]
     lines += ['}', '', '#endif']
-    return '\n'.join(lines) + '\n'
+    return lines
+
+
+def c_header(layout: CoefficientLayout = LAYOUT, structs=STRUCTS) -> str:
+    """Text of ``_blockstep_layout.h`` for this declaration."""
+    values = layout_values(layout, structs)
+    return '\n'.join(_header_lines(layout, structs, values, values[-1][2])) + '\n'
 
 
 def header_path() -> str:
