@@ -302,7 +302,7 @@ def _mapping(value: Any, path: str, *, required: tuple[str, ...] = (),
                         f'{_show(value)}')
     for key in value:
         if key not in required and key not in optional:
-            allowed = ', '.join(required + optional)
+            allowed = ', '.join(dict.fromkeys(required + optional))   # each key once, in order
             raise BodyError(f'{path}.{key}: unknown key (allowed: {allowed})')
     for key in required:
         if key not in value:
@@ -486,6 +486,20 @@ def _in_hull(x: float, mer: Meridian, path: str) -> float:
     return x
 
 
+def _overlaps_hull(table: Tabulated, mer: Meridian, path: str) -> None:
+    """
+    Refuse a table along x whose stations miss the hull.
+
+    Between and beyond its stations a table holds its end values, so a table wholly fore or
+    aft of the hull would give the whole hull one end value, not the distribution it states.
+    """
+    lo, hi = float(table.x[0]), float(table.x[-1])
+    if hi < mer.x_tail or lo > mer.x_nose:
+        raise BodyError(f'{path}: stations x = {lo:g}..{hi:g} m lie outside the hull '
+                        f'[{mer.x_tail:g}, {mer.x_nose:g}] m (body x); expected a table '
+                        f'overlapping it')
+
+
 def _hydrodynamics(spec: Any, mer: Meridian, path: str) -> HydrodynamicsSpec:
     h = _mapping(spec if spec is not None else {}, path, optional=_HYDRO_KEYS)
 
@@ -501,8 +515,10 @@ def _hydrodynamics(spec: Any, mer: Meridian, path: str) -> HydrodynamicsSpec:
         'hull_lift_area_m2': opt('hull_lift_area_m2', 'area_m2'),
     }
     if 'crossflow_cdc' in h:
-        kw['crossflow_cdc'] = _tabulated(h['crossflow_cdc'], f'{path}.crossflow_cdc',
-                                         'drag_coefficient')
+        key = f'{path}.crossflow_cdc'
+        kw['crossflow_cdc'] = _tabulated(h['crossflow_cdc'], key, 'drag_coefficient')
+        if isinstance(h['crossflow_cdc'], list):
+            _overlaps_hull(kw['crossflow_cdc'], mer, key)
     if 'hull_lift_x_m' in h:
         kw['hull_lift_x_m'] = _in_hull(_physical(h['hull_lift_x_m'], f'{path}.hull_lift_x_m',
                                                  'x_m'), mer, f'{path}.hull_lift_x_m')

@@ -71,6 +71,8 @@ CASES = {
     'hydro_negative_tabulated_cdc': body(extra=hydro('  crossflow_cdc: [[0, 1.0], '
                                                      '[3.3, -1.0]]\n')),
     'hydro_inf_lift': body(extra=hydro('  hull_lift_coefficient: .inf\n')),
+    'hydro_cdc_table_outside_hull': body(extra=hydro('  crossflow_cdc: [[100, 0.8], '
+                                                     '[200, 0.9]]\n')),
     'hydro_fin_zero_area': body(extra=hydro('  fins: [{x_m: 0.2, roll_deg: 0, '
                                             'area_m2: 0}]\n')),
     'hydro_fin_stall_90': body(extra=hydro('  fins: [{x_m: 0.2, roll_deg: 0, area_m2: 0.05, '

@@ -207,6 +207,42 @@ def test_hydrodynamics_section_optional_and_parsed():
     assert parse_body(BASE + 'hydrodynamics:\n').hydrodynamics.fins == ()
 
 
+@pytest.mark.parametrize('table, lo, hi', [('[[100, 0.8], [200, 0.9]]', '100', '200'),
+                                           ('[[-5, 0.8], [-1, 0.9]]', '-5', '-1'),
+                                           ('[[3.31, 0.8]]', '3.31', '3.31')])
+def test_crossflow_table_outside_the_hull_is_refused(table, lo, hi):
+    """A table wholly fore or aft of the 3.3 m hull would give it one end value: refused."""
+    with pytest.raises(BodyError) as ex:
+        parse_body(BASE + f'hydrodynamics:\n  crossflow_cdc: {table}\n', source='b.yaml')
+    assert str(ex.value) == (f'b.yaml.hydrodynamics.crossflow_cdc: stations x = {lo}..{hi} '
+                             f'm lie outside the hull [0, 3.3] m (body x); expected a table '
+                             f'overlapping it')
+
+
+@pytest.mark.parametrize('table, at_tail, at_nose', [
+    ('[[-1, 0.8], [1, 1.0]]', 0.9, 1.0),       # overlaps the tail end only
+    ('[[3.3, 0.7], [9, 0.9]]', 0.7, 0.7),      # touches the nose
+    ('0.6', 0.6, 0.6),                          # a constant has no stations
+])
+def test_crossflow_table_overlapping_the_hull_is_accepted(table, at_tail, at_nose):
+    h = parse_body(BASE + f'hydrodynamics:\n  crossflow_cdc: {table}\n').hydrodynamics
+    assert h.crossflow_cdc(0.0) == pytest.approx(at_tail)
+    assert h.crossflow_cdc(3.3) == pytest.approx(at_nose)
+
+
+def test_fin_unknown_key_lists_each_allowed_key_once():
+    from hydroelastic_ros.io.body import _FIN_KEYS
+    with pytest.raises(BodyError) as ex:
+        parse_body(BASE + 'hydrodynamics:\n  fins: [{x_m: 0.2, roll_deg: 0, area_m2: 0.05, '
+                   'chord: 1}]\n', source='b.yaml')
+    head, allowed = str(ex.value).split(' (allowed: ')
+    assert head == 'b.yaml.hydrodynamics.fins[0].chord: unknown key'
+    keys = allowed.rstrip(')').split(', ')
+    assert keys == ['x_m', 'roll_deg', 'area_m2'] + [k for k in _FIN_KEYS if k not in
+                                                     ('x_m', 'roll_deg', 'area_m2')]
+    assert len(keys) == len(set(keys)) == len(_FIN_KEYS)
+
+
 def test_lumped_mass_z_and_myring_geometry():
     b = parse_body(BASE.replace('{x_m: 0.4, mass_kg: 20.0}', '{x_m: 0.4, mass_kg: 20.0, '
                                 'z_m: -0.2}'))
