@@ -175,8 +175,17 @@ class Throttle:
         return False
 
 
-def _p99(values) -> float:
-    return float(np.percentile(np.asarray(values), 99)) if len(values) else float('nan')
+def _decode_command(raw: bytes) -> tuple[str, tuple] | None:
+    """Return (frame_id, wrench) of a serialized WrenchStamped (None: malformed)."""
+    fast = decode_wrench(raw)
+    if fast is not None:
+        return fast[0], fast[1]
+    try:
+        msg = deserialize_message(raw, WrenchStamped)
+    except Exception:  # noqa: B902 - a malformed message is dropped, not fatal
+        return None
+    f, m = msg.wrench.force, msg.wrench.torque
+    return msg.header.frame_id, (f.x, f.y, f.z, m.x, m.y, m.z)
 
 
 def _stamp(msg_stamp, t_ns: int) -> None:
@@ -245,8 +254,15 @@ class HydroelasticNode(Node):
                            for term in LOAD_TERMS} if self.cfg.debug_wrenches else {})
         self.debug_encoder = WrenchEncoder(self.cfg.body_frame)
         self.topic = {o.name: self.resolve_topic_name(o.name) for o in OUTPUTS}
-        self.struct_topic = {name: self.resolve_topic_name(name)
-                             for name, _ in self.structural.topics()}
+        self.struct_topic = {}
+        for name, _ in self.structural.topics():
+            try:
+                self.struct_topic[name] = self.resolve_topic_name(name)
+            except RuntimeError as exc:      # rcl: too long, or not a valid name
+                raise ParameterError(f'station topic {name[:60]!r}'
+                                     f'{"..." if len(name) > 60 else ""} (from '
+                                     f'load_station_names/sensor_station_names): '
+                                     f'{_rcl_reason(exc)}') from None
         exit_names = self.exit_topics.topics() if self.family else ()
         self.exit_topic = {name: self.resolve_topic_name(name) for name, _ in exit_names}
         self.exit_pub = {name: self._publisher(message_class(typ), name, qos)
@@ -301,6 +317,7 @@ class HydroelasticNode(Node):
         self.nonfinite_before = 0    # non-finite resets of runners replaced by a restart
         self.nonfinite_seen = 0      # non-finite resets already logged
         self.tick_errors = 0
+        self.clock_restarts = 0      # /clock went backwards: a new run from the initial state
         self.error_in_window = False
         self.latency_s: deque = deque(maxlen=LATENCY_KEPT)
         self.pending_latency: deque = deque(maxlen=PENDING_KEPT)   # (t_effect_ns, wall_ns)
@@ -309,7 +326,10 @@ class HydroelasticNode(Node):
         # the command slot (latest wins) and the stepping thread's wake-up
         self._slot_lock = threading.Lock()
         self._slot: tuple[bytes, int, int] | None = None   # (raw, receipt node time, wall)
-        self.commands_superseded = 0     # replaced in the slot before the thread took them
+        self.commands_superseded = 0     # valid, replaced in the slot before it was taken
+        # malformed or rejected commands replaced in the slot: counted under their reason
+        self.superseded_rejected = {'nonfinite': 0, 'frame': 0, 'malformed': 0}
+        self.commands_malformed = 0      # undecodable, taken from the slot
         # the doorbell: a lock held while nobody rings; the stepping thread sleeps in
         # acquire(timeout=...) until the deadline or a release (a C-level binary semaphore)
         self._bell = threading.Lock()
@@ -887,12 +907,15 @@ class HydroelasticNode(Node):
                 # boundary, Runner.effect_time), so its output is published without waiting
                 k = max(k, k_cmd)
         n = k - r.state.step
-        if n < 0 and not self.sim_time and r.state.step - k <= 1:
-            n, k = 0, r.state.step     # still ahead by the command step computed early
-        if n < 0:   # time went backwards (sim clock restarted): start over from here
-            self.get_logger().warn('clock went backwards; resetting to the initial state')
+        if n < 0 and not self.sim_time:
+            # ahead of the wall clock by the steps of commands computed early (each command
+            # takes effect after the last step published, Runner.effect_time): wait for it
+            n, k = 0, r.state.step
+        if n < 0:   # /clock went backwards (the simulation restarted): start over from here
+            self.clock_restarts += 1
+            self.get_logger().warn('/clock went backwards; resetting to the initial state')
             self._start(now_ns)
-            return None if self.sim_time else self.runner.t_of(1)
+            return None
         try:
             r.advance_to(k, self._emit)
             r.emit_current(self._emit)
@@ -1017,11 +1040,31 @@ class HydroelasticNode(Node):
         self._ring()
 
     def _put_slot(self, raw: bytes, now: int, wall: int) -> None:
-        """Put a command received at ``now`` (node clock) into the slot: the latest wins."""
+        """
+        Put a command received at ``now`` (node clock) into the slot: the latest wins.
+
+        A command it replaces is counted once: as superseded if it was valid, else under the
+        reason it would have been rejected for (it would have changed nothing).
+        """
         with self._slot_lock:
-            if self._slot is not None:
-                self.commands_superseded += 1
-            self._slot = (raw, now, wall)
+            old, self._slot = self._slot, (raw, now, wall)
+            if old is not None:
+                why = self._rejection(old[0])
+                if why is None:
+                    self.commands_superseded += 1
+                else:
+                    self.superseded_rejected[why] += 1
+
+    def _rejection(self, raw: bytes) -> str | None:
+        """Return why the policy would reject a command ('malformed', ...; None: valid)."""
+        got = _decode_command(raw)
+        r = self.runner
+        if got is None:
+            return 'malformed'
+        if r is None:
+            return None
+        status, w = r.policy.classify(*got)
+        return status if w is None else None
 
     def _native_command(self, raw: bytes, now: int, wall: int) -> bool:
         """
@@ -1058,18 +1101,14 @@ class HydroelasticNode(Node):
         Returns the step at which it takes effect (None: rejected or malformed). ``latency``:
         count its receipt-to-publish latency (False: already counted).
         """
-        fast = decode_wrench(raw)
-        if fast is not None:
-            frame_id, wrench, _ = fast
-        else:
-            try:
-                msg = deserialize_message(raw, WrenchStamped)
-            except Exception:  # noqa: B902 - a malformed message is dropped, not fatal
-                if self.throttle('malformed'):
-                    self.get_logger().warn('malformed cmd_wrench message dropped')
-                return None
-            f, m = msg.wrench.force, msg.wrench.torque
-            frame_id, wrench = msg.header.frame_id, (f.x, f.y, f.z, m.x, m.y, m.z)
+        got = _decode_command(raw)
+        if got is None:
+            self.commands_malformed += 1
+            if self.throttle('malformed'):
+                self.get_logger().warn('malformed cmd_wrench message dropped; '
+                                       f'{self.commands_malformed} so far')
+            return None
+        frame_id, wrench = got
         r = self.runner
         # a step whose output is already published keeps the previous command: this one
         # takes effect at the next boundary (and is recorded so)
@@ -1141,6 +1180,7 @@ class HydroelasticNode(Node):
         t_k = r.t_of(r.state.step)
         age = r.policy.age((r.state.step * r.dt_ns) * 1e-9)
         lat = list(self.latency_s)
+        sup = self.superseded_rejected
         return [('real_time_factor', f'{rtf:.4f}'), ('step', str(r.state.step)),
                 ('step_time_s', f'{t_k * 1e-9:.6f}'),
                 ('reset_epoch', str(r.epoch)), ('epoch_start_ns', str(r.epoch_t_ns)),
@@ -1152,18 +1192,23 @@ class HydroelasticNode(Node):
                 ('publishes', str(self.publishes)),
                 ('command_age_s', 'none' if age is None else f'{age:.4f}'),
                 ('command_timed_out', str(r.policy.timed_out).lower()),
-                ('commands_received', str(st.received + self.commands_superseded)),
+                ('commands_received', str(st.received + self.commands_superseded
+                                          + self.commands_malformed + sum(sup.values()))),
                 ('commands_superseded', str(self.commands_superseded)),
                 ('commands_accepted', str(st.accepted)),
                 ('commands_clamped', str(st.clamped)),
-                ('commands_rejected_nonfinite', str(st.rejected_nonfinite)),
-                ('commands_rejected_frame', str(st.rejected_frame)),
+                ('commands_rejected_nonfinite', str(st.rejected_nonfinite
+                                                    + sup['nonfinite'])),
+                ('commands_rejected_frame', str(st.rejected_frame + sup['frame'])),
+                ('commands_malformed', str(self.commands_malformed + sup['malformed'])),
                 ('command_timeouts', str(st.timeouts)),
-                ('latency_p99_ms', f'{_p99(lat) * 1e3:.3f}'),   # receipt to publish
+                # receipt to publish; 'none' before the first command's effect
+                ('latency_p99_ms', f'{np.percentile(lat, 99) * 1e3:.3f}' if lat else 'none'),
                 ('latency_samples', str(len(lat))),
-                ('latency_max_ms', f'{max(lat) * 1e3:.3f}' if lat else 'nan'),
+                ('latency_max_ms', f'{max(lat) * 1e3:.3f}' if lat else 'none'),
                 ('nonfinite_resets', str(self.nonfinite_before + r.nonfinite_resets)),
                 ('tick_errors', str(self.tick_errors)),
+                ('clock_restarts', str(self.clock_restarts)),
                 ('resets', str(self.resets)),
                 ('max_force_n', f'{self.cfg.max_force_n:g}'),
                 ('max_torque_nm', f'{self.cfg.max_torque_nm:g}'),
@@ -1291,6 +1336,12 @@ class HydroelasticNode(Node):
             super().destroy_node()
 
 
+def _rcl_reason(exc: Exception) -> str:
+    """Return rcl's error message on one line, without its source locations."""
+    text = ' '.join(str(exc).split())
+    return text.split(', at /')[0]
+
+
 def _parser() -> argparse.ArgumentParser:
     p = OneLineParser(prog='hydroelastic_node', description=__doc__.split('\n')[1])
     p.add_argument('--publish-on-command', choices=('auto', 'on', 'off'), default='auto',
@@ -1310,8 +1361,12 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run the node until SIGINT or SIGTERM; 2 on a start-up error."""
     argv = sys.argv if argv is None else argv
-    args = _parser().parse_args(remove_ros_args(args=argv)[1:])
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        args = _parser().parse_args(remove_ros_args(args=argv)[1:])
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except RuntimeError as exc:      # rcl refuses the arguments (a params file it cannot parse)
+        print(f'{NODE_NAME}: {_rcl_reason(exc)}', file=sys.stderr)
+        return 2
     stop = []
     # SIGINT and SIGTERM end the spin loop below; the recording is finished in `finally`
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -1325,6 +1380,9 @@ def main(argv: list[str] | None = None) -> int:
                                     publish_on_command=args.publish_on_command)
         except HydroelasticError as exc:
             print(f'{NODE_NAME}: {exc}', file=sys.stderr)
+            return 2
+        except RuntimeError as exc:   # rcl refuses an entity (a topic name too long)
+            print(f'{NODE_NAME}: {_rcl_reason(exc)}', file=sys.stderr)
             return 2
         executor = EventsExecutor()
         executor.add_node(node)
