@@ -89,7 +89,7 @@ def _start(tmp_path, domain_id: int, yaml_text: str) -> subprocess.CompletedProc
      'load_station_names'),                                      # beyond rcl's topic length
 ])
 def test_start_up_errors_from_rcl_are_one_line_and_status_2(tmp_path, domain_id, body,
-                                                           words):
+                                                            words):
     r = _start(tmp_path, domain_id, 'hydroelastic_node:\n  ros__parameters:\n' + body)
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
