@@ -28,7 +28,6 @@ import numpy as np
 
 NDOF_NODE = 6
 U, V, W, RX, RY, RZ = range(6)
-COMPONENTS = ('u', 'v', 'w', 'rx', 'ry', 'rz')
 RIGID_DOFS = ('surge', 'sway', 'heave', 'roll', 'pitch', 'yaw')
 
 

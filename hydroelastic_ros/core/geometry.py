@@ -810,10 +810,6 @@ class Meridian:
         return self._x_nose - self._x_tail
 
     @property
-    def arc_length(self) -> float:
-        return float(sum(s.length for s in self._segments))
-
-    @property
     def closed(self) -> bool:
         """Return True when both ends lie on the axis (r = 0)."""
         tol = _CONT_TOL * self._scale

@@ -30,8 +30,8 @@ and with ``D = 0``, ``g = 0``, ``τ = 0`` the kinetic energy ``½ νᵀ(M_RB + M
 
 Hot path: :func:`rkmk4_step` and :func:`accelerations` evaluate the right-hand side in plain
 Python floats (no numpy temporaries or scipy calls in the loop) using data cached on the
-model at construction, including the Cholesky factor of the constant ``M_RB + M_A`` and the
-solve operator built from it once.
+model at construction, including the solve operator ``M⁻¹`` of the constant ``M_RB + M_A``,
+built once from its Cholesky factor.
 """
 from __future__ import annotations
 
@@ -136,8 +136,6 @@ class RigidBodyModel:
         ``M_RB + M_A`` (symmetric positive definite, read-only).
     M_rb : ndarray, shape (6, 6)
         ``diag(m I₃, I_g)``.
-    chol : ndarray, shape (6, 6)
-        Lower Cholesky factor L of ``M`` (``M = L Lᵀ``), computed once.
 
     Raises
     ------
@@ -158,7 +156,6 @@ class RigidBodyModel:
     gravity: float = STANDARD_GRAVITY
     M: np.ndarray = field(init=False, repr=False)
     M_rb: np.ndarray = field(init=False, repr=False)
-    chol: np.ndarray = field(init=False, repr=False)
     _fast: tuple = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -194,7 +191,6 @@ class RigidBodyModel:
         except np.linalg.LinAlgError:
             raise ValueError('mass matrix M_RB + M_A must be positive definite, got '
                              f'eigenvalues {np.linalg.eigvalsh(M).tolist()}') from None
-        L = np.tril(c)
         Minv = cho_solve((c, low), np.eye(6))
         Minv = 0.5 * (Minv + Minv.T)
         for name, val in (('mass', m), ('inertia', _readonly(Ig)), ('added_mass', _readonly(A)),
@@ -202,7 +198,7 @@ class RigidBodyModel:
                           ('r_g', _readonly(rg)),
                           ('linear_damping', _readonly(Dl)),
                           ('quadratic_damping', _readonly(dq)), ('M', _readonly(M)),
-                          ('M_rb', _readonly(Mrb)), ('chol', _readonly(L))):
+                          ('M_rb', _readonly(Mrb))):
             set_(self, name, val)
         set_(self, '_fast', (
             tuple(M.ravel().tolist()),

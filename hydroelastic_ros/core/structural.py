@@ -247,7 +247,6 @@ class StructuralModel:
             dirs = np.vstack([np.tile([1.0, 0.0, 0.0], (m, 1)), np.tile([0.0, 1.0, 0.0], (m, 1)),
                               np.tile([0.0, 0.0, 1.0], (m, 1))]
                              + [np.eye(3)] * (1 + L.n_fins))
-            self._h_x, self._h_dirs = px, dirs
             # the fins side by side: (x, n_y, n_z, ½ρA, a, α_stall, c_d0, 1/(π e AR)) rows
             self._fin_table = tuple(np.array([fn[i] for fn in L.fins], dtype=float)[None, :]
                                     for i in range(8))

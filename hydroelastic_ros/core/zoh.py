@@ -335,8 +335,7 @@ class ModalZOH:
         """
         Advance all modes by one hold interval.
 
-        No validation here (it runs at 1 kHz): call :meth:`check_state` once on the first
-        inputs.
+        No validation here (it runs at 1 kHz).
 
         Parameters
         ----------
@@ -372,17 +371,3 @@ class ModalZOH:
         qdn += t
         qdn += qd
         return qn, qdn
-
-    def check_state(self, q, qd, u) -> None:
-        """
-        Raise ``ValueError`` unless the inputs of :meth:`step` are finite and of the right shape.
-
-        ``q``, ``qd`` must be finite of shape (n,) and ``u`` finite of shape (n,) or a scalar.
-        """
-        for name, v, shapes in (('q', q, ((self.n,),)), ('qd', qd, ((self.n,),)),
-                                ('u', u, ((self.n,), ()))):
-            arr = np.asarray(v, dtype=float)
-            if arr.shape not in shapes:
-                raise ValueError(f'{name} must have shape ({self.n},), got {arr.shape}')
-            if not np.all(np.isfinite(arr)):
-                raise ValueError(f'{name} must be finite, got {arr.tolist()}')

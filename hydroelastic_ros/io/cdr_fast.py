@@ -28,8 +28,8 @@ import numpy as np
 
 from .messages import Frames, OUTPUTS
 
-__all__ = ['Layout', 'OutputEncoder', 'WrenchEncoder', 'output_encoder', 'encode_outputs',
-           'encode_wrench', 'stamps']
+__all__ = ['Layout', 'OutputEncoder', 'WrenchEncoder', 'output_encoder', 'encode_wrench',
+           'stamps']
 
 _NS = 1_000_000_000
 _I32_MIN, _I32_MAX = -2 ** 31, 2 ** 31 - 1
@@ -338,12 +338,6 @@ def output_encoder(mode_names: Sequence[str], *, world: str, body: str) -> Outpu
             _CACHE.clear()
         enc = _CACHE[key] = OutputEncoder(key[0], world=key[1], body=key[2])
     return enc
-
-
-def encode_outputs(t_ns: int, out, mode_names: Sequence[str], *, world: str,
-                   body: str) -> dict[str, bytes]:
-    """CDR bytes of :func:`.messages.output_messages` ``(t_ns, out, mode_names, ...)``."""
-    return output_encoder(mode_names, world=world, body=body).encode(t_ns, out)
 
 
 def encode_wrench(t_ns: int, wrench, frame: str) -> bytes:

@@ -802,19 +802,13 @@ class McapWriter:
         """
         Close the open chunk if it is older than ``max_chunk_age_s`` (call from a timer).
 
-        Cheap when there is nothing to do; use :meth:`close_chunk` to close it regardless.
+        Cheap when there is nothing to do.
         """
         with self._lock:
             if self._finished or self._open_since is None:
                 return
             if (self.max_chunk_age_s is None
                     or time.monotonic() - self._open_since >= self.max_chunk_age_s):
-                self._close_chunk()
-
-    def close_chunk(self) -> None:
-        """Close the open chunk now and flush the file to the operating system."""
-        with self._lock:
-            if not self._finished:
                 self._close_chunk()
 
     # -- finishing ---------------------------------------------------------------------------

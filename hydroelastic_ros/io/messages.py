@@ -171,7 +171,6 @@ OUTPUTS: tuple[OutputTopic, ...] = (
                                        'vector': _vec(out.tip_deflection)},
                 lambda msgs: {'tip': np.array([_xyz(m.vector) for m in msgs])}),
 )
-OUTPUT_BY_NAME = {o.name: o for o in OUTPUTS}
 OUTPUT_NAMES = tuple(o.name for o in OUTPUTS)
 OUTPUT_TYPES = {o.name: o.msg_type for o in OUTPUTS}
 

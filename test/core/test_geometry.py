@@ -19,7 +19,7 @@ def test_spheroid_volume_centroid(a, b, xc):
     assert m.length == pytest.approx(2 * a, rel=1e-14)
     # arc length of the half meridian: circle pi a, otherwise the elliptic integral
     if a == b:
-        assert m.arc_length == pytest.approx(PI * a, rel=1e-13)
+        assert sum(s.length for s in m.segments) == pytest.approx(PI * a, rel=1e-13)
 
 
 def test_sphere_arc_length_and_points():

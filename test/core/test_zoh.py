@@ -197,7 +197,6 @@ def test_stepper_equals_transition_and_out_buffers():
     s = ModalZOH(w, z, 1e-3)
     rng = np.random.default_rng(3)
     q, qd, u = rng.normal(size=(3, 12))
-    s.check_state(q, qd, u)
     qn, qdn = s.step(q, qd, u)
     ref = np.einsum('kij,kj->ki', s.Phi, np.stack([q, qd], axis=1)) + s.Gamma * u[:, None]
     np.testing.assert_allclose(np.stack([qn, qdn], axis=1), ref, rtol=1e-13, atol=1e-13)
@@ -222,11 +221,3 @@ def test_invalid_inputs_name_the_quantity(kwargs, word):
         zoh_transition(**kwargs)
     with pytest.raises(ValueError, match=word):
         ModalZOH(**kwargs)
-
-
-def test_check_state_rejects_bad_shapes():
-    s = ModalZOH([1.0, 2.0], [0.0, 0.1], 1e-3)
-    with pytest.raises(ValueError, match='qd'):
-        s.check_state(np.zeros(2), np.zeros(3), 0.0)
-    with pytest.raises(ValueError, match='u'):
-        s.check_state(np.zeros(2), np.zeros(2), [np.inf, 0.0])

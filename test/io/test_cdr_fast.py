@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import types
 
-from hydroelastic_ros.io.cdr_fast import (encode_outputs, encode_wrench, output_encoder,
-                                          OutputEncoder, WrenchEncoder)
+from hydroelastic_ros.io.cdr_fast import (encode_wrench, output_encoder, OutputEncoder,
+                                          WrenchEncoder)
 from hydroelastic_ros.io.messages import (COMMAND_TYPE, output_messages, OUTPUT_TYPES,
                                           wrench_message)
 from hydroelastic_ros.io.msgdefs import SCHEMAS
@@ -83,9 +83,9 @@ def test_many_random_values_and_helpers():
     many = enc.encode_many(t, **a)
     for i in range(0, 500, 7):
         msgs = output_messages(int(t[i]), _out(a, i), names, world='world', body='base_link')
-        helper = encode_outputs(int(t[i]), _out(a, i), names, world='world', body='base_link')
+        one = enc.encode(int(t[i]), _out(a, i))
         for topic, msg in msgs.items():
-            assert bytes(many[topic][i]) == REF[topic](msg) == helper[topic]
+            assert bytes(many[topic][i]) == REF[topic](msg) == one[topic]
 
 
 @pytest.mark.parametrize('frame_len', range(9))
