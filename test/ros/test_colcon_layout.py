@@ -43,19 +43,19 @@ def test_colcon_build_and_ros2_run_layout(tmp_path, domain_id):
                             'print(m.__file__)'], capture_output=True, text=True,
                            env=dict(os.environ, **env), cwd=tmp_path)
     assert where.stdout.strip().startswith(str(site)), where.stdout + where.stderr
-    with running_node({'gravity_mps2': 0.0}, command=[str(exe)], env=env,
+    with running_node({'gravity_mps2': 0.0, 'command_timeout_s': 600.0},
+                      command=[str(exe)], env=env,
                       domain_id=domain_id, namespace='/colcon') as node:
         node.wait_for_subscriber()
-        import time
-        deadline = time.monotonic() + 10.0
-        eff = np.zeros((1, 1))
-        while time.monotonic() < deadline:      # discovery may drop the first sample
-            node.clear()
-            node.send([0, 0, 100.0, 0, 0, 0])
-            node.wait_for_outputs(5)
-            eff = node.outputs()['generalized_force']
-            if np.abs(eff[-1]).max() > 0:
-                break
-        assert np.abs(eff[-1]).max() > 0
+        sent = []
+
+        def moved():
+            # discovery may drop the first sample: send again every 25 outputs until one
+            # shows in the state (the effect, held: the command timeout is 10 min)
+            if not sent or node.count() >= sent[-1] + 25:
+                node.send([0, 0, 100.0, 0, 0, 0])
+                sent.append(node.count())
+            return np.abs(node.messages('modal_state')[-1].effort).max() > 0
+        node.wait_for(moved, 30.0, 'a command to show in the state')
         assert node.stop() == 0
     shutil.rmtree(tmp_path / 'build', ignore_errors=True)

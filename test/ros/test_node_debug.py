@@ -35,5 +35,13 @@ def test_debug_wrenches_per_load_term(domain_id, node_params):
 def test_no_debug_topics_by_default(domain_id, node_params):
     with running_node(node_params(), domain_id=domain_id, namespace='/nodbg') as node:
         node.wait_for_outputs(5)
-        names = [n for n, _ in node.client.get_topic_names_and_types()]
+
+        # a graph not discovered yet would pass vacuously: wait until it shows the reset
+        # service, which the node creates after its publishers (the debug ones too, when on)
+        def topics():
+            services = [n for n, _ in node.client.get_service_names_and_types()]
+            if '/nodbg/hydroelastic_node/reset' in services:
+                return [n for n, _ in node.client.get_topic_names_and_types()]
+        names = node.wait_for(topics, 30.0, "the node's reset service in the graph")
+        assert '/nodbg/odom' in names
         assert not [n for n in names if n.startswith('/nodbg/hydroelastic_node/debug/')]

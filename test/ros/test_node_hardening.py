@@ -4,6 +4,8 @@ Regressions of the node found by fuzzing.
 Run-time array parameters, and what follows a non-finite reset (latency bookkeeping keeps
 working, errors are throttled).
 """
+import time
+
 from hydroelastic_ros.ros.testing import running_node
 import numpy as np
 import pytest
@@ -34,6 +36,7 @@ def test_after_nonfinite_resets_latency_is_still_measured_and_errors_are_throttl
                     command_timeout_s=600.0)
     with running_node(p, domain_id=domain_id, namespace='/again') as node:
         seen = 0
+        t_first = time.monotonic()                   # before any command was sent
         for _ in range(3):                           # diverge, again and again
             node.send([1e9, 0.0, 1e9, 0.0, 0.0, 0.0])
             d = node.diagnostics_until(lambda d: int(d['nonfinite_resets']) > seen)
@@ -45,8 +48,12 @@ def test_after_nonfinite_resets_latency_is_still_measured_and_errors_are_throttl
             node.wait_for_outputs(3)
         want = int(d0['latency_samples']) + 5
         d1 = node.diagnostics_until(lambda d: int(d['latency_samples']) >= want)
+        elapsed_ms = (time.monotonic() - t_first) * 1e3
         assert int(d1['nonfinite_resets']) == seen >= 3
-        assert 0.0 < float(d1['latency_p99_ms']) < 1000.0
+        # every latency sample lies between a command's receipt and a publish, both within
+        # this window, at any load (the latency goal is bench/bench_node.py's)
+        assert 0.0 < float(d1['latency_p99_ms']) <= elapsed_ms, (d1['latency_p99_ms'],
+                                                                 elapsed_ms)
         errors = [ln for ln in node.log().splitlines() if 'non-finite' in ln]
         # at most one line per second (throttled), never one per tick
         assert 1 <= len(errors) <= seen, len(errors)

@@ -4,8 +4,8 @@ Two namespaced nodes side by side on one domain.
 Also the recording, SIGKILL recovery, and the non-finite state guard (on the second node).
 """
 import signal
-import time
 
+from hydroelastic_ros.io.messages import stamp_ns
 from hydroelastic_ros.ros.testing import running_node
 import numpy as np
 import pytest
@@ -23,13 +23,13 @@ def test_two_namespaced_nodes_side_by_side(tmp_path, domain_id, node_params):
         want_t = [f'{ns}/{t}' for ns in ('/veh1', '/veh2')
                   for t in ('odom', 'pose', 'modal_state', 'tip_deflection', 'cmd_wrench')]
         want_s = ['/veh1/hydroelastic_node/reset', '/veh2/hydroelastic_node/reset']
-        deadline = time.monotonic() + 10       # discovery of the other node takes a moment
-        while time.monotonic() < deadline:
+
+        def graph():                    # discovery of the other node takes a moment
             topics = dict(v1.client.get_topic_names_and_types())
             services = dict(v1.client.get_service_names_and_types())
-            if all(t in topics for t in want_t) and all(s in services for s in want_s):
-                break
-            time.sleep(0.1)
+            return (topics, services) if all(t in topics for t in want_t) and \
+                all(s in services for s in want_s) else None
+        topics, services = v1.wait_for(graph, 30.0, 'both nodes in the graph')
         for t in want_t:
             assert t in topics
         assert '/veh1/hydroelastic_node/reset' in services
@@ -46,27 +46,41 @@ def test_two_namespaced_nodes_side_by_side(tmp_path, domain_id, node_params):
         assert np.abs(e1[-1]).max() > 0 and np.abs(e2).max() == 0
         assert int(d1['commands_received']) == 10 and int(d2['commands_received']) == 0
         assert v1.get_parameters(['max_force_n'])['max_force_n'] == 1000.0
-        # SIGKILL: closed chunks survive; everything older than 1 s is readable. Let 2 s of
-        # outputs be written (and flushed every 0.25 s) first
-        v1.wait_for_outputs(500, timeout=20.0)
-        t_kill = time.time_ns()
+        # SIGKILL: closed chunks survive. The node closes a chunk at the latest
+        # max_chunk_age_s after its first message (checked every 0.25 s): wait until the
+        # file holds the state received last, then kill it
+        t_mark = stamp_ns(v1.messages('modal_state')[-1])
+        v1.wait_for(lambda: _on_disk(rec).get('/veh1/modal_state', 0) >= t_mark, 30.0,
+                    'the recording to reach the last state received')
         v1.proc.send_signal(signal.SIGKILL)
         v1.proc.wait(5)
+    last = _on_disk(rec)
+    assert '/veh1/cmd_wrench' in last and '/veh1/odom' in last, sorted(last)
+    assert last['/veh1/modal_state'] >= t_mark, (t_mark - last['/veh1/modal_state']) * 1e-9
+
+
+def _on_disk(path):
+    """
+    Return the latest log time of each topic in the file as it is now (0: none yet).
+
+    Every topic with a channel record is listed; a torn tail (the open chunk of a killed or
+    running writer) is skipped.
+    """
+    from mcap.records import Channel, Message
     from mcap.stream_reader import StreamReader
-    from mcap.records import Message
-    last = 0
-    channels = {}
-    with open(rec, 'rb') as f:
+    channels, last = {}, {}
+    with open(path, 'rb') as f:
         try:
             for r in StreamReader(f, skip_magic=False).records:
-                if isinstance(r, Message):
-                    last = max(last, r.log_time)
-                elif type(r).__name__ == 'Channel':
+                if isinstance(r, Channel):
                     channels[r.id] = r.topic
-        except Exception:  # noqa: BLE001 - the torn tail after SIGKILL
+                    last.setdefault(r.topic, 0)
+                elif isinstance(r, Message):
+                    topic = channels[r.channel_id]
+                    last[topic] = max(last[topic], r.log_time)
+        except Exception:  # noqa: BLE001 - the torn tail
             pass
-    assert '/veh1/cmd_wrench' in channels.values() and '/veh1/odom' in channels.values()
-    assert last >= t_kill - 1_000_000_000, (t_kill - last) * 1e-9
+    return last
 
 
 def test_nonfinite_state_is_reset_and_reported_as_error(domain_id, node_params):

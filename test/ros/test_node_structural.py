@@ -102,8 +102,7 @@ def test_runtime_station_change_is_refused_with_a_reason_and_scale_is_writable(d
         res = node.set_parameters({'deflection_scale': 5.0})
         assert res[0].successful, res[0].reason
         assert node.get_parameters(['deflection_scale'])['deflection_scale'] == 5.0
-        n = node.count()
-        node.wait_for_outputs(n + 10)                                 # still running
+        node.wait_for_outputs(10)                                     # still running
         node.wait_for(lambda: len(markers) > 0, timeout=10.0, what='body_markers')
 
 
