@@ -11,8 +11,16 @@
 
   <!-- the compiled block stepper (plain C99, loaded with ctypes) -->
   <build_depend>python3-dev</build_depend>
+  <!-- the live node's native loop (ros/_native_loop.c): compiled against the rcl, rcutils
+       and rmw headers and linked to those libraries -->
+  <build_depend>rcl</build_depend>
+  <build_depend>rcutils</build_depend>
+  <build_depend>rmw</build_depend>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl</exec_depend>
+  <exec_depend>rcutils</exec_depend>
+  <exec_depend>rmw</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>

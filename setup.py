@@ -3,12 +3,88 @@ ament_python package definition for hydroelastic_ros.
 
 A plain ``pip install .`` pulls only numerical PyPI packages; the ROS wheels are the
 ``ros`` extra, so that ``colcon build`` inside a real ROS install never pulls ROS from PyPI.
+
+The live node's native loop (``ros/_native_loop.c``) is compiled against the rcl, rcutils and
+rmw headers and linked to those libraries. They are looked for in the prefixes of
+``AMENT_PREFIX_PATH`` (a sourced ROS 2 install, as under ``colcon build``), then in
+``sys.prefix`` (a venv holding the ROS wheels, which install ament's ``include/<pkg>/<pkg>``
+and ``lib/`` layout there). Where they are not found the native loop is not built, with a
+message, and the node runs its Python loop.
 """
 from glob import glob
+import os
+import sys
 
 from setuptools import Extension, find_packages, setup
 
 package_name = 'hydroelastic_ros'
+ROS_LIBRARIES = ('rcl', 'rcutils', 'rmw')
+
+
+def ros_prefixes() -> list[str]:
+    """Prefixes that may hold ROS 2 headers and libraries, the most specific first."""
+    out = []
+    for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) + [sys.prefix]:
+        if p and os.path.isdir(p) and os.path.abspath(p) not in out:
+            out.append(os.path.abspath(p))
+    return out
+
+
+def ros_build_dirs() -> tuple[list[str], list[str]] | None:
+    """
+    Return (include dirs, library dirs) for compiling against rcl, or None if not found.
+
+    The include dirs are every ament package directory ``<prefix>/include/<pkg>`` (rcl's
+    headers include those of rmw, rcutils, rosidl and the interface packages) and
+    ``<prefix>/include`` itself (the older flat layout); the library dirs are those holding
+    librcl, librcutils and librmw.
+    """
+    prefixes = ros_prefixes()
+    include, lib = [], []
+    for name in ROS_LIBRARIES:
+        header = {'rcl': 'wait.h', 'rcutils': 'allocator.h', 'rmw': 'types.h'}[name]
+        where = [p for p in prefixes if os.path.isfile(os.path.join(p, 'include', name, name,
+                                                                    header)) or
+                 os.path.isfile(os.path.join(p, 'include', name, header))]
+        libs = [p for p in prefixes if glob(os.path.join(p, 'lib', f'lib{name}.so*'))]
+        if not where or not libs:
+            return None
+        if os.path.join(libs[0], 'lib') not in lib:
+            lib.append(os.path.join(libs[0], 'lib'))
+    for p in prefixes:
+        top = os.path.join(p, 'include')
+        if not os.path.isdir(top):
+            continue
+        include += sorted(d for d in glob(os.path.join(top, '*'))
+                          if os.path.isdir(os.path.join(d, os.path.basename(d))))
+        include.append(top)
+    return include, lib
+
+
+def native_loop_extension() -> list[Extension]:
+    """Return the native loop's extension, or none (with a message) without rcl headers."""
+    found = ros_build_dirs()
+    if found is None:
+        print(f'{package_name}: the rcl, rcutils and rmw headers and libraries were not found '
+              f'in AMENT_PREFIX_PATH or {sys.prefix}: the native loop is not built and the '
+              'node runs its Python loop (install the ros extra or source ROS 2, then '
+              'rebuild)', file=sys.stderr)
+        return []
+    include, lib = found
+    # linked to rcl normally; the rpath lets the library load before rclpy (the node imports
+    # rclpy first, and the librcl.so it loaded is the one used); rcl's own dependencies are
+    # found as rclpy's are (LD_LIBRARY_PATH of the ROS environment). Unfused, its
+    # command-timeout test is Python's float test operation by operation. optional: a
+    # failed compile leaves the Python loop, not a failed install
+    return [Extension('hydroelastic_ros.ros._native_loop',
+                      sources=['hydroelastic_ros/ros/_native_loop.c'],
+                      depends=['hydroelastic_ros/core/_blockstep_layout.h'],
+                      include_dirs=['hydroelastic_ros/core'] + include,
+                      library_dirs=lib, runtime_library_dirs=lib,
+                      libraries=list(ROS_LIBRARIES) + ['pthread', 'm'],
+                      extra_compile_args=['-O2', '-ffp-contract=off', '-std=gnu11'],
+                      optional=True)]
+
 
 setup(
     name=package_name,
@@ -45,15 +121,9 @@ setup(
     ext_modules=[Extension('hydroelastic_ros.core._blockstep',
                            sources=['hydroelastic_ros/core/_blockstep.c'],
                            depends=['hydroelastic_ros/core/_blockstep_layout.h'],
-                           extra_compile_args=['-O2', '-ffp-contract=off']),
-                 # the live node's native publishing and stepping threads (ros/outbox.py,
-                 # ros/native_step.py): rcl is looked up at run time in the librcl.so rclpy
-                 # loaded, so nothing links to ROS; unfused, its command-timeout test is
-                 # Python's float test operation by operation
-                 Extension('hydroelastic_ros.ros._outbox',
-                           sources=['hydroelastic_ros/ros/_outbox.c'],
-                           extra_compile_args=['-O2', '-ffp-contract=off'],
-                           libraries=['dl', 'pthread', 'm'])],
+                           extra_compile_args=['-O2', '-ffp-contract=off'])]
+    # the live node's native loop (ros/native_step.py), where the rcl headers are found
+    + native_loop_extension(),
     zip_safe=False,
     maintainer='hydroelastic_ros maintainers',
     maintainer_email='maintainers@hydroelastic-ros.invalid',

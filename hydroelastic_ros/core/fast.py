@@ -75,18 +75,21 @@ def library_path() -> str | None:
     return None
 
 
-def check_layout(lib, expected: list[tuple[str, str, int]] | None = None) -> None:
+def check_layout(lib, expected: list[tuple[str, str, int]] | None = None,
+                 symbol: str = 'hydro_layout') -> None:
     """
     Raise :class:`LayoutError` unless ``lib`` was compiled with the declared layout.
 
-    ``expected`` defaults to :func:`.block_layout.layout_values`; the library's
-    ``hydro_layout`` reports the sizes, field offsets, coefficient offsets and flag bits
-    the C compiler saw, and every one must equal the Python value.
+    ``expected`` defaults to :func:`.block_layout.layout_values`; the library's ``symbol``
+    (``hydro_layout`` of ``_blockstep``, ``native_layout`` of the live node's native loop)
+    reports the sizes, field offsets, coefficient offsets, flag bits and codes the C
+    compiler saw and the hashes of the header it included, and every one must equal the
+    Python value.
     """
     expected = layout_values() if expected is None else expected
-    fn = getattr(lib, 'hydro_layout', None)
+    fn = getattr(lib, symbol, None)
     if fn is None:
-        raise LayoutError('the library exports no hydro_layout (built before the layout '
+        raise LayoutError(f'the library exports no {symbol} (built before the layout '
                           'check): rebuild it')
     fn.argtypes = [ctypes.c_void_p, ctypes.c_longlong]
     fn.restype = ctypes.c_longlong
@@ -103,7 +106,7 @@ def check_layout(lib, expected: list[tuple[str, str, int]] | None = None) -> Non
 
 
 def load_library():
-    """Load the :class:`ctypes.CDLL` (cached); None if if missing, unloadable or refused."""
+    """Load the :class:`ctypes.CDLL` (cached); None if missing, unloadable or refused."""
     global _lib, _lib_error
     with _lock:
         if _lib is not None or _lib_error is not None:

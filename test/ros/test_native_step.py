@@ -1,5 +1,5 @@
 """
-The native stepper (ros/native_step.py, ``gen_*`` in _outbox.c) publishes the Python path's bytes.
+The native loop (ros/native_step.py, ``gen_*`` in _native_loop.c) publishes the Python bytes.
 
 No DDS here: a dry native stepper keeps what it would publish. From the same state and held
 wrench, its messages of every output topic are the bytes the node's per-tick path encodes

@@ -1,296 +1,7 @@
 /*
- * The live node's outbox: CDR messages published at their deadlines by a native thread.
- *
- * Plain C, loaded with ctypes by hydroelastic_ros/ros/outbox.py (no Python headers, like
- * core/_blockstep.c). The node computes its outputs ahead (ros/lookahead.py) and pushes each
- * output step here: its time on the node clock (CLOCK_REALTIME, as time.time_ns) and its
- * messages, each a serialized message and the rcl_publisher_t of its topic (rclpy's
- * Publisher.handle.pointer). A thread sleeps to each step's time and publishes its messages
- * with rcl_publish_serialized_message, found at run time in the librcl.so that rclpy loaded,
- * so nothing links against ROS here. The Python thread then wakes once per batch instead of
- * once per output step: on this class of machine each wake-up of the interpreter costs
- * several times its work. ob_cancel stops it between two steps and tells the last step
- * published, so that a command or a parameter change can take over from there.
- *
- * "dry" outboxes publish nothing and only record the times (the tests).
- */
-#define _GNU_SOURCE
-#include <dlfcn.h>
-#include <errno.h>
-#include <math.h>
-#include <pthread.h>
-#include <stdint.h>
-#include <stdlib.h>
-#include <string.h>
-#include <time.h>
-
-/* rcl_serialized_message_t is rcutils_uint8_array_t: buffer, length, capacity, allocator
- * (rcutils_allocator_t: four function pointers and a state pointer) */
-typedef struct { void *allocate, *deallocate, *reallocate, *zero_allocate, *state; } ob_alloc;
-typedef struct {
-  uint8_t *buffer;
-  size_t buffer_length;
-  size_t buffer_capacity;
-  ob_alloc allocator;
-} ob_serialized;
-typedef int (*ob_publish_fn)(const void *, const ob_serialized *, void *);
-
-typedef struct {
-  int64_t t_ns, step;
-  int n;
-  void **pubs;
-  size_t *lens;
-  uint8_t *data;     /* the n messages, back to back */
-} ob_entry;
-
-typedef struct {
-  pthread_mutex_t mu;
-  pthread_cond_t cv;
-  ob_entry *ring;
-  int cap, head, count;
-  int inflight;
-  int64_t last_step;
-  int has_last;
-  int64_t *done;     /* pairs (step, wall ns) published since the last drain */
-  int done_n, done_cap;
-  int stop, started;
-  int64_t errors;
-  pthread_t th;
-  ob_publish_fn publish;
-} ob_t;
-
-static int64_t now_ns(void) {
-  struct timespec ts;
-  clock_gettime(CLOCK_REALTIME, &ts);
-  return (int64_t)ts.tv_sec * 1000000000LL + ts.tv_nsec;
-}
-
-static void free_entry(ob_entry *e) {
-  free(e->pubs);
-  free(e->lens);
-  free(e->data);
-  memset(e, 0, sizeof *e);
-}
-
-static void *run(void *arg) {
-  ob_t *ob = (ob_t *)arg;
-  pthread_mutex_lock(&ob->mu);
-  while (!ob->stop) {
-    if (ob->count == 0) {
-      pthread_cond_wait(&ob->cv, &ob->mu);
-      continue;
-    }
-    ob_entry *h = &ob->ring[ob->head];
-    if (now_ns() < h->t_ns) {
-      struct timespec ts = {(time_t)(h->t_ns / 1000000000LL), (long)(h->t_ns % 1000000000LL)};
-      pthread_cond_timedwait(&ob->cv, &ob->mu, &ts);
-      continue;        /* a push, a cancel or the time: look again */
-    }
-    ob_entry e = *h;
-    memset(h, 0, sizeof *h);
-    ob->head = (ob->head + 1) % ob->cap;
-    ob->count--;
-    ob->inflight = 1;
-    pthread_mutex_unlock(&ob->mu);
-    int64_t errors = 0;
-    size_t off = 0;
-    for (int i = 0; i < e.n; i++) {
-      if (ob->publish != NULL) {
-        ob_serialized m;
-        memset(&m, 0, sizeof m);
-        m.buffer = e.data + off;
-        m.buffer_length = m.buffer_capacity = e.lens[i];
-        if (ob->publish(e.pubs[i], &m, NULL) != 0)
-          errors++;
-      }
-      off += e.lens[i];
-    }
-    int64_t wall = now_ns();
-    int64_t step = e.step;
-    free_entry(&e);
-    pthread_mutex_lock(&ob->mu);
-    ob->errors += errors;
-    if (ob->done_n == ob->done_cap) {
-      int cap = ob->done_cap ? 2 * ob->done_cap : 256;
-      int64_t *d = realloc(ob->done, sizeof(int64_t) * 2 * (size_t)cap);
-      if (d != NULL) {
-        ob->done = d;
-        ob->done_cap = cap;
-      }
-    }
-    if (ob->done_n < ob->done_cap) {
-      ob->done[2 * ob->done_n] = step;
-      ob->done[2 * ob->done_n + 1] = wall;
-      ob->done_n++;
-    }
-    ob->last_step = step;
-    ob->has_last = 1;
-    ob->inflight = 0;
-    pthread_cond_broadcast(&ob->cv);
-  }
-  pthread_mutex_unlock(&ob->mu);
-  return NULL;
-}
-
-/* rcl_publish_serialized_message of the librcl.so that rclpy loaded into *fn (NULL when dry):
- * 0, or -1 if it is not there. */
-static int find_publish(int dry, ob_publish_fn *fn) {
-  *fn = NULL;
-  if (dry)
-    return 0;
-  void *lib = dlopen("librcl.so", RTLD_NOW | RTLD_NOLOAD);
-  if (lib == NULL)
-    return -1;
-  *fn = (ob_publish_fn)dlsym(lib, "rcl_publish_serialized_message");
-  return *fn != NULL ? 0 : -1;
-}
-
-/* A new outbox of `capacity` steps; NULL if librcl (not dry) or memory is missing. */
-void *ob_create(int capacity, int dry) {
-  if (capacity < 1)
-    return NULL;
-  ob_publish_fn fn = NULL;
-  if (find_publish(dry, &fn) != 0)
-    return NULL;
-  ob_t *ob = calloc(1, sizeof *ob);
-  if (ob == NULL)
-    return NULL;
-  ob->ring = calloc((size_t)capacity, sizeof(ob_entry));
-  if (ob->ring == NULL) {
-    free(ob);
-    return NULL;
-  }
-  ob->cap = capacity;
-  ob->publish = fn;
-  pthread_mutex_init(&ob->mu, NULL);
-  pthread_cond_init(&ob->cv, NULL);
-  if (pthread_create(&ob->th, NULL, run, ob) != 0) {
-    free(ob->ring);
-    free(ob);
-    return NULL;
-  }
-  ob->started = 1;
-  return ob;
-}
-
-/* Queue one step: 0, or -1 when full, -2 out of memory, -3 not after the last step queued. */
-int ob_push(void *p, int64_t t_ns, int64_t step, int n, void **pubs, const uint8_t **datas,
-            const size_t *lens) {
-  ob_t *ob = (ob_t *)p;
-  size_t total = 0;
-  for (int i = 0; i < n; i++)
-    total += lens[i];
-  ob_entry e;
-  memset(&e, 0, sizeof e);
-  e.t_ns = t_ns;
-  e.step = step;
-  e.n = n;
-  e.pubs = malloc(sizeof(void *) * (size_t)(n > 0 ? n : 1));
-  e.lens = malloc(sizeof(size_t) * (size_t)(n > 0 ? n : 1));
-  e.data = malloc(total > 0 ? total : 1);
-  if (e.pubs == NULL || e.lens == NULL || e.data == NULL) {
-    free_entry(&e);
-    return -2;
-  }
-  size_t off = 0;
-  for (int i = 0; i < n; i++) {
-    e.pubs[i] = pubs[i];
-    e.lens[i] = lens[i];
-    memcpy(e.data + off, datas[i], lens[i]);
-    off += lens[i];
-  }
-  pthread_mutex_lock(&ob->mu);
-  int rc = 0;
-  if (ob->count == ob->cap) {
-    rc = -1;
-  } else if (ob->count > 0 &&
-             ob->ring[(ob->head + ob->count - 1) % ob->cap].step >= step) {
-    rc = -3;
-  } else {
-    ob->ring[(ob->head + ob->count) % ob->cap] = e;
-    ob->count++;
-    pthread_cond_broadcast(&ob->cv);
-  }
-  pthread_mutex_unlock(&ob->mu);
-  if (rc != 0)
-    free_entry(&e);
-  return rc;
-}
-
-/* Drop every step not published yet (after the one being published, if any). Returns 1 and
- * the last step published in *last, or 0 if none ever was. */
-int ob_cancel(void *p, int64_t *last) {
-  ob_t *ob = (ob_t *)p;
-  pthread_mutex_lock(&ob->mu);
-  while (ob->count > 0) {
-    free_entry(&ob->ring[ob->head]);
-    ob->head = (ob->head + 1) % ob->cap;
-    ob->count--;
-  }
-  while (ob->inflight)
-    pthread_cond_wait(&ob->cv, &ob->mu);
-  int has = ob->has_last;
-  *last = ob->last_step;
-  pthread_mutex_unlock(&ob->mu);
-  return has;
-}
-
-/* Copy up to `max` (step, wall ns) pairs published since the last drain; their number. */
-int ob_drain(void *p, int64_t *out, int max) {
-  ob_t *ob = (ob_t *)p;
-  pthread_mutex_lock(&ob->mu);
-  int n = ob->done_n < max ? ob->done_n : max;
-  memcpy(out, ob->done, sizeof(int64_t) * 2 * (size_t)n);
-  memmove(ob->done, ob->done + 2 * n, sizeof(int64_t) * 2 * (size_t)(ob->done_n - n));
-  ob->done_n -= n;
-  pthread_mutex_unlock(&ob->mu);
-  return n;
-}
-
-/* Steps queued and not published yet. */
-int ob_pending(void *p) {
-  ob_t *ob = (ob_t *)p;
-  pthread_mutex_lock(&ob->mu);
-  int n = ob->count + ob->inflight;
-  pthread_mutex_unlock(&ob->mu);
-  return n;
-}
-
-/* rcl_publish_serialized_message calls that failed so far. */
-int64_t ob_errors(void *p) {
-  ob_t *ob = (ob_t *)p;
-  pthread_mutex_lock(&ob->mu);
-  int64_t n = ob->errors;
-  pthread_mutex_unlock(&ob->mu);
-  return n;
-}
-
-/* Stop the thread (the step being published is finished), free everything. */
-void ob_destroy(void *p) {
-  ob_t *ob = (ob_t *)p;
-  if (ob == NULL)
-    return;
-  pthread_mutex_lock(&ob->mu);
-  ob->stop = 1;
-  pthread_cond_broadcast(&ob->cv);
-  pthread_mutex_unlock(&ob->mu);
-  if (ob->started)
-    pthread_join(ob->th, NULL);
-  while (ob->count > 0) {
-    free_entry(&ob->ring[ob->head]);
-    ob->head = (ob->head + 1) % ob->cap;
-    ob->count--;
-  }
-  pthread_mutex_destroy(&ob->mu);
-  pthread_cond_destroy(&ob->cv);
-  free(ob->done);
-  free(ob->ring);
-  free(ob);
-}
-
-/*
- * The native stepper: between two commands, a C thread steps the model to each publish step,
- * encodes the output topics and publishes them, with no Python at all.
+ * The live node's native loop: between two commands, a C thread steps the model to each
+ * publish step, encodes the output topics and publishes them through rcl, with no Python at
+ * all; it also takes the cmd_wrench messages itself (the intake).
  *
  * On this class of machine a wake-up of the interpreter after a 4 ms sleep costs several
  * times its work (cold caches), so the live node's steady state is done here: the thread
@@ -303,17 +14,50 @@ void ob_destroy(void *p) {
  * timeout: the Python thread takes that step), when its ring of rows is full, or on a
  * non-finite state (not published; the Python thread applies the non-finite policy). gen_stop
  * stops it between two steps; the state is then that of the last step it stepped to.
+ *
+ * Plain C, loaded with ctypes by hydroelastic_ros/ros/native_step.py (no Python headers). It
+ * is compiled against the rcl, rcutils and rmw headers and linked to those libraries
+ * (setup.py finds them in the ROS prefix or the venv of the ROS wheels): every rcl type,
+ * function and return code is rcl's own. The argument structs it shares with Python and with
+ * _blockstep (hydro_tick_args, hydro_arm_args, hydro_loop_status), the command status codes
+ * and the timeout test come from core/_blockstep_layout.h, generated by core/block_layout.py;
+ * native_layout() exports the values it was compiled with and native_step.py refuses the
+ * library (the node then runs the Python loop) if they differ from the declaration.
+ *
+ * The rcl entities it uses (the publishers, the intake's subscription and guard condition,
+ * their node and context) are rclpy's; native_step.py holds each of them through rclpy's
+ * in-use guard from before the thread may use them until after gen_destroy, so rclpy
+ * defers their destruction until then.
+ *
+ * "dry" loops publish nothing and keep the messages (gen_capture: the tests).
  */
-typedef long long (*gen_tick_fn)(const void *block, const void *args);
-typedef struct {       /* hydro_tick_args of core/_blockstep_layout.h */
-  long long n;
-  const double *rows;
-  double *state;
-  double *out;
-} gen_tick_args;
+#define _GNU_SOURCE
+#include <errno.h>
+#include <math.h>
+#include <pthread.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include <rcl/error_handling.h>
+#include <rcl/guard_condition.h>
+#include <rcl/publisher.h>
+#include <rcl/subscription.h>
+#include <rcl/types.h>
+#include <rcl/wait.h>
+#include <rcutils/allocator.h>
+#include <rmw/serialized_message.h>
+#include <rmw/types.h>
+
+#include "_blockstep_layout.h"
+
+#define NL_EXPORT __attribute__((visibility("default")))
+
+typedef long long (*gen_tick_fn)(const hydro_block *block, const hydro_tick_args *args);
 
 typedef struct {
-  void *pub;
+  const rcl_publisher_t *pub;
   uint8_t *msg;
   size_t len;
   int64_t o_sec, o_nsec;
@@ -325,41 +69,13 @@ typedef struct {
 #define GEN_FRAME 256        /* the longest body frame the thread compares itself */
 #define GEN_LOG 1024         /* commands the thread took and not booked yet */
 #define GEN_FWD 256          /* messages passed on to the Python thread, not taken yet */
-
-/* rcl_wait_set_t (rcl/wait.h): the entity arrays and their sizes, then the impl pointer */
-typedef struct {
-  const void **subs;
-  size_t n_subs;
-  const void **gcs;
-  size_t n_gcs;
-  const void **timers;
-  size_t n_timers;
-  const void **clients;
-  size_t n_clients;
-  const void **services;
-  size_t n_services;
-  const void **events;
-  size_t n_events;
-  void *impl;
-} gen_wait_set;
-
-typedef struct {       /* the rcl functions of the intake, found in librcl.so / librcutils.so */
-  ob_alloc (*allocator)(void);
-  int (*init)(gen_wait_set *, size_t, size_t, size_t, size_t, size_t, size_t, void *, ob_alloc);
-  int (*fini)(gen_wait_set *);
-  int (*clear)(gen_wait_set *);
-  int (*add_sub)(gen_wait_set *, const void *, size_t *);
-  int (*add_gc)(gen_wait_set *, const void *, size_t *);
-  int (*wait)(gen_wait_set *, int64_t);
-  int (*take)(const void *, ob_serialized *, void *, void *);
-  int (*trigger)(void *);
-} gen_rcl;
+#define GEN_MSG 4096         /* the intake's first buffer (rmw grows it as needed) */
 
 typedef struct {       /* a command message the thread took, or one it passes on */
   uint8_t *data;
   size_t len;
   int64_t t_ns, k, k_pub;
-  int status;          /* taken: 0 accepted, 1 clamped */
+  int status;          /* taken: HYDRO_CMD_ACCEPTED or HYDRO_CMD_CLAMPED */
   double w[6];         /* taken: the wrench applied */
 } gen_msg;
 
@@ -372,12 +88,11 @@ typedef struct {
   pthread_mutex_t mu;
   pthread_cond_t cv;
   pthread_t th;
-  int started, quit;
+  int started, quit, dry;
   int armed, stop_req, inflight, idle, nonfinite, fast;
-  ob_publish_fn publish;
-  const void *block;
+  const hydro_block *block;
   gen_tick_fn tick;
-  gen_tick_args args;
+  hydro_tick_args args;
   double *flat;
   int64_t n_flat;
   int64_t k, state_step, spp, t0, dt, k_limit;
@@ -395,11 +110,11 @@ typedef struct {
   int64_t errors, max_work_ns;
   /* the command intake (gen_intake): the thread waits on the cmd_wrench subscription */
   int intake;
-  void *sub, *gc;
-  gen_rcl rcl;
-  gen_wait_set ws;
-  ob_serialized in;
-  uint8_t info[512];   /* rmw_message_info_t, unread */
+  const rcl_subscription_t *sub;
+  rcl_guard_condition_t *gc;
+  rcl_wait_set_t ws;
+  rcl_serialized_message_t in;
+  rmw_message_info_t info;   /* unread */
   int64_t intake_errors, taken_total;
   /* the policy of the commands it takes (gen_policy); others go to the Python thread */
   int pol_set, pol_publish;
@@ -410,6 +125,22 @@ typedef struct {
   int64_t fwd_dropped;
   int rung, idle_note; /* for gen_wait: the Python thread's bell, the thread stopped itself */
 } gen_t;
+
+/* The layout this library was compiled with (block_layout.layout_values order): writes at
+ * most n values to out and returns how many there are. */
+NL_EXPORT long long native_layout(long long *out, long long n) {
+  static const long long v[HYDRO_LAYOUT_COUNT] = HYDRO_LAYOUT_VALUES;
+  long long i;
+  for (i = 0; i < n && i < HYDRO_LAYOUT_COUNT; ++i)
+    out[i] = v[i];
+  return HYDRO_LAYOUT_COUNT;
+}
+
+static int64_t now_ns(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_REALTIME, &ts);
+  return (int64_t)ts.tv_sec * 1000000000LL + ts.tv_nsec;
+}
 
 static void gen_put_i32(uint8_t *p, int64_t v) {
   int32_t x = (int32_t)v;
@@ -422,18 +153,19 @@ static void gen_put_u32(uint8_t *p, int64_t v) {
 }
 
 /*
- * The first step whose start time is past the timeout of a command held from step kc: the
- * float test of Runner.timeout_step_after and CommandPolicy.effective, operation by operation
- * (the start is an estimate; the two loops make it the smallest k that passes).
+ * The first step whose start time is past the timeout of a command held from step kc, as
+ * Runner.timeout_step_after: the timeout test of CommandPolicy.effective
+ * (hydro_cmd_timed_out, generated from core/commands.py) on the step's start, in seconds of
+ * step time (the start is an estimate; the two loops make it the smallest k that passes).
  */
 static int64_t gen_timeout_step(int64_t kc, int64_t dt, double timeout) {
   const double held = (double)(kc * dt) * 1e-9;
   int64_t k = (int64_t)floor((held + timeout) * 1e9 / (double)dt);
   if (k < 0)
     k = 0;
-  while ((double)(k * dt) * 1e-9 - held <= timeout + 1e-12)
+  while (!hydro_cmd_timed_out((double)(k * dt) * 1e-9 - held, timeout))
     k++;
-  while (k > 0 && (double)((k - 1) * dt) * 1e-9 - held > timeout + 1e-12)
+  while (k > 0 && hydro_cmd_timed_out((double)((k - 1) * dt) * 1e-9 - held, timeout))
     k--;
   return k;
 }
@@ -442,8 +174,8 @@ static int64_t gen_timeout_step(int64_t kc, int64_t dt, double timeout) {
  * in rcl_wait on the guard condition too. */
 static void gen_wake(gen_t *g) {
   pthread_cond_broadcast(&g->cv);
-  if (g->intake)
-    g->rcl.trigger(g->gc);
+  if (g->intake && rcl_trigger_guard_condition(g->gc) != RCL_RET_OK)
+    rcl_reset_error();
 }
 
 /* The thread stops by itself (under the lock): the Python thread takes over (gen_wait). */
@@ -490,8 +222,8 @@ static int gen_push(gen_queue *q, const uint8_t *d, size_t len, int64_t t_ns) {
 /*
  * A cmd_wrench message the thread may take itself: a little-endian CDR WrenchStamped of
  * consistent length (io/cdr_fast.decode_wrench), in the body frame or none, with finite
- * components (CommandPolicy.classify). Returns 0 (accepted) or 1 (clamped to the limits,
- * as np.clip) with the wrench in w, or -1: the Python thread decides (a rejected or a
+ * components (CommandPolicy.classify). Returns HYDRO_CMD_ACCEPTED or HYDRO_CMD_CLAMPED (to
+ * the limits, as np.clip) with the wrench in w, or -1: the Python thread decides (a rejected or a
  * malformed message, or one it decodes otherwise).
  */
 static int gen_classify(const gen_t *g, const uint8_t *d, size_t len, double *w) {
@@ -518,12 +250,12 @@ static int gen_classify(const gen_t *g, const uint8_t *d, size_t len, double *w)
       mt = a;
   }
   if (mf <= g->max_force && mt <= g->max_torque)
-    return 0;
+    return HYDRO_CMD_ACCEPTED;
   for (int i = 0; i < 6; i++) {
     double lim = i < 3 ? g->max_force : g->max_torque;
     w[i] = w[i] < -lim ? -lim : (w[i] > lim ? lim : w[i]);
   }
-  return 1;
+  return HYDRO_CMD_CLAMPED;
 }
 
 /* One message received at t_ns (under the lock): taken as gen_command would, and logged for
@@ -572,28 +304,31 @@ static void gen_intake_wait(gen_t *g, int64_t until) {
       timeout = 0;
   }
   pthread_mutex_unlock(&g->mu);
-  int ready = 0, rc = g->rcl.clear(&g->ws);
-  if (rc == 0)
-    rc = g->rcl.add_sub(&g->ws, g->sub, NULL);
-  if (rc == 0)
-    rc = g->rcl.add_gc(&g->ws, g->gc, NULL);
-  if (rc == 0) {
-    rc = g->rcl.wait(&g->ws, timeout);
-    if (rc == 0)
-      ready = g->ws.subs[0] != NULL;
-    else if (rc == 2)          /* RCL_RET_TIMEOUT */
-      rc = 0;
+  int ready = 0;
+  rcl_ret_t rc = rcl_wait_set_clear(&g->ws);
+  if (rc == RCL_RET_OK)
+    rc = rcl_wait_set_add_subscription(&g->ws, g->sub, NULL);
+  if (rc == RCL_RET_OK)
+    rc = rcl_wait_set_add_guard_condition(&g->ws, g->gc, NULL);
+  if (rc == RCL_RET_OK) {
+    rc = rcl_wait(&g->ws, timeout);
+    if (rc == RCL_RET_OK)
+      ready = g->ws.subscriptions[0] != NULL;
+    else if (rc == RCL_RET_TIMEOUT)
+      rc = RCL_RET_OK;
   }
-  if (rc != 0) {               /* e.g. the context shut down: not a busy loop */
+  if (rc != RCL_RET_OK) {      /* e.g. the context shut down: not a busy loop */
+    rcl_reset_error();
     struct timespec ts = {0, 2000000};
     nanosleep(&ts, NULL);
   }
   while (ready) {
     g->in.buffer_length = 0;
-    int taken = g->rcl.take(g->sub, &g->in, g->info, NULL);
-    if (taken != 0) {
-      if (taken != 401)        /* RCL_RET_SUBSCRIPTION_TAKE_FAILED: none left */
+    rcl_ret_t taken = rcl_take_serialized_message(g->sub, &g->in, &g->info, NULL);
+    if (taken != RCL_RET_OK) {
+      if (taken != RCL_RET_SUBSCRIPTION_TAKE_FAILED)     /* that one: none left */
         rc = taken;
+      rcl_reset_error();
       break;
     }
     int64_t t = now_ns();
@@ -602,7 +337,7 @@ static void gen_intake_wait(gen_t *g, int64_t until) {
     pthread_mutex_unlock(&g->mu);
   }
   pthread_mutex_lock(&g->mu);
-  if (rc != 0)
+  if (rc != RCL_RET_OK)
     g->intake_errors++;
 }
 
@@ -638,13 +373,14 @@ static int gen_one(gen_t *g, int64_t P, int64_t kc, const double *w) {
       const int64_t *fd = tp->fields + 3 * f;
       memcpy(tp->msg + fd[0], g->flat + fd[1], sizeof(double) * (size_t)fd[2]);
     }
-    if (g->publish != NULL) {
-      ob_serialized m;
-      memset(&m, 0, sizeof m);
+    if (!g->dry) {
+      rcl_serialized_message_t m = rmw_get_zero_initialized_serialized_message();
       m.buffer = tp->msg;
       m.buffer_length = m.buffer_capacity = tp->len;
-      if (g->publish(tp->pub, &m, NULL) != 0)
+      if (rcl_publish_serialized_message(tp->pub, &m, NULL) != RCL_RET_OK) {
+        rcl_reset_error();
         errors++;
+      }
     } else {
       if (g->cap_len + tp->len > g->cap_size) {
         size_t sz = g->cap_size ? 2 * g->cap_size : 65536;
@@ -730,17 +466,14 @@ static void *gen_run(void *arg) {
   return NULL;
 }
 
-/* A native stepper with a ring of `ring` rows; NULL if librcl (not dry) or memory is missing. */
-void *gen_create(int ring, int dry) {
+/* A native loop with a ring of `ring` rows (dry: publishing nothing); NULL without memory. */
+NL_EXPORT void *gen_create(int ring, int dry) {
   if (ring < 1)
-    return NULL;
-  ob_publish_fn fn = NULL;
-  if (find_publish(dry, &fn) != 0)
     return NULL;
   gen_t *g = calloc(1, sizeof *g);
   if (g == NULL)
     return NULL;
-  g->publish = fn;
+  g->dry = dry != 0;
   g->r_cap = ring;
   g->r_step = calloc((size_t)ring, sizeof(int64_t));
   g->r_wall = calloc((size_t)ring, sizeof(int64_t));
@@ -773,22 +506,19 @@ static void gen_free_topics(gen_t *g) {
 }
 
 /*
- * Start stepping (the thread must be stopped): the hydro_block `block` (its state buffers
- * hold the state at step k, the last one published), hydro_block_tick `tick`, the output
- * matrices `rows`, the flat row buffer (n_flat doubles: state of `width`, then the outputs),
- * the clock (t0 + step dt), spp steps per publish, k_limit (-1: none) and the topics: per
- * topic its publisher, template, stamp offsets and nf[i] field triples. `fast`: no sleeping
- * (dry tests). 0, or -1 if running, -2 out of memory, -3 bad arguments.
+ * Start stepping (the thread must be stopped) as the hydro_arm_args `a` say (see
+ * core/block_layout.py): the hydro_block (its state buffers hold the state at step a->k, the
+ * last one published), hydro_block_tick, the output matrices, the flat row buffer, the clock,
+ * the step limit and the topics. The thread keeps the pointers of the block, the wrench, the
+ * matrices, the flat buffer and the publishers (the caller keeps them alive while it runs);
+ * it copies the templates and the field triples. 0, or -1 if running, -2 out of memory, -3
+ * bad arguments.
  */
-int gen_arm(void *p, const void *block, void *tick, double *wrench, const double *rows,
-            double *flat,
-            int64_t width, int64_t n_flat, int64_t k, int64_t spp, int64_t t0, int64_t dt,
-            int64_t k_limit, int fast, int n_topics, void **pubs, const uint8_t **templates,
-            const size_t *lens, const int64_t *o_sec, const int64_t *o_nsec, const int *nf,
-            const int64_t *fields) {
+NL_EXPORT int gen_arm(void *p, const hydro_arm_args *a) {
   gen_t *g = (gen_t *)p;
-  if (n_topics < 0 || n_topics > GEN_TOPICS || spp < 1 || dt < 1 || width < 13 ||
-      n_flat < width || tick == NULL || block == NULL || wrench == NULL)
+  const int64_t n_topics = a->n_topics, n_flat = a->n_flat;
+  if (n_topics < 0 || n_topics > GEN_TOPICS || a->spp < 1 || a->dt < 1 || a->width < 13 ||
+      n_flat < a->width || a->tick == NULL || a->block == NULL || a->wrench == NULL)
     return -3;
   pthread_mutex_lock(&g->mu);
   if (g->armed) {
@@ -805,48 +535,55 @@ int gen_arm(void *p, const void *block, void *tick, double *wrench, const double
     }
   }
   gen_free_topics(g);
-  const int64_t *fd = fields;
-  for (int i = 0; i < n_topics; i++) {
+  const long long *fd = a->fields;
+  for (int i = 0; i < (int)n_topics; i++) {
     gen_topic *tp = &g->topics[i];
-    tp->pub = pubs[i];
-    tp->len = lens[i];
-    tp->o_sec = o_sec[i];
-    tp->o_nsec = o_nsec[i];
-    tp->nf = nf[i];
-    tp->msg = malloc(lens[i] > 0 ? lens[i] : 1);
-    tp->fields = malloc(sizeof(int64_t) * 3 * (size_t)(nf[i] > 0 ? nf[i] : 1));
+    const int64_t len = a->lens[i], nf = a->nf[i];
+    if (len < 0 || nf < 0 || a->o_sec[i] < 0 || a->o_sec[i] + 4 > len || a->o_nsec[i] < 0 ||
+        a->o_nsec[i] + 4 > len) {
+      gen_free_topics(g);
+      pthread_mutex_unlock(&g->mu);
+      return -3;
+    }
+    tp->pub = (const rcl_publisher_t *)a->pubs[i];
+    tp->len = (size_t)len;
+    tp->o_sec = a->o_sec[i];
+    tp->o_nsec = a->o_nsec[i];
+    tp->nf = (int)nf;
+    tp->msg = malloc(len > 0 ? (size_t)len : 1);
+    tp->fields = malloc(sizeof(int64_t) * 3 * (size_t)(nf > 0 ? nf : 1));
     g->n_topics = i + 1;
     if (tp->msg == NULL || tp->fields == NULL) {
       gen_free_topics(g);
       pthread_mutex_unlock(&g->mu);
       return -2;
     }
-    memcpy(tp->msg, templates[i], lens[i]);
-    for (int f = 0; f < nf[i]; f++, fd += 3) {
-      if (fd[0] < 0 || fd[1] < 0 || fd[2] < 0 || (size_t)(fd[0] + 8 * fd[2]) > lens[i] ||
-          fd[1] + fd[2] > n_flat || o_sec[i] < 0 || (size_t)(o_sec[i] + 4) > lens[i] ||
-          o_nsec[i] < 0 || (size_t)(o_nsec[i] + 4) > lens[i]) {
+    memcpy(tp->msg, a->templates[i], (size_t)len);
+    for (int f = 0; f < (int)nf; f++, fd += 3) {
+      if (fd[0] < 0 || fd[1] < 0 || fd[2] < 0 || fd[0] + 8 * fd[2] > len ||
+          fd[1] + fd[2] > n_flat) {
         gen_free_topics(g);
         pthread_mutex_unlock(&g->mu);
         return -3;
       }
-      memcpy(tp->fields + 3 * f, fd, sizeof(int64_t) * 3);
+      for (int j = 0; j < 3; j++)
+        tp->fields[3 * f + j] = fd[j];
     }
   }
-  g->block = block;
-  g->tick = (gen_tick_fn)tick;
-  g->wrench = wrench;
+  g->block = (const hydro_block *)a->block;
+  g->tick = (gen_tick_fn)a->tick;
+  g->wrench = a->wrench;
   g->cmd_pending = 0;
-  g->args.rows = rows;
-  g->args.state = flat;
-  g->args.out = flat + width;
-  g->flat = flat;
-  g->k = g->state_step = k;
-  g->spp = spp;
-  g->t0 = t0;
-  g->dt = dt;
-  g->k_limit = k_limit;
-  g->fast = fast;
+  g->args.rows = a->rows;
+  g->args.state = a->flat;
+  g->args.out = a->flat + a->width;
+  g->flat = a->flat;
+  g->k = g->state_step = a->k;
+  g->spp = a->spp;
+  g->t0 = a->t0;
+  g->dt = a->dt;
+  g->k_limit = a->k_limit;
+  g->fast = a->fast != 0;
   g->idle = g->nonfinite = g->stop_req = 0;
   g->max_work_ns = 0;
   g->idle_note = 0;
@@ -858,7 +595,7 @@ int gen_arm(void *p, const void *block, void *tick, double *wrench, const double
 
 /* Stop stepping (after the step in progress) and wait for it. out[0]: the last step published,
  * out[1]: the step the state is at, out[2]: 1 if that state is not finite (not published). */
-void gen_stop(void *p, int64_t *out) {
+NL_EXPORT void gen_stop(void *p, int64_t *out) {
   gen_t *g = (gen_t *)p;
   pthread_mutex_lock(&g->mu);
   g->stop_req = 1;
@@ -881,8 +618,8 @@ void gen_stop(void *p, int64_t *out) {
  * in *k_pub, or -1 if the thread is not running, still has a command to apply, or the step
  * is past the held command's timeout (the Python thread then takes over).
  */
-int64_t gen_command(void *p, int64_t t_ns, const double *w, int publish, double timeout,
-                    int64_t *k_pub) {
+NL_EXPORT int64_t gen_command(void *p, int64_t t_ns, const double *w, int publish,
+                              double timeout, int64_t *k_pub) {
   gen_t *g = (gen_t *)p;
   pthread_mutex_lock(&g->mu);
   while (g->inflight)
@@ -895,7 +632,7 @@ int64_t gen_command(void *p, int64_t t_ns, const double *w, int publish, double 
 }
 
 /* Take up to `max` rows published since the last drain, in order: their number. */
-int gen_drain(void *p, int64_t *steps, int64_t *walls, double *rows, int max) {
+NL_EXPORT int gen_drain(void *p, int64_t *steps, int64_t *walls, double *rows, int max) {
   gen_t *g = (gen_t *)p;
   pthread_mutex_lock(&g->mu);
   int n = g->r_count < max ? g->r_count : max;
@@ -912,75 +649,57 @@ int gen_drain(void *p, int64_t *steps, int64_t *walls, double *rows, int max) {
   return n;
 }
 
-/* out: [armed, idle (stopped by itself), rows waiting, failed publishes, the longest step's
- * work since armed (ns), the step limit, commands taken by the intake in all, messages passed
- * on and dropped (the queue full), intake errors, intake on] */
-void gen_status(void *p, int64_t *out) {
+/* What the loop reports (hydro_loop_status of core/block_layout.py). */
+NL_EXPORT void gen_status(void *p, hydro_loop_status *out) {
   gen_t *g = (gen_t *)p;
   pthread_mutex_lock(&g->mu);
-  out[0] = g->armed;
-  out[1] = g->idle;
-  out[2] = g->r_count;
-  out[3] = g->errors;
-  out[4] = g->max_work_ns;
-  out[5] = g->k_limit;
-  out[6] = g->taken_total;
-  out[7] = g->fwd_dropped;
-  out[8] = g->intake_errors;
-  out[9] = g->intake;
+  out->armed = g->armed;
+  out->idle = g->idle;
+  out->rows = g->r_count;
+  out->errors = g->errors;
+  out->max_work_ns = g->max_work_ns;
+  out->k_limit = g->k_limit;
+  out->taken = g->taken_total;
+  out->dropped = g->fwd_dropped;
+  out->intake_errors = g->intake_errors;
+  out->intake = g->intake;
   pthread_mutex_unlock(&g->mu);
 }
 
 /*
- * The intake: the thread itself waits on the rcl subscription `sub` (cmd_wrench, rclpy's
- * _rclpy.Subscription.pointer, not added to any executor) and the guard condition `gc` (of
- * the rcl context `ctx`), takes each message as it arrives and hands a command it can take
- * (gen_classify, gen_take_command) to the step at once; the others go to the Python thread
- * (gen_wait, gen_next). A command then costs no interpreter wake-up before its step is
- * published. 0, or -1 if rcl is missing (or dry), -2 if already on, -3 if rcl refused.
+ * The intake: the thread itself waits on the rcl subscription `sub` (cmd_wrench, of a
+ * subscription no executor waits on) and the guard condition `gc` (of the rcl context
+ * `ctx`), takes each message as it arrives and hands a command it can take (gen_classify,
+ * gen_take_command) to the step at once; the others go to the Python thread (gen_wait,
+ * gen_next). A command then costs no interpreter wake-up before its step is published.
+ * 0, or -1 if dry or an argument is NULL, -2 if already on, -3 if rcl refused.
  */
-int gen_intake(void *p, void *sub, void *gc, void *ctx) {
+NL_EXPORT int gen_intake(void *p, const rcl_subscription_t *sub, rcl_guard_condition_t *gc,
+               rcl_context_t *ctx) {
   gen_t *g = (gen_t *)p;
-  if (g->publish == NULL || sub == NULL || gc == NULL || ctx == NULL)
-    return -1;
-  void *rcl = dlopen("librcl.so", RTLD_NOW | RTLD_NOLOAD);
-  void *ru = dlopen("librcutils.so", RTLD_NOW | RTLD_NOLOAD);
-  if (rcl == NULL || ru == NULL)
-    return -1;
-  gen_rcl f;
-  *(void **)&f.allocator = dlsym(ru, "rcutils_get_default_allocator");
-  *(void **)&f.init = dlsym(rcl, "rcl_wait_set_init");
-  *(void **)&f.fini = dlsym(rcl, "rcl_wait_set_fini");
-  *(void **)&f.clear = dlsym(rcl, "rcl_wait_set_clear");
-  *(void **)&f.add_sub = dlsym(rcl, "rcl_wait_set_add_subscription");
-  *(void **)&f.add_gc = dlsym(rcl, "rcl_wait_set_add_guard_condition");
-  *(void **)&f.wait = dlsym(rcl, "rcl_wait");
-  *(void **)&f.take = dlsym(rcl, "rcl_take_serialized_message");
-  *(void **)&f.trigger = dlsym(rcl, "rcl_trigger_guard_condition");
-  if (!f.allocator || !f.init || !f.fini || !f.clear || !f.add_sub || !f.add_gc || !f.wait ||
-      !f.take || !f.trigger)
+  if (g->dry || sub == NULL || gc == NULL || ctx == NULL)
     return -1;
   pthread_mutex_lock(&g->mu);
   if (g->intake) {
     pthread_mutex_unlock(&g->mu);
     return -2;
   }
-  ob_alloc a = f.allocator();
-  memset(&g->ws, 0, sizeof g->ws);
-  if (f.init(&g->ws, 1, 1, 0, 0, 0, 0, ctx, a) != 0) {
+  rcl_allocator_t alloc = rcl_get_default_allocator();
+  g->ws = rcl_get_zero_initialized_wait_set();
+  if (rcl_wait_set_init(&g->ws, 1, 1, 0, 0, 0, 0, ctx, alloc) != RCL_RET_OK) {
+    rcl_reset_error();
     pthread_mutex_unlock(&g->mu);
     return -3;
   }
-  memset(&g->in, 0, sizeof g->in);
-  g->in.buffer = ((void *(*)(size_t, void *))a.allocate)(4096, a.state);
-  if (g->in.buffer == NULL) {
-    f.fini(&g->ws);
+  g->in = rmw_get_zero_initialized_serialized_message();
+  if (rmw_serialized_message_init(&g->in, GEN_MSG, &alloc) != RMW_RET_OK) {
+    rcutils_reset_error();
+    if (rcl_wait_set_fini(&g->ws) != RCL_RET_OK)
+      rcl_reset_error();
     pthread_mutex_unlock(&g->mu);
     return -3;
   }
-  g->in.buffer_capacity = 4096;
-  g->in.allocator = a;
-  g->rcl = f;
+  g->info = rmw_get_zero_initialized_message_info();
   g->sub = sub;
   g->gc = gc;
   g->intake = 1;
@@ -991,7 +710,7 @@ int gen_intake(void *p, void *sub, void *gc, void *ctx) {
 
 /* The policy of the commands the thread takes itself (CommandPolicy: the body frame, the
  * limits, the timeout; publish_on_command). 0, or -3 if the frame is too long. */
-int gen_policy(void *p, const uint8_t *frame, size_t frame_len, double max_force,
+NL_EXPORT int gen_policy(void *p, const uint8_t *frame, size_t frame_len, double max_force,
                double max_torque, double timeout, int publish) {
   gen_t *g = (gen_t *)p;
   pthread_mutex_lock(&g->mu);
@@ -1010,7 +729,7 @@ int gen_policy(void *p, const uint8_t *frame, size_t frame_len, double max_force
 }
 
 /* Offer one message received at t_ns, as the intake does (the tests). */
-void gen_offer_message(void *p, const uint8_t *d, size_t len, int64_t t_ns) {
+NL_EXPORT void gen_offer_message(void *p, const uint8_t *d, size_t len, int64_t t_ns) {
   gen_t *g = (gen_t *)p;
   pthread_mutex_lock(&g->mu);
   while (g->inflight)
@@ -1022,7 +741,7 @@ void gen_offer_message(void *p, const uint8_t *d, size_t len, int64_t t_ns) {
 
 /* The Python thread's sleep: until `until` (CLOCK_REALTIME ns; -1: none), gen_ring, a message
  * passed on or the thread stopped by itself. Returns 1 (rung) | 2 (messages) | 4 (stopped). */
-int gen_wait(void *p, int64_t until) {
+NL_EXPORT int gen_wait(void *p, int64_t until) {
   gen_t *g = (gen_t *)p;
   pthread_mutex_lock(&g->mu);
   while (!g->rung && !g->fwd.count && !g->idle_note) {
@@ -1042,7 +761,7 @@ int gen_wait(void *p, int64_t until) {
 }
 
 /* Wake gen_wait (any thread). */
-void gen_ring(void *p) {
+NL_EXPORT void gen_ring(void *p) {
   gen_t *g = (gen_t *)p;
   pthread_mutex_lock(&g->mu);
   g->rung = 1;
@@ -1056,7 +775,8 @@ void gen_ring(void *p) {
  * wrench applied in w (taken). Returns its length, -1 if none, or -(length) - 2 if buf is too
  * small (the message stays).
  */
-int64_t gen_next(void *p, int which, uint8_t *buf, size_t cap, int64_t *meta, double *w) {
+NL_EXPORT int64_t gen_next(void *p, int which, uint8_t *buf, size_t cap, int64_t *meta,
+                           double *w) {
   gen_t *g = (gen_t *)p;
   gen_queue *q = which ? &g->fwd : &g->took;
   pthread_mutex_lock(&g->mu);
@@ -1085,7 +805,7 @@ int64_t gen_next(void *p, int which, uint8_t *buf, size_t cap, int64_t *meta, do
 }
 
 /* Dry: copy out up to `max` bytes of the messages "published" so far and forget them. */
-size_t gen_capture(void *p, uint8_t *buf, size_t max) {
+NL_EXPORT size_t gen_capture(void *p, uint8_t *buf, size_t max) {
   gen_t *g = (gen_t *)p;
   pthread_mutex_lock(&g->mu);
   size_t n = g->cap_len < max ? g->cap_len : max;
@@ -1097,7 +817,7 @@ size_t gen_capture(void *p, uint8_t *buf, size_t max) {
 }
 
 /* Stop the thread, free everything. */
-void gen_destroy(void *p) {
+NL_EXPORT void gen_destroy(void *p) {
   gen_t *g = (gen_t *)p;
   if (g == NULL)
     return;
@@ -1108,9 +828,11 @@ void gen_destroy(void *p) {
   pthread_mutex_unlock(&g->mu);
   if (g->started)
     pthread_join(g->th, NULL);
-  if (g->intake) {
-    g->rcl.fini(&g->ws);
-    ((void (*)(void *, void *))g->in.allocator.deallocate)(g->in.buffer, g->in.allocator.state);
+  if (g->intake) {         /* the thread is gone: nothing waits on the wait set now */
+    if (rcl_wait_set_fini(&g->ws) != RCL_RET_OK)
+      rcl_reset_error();
+    if (rmw_serialized_message_fini(&g->in) != RMW_RET_OK)
+      rcutils_reset_error();
   }
   gen_queue *qs[2] = {&g->took, &g->fwd};
   for (int i = 0; i < 2; i++) {
