@@ -28,18 +28,18 @@ def test_queue_is_bounded_by_depth():
 
     def job(i):
         started.set()
-        gate.wait(5)
+        gate.wait(60)                 # opened by the test; 60 s is only a safety net
 
     w = OrderedWorker(job, depth=1)
     w.submit(0)
-    assert started.wait(5)            # job 0 runs and blocks on the gate
+    assert started.wait(60)           # job 0 runs and blocks on the gate
     w.submit(1)                       # fills the one queue slot
     blocked = threading.Thread(target=w.submit, args=(2,))
     blocked.start()
     blocked.join(0.2)
     assert blocked.is_alive()          # the third submit waits for room
     gate.set()
-    blocked.join(5)
+    blocked.join(60)
     assert not blocked.is_alive()
     w.close()
 

@@ -418,8 +418,13 @@ def test_qos_override_numpy_and_write_raw(tmp_path):
     assert recs['/raw'].data == raw and recs['/raw'].decode().clock.sec == 7
 
 
-def test_write_speed(tmp_path):
-    """µs per write (encode + record) of an Odometry and of a 10-joint JointState."""
+def test_write_cost(tmp_path):
+    """
+    CPU µs per write (encode + record) of an Odometry and of a 10-joint JointState.
+
+    The CPU time of this thread, not wall time: a loaded machine that deschedules the test
+    does not make a write cost more.
+    """
     n = 2000
     result = {}
     with McapWriter(tmp_path / 's.mcap') as w:
@@ -427,30 +432,36 @@ def test_write_speed(tmp_path):
             msg_type, msg = SAMPLES[topic]
             w.add_topic(topic, msg_type)
             w.write(topic, msg, 0)
-            t0 = time.perf_counter()
+            t0 = time.thread_time()
             for i in range(n):
                 w.write(topic, msg, i)
-            result[topic] = (time.perf_counter() - t0) / n * 1e6
-    print('us per write:', {k: round(v, 1) for k, v in result.items()})
+            result[topic] = (time.thread_time() - t0) / n * 1e6
+    print('CPU us per write:', {k: round(v, 1) for k, v in result.items()})
     # generous bound: a 1 kHz node must stay far below 1000 us per message
     assert result['/odom'] < 400 and result['/modal_state'] < 400
 
 
+# writes until killed (or for 60 s); after every write that closed a chunk, prints how many
+# messages are on disk then (the chunk is closed at the end of the write that aged it)
 _CHILD = textwrap.dedent("""
     import sys, time
     from hydroelastic_ros.io.mcap_io import McapWriter
-    w = McapWriter(sys.argv[1], max_chunk_age_s=0.5)
+    w = McapWriter(sys.argv[1], max_chunk_age_s=0.1)
     w.add_topic('/tip_deflection', 'geometry_msgs/msg/Vector3Stamped')
     i = 0
-    t_end = time.time() + 30.0
-    while time.time() < t_end:
+    closed = 0
+    t_end = time.monotonic() + 60.0
+    while time.monotonic() < t_end:
         t = time.time_ns()
         w.write('/tip_deflection', {'header': {'stamp': {'sec': t // 10**9, 'nanosec': t % 10**9},
                                                'frame_id': 'base_link'},
                                     'vector': {'x': float(i)}}, t)
-        if i == 0:
-            print('started', flush=True)
         i += 1
+        if i == 1:
+            print('started', flush=True)
+        if w.chunks_closed > closed:
+            closed = w.chunks_closed
+            print('on disk', i, flush=True)
         time.sleep(0.0005)
 """)
 
@@ -465,10 +476,15 @@ def test_crash_safety_sigkill(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get('PYTHONPATH', ''))
     proc = subprocess.Popen([sys.executable, '-c', _CHILD, str(path)], stdout=subprocess.PIPE,
                             env=env, text=True)
+    on_disk = 0
     try:
         assert proc.stdout.readline().strip() == 'started'
-        time.sleep(2.2)
-        kill_ns = time.time_ns()
+        # wait for the effect: two chunks closed and more than 1000 messages on disk
+        chunks = 0
+        while chunks < 2 or on_disk <= 1000:
+            line = proc.stdout.readline()
+            assert line.startswith('on disk '), f'the writer stopped: {line!r}'
+            on_disk, chunks = int(line.split()[2]), chunks + 1
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
     finally:
@@ -485,9 +501,8 @@ def test_crash_safety_sigkill(tmp_path):
     assert f'recovered {len(recs)} messages' in warned[0]
     xs = [int(r.decode().vector.x) for r in recs]
     assert xs == list(range(len(xs))), 'recovered messages are not a gap-free prefix'
-    # every later message has a later log time, so this bounds the loss to the last second
-    assert recs[-1].log_time_ns >= kill_ns - 1_000_000_000, (kill_ns - recs[-1].log_time_ns) / 1e9
-    assert len(recs) > 1000
+    # every message of a closed chunk survives the kill (the open chunk may too, in part)
+    assert len(recs) >= on_disk > 1000, (len(recs), on_disk)
 
     # a standard streaming reader gets the same messages, then fails on the cut record
     std = []
@@ -602,15 +617,34 @@ def test_wrong_profile_and_encodings(tmp_path):
             list_topics(path)
 
 
-def test_flush_closes_old_chunk(tmp_path):
+class _Clock:
+    """The writer's monotonic clock, set by the test only (chunk ages without sleeping)."""
+
+    def __init__(self):
+        self.t = 0.0                  # ages below are then exact in binary: 0.05 - 0.0
+
+    def monotonic(self):
+        return self.t
+
+
+@pytest.fixture
+def clock(monkeypatch):
+    """Give mcap_io a clock that stands still until the test moves it."""
+    c = _Clock()
+    monkeypatch.setattr(mcap_io, 'time', c)
+    return c
+
+
+def test_flush_closes_old_chunk(tmp_path, clock):
     path = tmp_path / 'f.mcap'
     w = McapWriter(path, max_chunk_age_s=0.05)
     w.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
     w.write('/clock', {'clock': {'sec': 1}}, 1)
+    clock.t = 0.049
     w.flush()                         # too young: stays open
     assert w.chunks_closed == 0
-    time.sleep(0.06)
-    w.flush()                         # old: closed and on disk
+    clock.t = 0.05
+    w.flush()                         # old (0.05 s): closed and on disk
     assert w.chunks_closed == 1
     with pytest.warns(RecordingTruncatedWarning, match='recovered 1 messages'):
         assert len(list(read_messages(path))) == 1
@@ -791,7 +825,7 @@ def test_fast_rows_errors_and_empty(tmp_path):
         w.write_raw_many('/v', [good], [5])
 
 
-def test_fast_rows_crash_safety_by_size_and_age(tmp_path):
+def test_fast_rows_crash_safety_by_size_and_age(tmp_path, clock):
     np = pytest.importorskip('numpy')
     path = tmp_path / 'age.mcap'
     w = McapWriter(path, chunk_size=2000, max_chunk_age_s=0.05)
@@ -805,7 +839,8 @@ def test_fast_rows_crash_safety_by_size_and_age(tmp_path):
         got = [r.log_time_ns for r in read_messages(path)]
     assert got == list(range(len(got))) and len(got) >= 2000 // (31 + len(good))
     w.write_raw_many('/v', block[:1], [100])
-    time.sleep(0.06)
+    assert w.chunks_closed == closed                   # 0 s old: stays open
+    clock.t = 0.05
     w.write_raw_many('/v', block[:1], [101])           # by age: checked at the end of a call
     assert w.chunks_closed == closed + 1
     with pytest.warns(RecordingTruncatedWarning, match='recovered 102 messages'):
