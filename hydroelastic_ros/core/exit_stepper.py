@@ -689,21 +689,51 @@ class ExitStepper:
             return tw[2]
         return self.ends[j].to_end(state)
 
-    def _margin_steps(self, state: State, imm: Immersion, j: int) -> int:
-        """Return how many steps the body surely stays on end j (a vertical speed bound)."""
-        c = abs(float(rotation_matrix(state.q / np.linalg.norm(state.q))[2, 0]))
-        depth = (imm.s_raw - 1.0 if j == 1 else -imm.s_raw) * max(c * self.length, 0.0)
-        if not math.isfinite(depth):
-            depth = 1e9
+    def _margin_steps(self, state: State, j: int, limit: int) -> int:
+        """
+        Return how many steps, at most ``limit``, the body surely stays on end j.
+
+        The clearance d of the axis from the surface (on the wet end the depth of its higher
+        end point, on the dry end the height of its lower one) against a bound on how far an
+        end point can move in a time t, 2 v t + a t², with v the speed of the origin plus |ω|
+        times the farther end's station and a six g plus four times the command clamp's
+        acceleration: the largest k with that bound below d at t = dt, 2 dt, ..., k dt. It is
+        read off the positive root of a t² + 2 v t = d (then checked against the bound
+        itself at k dt and (k + 1) dt), so its cost does not depend on d: a surface 1e7 m
+        away costs what one 10 m away does.
+        """
+        limit = int(limit)
+        qx, qy, qz, qw = _unit(state.q)
+        r20 = 2 * (qx * qz - qy * qw)                  # world z of the body axis
+        pz, zs = float(state.p[2]), self.free_surface_z
+        zt = pz + r20 * self.x_tail - zs               # as fraction_of_axis forms them
+        zn = pz + r20 * self.x_nose - zs
+        depth = -max(zt, zn) if j == 1 else min(zt, zn)
         vmax = float(np.linalg.norm(state.nu[:3]) + np.linalg.norm(state.nu[3:]) *
                      max(abs(self.x_tail), abs(self.x_nose)))
         amax = 6.0 * 9.80665 + 4.0 * self.config.max_force_n / self.mass
+        if limit <= 0 or not (depth > 0.0 and math.isfinite(depth) and math.isfinite(vmax)
+                              and math.isfinite(amax)):
+            return 0
         dt = self.dt
-        k = 0
-        while k < 1_000_000:
-            t = (k + 1) * dt
-            if 2.0 * vmax * t + amax * t * t >= depth:
-                break
+
+        def reached(k: int) -> bool:                   # the bound at t = k dt reaches d
+            t = k * dt
+            return 2.0 * vmax * t + amax * t * t >= depth
+
+        if amax > 0.0:
+            t_hit = depth / (vmax + math.sqrt(vmax * vmax + amax * depth))
+        elif vmax > 0.0:
+            t_hit = depth / (2.0 * vmax)
+        else:
+            return limit
+        x = t_hit / dt
+        if x >= limit + 1.0:                           # a whole step short of the limit
+            return limit
+        k = max(math.ceil(x) - 1, 0)
+        while k > 0 and reached(k):                    # round-off of the root: a step or so
+            k -= 1
+        while k < limit and not reached(k + 1):
             k += 1
         return k
 
@@ -731,7 +761,7 @@ class ExitStepper:
             imm = self.immersion(state.p, state.q)
             j = self._end_of(imm)
             if j is not None and n > 1:
-                k = min(self._margin_steps(state, imm, j), n)
+                k = self._margin_steps(state, j, n)
                 if k > 1:
                     end = self.ends[j]
                     w1 = end.stepper.advance(self._end_twin(state, j), wrench, k)

@@ -104,11 +104,6 @@ class Immersion:
         return not (0.0 < self.s_raw < 1.0)
 
 
-def axis_height(p, R, x_tail: float, x_nose: float, z_s: float) -> tuple[float, float]:
-    """Heights of the tail and nose points above the surface ``z_s`` (world z up)."""
-    return (float(p[2] + R[2, 0] * x_tail - z_s), float(p[2] + R[2, 0] * x_nose - z_s))
-
-
 def wetted_fraction(p, R, *, x_tail: float, x_nose: float, z_surface: float,
                     r_max: float) -> Immersion:
     """
