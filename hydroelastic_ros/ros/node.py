@@ -52,12 +52,9 @@ line on stderr and exit with status 2.
 from __future__ import annotations
 
 import argparse
-import array
 from collections import deque
 from dataclasses import replace
 import gc
-import importlib
-import math
 import signal
 import sys
 import threading
@@ -66,15 +63,13 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, UnsupportedEventTypeError
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.signals import SignalHandlerOptions
@@ -83,9 +78,11 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import Trigger
 
 from .native_step import open_native_stepper
+from .parameters import (check_changes, declare, message_class, parameter_value, read_config,
+                         STATION_PARAMETERS)
 from ..cli import OneLineParser
 from ..core.commands import ACCEPTED, CLAMPED
-from ..core.config import check_value, RunConfig, SPEC_BY_NAME, SPECS, validate
+from ..core.config import check_value, SPEC_BY_NAME
 from ..core.exit_stepper import ExitStepper, make_runner
 from ..core.runner import Runner, state_is_finite
 from ..core.state import Outputs, State
@@ -97,7 +94,7 @@ from ..io.errors import HydroelasticError, ParameterError
 from ..io.exit_topics import ExitTopics, is_family, load_model
 from ..io.mcap_io import McapWriter
 from ..io.messages import COMMAND_TYPE, OUTPUTS
-from ..io.params import NODE_NAME, ROS_OWN
+from ..io.params import NODE_NAME
 from ..io.paths import default_basis_path
 from ..io.recording import METADATA_NAME, RESET_METADATA_NAME, run_metadata
 from ..io.structural_msgs import MARKER_TOPIC, TF_TOPIC
@@ -112,67 +109,6 @@ LATENCY_KEPT = 1000          # commands in the latency statistics
 SWITCH_INTERVAL_S = 0.0005   # GIL hand-over bound: the stepping thread waits at most this long
 JOIN_TIMEOUT_S = 5.0
 PENDING_KEPT = 10_000        # commands waiting for their first published effect
-
-_PTYPE = {'double': Parameter.Type.DOUBLE, 'int': Parameter.Type.INTEGER,
-          'bool': Parameter.Type.BOOL, 'string': Parameter.Type.STRING,
-          'double_array': Parameter.Type.DOUBLE_ARRAY,
-          'string_array': Parameter.Type.STRING_ARRAY}
-# the station parameters: read-only; a run-time attempt is refused by rclpy, and its reason
-# (with the value's own problem, if any) is shown on /diagnostics
-STATION_PARAMETERS = ('load_station_names', 'load_station_x', 'sensor_station_names',
-                      'sensor_station_x')
-
-
-def message_class(msg_type: str):
-    """Return the rclpy message class of a ``pkg/msg/Type`` name."""
-    pkg, _, name = msg_type.split('/')
-    return getattr(importlib.import_module(f'{pkg}.msg'), name)
-
-
-def descriptor(spec, read_only: bool | None = None) -> ParameterDescriptor:
-    """Return the ParameterDescriptor of one :data:`..core.config.SPECS` entry."""
-    d = ParameterDescriptor(name=spec.name, type=_PTYPE[spec.kind].value,
-                            description=spec.description,
-                            read_only=spec.read_only if read_only is None else read_only)
-    if spec.kind == 'double' and spec.low is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
-                                                     to_value=float(spec.high), step=0.0)]
-    elif spec.kind == 'int' and spec.low is not None:
-        d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
-                                        step=1)]
-    elif spec.kind == 'double_array' and spec.low is not None:
-        d.additional_constraints = (f'each element in [{spec.low:g}, {spec.high:g}]'
-                                    + (f'; exactly {spec.length} elements'
-                                       if spec.length else ''))
-    return d
-
-
-def parameter_value(spec, value):
-    """Turn a value as rclpy gives it (``array('d')`` for double arrays) into the config's form."""
-    if isinstance(value, array.array) or (spec.kind in ('double_array', 'string_array')
-                                          and isinstance(value, tuple)):
-        value = list(value)
-    if spec.kind == 'double' and isinstance(value, int) and not isinstance(value, bool):
-        value = float(value)
-    return value
-
-
-class Throttle:
-    """At most one message per ``period`` seconds per key (steady time)."""
-
-    def __init__(self, period: float = WARN_PERIOD_S):
-        self.period = period
-        self._last: dict[str, float] = {}
-        self.suppressed: dict[str, int] = {}
-
-    def __call__(self, key: str) -> bool:
-        """Tell whether a message of ``key`` may be logged now."""
-        now = time.monotonic()
-        if now - self._last.get(key, -math.inf) >= self.period:
-            self._last[key] = now
-            return True
-        self.suppressed[key] = self.suppressed.get(key, 0) + 1
-        return False
 
 
 def _decode_command(raw: bytes) -> tuple[str, tuple] | None:
@@ -199,15 +135,14 @@ class HydroelasticNode(Node):
     def __init__(self, *, publish_on_command: str = 'auto',
                  native_publish: str = 'auto', command_intake: str = 'native',
                  node_name: str = NODE_NAME, **kwargs):
-        super().__init__(node_name, automatically_declare_parameters_from_overrides=False,
+        super().__init__(node_name, automatically_declare_parameters_from_overrides=True,
                          **kwargs)
-        self.throttle = Throttle()
         self._outlets: dict = {}
         self._always_subscribed: set[str] = set()
         # the stepping lock: held by the stepping thread for a whole tick, taken by the
         # executor for parameter changes, ~/reset and the diagnostics snapshot
         self._lock = threading.Lock()
-        cfg = self._config_from_overrides()
+        cfg = read_config(self)
         basis_path = cfg.basis_file or str(default_basis_path())
         self.basis = load_model(basis_path)          # BasisError on a bad file
         self.family = is_family(self.basis)          # a basis family: water exit and entry
@@ -230,7 +165,7 @@ class HydroelasticNode(Node):
         self.exit_topics = ExitTopics(self.stepper) if self.family else None
         self.parameter_refusals = 0
         self.parameter_refusal = ''
-        self._declare(self.cfg)
+        declare(self, self.cfg)
         self.add_pre_set_parameters_callback(self._before_set_parameters)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.sim_time = bool(self.get_parameter('use_sim_time').value)
@@ -343,8 +278,6 @@ class HydroelasticNode(Node):
         self.create_timer(DIAG_PERIOD_S, self._publish_diagnostics, clock=steady)
         # a full collection takes about 20 ms here: done before the run's clock starts, not
         # while the stepping thread keeps its deadlines (five late publishes at each start)
-        gc.collect()
-        gc.freeze()   # the start-up objects (basis, stepper, encoders) never need scanning
         if self.sim_time:
             self.create_subscription(
                 ClockMsg, '/clock', self._on_clock,
@@ -451,44 +384,6 @@ class HydroelasticNode(Node):
                 h.destroy_when_not_in_use()
         self._cmd_sub = self._cmd_guard = None
 
-    def _config_from_overrides(self) -> RunConfig:
-        values = {}
-        for name, p in self._parameter_overrides.items():
-            if name in ROS_OWN or name.startswith('qos_overrides.'):
-                continue
-            spec = SPEC_BY_NAME.get(name)
-            values[name] = parameter_value(spec, p.value) if spec else p.value
-        try:
-            cfg = validate(values)
-        except ValueError as exc:
-            raise ParameterError(str(exc)) from None
-        # ints given for doubles are fine in a YAML file: hand rclpy the right type
-        for name in values:
-            spec = SPEC_BY_NAME[name]
-            v = getattr(cfg, name)
-            if spec.kind == 'double':
-                self._parameter_overrides[name] = Parameter(name, Parameter.Type.DOUBLE,
-                                                            float(v))
-            elif spec.kind == 'double_array':
-                self._parameter_overrides[name] = Parameter(
-                    name, Parameter.Type.DOUBLE_ARRAY, [float(x) for x in v])
-        return cfg
-
-    def _declare(self, cfg: RunConfig) -> None:
-        for spec in SPECS:
-            v = getattr(cfg, spec.name)
-            if spec.kind in ('double_array', 'string_array'):
-                v = [float(x) for x in v] if spec.kind == 'double_array' else list(v)
-                if not v:   # an empty array cannot carry its type: set it, then lock it
-                    ptype = _PTYPE[spec.kind]
-                    self.declare_parameter(spec.name, ptype, descriptor(spec, read_only=False))
-                    self.set_parameters([Parameter(spec.name, ptype, [])])
-                    self.set_descriptor(spec.name, descriptor(spec))
-                    continue
-            elif spec.kind == 'double':
-                v = float(v)
-            self.declare_parameter(spec.name, v, descriptor(spec))
-
     def _warn_aliasing(self) -> None:
         st = self.stepper
         f_max = float(np.max(st.omega)) / (2 * np.pi) if st.n_modes else 0.0
@@ -527,21 +422,9 @@ class HydroelasticNode(Node):
         return params
 
     def _on_set_parameters(self, params) -> SetParametersResult:
-        changes = {}
-        for p in params:
-            spec = SPEC_BY_NAME.get(p.name)
-            if spec is None:
-                if p.name in ROS_OWN:
-                    if p.name == 'use_sim_time' and bool(p.value) != self.sim_time:
-                        return SetParametersResult(
-                            successful=False, reason='use_sim_time: can only be set at start-up')
-                    continue
-                return SetParametersResult(successful=False,
-                                           reason=f'{p.name}: unknown parameter')
-            try:
-                changes[p.name] = check_value(spec, parameter_value(spec, p.value))
-            except ValueError as exc:
-                return SetParametersResult(successful=False, reason=str(exc))
+        changes, refused = check_changes(params, self.sim_time)
+        if refused is not None:
+            return SetParametersResult(successful=False, reason=refused)
         if not changes:
             return SetParametersResult(successful=True)
         with self._lock:         # between two ticks of the stepping thread: never in a step
@@ -956,18 +839,19 @@ class HydroelasticNode(Node):
             if work * 1e9 > self.tick_period_ns:
                 self.tick_overruns += 1
         r = self.runner
-        if r.policy.timed_out and self.throttle('timeout'):
+        if r.policy.timed_out:
             age = r.policy.age(k * r.dt_ns * 1e-9)
             self.get_logger().warn(
                 f'no command for {age:.3f} s (> command_timeout_s '
-                f'{self.cfg.command_timeout_s:g} s): holding zero wrench')
+                f'{self.cfg.command_timeout_s:g} s): holding zero wrench',
+                throttle_duration_sec=WARN_PERIOD_S)
 
     def _step_failed(self, exc: Exception) -> None:
         """Count, log (throttled) and reset after a stepper that refused its state."""
         self.tick_errors += 1
         self.error_in_window = True
-        if self.throttle('tick_error'):
-            self.get_logger().error(f'step failed ({exc}); reset to the initial state')
+        self.get_logger().error(f'step failed ({exc}); reset to the initial state',
+                                throttle_duration_sec=WARN_PERIOD_S)
         self._reset('error')
 
     def _note_nonfinite(self) -> None:
@@ -978,10 +862,10 @@ class HydroelasticNode(Node):
             return
         self.nonfinite_seen = total
         self.error_in_window = True
-        if self.throttle('nonfinite'):
-            self.get_logger().error(
-                f'the state went non-finite; reset to the initial state at '
-                f'{r.epoch_t_ns} ns (nothing non-finite was published; {total} so far)')
+        self.get_logger().error(
+            f'the state went non-finite; reset to the initial state at '
+            f'{r.epoch_t_ns} ns (nothing non-finite was published; {total} so far)',
+            throttle_duration_sec=WARN_PERIOD_S)
         if self.writer is not None:
             self.writer.add_metadata(RESET_METADATA_NAME, {
                 't_ns': str(r.epoch_t_ns), 'epoch': str(r.epoch), 'reason': 'nonfinite'})
@@ -1030,8 +914,8 @@ class HydroelasticNode(Node):
         now = self._now_ns()
         wall = time.time_ns()
         if now is None:
-            if self.throttle('noclock'):
-                self.get_logger().warn('command before the first /clock message: dropped')
+            self.get_logger().warn('command before the first /clock message: dropped',
+                                   throttle_duration_sec=WARN_PERIOD_S)
             return
         if self.native is not None and self.native.armed and self._native_command(raw, now,
                                                                                   wall):
@@ -1104,9 +988,9 @@ class HydroelasticNode(Node):
         got = _decode_command(raw)
         if got is None:
             self.commands_malformed += 1
-            if self.throttle('malformed'):
-                self.get_logger().warn('malformed cmd_wrench message dropped; '
-                                       f'{self.commands_malformed} so far')
+            self.get_logger().warn('malformed cmd_wrench message dropped; '
+                                   f'{self.commands_malformed} so far',
+                                   throttle_duration_sec=WARN_PERIOD_S)
             return None
         frame_id, wrench = got
         r = self.runner
@@ -1123,17 +1007,20 @@ class HydroelasticNode(Node):
 
     def _warn_command(self, status: str, frame_id: str) -> None:
         st = self.runner.policy.stats
-        if status == 'nonfinite' and self.throttle('nonfinite_cmd'):
+        if status == 'nonfinite':
             self.get_logger().warn('cmd_wrench with NaN/Inf rejected (previous command '
-                                   f'held); {st.rejected_nonfinite} so far')
-        elif status == 'frame' and self.throttle('frame'):
+                                   f'held); {st.rejected_nonfinite} so far',
+                                   throttle_duration_sec=WARN_PERIOD_S)
+        elif status == 'frame':
             self.get_logger().warn(
                 f'cmd_wrench in frame {frame_id!r} rejected: expected '
-                f'{self.cfg.body_frame!r} or empty; {st.rejected_frame} so far')
-        elif status == 'clamped' and self.throttle('clamped'):
+                f'{self.cfg.body_frame!r} or empty; {st.rejected_frame} so far',
+                throttle_duration_sec=WARN_PERIOD_S)
+        elif status == 'clamped':
             self.get_logger().warn(
                 f'cmd_wrench beyond max_force_n {self.cfg.max_force_n:g} N / max_torque_nm '
-                f'{self.cfg.max_torque_nm:g} N m clamped; {st.clamped} so far')
+                f'{self.cfg.max_torque_nm:g} N m clamped; {st.clamped} so far',
+                throttle_duration_sec=WARN_PERIOD_S)
 
     def _reset(self, reason: str) -> int:
         t = self.runner.reset()
@@ -1386,7 +1273,9 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         executor = EventsExecutor()
         executor.add_node(node)
-        gc.freeze()   # and the executor's: no collection (no pause), the node already runs
+        # the start-up objects (basis, stepper, encoders, the executor's) never need scanning:
+        # no collection pause while the node runs
+        gc.freeze()
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         try:
             # EventsExecutor.spin() and spin_once() without a timeout (rclpy 7.1.6 wheels)
