@@ -277,7 +277,9 @@ class HydroelasticNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAG_PERIOD_S, self._publish_diagnostics, clock=steady)
         # a full collection takes about 20 ms here: done before the run's clock starts, not
-        # while the stepping thread keeps its deadlines (five late publishes at each start)
+        # while the stepping thread keeps its deadlines (five late publishes at each start);
+        # main() freezes what is left (gc.freeze), a process-wide choice that is not the node's
+        gc.collect()
         if self.sim_time:
             self.create_subscription(
                 ClockMsg, '/clock', self._on_clock,
