@@ -10,6 +10,9 @@ $(STAMP): setup.py setup.cfg package.xml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test,ros]'
+	# the native loop compiles against the rcl headers of the ROS wheels; on a first install
+	# they arrive together with the package, after its build: build it again now they are in
+	$(PY) -m pip install --quiet --no-deps -e .
 	touch $(STAMP)
 
 setup: $(STAMP)

@@ -22,9 +22,17 @@ ROS_LIBRARIES = ('rcl', 'rcutils', 'rmw')
 
 
 def ros_prefixes() -> list[str]:
-    """Prefixes that may hold ROS 2 headers and libraries, the most specific first."""
+    """
+    Prefixes that may hold ROS 2 headers and libraries, the most specific first.
+
+    ``AMENT_PREFIX_PATH``, then the interpreter's prefix: ``sys.prefix``, the prefix colcon
+    overrides (it sets ``sys.prefix`` to the install base and keeps the interpreter's as
+    ``sys.real_prefix``) and that of ``sys.executable`` (``<prefix>/bin/python``).
+    """
     out = []
-    for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) + [sys.prefix]:
+    own = [sys.prefix, getattr(sys, 'real_prefix', ''),
+           os.path.dirname(os.path.dirname(os.path.abspath(sys.executable)))]
+    for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) + own:
         if p and os.path.isdir(p) and os.path.abspath(p) not in out:
             out.append(os.path.abspath(p))
     return out
@@ -66,7 +74,7 @@ def native_loop_extension() -> list[Extension]:
     found = ros_build_dirs()
     if found is None:
         print(f'{package_name}: the rcl, rcutils and rmw headers and libraries were not found '
-              f'in AMENT_PREFIX_PATH or {sys.prefix}: the native loop is not built and the '
+              f'in {os.pathsep.join(ros_prefixes())}: the native loop is not built and the '
               'node runs its Python loop (install the ros extra or source ROS 2, then '
               'rebuild)', file=sys.stderr)
         return []

@@ -131,6 +131,10 @@ def _open(path: str | None) -> ctypes.CDLL:
 class NativeStepper:
     """The C stepping and publishing thread of one stepper (see the module docstring)."""
 
+    _h = None                  # until gen_create (close() and __del__ after a failed start)
+    _held: tuple | list = ()
+    _intake_handles: tuple = ()
+
     def __init__(self, stepper, *, ring: int = RING_ROWS, dry: bool = False) -> None:
         fastp = getattr(stepper, '_fast', None)
         if fastp is None or not fastp.has_outputs:
