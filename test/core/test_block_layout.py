@@ -134,3 +134,38 @@ def test_ctypes_structs_follow_the_declaration():
         cls = bl.ctypes_struct(name)
         assert [f for f, _ in cls._fields_] == [f for f, _ in fields]
         assert ctypes.sizeof(cls) == 8 * len(fields)       # 8-byte members, no padding
+
+
+def test_command_codes_are_the_statuses_in_order():
+    from hydroelastic_ros.core import commands
+    assert bl.COMMAND_CODES == (('ACCEPTED', 0), ('CLAMPED', 1), ('NONFINITE', 2),
+                                ('FRAME', 3))
+    assert commands.COMMAND_STATUSES == (commands.ACCEPTED, commands.CLAMPED,
+                                         commands.REJECTED_NONFINITE, commands.REJECTED_FRAME)
+    text = bl.c_header()
+    assert '#define HYDRO_CMD_CLAMPED 1\n' in text
+    assert f'#define HYDRO_CMD_TIMEOUT_TOL {(1e-12).hex()} ' in text
+
+
+def test_the_header_hash_covers_what_no_compiled_value_shows(monkeypatch):
+    """The timeout tolerance is a double in the header only: the text's CRC changes."""
+    base = bl.layout_values()
+    monkeypatch.setattr(bl, 'TIMEOUT_TOLERANCE_S', 2e-12)
+    other = bl.layout_values()
+    assert other[:-1] == base[:-1] and other[-1][0] == 'hash'
+    assert other[-1][2] != base[-1][2]
+    assert f'HYDRO_CMD_TIMEOUT_TOL {(2e-12).hex()} ' in bl.c_header()
+    lib = fast.load_library()
+    with pytest.raises(fast.LayoutError, match='hash'):
+        fast.check_layout(lib, other)
+
+
+def test_the_timeout_test_is_commands_timed_out():
+    """CommandPolicy.effective times out exactly where commands.timed_out says."""
+    from hydroelastic_ros.core.commands import CommandPolicy, timed_out, TIMEOUT_TOLERANCE_S
+    pol = CommandPolicy(max_force_n=1.0, max_torque_nm=1.0, command_timeout_s=0.5)
+    pol.hold(np.ones(6), 1.0)
+    edge = 1.0 + 0.5 + TIMEOUT_TOLERANCE_S
+    for t in (1.5, np.nextafter(edge, 0), edge, np.nextafter(edge, 2), 1.5 + 2e-12):
+        assert (not pol.effective(t).any()) == timed_out(t - 1.0, 0.5), t
+    assert not timed_out(0.5, 0.5) and timed_out(0.5 + 2e-12, 0.5)
