@@ -209,7 +209,7 @@ class NativeStepper:
             fast=1 if fast else 0, n_topics=n,
             **{name: ctypes.addressof(arr) for name, arr in zip(
                 ('pubs', 'templates', 'lens', 'o_sec', 'o_nsec', 'nf', 'fields'), keep)})
-        rc = self._lib.gen_arm(self._h, ctypes.byref(args))
+        rc = self._lib.gen_arm(self._live(), ctypes.byref(args))
         if rc != 0:
             raise RuntimeError(f'native stepper: arm refused ({rc})')
         self._keep = (keep, templates, rows)      # alive while the thread reads them
@@ -229,7 +229,7 @@ class NativeStepper:
         header), as ``Runner.timeout_step_after`` does.
         """
         self._cmd_w[:] = wrench.tolist() if hasattr(wrench, 'tolist') else wrench
-        k = self._lib.gen_command(self._h, int(t_ns), self._cmd_w_ref, 1 if publish else 0,
+        k = self._lib.gen_command(self._live(), int(t_ns), self._cmd_w_ref, 1 if publish else 0,
                                   float(timeout_s), self._cmd_kpub_ref)
         return None if k < 0 else (int(k), int(self._cmd_kpub.value))
 
@@ -244,20 +244,20 @@ class NativeStepper:
         (:meth:`taken`); every other message goes to the Python thread (:meth:`forwarded`,
         :meth:`wait`). A dry stepper takes none.
         """
-        self.intake_on = self._lib.gen_intake(self._h, sub_ptr, guard_ptr, context_ptr) == 0
+        self.intake_on = self._lib.gen_intake(self._live(), sub_ptr, guard_ptr, context_ptr) == 0
         return self.intake_on
 
     def policy(self, body_frame: str, max_force_n: float, max_torque_nm: float,
                timeout_s: float, publish: bool) -> bool:
         """Set what the thread takes itself (CommandPolicy's rules); False: it takes none."""
         frame = body_frame.encode('utf-8')
-        return self._lib.gen_policy(self._h, frame, len(frame), float(max_force_n),
+        return self._lib.gen_policy(self._live(), frame, len(frame), float(max_force_n),
                                     float(max_torque_nm), float(timeout_s),
                                     1 if publish else 0) == 0
 
     def offer(self, data: bytes, t_ns: int) -> None:
         """Offer a serialized cmd_wrench received at ``t_ns``, as the intake does."""
-        self._lib.gen_offer_message(self._h, data, len(data), int(t_ns))
+        self._lib.gen_offer_message(self._live(), data, len(data), int(t_ns))
 
     def wait(self, until_ns: int | None) -> int:
         """
@@ -265,15 +265,22 @@ class NativeStepper:
 
         Returns 1 (:meth:`wake`) | 2 (messages passed on) | 4 (the thread stopped itself).
         """
-        return self._lib.gen_wait(self._h, -1 if until_ns is None else int(until_ns))
+        return self._lib.gen_wait(self._live(), -1 if until_ns is None else int(until_ns))
 
     def wake(self) -> None:
-        """Wake :meth:`wait` (any thread; a wake-up before the wait is kept)."""
-        self._lib.gen_ring(self._h)
+        """Wake :meth:`wait` (any thread; a wake-up before the wait is kept; none if closed)."""
+        if self._h:
+            self._lib.gen_ring(self._h)
+
+    def _live(self):
+        """Return the C handle (RuntimeError once closed: never a NULL into C)."""
+        if not self._h:
+            raise RuntimeError('native stepper: closed')
+        return self._h
 
     def _next(self, which: int):
         while True:
-            n = self._lib.gen_next(self._h, which, self._msg, len(self._msg), self._meta,
+            n = self._lib.gen_next(self._live(), which, self._msg, len(self._msg), self._meta,
                                    self._msg_w)
             if n >= -1:
                 break
@@ -311,7 +318,7 @@ class NativeStepper:
     def stop(self) -> tuple[int, int, bool]:
         """Stop after the step in progress: (last step published, its state's step, NaN)."""
         out = (ctypes.c_int64 * 3)()
-        self._lib.gen_stop(self._h, out)
+        self._lib.gen_stop(self._live(), out)
         self.armed = False
         return int(out[0]), int(out[1]), bool(out[2])
 
@@ -321,7 +328,7 @@ class NativeStepper:
 
     def drain(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Take the (steps, wall ns, flat rows) published since the last call, in order."""
-        n = self._lib.gen_drain(self._h, self._steps.ctypes.data, self._walls.ctypes.data,
+        n = self._lib.gen_drain(self._live(), self._steps.ctypes.data, self._walls.ctypes.data,
                                 self._rows.ctypes.data, self.ring)
         return self._steps[:n].copy(), self._walls[:n].copy(), self._rows[:n].copy()
 
@@ -333,13 +340,13 @@ class NativeStepper:
         full), rcl errors, on (1) or off (``hydro_loop_status`` of core/block_layout.py).
         """
         st = _Status()
-        self._lib.gen_status(self._h, ctypes.byref(st))
+        self._lib.gen_status(self._live(), ctypes.byref(st))
         return {f: int(getattr(st, f)) for f in _STATUS_FIELDS}
 
     def capture(self) -> bytes:
         """Dry: the messages published since the last call, back to back."""
         buf = ctypes.create_string_buffer(1 << 22)
-        n = self._lib.gen_capture(self._h, buf, len(buf))
+        n = self._lib.gen_capture(self._live(), buf, len(buf))
         return buf.raw[:n]
 
     def _hold(self, handle) -> int:
@@ -351,6 +358,9 @@ class NativeStepper:
     def close(self) -> None:
         """
         Stop and free the thread, then release the rcl entities it held (idempotent).
+
+        No other thread may be in a call of this stepper (:meth:`wait`) meanwhile; after it
+        every call but :meth:`wake` and :meth:`close` raises RuntimeError.
 
         The intake's subscription and guard condition are destroyed; an entity whose
         destruction rclpy deferred while it was held (``destroy_publisher``,

@@ -121,6 +121,11 @@ def test_arm_refusals_and_close(stepper):
         gen.arm(r.state, np.zeros(6), **{**kw, 'plan': bad})
     gen.close()
     gen.close()
+    gen.wake()                                    # closed: nothing to wake, no NULL into C
+    for call in (gen.stop, gen.status, gen.drain, gen.taken, lambda: gen.wait(0),
+                 lambda: gen.arm(r.state, np.zeros(6), **kw)):
+        with pytest.raises(RuntimeError, match='closed'):
+            call()
 
 
 def wrench_cdr(frame_id, w) -> bytes:
