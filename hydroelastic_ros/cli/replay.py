@@ -15,9 +15,11 @@ The run ends at the last log time in the input (or t0 + ``--duration``).
 
 Bad commands follow :mod:`..core.commands`: NaN/Inf or a foreign frame_id are rejected (the
 previous command stays held), components beyond max_force_n / max_torque_nm are clamped;
-both are counted in the summary. A state that goes non-finite is reset to the initial state
-at a publish step (the shared policy of doc/design.md §4) and the resets are counted in the
-summary; an output that is non-finite anyway fails the run.
+both are counted in the summary. A state that goes non-finite, or beyond the divergence
+bounds (a speed above that of sound in water, or a modal tip deflection above the body
+length), is reset to the initial state at a publish step (the shared policy of
+doc/design.md §4) and the resets are counted in the summary as non-finite resets; an output
+that is non-finite anyway fails the run.
 
 Bad files print one line and exit with status 2; a truncated input, or one whose damage
 (a corrupt chunk) comes after some complete chunks, replays everything before the damage,
@@ -361,7 +363,7 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
         steps = runner.state.step
     wall = time.perf_counter() - wall0
     stats = runner.policy.stats
-    # the shared non-finite policy (core/runner.py): resets to the initial state, counted
+    # the shared divergence policy (core/runner.py): resets to the initial state, counted
     resets = int(getattr(runner, 'nonfinite_resets', 0))
     duration = steps * runner.dt_ns * 1e-9
     summary = {'duration_s': duration, 'steps': steps, 'commands': stats.received,

@@ -21,13 +21,14 @@ new epoch, every earlier one to the old.
 * :meth:`Runner.reset` (the node's ``~/reset``) puts the initial state at the first step
   boundary whose output has not been emitted yet, and counts steps from there (the time origin
   moves there). Pending and held commands are dropped. A replay does not reproduce it.
-* Non-finite state, the one policy shared by the node and the replay: when the state of a
-  publish step is not finite (the integration diverged), nothing of it is emitted; the state
-  is replaced by the initial state at that same step, the held command is dropped (zero
-  wrench until the next command) and commands already scheduled for later steps stay. The
-  reset is counted (:attr:`Runner.nonfinite_resets`) and listed in :attr:`Runner.events`.
-  Because the check runs at publish steps, which the node and the replay both pass, a replay
-  of a live recording resets at the same step and stays equal to it.
+* Diverged state, the one policy shared by the node and the replay: when the state of a
+  publish step is not finite, or finite but beyond :class:`DivergenceBounds` (the
+  integration diverged), nothing of it is emitted; the state is replaced by the initial state
+  at that same step, the held command is dropped (zero wrench until the next command) and
+  commands already scheduled for later steps stay. The reset is counted
+  (:attr:`Runner.nonfinite_resets`) and listed in :attr:`Runner.events` (reason
+  ``'nonfinite'``). Because the check runs at publish steps, which the node and the replay both
+  pass, a replay of a live recording resets at the same step and stays equal to it.
 """
 from __future__ import annotations
 
@@ -99,6 +100,69 @@ class ResetEvent:
     reason: str
 
 
+#: The speed of sound in water (m/s): a body faster than it is outside the incompressible
+#: potential flow that every load of the model comes from.
+SPEED_OF_SOUND_WATER_M_S = 1500.0
+
+
+@dataclass(frozen=True)
+class DivergenceBounds:
+    """
+    The bounds beyond which a finite state counts as diverged (the runner resets it).
+
+    A state is diverged when a number is not finite, when its speed |ν₁| exceeds
+    ``speed_m_s`` (:data:`SPEED_OF_SOUND_WATER_M_S`), or when one modal amplitude alone moves
+    the tip station by more than ``deflection_m``, the body length: |η_k| max_i |t_ik| > L
+    with t the stepper's ``tip_rows`` (a mode that does not move the tip station, such as
+    torsion, is not bounded by it). No run the model describes reaches either: its fluid is
+    incompressible and its beam linear. A diverging integration passes them within a few
+    steps of leaving its stability bound (the velocity stages' coupling carries a diverging
+    rotation into ν₁): under the demo vehicle's 80.5 kN m roll torque, the publish step
+    before the first non-finite number had a speed of 1e154 m/s and a tip deflection of
+    3e21 m. The angular rate is not bounded: a fast spin is resolved exactly (the attitude
+    update is an exact exponential; tested at 10 rad per step).
+
+    The tests compare numbers, never sums, so one state (the node) and a window of rows (the
+    replay) are judged alike, bit for bit.
+    """
+
+    deflection_m: float
+    speed_m_s: float = SPEED_OF_SOUND_WATER_M_S
+
+    @classmethod
+    def of(cls, stepper) -> 'DivergenceBounds':
+        """Return the bounds of ``stepper``'s body (its length from its beam stations)."""
+        x = np.asarray(stepper.station_x, dtype=float)
+        return cls(deflection_m=float(x[-1] - x[0]))
+
+    def amplitude_limits(self, tip_rows: np.ndarray) -> np.ndarray:
+        """Return |η_k| beyond which mode k alone moves the tip station more than the bound."""
+        reach = np.max(np.abs(np.asarray(tip_rows, dtype=float)), axis=0, initial=0.0)
+        with np.errstate(divide='ignore'):
+            return np.where(reach > 0.0, self.deflection_m / reach, np.inf)
+
+    def diverged_rows(self, rows: np.ndarray, limits: np.ndarray) -> np.ndarray:
+        """Tell, for each state row (13 + 2k numbers), whether it is diverged."""
+        rows = np.asarray(rows, dtype=float)
+        k = limits.size
+        with np.errstate(over='ignore', invalid='ignore'):
+            u, v, w = rows[:, 7], rows[:, 8], rows[:, 9]
+            fast = u * u + v * v + w * w > self.speed_m_s * self.speed_m_s
+            far = np.abs(rows[:, 13:13 + k]) > limits
+        if np.isfinite(rows).all() and not fast.any() and not far.any():
+            return np.zeros(rows.shape[0], dtype=bool)     # the usual case, in three scans
+        return ~np.isfinite(rows).all(axis=1) | fast | far.any(axis=1)
+
+    def diverged(self, state: State, limits: np.ndarray) -> bool:
+        """Tell whether ``state`` is diverged: :meth:`diverged_rows` for one state, in floats."""
+        if not state_is_finite(state):
+            return True
+        u, v, w = state.nu[:3].tolist()
+        if u * u + v * v + w * w > self.speed_m_s * self.speed_m_s:   # inf on overflow
+            return True
+        return any(abs(e) > lim for e, lim in zip(state.eta.tolist(), limits.tolist()))
+
+
 def state_is_finite(state: State) -> bool:
     """Tell whether every number of the state (pose, velocity, modal coordinates) is finite."""
     base = state.p.base
@@ -130,9 +194,11 @@ class _Deferred:
     :meth:`run` (:meth:`.fast.BlockStepper.run_ops`).
     """
 
-    def __init__(self, fastp: BlockStepper, start: State) -> None:
+    def __init__(self, fastp: BlockStepper, start: State,
+                 diverged: Callable[[np.ndarray], np.ndarray]) -> None:
         self.fastp = fastp
         self.start = start
+        self.diverged = diverged
         self.width = state_row_width(fastp.k)
         self.ns: list[int] = []
         self.firsts: list[int] = []
@@ -168,12 +234,14 @@ class _Deferred:
         return None
 
     def run(self, stride: int) -> bool:
-        """Step every planned stretch; tell whether all their numbers are finite."""
+        """Step every planned stretch; tell whether none of their states is diverged."""
         if not self.ns:
             return True
         done = self.fastp.run_ops(self.start, self.ns, self.firsts, stride, self.wrenches,
                                   self.outs)
-        return done == len(self.ns)
+        # the C call stops at a non-finite number; a finite state beyond the bounds is
+        # found here, and the caller then steps the exact way too
+        return done == len(self.ns) and not any(self.diverged(b).any() for b in self.outs)
 
 
 class Runner:
@@ -199,11 +267,34 @@ class Runner:
         self.nonfinite_resets = 0
         self.events: deque[ResetEvent] = deque(maxlen=EVENTS_KEPT)
         self._deferred: _Deferred | None = None
-        # if a list: advance_states appends (step, rows of every step's state from it)
-        self.step_rows: list | None = None
+        self.bounds = DivergenceBounds.of(stepper)
+        self._limits_of = self._amplitude_limits = None
         if not state_is_finite(self.state):
             raise ValueError('the initial state is not finite: the basis or the parameters '
                              'give a non-finite static equilibrium')
+        if self.diverged(self.state):
+            raise ValueError(f'the initial state is beyond the divergence bounds (speed '
+                             f'{self.bounds.speed_m_s:g} m/s, modal tip deflection '
+                             f'{self.bounds.deflection_m:g} m)')
+
+    def modal_amplitude_limits(self) -> np.ndarray:
+        """
+        Return |η_k| beyond which a state is diverged, at the stepper's current tip station.
+
+        With :attr:`bounds`' ``speed_m_s``, what a stepper outside the runner (the live node's
+        native stepping thread) must compare to apply the same policy.
+        """
+        tip = self.stepper.tip_rows
+        if tip is not self._limits_of:          # computed again after set_tip_station
+            self._limits_of, self._amplitude_limits = tip, self.bounds.amplitude_limits(tip)
+        return self._amplitude_limits
+
+    def diverged(self, state: State) -> bool:
+        """Tell whether ``state`` is non-finite or beyond :attr:`bounds` (the policy's test)."""
+        return self.bounds.diverged(state, self.modal_amplitude_limits())
+
+    def _diverged_rows(self, rows: np.ndarray) -> np.ndarray:
+        return self.bounds.diverged_rows(rows, self.modal_amplitude_limits())
 
     # ----------------------------------------------------------------- time
     def t_of(self, k: int) -> int:
@@ -346,8 +437,8 @@ class Runner:
         while self.state.step < k_end:
             k = self.state.step
             due = k != self._emitted and self.is_output_step(k)
-            if due and defer is None and not state_is_finite(self.state):
-                # the non-finite policy, before this step's commands apply (as emit_current)
+            if due and defer is None and self.diverged(self.state):
+                # the divergence policy, before this step's commands apply (as emit_current)
                 self._nonfinite_reset(k)
             extra = due and k % spp != 0      # a command step off the publish grid
             w = self.current_wrench()
@@ -369,20 +460,16 @@ class Runner:
                 first += spp
             if defer is not None:
                 end, rows = defer.record(self.state, w, stop - k, first - k, spp)
-            elif self.step_rows is not None:
-                # every step's state, kept (the live node's lookahead); the output rows are
-                # every spp-th of them: the same numbers as recording those alone
-                end, every = advance_record(self.stepper, self.state, w, stop - k, 0, 1)
-                self.step_rows.append((k, every))
-                rows = every[first - k::spp]
             else:
                 end, rows = advance_record(self.stepper, self.state, w, stop - k, first - k,
                                            spp)
             k_bad = None
-            if defer is None and not np.isfinite(rows).all():   # the non-finite policy
-                j = int(np.argmax(~np.isfinite(rows).all(axis=1)))
-                rows = rows[:j]
-                k_bad = first + spp * j
+            if defer is None:                                   # the divergence policy
+                bad = self._diverged_rows(rows)
+                if bad.any():
+                    j = int(np.argmax(bad))
+                    rows = rows[:j]
+                    k_bad = first + spp * j
             m = rows.shape[0]
             if m:
                 self._emitted = first + spp * (m - 1)
@@ -416,7 +503,7 @@ class Runner:
         """
         if not self.can_defer():
             raise RuntimeError('deferred stepping needs the compiled stepper')
-        self._deferred = _Deferred(self.stepper._fast, self.state)
+        self._deferred = _Deferred(self.stepper._fast, self.state, self._diverged_rows)
 
     def settle(self) -> bool:
         """
@@ -552,7 +639,7 @@ class Runner:
         k = self.state.step
         if k == self._emitted or not self.is_output_step(k):
             return False
-        if not state_is_finite(self.state):     # the non-finite policy (module docstring)
+        if self.diverged(self.state):     # the divergence policy (module docstring)
             self._nonfinite_reset(k)
         self._emitted = k
         out = self.outputs()
@@ -560,21 +647,6 @@ class Runner:
         if tip > self.peak_tip:
             self.peak_tip = tip
         on_output(k, self.t_of(k), out)
-        return True
-
-    def mark_emitted(self) -> bool:
-        """
-        Do :meth:`emit_current`'s bookkeeping for an output emitted elsewhere, without it.
-
-        The live node's lookahead publishes a command step's output before it brings the
-        runner there (ros/lookahead.py): the same rule, the non-finite policy included.
-        """
-        k = self.state.step
-        if k == self._emitted or not self.is_output_step(k):
-            return False
-        if not state_is_finite(self.state):
-            self._nonfinite_reset(k)
-        self._emitted = k
         return True
 
     def reset(self) -> int:

@@ -153,3 +153,35 @@ def test_bad_arguments_give_one_line_and_status_2(tmp_path, args):
     r = cli(DATA / 'golden_input.mcap', *(['-o', out] if args else []), *args)
     assert r.returncode == 2 and not out.exists()
     assert len(r.stderr.strip().splitlines()) == 1 and '(see --help)' in r.stderr, r.stderr
+
+
+def test_a_diverging_roll_writes_no_huge_outputs(tmp_path, capsys, monkeypatch):
+    """
+    Issue 20 (9.5): 1e5 N m of roll (clamped to the demo vehicle's 80.5 kN m) for 0.5 s.
+
+    The body spins up until the rigid update diverges, twice (the command is given again at
+    0.2 s). The run used to write a tip deflection of 3.2e21 m, finite, before each
+    non-finite reset; the states beyond the divergence bounds are reset now, batched or not.
+    """
+    from hydroelastic_ros.cli import replay as replay_cli
+    from hydroelastic_ros.io.paths import default_basis_path
+    src = tmp_path / 'roll.mcap'
+    times = [i * 100_000_000 for i in range(6)]
+    with McapWriter(src) as w:
+        w.add_topic('/cmd_wrench', 'geometry_msgs/msg/WrenchStamped')
+        for t in times:
+            w.write('/cmd_wrench', wrench_message(t, [0, 0, 0, 1e5, 0, 0], 'base_link'), t)
+    outs = []
+    for batch in (True, False):
+        monkeypatch.setattr(replay_cli, '_BATCH', batch)
+        out = tmp_path / f'out_{batch}.mcap'
+        assert replay_main([str(src), '-o', str(out), '--basis', str(default_basis_path())]) == 0
+        line = capsys.readouterr().out.strip().splitlines()[-1]
+        assert '6 clamped' in line and '2 non-finite resets' in line, line
+        peak = float(line.split('peak tip deflection ')[1].split(' m')[0])
+        assert 0 < peak < 0.01, line
+        a = arrays(out)
+        assert np.abs(a['tip']).max() == pytest.approx(peak, rel=1e-4)
+        outs.append(a)
+    for key in outs[0]:
+        np.testing.assert_array_equal(outs[0][key], outs[1][key], err_msg=key)

@@ -1,8 +1,10 @@
 """The runner's reset epochs and its non-finite policy, on the node's and the replay's paths."""
 from __future__ import annotations
 
+from hydroelastic_ros.core import fast
 from hydroelastic_ros.core.config import validate
-from hydroelastic_ros.core.runner import Runner
+from hydroelastic_ros.core.runner import DivergenceBounds, Runner, state_is_finite
+from hydroelastic_ros.core.state import State
 from hydroelastic_ros.core.stepper import Stepper
 from hydroelastic_ros.io.basis import load_basis
 from hydroelastic_ros.io.paths import CASE_A, shipped
@@ -101,3 +103,112 @@ def test_a_nonfinite_initial_state_is_refused(basis, monkeypatch):
                         lambda: type(s0)(0, s0.p * np.nan, s0.q, s0.nu, s0.eta, s0.eta_dot))
     with pytest.raises(ValueError, match='initial state is not finite'):
         Runner(st)
+
+
+def test_divergence_bounds_of_a_body(basis):
+    """The body length from the beam stations; per mode, that length over its tip reach."""
+    st = Stepper(basis, validate({}))
+    r = Runner(st)
+    assert r.bounds == DivergenceBounds(deflection_m=basis.x_nose_m - basis.x_tail_m,
+                                        speed_m_s=1500.0)
+    reach = np.abs(st.tip_rows).max(axis=0)
+    lim = r.modal_amplitude_limits()
+    assert np.array_equal(lim[reach > 0], r.bounds.deflection_m / reach[reach > 0])
+    assert np.all(np.isinf(lim[reach == 0]))
+    st.set_tip_station(0.5 * (basis.x_tail_m + basis.x_nose_m))   # follows the tip station
+    assert np.array_equal(r.modal_amplitude_limits(), r.bounds.amplitude_limits(st.tip_rows))
+    assert not np.array_equal(r.modal_amplitude_limits(), lim)
+
+
+def test_divergence_bounds_compare_numbers_alike_for_one_state_and_for_rows(basis):
+    """At a bound is not diverged, one ulp beyond is; the node's and replay's tests agree."""
+    r = Runner(Stepper(basis, validate({})))
+    s0 = r.state
+    k = s0.eta.size
+    lim = r.modal_amplitude_limits()
+    j = int(np.argmin(lim))
+    up = np.nextafter
+
+    def state(nu=(0.0, 0.0, 0.0), eta=None, p0=0.0):
+        nu6 = np.array([*nu, 0.0, 0.0, 0.0])
+        e = s0.eta.copy() if eta is None else eta
+        return State(step=0, p=s0.p + p0, q=s0.q, nu=nu6, eta=e, eta_dot=s0.eta_dot)
+
+    def at(i, v):
+        e = np.zeros(k)
+        e[i] = v
+        return e
+
+    cases = [(state(), False),
+             (state(nu=(900.0, 1200.0, 0.0)), False),         # |v| = 1500 exactly
+             (state(nu=(900.0, 1200.0, 1e-3)), True),
+             (state(nu=(up(1500.0, 2000.0), 0.0, 0.0)), True),
+             (state(nu=(0.0, 0.0, -1e200)), True),            # the square overflows: inf
+             (state(eta=at(j, lim[j])), False),
+             (state(eta=at(j, -up(lim[j], np.inf))), True),
+             (state(p0=1e300), False),                        # a position is not bounded
+             (state(p0=np.nan), True)]
+    rows = np.array([np.concatenate((s.p, s.q, s.nu, s.eta, s.eta_dot)) for s, _ in cases])
+    expect = [bad for _, bad in cases]
+    assert list(r._diverged_rows(rows)) == expect
+    assert [r.diverged(s) for s, _ in cases] == expect
+    assert list(r._diverged_rows(rows[:2])) == [False, False]      # the all-clear shortcut
+
+
+@pytest.fixture(scope='module')
+def demo():
+    from hydroelastic_ros.io.paths import default_basis_path
+    return load_basis(default_basis_path())
+
+
+def test_the_clamped_roll_torque_resets_as_diverged_on_both_paths(demo):
+    """
+    Issue 20 (9.5): 1e5 N m of roll on the demo vehicle, clamped to its derived 80.5 kN m.
+
+    The body spins up until the rigid update diverges; at the publish step 188 its state is
+    still finite, but with a speed of about 1e154 m/s, and was emitted (a tip deflection of
+    3.2e21 m) before the non-finite reset at 192. It is now reset there, on both paths.
+    """
+    cfg = validate({})
+    roll = [0.0, 0.0, 0.0, 1e5, 0.0, 0.0]
+    a = Runner(Stepper(demo, cfg))
+    applied = a.submit('base_link', roll, 0)
+    assert applied.status == 'clamped' and applied.wrench[3] == pytest.approx(80.5e3, rel=1e-3)
+    seen = []
+    with np.errstate(all='ignore'):
+        a.advance_to(300, lambda k, t, o: seen.append((k, o)))
+    b = Runner(Stepper(demo, cfg))
+    b.submit('base_link', roll, 0)
+    with np.errstate(all='ignore'):
+        c = b.collect_outputs(b.advance_states(300))
+    for r in (a, b):
+        assert r.nonfinite_resets == 1 and [(e.t_ns, e.reason) for e in r.events] == \
+            [(188_000_000, 'nonfinite')]
+        assert r.peak_tip < 0.01
+    assert [k for k, _ in seen] == list(c.steps)
+    for i, (k, o) in enumerate(seen):
+        assert np.array_equal(o.nu, c.nu[i]) and np.array_equal(o.eta, c.eta[i])
+    assert np.abs(c.tip_deflection).max() < 0.01 and np.abs(c.nu[:, :3]).max() < 300.0
+    # without the bounds step 188 is finite: the bound, not a NaN, resets it
+    st = Stepper(demo, cfg)
+    with np.errstate(all='ignore'):
+        s = st.advance(st.initial_state(), applied.wrench, 188)
+    assert state_is_finite(s) and np.abs(s.nu[:3]).max() > 1e150
+
+
+@pytest.mark.skipif(not fast.available(), reason='needs the compiled stepper')
+def test_a_deferred_window_beyond_the_bounds_is_not_settled(basis):
+    """The C call stops only at a non-finite number; settle() also refuses a diverged one."""
+    for speed, ok in ((1500.0, True), (1e-3, False)):
+        r = Runner(Stepper(basis, validate({'gravity_mps2': 0.0})))
+        r.bounds = DivergenceBounds(deflection_m=r.bounds.deflection_m, speed_m_s=speed)
+        r.submit('base_link', [200.0, 0.0, 0.0, 0.0, 0.0, 0.0], 0)
+        r.defer()
+        r.advance_states(400)
+        assert r.settle() is ok
+        if not ok:                      # the exact path resets where the speed passes 1 mm/s
+            r2 = Runner(Stepper(basis, validate({'gravity_mps2': 0.0})))
+            r2.bounds = r.bounds
+            r2.submit('base_link', [200.0, 0.0, 0.0, 0.0, 0.0, 0.0], 0)
+            c = r2.collect_outputs(r2.advance_states(400))
+            assert r2.nonfinite_resets == 1 and np.all(np.abs(c.nu[:, 0]) <= 1e-3)
