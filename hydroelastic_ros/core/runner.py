@@ -240,8 +240,12 @@ class _Deferred:
         done = self.fastp.run_ops(self.start, self.ns, self.firsts, stride, self.wrenches,
                                   self.outs)
         # the C call stops at a non-finite number; a finite state beyond the bounds is
-        # found here, and the caller then steps the exact way too
-        return done == len(self.ns) and not any(self.diverged(b).any() for b in self.outs)
+        # found here (one test of all the window's rows), and the caller then steps the
+        # exact way too
+        if done != len(self.ns):
+            return False
+        rows = self.outs[0] if len(self.outs) == 1 else np.concatenate(self.outs)
+        return not self.diverged(rows).any()
 
 
 class Runner:
