@@ -279,6 +279,8 @@ class NativeStepper:
         return self._h
 
     def _next(self, which: int):
+        if not self._h:
+            return None                   # closed: nothing left
         while True:
             n = self._lib.gen_next(self._live(), which, self._msg, len(self._msg), self._meta,
                                    self._msg_w)
@@ -328,7 +330,7 @@ class NativeStepper:
 
     def drain(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Take the (steps, wall ns, flat rows) published since the last call, in order."""
-        n = self._lib.gen_drain(self._live(), self._steps.ctypes.data, self._walls.ctypes.data,
+        n = 0 if not self._h else self._lib.gen_drain(self._h, self._steps.ctypes.data, self._walls.ctypes.data,
                                 self._rows.ctypes.data, self.ring)
         return self._steps[:n].copy(), self._walls[:n].copy(), self._rows[:n].copy()
 
@@ -359,8 +361,9 @@ class NativeStepper:
         """
         Stop and free the thread, then release the rcl entities it held (idempotent).
 
-        No other thread may be in a call of this stepper (:meth:`wait`) meanwhile; after it
-        every call but :meth:`wake` and :meth:`close` raises RuntimeError.
+        No other thread may be in a call of this stepper (:meth:`wait`) meanwhile. After it
+        :meth:`wake` does nothing, :meth:`drain`, :meth:`taken` and :meth:`forwarded` give
+        nothing, and every other call raises RuntimeError.
 
         The intake's subscription and guard condition are destroyed; an entity whose
         destruction rclpy deferred while it was held (``destroy_publisher``,

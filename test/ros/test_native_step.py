@@ -122,7 +122,8 @@ def test_arm_refusals_and_close(stepper):
     gen.close()
     gen.close()
     gen.wake()                                    # closed: nothing to wake, no NULL into C
-    for call in (gen.stop, gen.status, gen.drain, gen.taken, lambda: gen.wait(0),
+    assert gen.drain()[0].size == 0 and gen.taken() == [] and gen.forwarded() == []
+    for call in (gen.stop, gen.status, lambda: gen.wait(0),
                  lambda: gen.arm(r.state, np.zeros(6), **kw)):
         with pytest.raises(RuntimeError, match='closed'):
             call()
