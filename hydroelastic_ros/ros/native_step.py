@@ -330,8 +330,10 @@ class NativeStepper:
 
     def drain(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Take the (steps, wall ns, flat rows) published since the last call, in order."""
-        n = 0 if not self._h else self._lib.gen_drain(self._h, self._steps.ctypes.data, self._walls.ctypes.data,
-                                self._rows.ctypes.data, self.ring)
+        n = 0
+        if self._h:                       # closed: nothing left
+            n = self._lib.gen_drain(self._h, self._steps.ctypes.data, self._walls.ctypes.data,
+                                    self._rows.ctypes.data, self.ring)
         return self._steps[:n].copy(), self._walls[:n].copy(), self._rows[:n].copy()
 
     def status(self) -> dict:
