@@ -75,6 +75,29 @@ def diagnostics_past(node, t_ns):
                              > t_ns - STEP_NS / 2)
 
 
+def recorded_stamps(node, topic, t_ns):
+    """
+    Wait until the node's recording holds ``topic`` stamped at or after ``t_ns``.
+
+    Returns every stamp of ``topic`` in the recording so far (its complete chunks; a chunk
+    closes at the latest ``max_chunk_age_s`` after its first message). An output's log time
+    is its stamp (the recording rule).
+    """
+    from hydroelastic_ros.io.mcap_io import read_messages
+    seen = {'size': -1}
+
+    def read():
+        size = node.record_path.stat().st_size
+        if size == seen['size']:            # nothing new on disk: do not read it again
+            return None
+        seen['size'] = size
+        t = [r.log_time_ns for r in read_messages(node.record_path, topics=[f'/{topic}'],
+                                                   on_warning=lambda _: None)]
+        return t if t and t[-1] >= t_ns else None
+    return np.array(node.wait_for(read, 30.0, f'the recording of {topic} to reach {t_ns}'),
+                    np.int64)
+
+
 def test_topic_names_and_types(node):
     for topic in OUTPUT_TOPICS:
         node.wait_for_outputs(1, topic=topic)
@@ -112,6 +135,12 @@ def test_stamps_on_the_step_grid_at_the_publish_rate_without_gaps(node):
     times: a loaded machine delivers in stalls and bursts. How late the node publishes is
     measured by ``make bench`` (bench/bench_node.py). No command is sent here, so every
     output step is a publish step (``steps_per_publish`` apart, from step 0).
+
+    The outputs are published with a history of 10 (KEEP_LAST): a subscriber that falls
+    behind by more loses the oldest, by design of a real-time publisher. So what was
+    received is checked to lie on the grid and to be what the node recorded, and the
+    absence of gaps is checked on the node's recording of the same outputs (the same
+    bytes, written by the same output step).
     """
     got = node.get_parameters(['integration_rate_hz', 'publish_rate_hz'])
     rate = got['publish_rate_hz']
@@ -120,22 +149,31 @@ def test_stamps_on_the_step_grid_at_the_publish_rate_without_gaps(node):
     t0 = int(node.diagnostics()['epoch_start_ns'])       # epoch 0: no reset yet
     node.clear()
     n = 2 * int(rate) + 1                                  # 2 s of stamps
-    stamps = {}
+    received = {}
     for topic in OUTPUT_TOPICS:
         node.wait_for_outputs(n, topic=topic, timeout=30.0)
-        stamps[topic] = np.array([stamp_ns(m) for m in node.messages(topic)], np.int64)
-    for topic, t in stamps.items():
+        received[topic] = np.array([stamp_ns(m) for m in node.messages(topic)], np.int64)
+    first = max(t[0] for t in received.values())
+    last = min(t[-1] for t in received.values())
+    recorded = {}
+    for topic, t in received.items():
         assert np.all((t - t0) % step_ns == 0), (topic, 'a stamp off the step grid')
         assert np.all((t - t0) % period_ns == 0), (topic, 'a stamp off the publish steps')
-        gaps = np.flatnonzero(np.diff(t) != period_ns)
+        assert np.all(np.diff(t) > 0), (topic, 'stamps not increasing')
+        r = recorded_stamps(node, topic, t[-1])
+        r = recorded[topic] = r[(r >= first) & (r <= last)]
+        assert np.all((r - t0) % period_ns == 0), (topic, 'a recorded stamp off the grid')
+        gaps = np.flatnonzero(np.diff(r) != period_ns)
         assert gaps.size == 0, (topic, 'not one period apart', [
-            (int(t[i]), int(t[i + 1] - t[i])) for i in gaps[:5]])
+            (int(r[i]), int(r[i + 1] - r[i])) for i in gaps[:5]])
         # the rate of the stamps, exactly: len - 1 periods over the span
-        assert (t.size - 1) * 1e9 / (t[-1] - t[0]) == rate, topic
+        assert (r.size - 1) * 1e9 / (r[-1] - r[0]) == rate, topic
+        inside = t[(t >= first) & (t <= last)]
+        assert np.all(np.isin(inside, r)), (topic, 'received a step the node did not record')
+        print(f'{topic}: {inside.size} of {r.size} output steps received')
     # the four topics carry the same output steps
-    first, last = max(t[0] for t in stamps.values()), min(t[-1] for t in stamps.values())
-    common = [t[(t >= first) & (t <= last)] for t in stamps.values()]
-    assert all(np.array_equal(c, common[0]) for c in common) and common[0].size >= n // 2
+    steps = list(recorded.values())
+    assert all(np.array_equal(r, steps[0]) for r in steps) and steps[0].size >= n // 2
 
 
 def test_command_to_state_latency(node):
@@ -270,10 +308,18 @@ def test_reset_service_restores_initial_state(node):
     assert res.success, res.message
     t_epoch = node.epoch_start_ns
     assert t_epoch > last_before            # after every output of the old epoch
+    # the new epoch's first output is its start (in the recording: a subscriber may lose
+    # an output, see the stamps test)
+    for topic in ('odom', 'modal_state'):
+        r = recorded_stamps(node, topic, t_epoch)
+        assert r[r >= t_epoch][0] == t_epoch, topic
+    # what was received of the new epoch starts on its grid, from the initial state: nothing
+    # acts after a reset (held command dropped, gravity off), so every output shows it
+    period_ns = 4 * STEP_NS
     first = node.wait_for_stamp(t_epoch, topic='odom')[0]
-    assert stamp_ns(first) == t_epoch       # the new epoch's first output is its start
     state = node.wait_for_stamp(t_epoch, topic='modal_state')[0]
-    assert stamp_ns(state) == t_epoch
+    assert (stamp_ns(first) - t_epoch) % period_ns == 0
+    assert (stamp_ns(state) - t_epoch) % period_ns == 0
     pos, ori = first.pose.pose.position, first.pose.pose.orientation
     np.testing.assert_allclose([pos.x, pos.y, pos.z], [0.0, 0.0, -10.0], atol=1e-9)
     np.testing.assert_allclose([ori.x, ori.y, ori.z, ori.w], [0, 0, 0, 1], atol=1e-12)
