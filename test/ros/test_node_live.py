@@ -91,8 +91,8 @@ def recorded_stamps(node, topic, t_ns):
         if size == seen['size']:            # nothing new on disk: do not read it again
             return None
         seen['size'] = size
-        t = [r.log_time_ns for r in read_messages(node.record_path, topics=[f'/{topic}'],
-                                                   on_warning=lambda _: None)]
+        recs = read_messages(node.record_path, topics=[f'/{topic}'], on_warning=lambda _: None)
+        t = [r.log_time_ns for r in recs]
         return t if t and t[-1] >= t_ns else None
     return np.array(node.wait_for(read, 30.0, f'the recording of {topic} to reach {t_ns}'),
                     np.int64)
