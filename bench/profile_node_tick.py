@@ -38,17 +38,18 @@ def wrap(cls, name, key):
             d = acc.setdefault(key, [0.0, 0, 0.0])
             d[0] += time.thread_time() - t0; d[1] += 1; d[2] += time.perf_counter() - w0
     setattr(cls, name, timed)
-for cls, name, key in ((N.HydroelasticNode, '_tick', 'tick'),
+from hydroelastic_ros.ros import loop as L, outputs as O
+for cls, name, key in ((L.PythonLoop, '_tick', 'tick'),
                        (R.Runner, 'emit_current', 'Runner.emit_current'),
-                       (N.HydroelasticNode, '_emit', 'node._emit'),
-                       (N.HydroelasticNode, '_take_command', 'node._take_command'),
+                       (O.OutputSink, 'emit', 'OutputSink.emit'),
+                       (L.PythonLoop, 'take_command', 'PythonLoop.take_command'),
                        (F.BlockStepper, '__call__', 'compiled step'),
                        (S.Stepper, 'outputs', 'Stepper.outputs'),
                        (C.OutputEncoder, 'encode', 'OutputEncoder.encode'),
                        (ST.StructuralTopics, 'encode_one', 'StructuralTopics.encode_one'),
                        (P.Publisher, 'publish', 'Publisher.publish')):
     wrap(cls, name, key)
-orig_run = N.HydroelasticNode._run
+orig_run = L.PythonLoop._run
 def run(self):
     c0, w0 = time.thread_time(), time.monotonic()
     try:
@@ -58,7 +59,7 @@ def run(self):
         acc['wall'] = time.monotonic() - w0
         with open(out_path, 'w') as f:
             json.dump(acc, f)
-N.HydroelasticNode._run = run
+L.PythonLoop._run = run
 sys.exit(N.main())
 """
 

@@ -57,7 +57,7 @@ from ..core.block_layout import ctypes_struct
 from ..core.commands import COMMAND_STATUSES
 from ..core.fast import check_layout, LayoutError, OwnBlock
 
-__all__ = ['NativeStepper', 'open_native_loop', 'open_native_stepper', 'RING_ROWS']
+__all__ = ['NativeStepper', 'open_native_loop', 'RING_ROWS']
 
 RING_ROWS = 4096          # 16 s at 250 Hz: the Python thread drains every quarter second
 _NAME = '_native_loop'
@@ -388,19 +388,6 @@ class NativeStepper:
             self.close()
         except RuntimeError:       # at interpreter exit rclpy may have gone first
             pass
-
-
-def open_native_stepper(stepper) -> tuple[NativeStepper | None, str]:
-    """
-    Return (a NativeStepper holding no rcl entity, '') or (None, the reason it cannot).
-
-    Its :meth:`~NativeStepper.arm` needs the publishers' addresses; the node opens its
-    loop with :func:`open_native_loop`, which holds them.
-    """
-    try:
-        return NativeStepper(stepper), ''
-    except OSError as exc:
-        return None, str(exc)
 
 
 def open_native_loop(node, stepper, publishers, *, intake: bool = True,

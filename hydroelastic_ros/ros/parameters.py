@@ -19,11 +19,12 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.parameter import Parameter
 
 from ..core.config import check_value, RunConfig, SPEC_BY_NAME, SPECS, validate
+from ..core.structural import check_stations
 from ..io.errors import ParameterError
 from ..io.params import ROS_OWN
 
 __all__ = ['check_changes', 'declare', 'descriptor', 'message_class', 'parameter_value',
-           'read_config', 'STATION_PARAMETERS']
+           'read_config', 'station_refusal', 'STATION_PARAMETERS']
 
 _PTYPE = {'double': Parameter.Type.DOUBLE, 'int': Parameter.Type.INTEGER,
           'bool': Parameter.Type.BOOL, 'string': Parameter.Type.STRING,
@@ -129,3 +130,25 @@ def check_changes(params, sim_time: bool) -> tuple[dict, str | None]:
         except ValueError as exc:
             return {}, str(exc)
     return changes, None
+
+
+def station_refusal(p, structural, nodes_x) -> str:
+    """
+    Return why a run-time change of station parameter ``p`` is refused (it is read-only).
+
+    With what is wrong with the value itself, if anything (``structural``: the node's
+    :class:`~..io.structural_topics.StructuralTopics`; ``nodes_x``: the basis' beam nodes).
+    """
+    spec = SPEC_BY_NAME[p.name]
+    why = 'read-only: stations are set at start-up'
+    try:
+        value = check_value(spec, parameter_value(spec, p.value))
+        kind = p.name.rsplit('_', 1)[0]
+        m = structural.outputs.model
+        held = m.load_stations if kind == 'load_station' else m.sensor_stations
+        names = value if p.name.endswith('_names') else [h.name for h in held]
+        xs = value if p.name.endswith('_x') else [h.x for h in held]
+        check_stations(kind, names, xs, nodes_x)
+    except ValueError as exc:
+        why += f'; the value is also invalid: {exc}'
+    return f'{p.name} refused ({why})'

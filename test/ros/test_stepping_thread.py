@@ -57,19 +57,19 @@ def wait_until(pred, timeout=10.0, what='a condition'):
 def record_emits(node):
     """Record (step, stamp, epoch, position) of every output the node publishes."""
     seen = []
-    if node.native is not None:          # stepped and published by the C thread
-        book = node._book_row
+    sink = node.sink                     # every output step goes through it
+    book = sink.book_row                 # a step the C thread published
 
-        def wrapped_row(step, t_ns, wall, row):
-            seen.append((step, t_ns, node.runner.epoch, row[0:3].copy()))
-            book(step, t_ns, wall, row)
-        node._book_row = wrapped_row
-    emit = node._emit
+    def wrapped_row(step, t_ns, wall, row, wrench):
+        seen.append((step, t_ns, node.runner.epoch, row[0:3].copy()))
+        book(step, t_ns, wall, row, wrench)
+    sink.book_row = wrapped_row
+    emit = sink.emit                     # a step of the Python loop
 
-    def wrapped(k, t_ns, out, *wrench):
+    def wrapped(k, t_ns, out, wrench):
         seen.append((k, t_ns, node.runner.epoch, out.p.copy()))
-        emit(k, t_ns, out, *wrench)
-    node._emit = wrapped
+        emit(k, t_ns, out, wrench)
+    sink.emit = wrapped
     return seen
 
 
@@ -149,7 +149,7 @@ def test_parameter_change_lands_between_steps(make_node):
 def test_diagnostics_name_the_publishing_and_its_errors(make_node):
     node = make_node()
     wait_until(lambda: node.publishes >= 5, what='outputs')
-    with node._lock:
+    with node.loop.paused():
         kv = {v.key: v.value for v in node._diagnostic_status().values}
     native = node.native is not None
     assert kv['native_publish'] == ('on' if native else 'off')
