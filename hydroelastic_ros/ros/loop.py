@@ -46,6 +46,10 @@ __all__ = ['decode_command', 'PythonLoop']
 FLUSH_PERIOD_S = 0.25
 WARN_PERIOD_S = 1.0
 JOIN_TIMEOUT_S = 5.0
+# the publish periods one tick steps at most while it holds the stepping lock: a late wake-up
+# catches up in ticks of this many, so that a stepper slower than real time (or a long stall)
+# never keeps the lock from a parameter change, a reset or shutdown for longer
+CATCHUP_PERIODS = 16
 THREAD_NAME = 'hydroelastic_stepping'
 
 
@@ -259,6 +263,8 @@ class PythonLoop:
                 # its inputs are all known (a command received later takes effect at the next
                 # boundary, Runner.effect_time), so its output is published without waiting
                 k = max(k, k_cmd)
+        if not self.sim_time:       # the rest at once, in the next tick (the same bits)
+            k = min(k, r.state.step + CATCHUP_PERIODS * self.spp)
         n = k - r.state.step
         if n < 0 and not self.sim_time:
             # ahead of the wall clock by the steps of commands computed early (each command

@@ -160,3 +160,36 @@ def test_diagnostics_name_the_publishing_and_its_errors(make_node):
     cmd = [s for s in node.subscriptions if s.topic_name.endswith('/cmd_wrench')]
     assert len(cmd) == (0 if node.intake else 1)
     assert not node.intake or node.native is not None
+
+
+def test_a_stepper_slower_than_real_time_never_holds_the_lock_for_long(make_node):
+    # a stepper 20 times slower than real time: each tick used to step the whole backlog in
+    # one hold of the stepping lock, every tick longer than the one before, so that nothing
+    # was published and shutdown waited for ever; the loop now steps it in bounded ticks
+    from hydroelastic_ros.ros.loop import CATCHUP_PERIODS
+    node = make_node()
+    if node.native is not None:
+        pytest.skip('the Python loop steps here; the C thread steps between events')
+    st, r = node.stepper, node.runner
+    advance = st.advance
+    dt = 1.0 / node.cfg.integration_rate_hz
+
+    def slow_advance(state, wrench, n):
+        time.sleep(20 * n * dt)
+        return advance(state, wrench, n)
+    spans = []
+    advance_to = r.advance_to
+
+    def counted(k, *a, **kw):
+        spans.append(k - r.state.step)
+        return advance_to(k, *a, **kw)
+    with node.loop.paused():
+        st.advance = slow_advance
+        r.advance_to = counted
+    wait_until(lambda: len(spans) >= 4 and max(spans) >= CATCHUP_PERIODS * node.loop.spp,
+               what='ticks that catch up')
+    assert max(spans) <= CATCHUP_PERIODS * node.loop.spp
+    with node.loop.paused():        # a change lands within one bounded tick
+        pass
+    node.destroy_node()
+    assert not node.stepping_thread.is_alive()
