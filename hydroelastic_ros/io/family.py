@@ -65,7 +65,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .basis import (_hydrodynamics, _in_range, _num, _str, _symmetric_psd, atomic_write,
+from .basis import (_get, _hydrodynamics, _in_range, _num, _str, _symmetric_psd, atomic_write,
                     beam_arrays, DEFAULT_DAMPING_RATIO, DENSITY_RANGE, FAMILY_SCHEMA,
                     FREQ_RANGE_HZ, hydro_arrays, load_npz, MASS_RANGE_KG, PROP_FIELDS,
                     SCHEMAS as BASIS_SCHEMAS)
@@ -304,7 +304,7 @@ def _validate(data, p: str, sha: str) -> Family:
         wet_freq_hz=_num(data, 'wet_freq_hz', p, (ns, k)), wet_names=wet_names,
         wet_kind=_str(data, 'wet_kind', p, (k,)),
         wet_shapes_q=_num(data, 'wet_shapes_q', p, (ns, nq, k)),
-        wet_ca=_num(data, 'wet_ca', p, (ns, k)),
+        wet_ca=_wet_ca(data, p, (ns, k), s),
         wet_added_mass_kg=_num(data, 'wet_added_mass_kg', p, (ns, k)),
         damping_ratio=_num(data, 'damping_ratio', p, (k,)),
         x_waterline_m=_num(data, 'x_waterline_m', p, (ns,)),
@@ -323,6 +323,29 @@ def _validate(data, p: str, sha: str) -> Family:
         free_surface=fs, provenance=prov, sha256=sha, hydrodynamics=_hydrodynamics(data, p))
     check_family(fam, p)
     return fam
+
+
+def _wet_ca(data, p, shape, s) -> np.ndarray:
+    """
+    Read ``wet_ca``; a family file of an earlier release has NaN (0/0) in its s = 0 row.
+
+    Nothing is displaced at s = 0 and the family writes 0 there now, so that row, all NaN,
+    is read as 0; any other non-finite value is refused as in every array.
+    """
+    raw = _get(data, 'wet_ca', p)
+    dry = np.asarray(s) == 0.0
+    if raw.dtype.kind == 'f' and raw.shape == shape and dry.any() and \
+            np.isnan(raw[dry]).all():
+        data = _Arrays(wet_ca=np.where(dry[:, None], 0.0, raw))
+    return _num(data, 'wet_ca', p, shape)
+
+
+class _Arrays(dict):
+    """Arrays by name, read as an ``.npz`` file's are (``files``, ``[name]``)."""
+
+    @property
+    def files(self) -> list[str]:
+        return list(self)
 
 
 def _get_text(data, key, p):

@@ -117,6 +117,18 @@ def test_refuses_corrupt_family(run, tmp_path, edit, match):
     assert '\n' not in str(ex.value)
 
 
+def test_reads_the_nan_ca_row_of_earlier_releases_as_zero(run, tmp_path):
+    # families written before C_a was defined at s = 0 hold NaN in that whole row (0/0)
+    a = _arrays(run / 'f.npz')
+    assert a['wetted_fraction'][0] == 0
+    a['wet_ca'][0, :] = np.nan
+    p = tmp_path / 'older.npz'
+    _write(p, a)
+    f = load_family(p)
+    np.testing.assert_array_equal(f.wet_ca[0], 0.0)
+    np.testing.assert_array_equal(f.wet_ca[1:], load_family(run / 'f.npz').wet_ca[1:])
+
+
 def test_refuses_pickles(run, tmp_path):
     a = _arrays(run / 'f.npz')
     a['wet_names'] = np.array([object()] * a['wet_names'].size, dtype=object)
