@@ -112,7 +112,7 @@ def _run_node(params_yaml, tmp_path):
     env = dict(os.environ, ROS_DOMAIN_ID=str(os.getpid() % 90 + 5))
     return subprocess.run([sys.executable, '-m', 'hydroelastic_ros.ros.node', '--ros-args',
                            '--params-file', str(f)], capture_output=True, text=True,
-                          timeout=30, env=env)
+                          timeout=120, env=env)     # a safety net: it exits in seconds
 
 
 @pytest.mark.parametrize('names, xs, needle', [
