@@ -32,8 +32,9 @@
  *
  * hydro_outputs gives the outputs of states (Stepper.output_loads: generalized force and tip
  * deflection, every sum left to right), for the replay's windows and the live node alike;
- * hydro_block_tick steps and gives the outputs of the state reached in one call (the live
- * node's native stepping thread, ros/_outbox.c, calls it through a function pointer).
+ * hydro_block_tick steps and gives the outputs of the state reached in one call, and tells
+ * whether that state is finite and within the runner's divergence bounds (the live node's
+ * native stepping thread, ros/_native_loop.c, calls it through a function pointer).
  *
  * The coefficient offsets, flag bits and argument structs are declared once, in
  * block_layout.py, and come from the header generated from it; hydro_layout() exports the
@@ -726,15 +727,28 @@ HYDRO_EXPORT long long hydro_outputs(const hydro_block *b, const hydro_outputs_a
 /*
  * hydro_block_tick: a->n steps as hydro_block_run (none if n <= 0), then the state reached
  * into a->state (13 + 2k doubles) and its outputs with the held wrench (outputs_row) into
- * a->out (k + 3 doubles): one call for a live tick. Returns 1 if all of it is finite, else 0.
+ * a->out (k + 3 doubles): one call for a live tick. Returns 1 if all of it is finite and the
+ * state within the divergence bounds, else 0: the comparisons of runner.DivergenceBounds,
+ * (u u + v v) + w w > a->speed_sq_limit and |eta_j| > a->eta_limit[j] (no modal bound if
+ * eta_limit is NULL), in the same order of operations.
  */
 HYDRO_EXPORT long long hydro_block_tick(const hydro_block *b, const hydro_tick_args *a)
 {
     const long long k = b->k, width = 13 + 2 * k;
+    const double *s = a->state;
+    long long j;
     if (a->n > 0)
         block_step(b, a->n);
     store_row(b, a->state);
     outputs_row(b->coef, k, b->flags, a->state + 3, a->state + 13, b->wrench, a->rows,
                 a->out, a->out + k);
-    return all_finite(a->state, width) && all_finite(a->out, k + 3);
+    if (!all_finite(a->state, width) || !all_finite(a->out, k + 3))
+        return 0;
+    if ((s[7] * s[7] + s[8] * s[8]) + s[9] * s[9] > a->speed_sq_limit)
+        return 0;
+    if (a->eta_limit != NULL)
+        for (j = 0; j < k; ++j)
+            if (fabs(s[13 + j]) > a->eta_limit[j])
+                return 0;
+    return 1;
 }

@@ -125,6 +125,8 @@ typedef struct {
     const double *rows;
     double *state;
     double *out;
+    double speed_sq_limit;
+    const double *eta_limit;
 } hydro_tick_args;
 
 typedef struct {
@@ -141,6 +143,8 @@ typedef struct {
     long long dt;
     long long k_limit;
     long long fast;
+    double speed_sq_limit;
+    const double *eta_limit;
     long long n_topics;
     void *const *pubs;
     const unsigned char *const *templates;
@@ -165,13 +169,13 @@ typedef struct {
 } hydro_loop_status;
 
 /* CRC-32 of the names of the layout values, in order */
-#define HYDRO_LAYOUT_NAMES 4213835520LL
+#define HYDRO_LAYOUT_NAMES 3082473120LL
 /* CRC-32 of this text without these two lines (block_layout.layout_values) */
-#define HYDRO_LAYOUT_HASH 3121771225LL
+#define HYDRO_LAYOUT_HASH 1883497753LL
 
 /* the values hydro_layout() and native_layout() export, checked when the
  * libraries load (fast.check_layout) */
-#define HYDRO_LAYOUT_COUNT 127
+#define HYDRO_LAYOUT_COUNT 131
 #define HYDRO_LAYOUT_VALUES { \
     (long long)(sizeof(double)), \
     (long long)(sizeof(long long)), \
@@ -218,6 +222,8 @@ typedef struct {
     (long long)(offsetof(hydro_tick_args, rows)), \
     (long long)(offsetof(hydro_tick_args, state)), \
     (long long)(offsetof(hydro_tick_args, out)), \
+    (long long)(offsetof(hydro_tick_args, speed_sq_limit)), \
+    (long long)(offsetof(hydro_tick_args, eta_limit)), \
     (long long)(sizeof(hydro_arm_args)), \
     (long long)(offsetof(hydro_arm_args, block)), \
     (long long)(offsetof(hydro_arm_args, tick)), \
@@ -232,6 +238,8 @@ typedef struct {
     (long long)(offsetof(hydro_arm_args, dt)), \
     (long long)(offsetof(hydro_arm_args, k_limit)), \
     (long long)(offsetof(hydro_arm_args, fast)), \
+    (long long)(offsetof(hydro_arm_args, speed_sq_limit)), \
+    (long long)(offsetof(hydro_arm_args, eta_limit)), \
     (long long)(offsetof(hydro_arm_args, n_topics)), \
     (long long)(offsetof(hydro_arm_args, pubs)), \
     (long long)(offsetof(hydro_arm_args, templates)), \

@@ -95,6 +95,7 @@ FLAGS: tuple[tuple[str, int], ...] = (
 )
 # C types of the struct fields: (C declaration, ctypes type)
 _CTYPES = {'i64': ('long long', ctypes.c_longlong),
+           'f64': ('double', ctypes.c_double),
            'in': ('const double *', ctypes.c_void_p),
            'inout': ('double *', ctypes.c_void_p),
            'in_i64': ('const long long *', ctypes.c_void_p),
@@ -124,21 +125,25 @@ STRUCTS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (
     ('hydro_outputs_args', (('m', 'i64'), ('q', 'in'), ('eta', 'in'), ('wrenches', 'in'),
                             ('rows', 'in'), ('out', 'inout'))),
     # n steps, then the state reached (13 + 2k doubles) into ``state`` and its k + 3 outputs
-    # with the held wrench into ``out`` (hydro_block_tick)
+    # with the held wrench into ``out`` (hydro_block_tick); the state counts as diverged
+    # (runner.DivergenceBounds) when (u u + v v) + w w > ``speed_sq_limit`` or |eta_j| >
+    # ``eta_limit[j]`` (k doubles; NULL: no modal bound)
     ('hydro_tick_args', (('n', 'i64'), ('rows', 'in'), ('state', 'inout'),
-                         ('out', 'inout'))),
+                         ('out', 'inout'), ('speed_sq_limit', 'f64'), ('eta_limit', 'in'))),
     # the live node's native loop (ros/_native_loop.c gen_arm): step the hydro_block
     # ``block`` with hydro_block_tick (``tick``) and its held wrench ``wrench``, the output
     # matrices ``rows`` and the flat row buffer ``flat`` (n_flat doubles: the state of
     # ``width``, then the outputs), from the last step published ``k``, publishing every
     # ``spp`` steps at t0 + step dt (ns), stopping before ``k_limit`` (-1: none), without
-    # sleeping if ``fast``; then per topic i its rcl publisher, its CDR template of lens[i]
-    # bytes, its stamp offsets and nf[i] field triples (byte offset, index into the flat
-    # row, count) in ``fields``
+    # sleeping if ``fast``, with the divergence bounds of hydro_tick_args
+    # (``speed_sq_limit``, ``eta_limit``); then per topic i its rcl publisher, its CDR
+    # template of lens[i] bytes, its stamp offsets and nf[i] field triples (byte offset,
+    # index into the flat row, count) in ``fields``
     ('hydro_arm_args', (('block', 'in_ptr'), ('tick', 'in_ptr'), ('wrench', 'inout'),
                         ('rows', 'in'), ('flat', 'inout'), ('width', 'i64'),
                         ('n_flat', 'i64'), ('k', 'i64'), ('spp', 'i64'), ('t0', 'i64'),
                         ('dt', 'i64'), ('k_limit', 'i64'), ('fast', 'i64'),
+                        ('speed_sq_limit', 'f64'), ('eta_limit', 'in'),
                         ('n_topics', 'i64'), ('pubs', 'in_ptrs'), ('templates', 'in_bytes'),
                         ('lens', 'in_i64'), ('o_sec', 'in_i64'), ('o_nsec', 'in_i64'),
                         ('nf', 'in_i64'), ('fields', 'in_i64'))),

@@ -29,6 +29,7 @@ import ctypes
 import glob
 import importlib.machinery
 import logging
+import math
 import os
 import threading
 
@@ -194,7 +195,8 @@ class BlockStepper:
         self._tick_fn = tick_fn
         # the outputs of the last state a call returned: (state, wrench as a tuple, gen, tip)
         self._tick_out: tuple | None = None
-        self._tick_args = _TickArgs(0, None, None, None)
+        # (no divergence bounds: a call steps on whatever the numbers, as Stepper.advance)
+        self._tick_args = _TickArgs(0, None, None, None, math.inf, None)
         self._tick_ref = ctypes.c_void_p(ctypes.addressof(self._tick_args))
         self.coef, self.flags = LAYOUT.pack(stepper)
         k = int(stepper.n_modes)

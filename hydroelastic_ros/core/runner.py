@@ -293,6 +293,18 @@ class Runner:
             self._limits_of, self._amplitude_limits = tip, self.bounds.amplitude_limits(tip)
         return self._amplitude_limits
 
+    def divergence_limits(self) -> tuple[float, np.ndarray]:
+        """
+        Return (the squared speed bound, :meth:`modal_amplitude_limits`) as the C tests them.
+
+        A state is diverged when it is not finite, when (u u + v v) + w w exceeds the first
+        (the float of :meth:`DivergenceBounds.diverged`'s right-hand side) or when some
+        |η_k| exceeds the k-th of the second: the native stepping thread's test
+        (``hydro_block_tick``), the same comparisons as :meth:`diverged`.
+        """
+        speed = self.bounds.speed_m_s
+        return speed * speed, self.modal_amplitude_limits()
+
     def diverged(self, state: State) -> bool:
         """Tell whether ``state`` is non-finite or beyond :attr:`bounds` (the policy's test)."""
         return self.bounds.diverged(state, self.modal_amplitude_limits())

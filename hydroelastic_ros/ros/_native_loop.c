@@ -12,7 +12,8 @@
  * wakes a few times a second to take the rows (gen_drain) for its bookkeeping and the
  * recording. It stops by itself before a publish step at or past k_limit (the command
  * timeout: the Python thread takes that step), when its ring of rows is full, or on a
- * non-finite state (not published; the Python thread applies the non-finite policy). gen_stop
+ * diverged state: not finite or beyond the runner's divergence bounds, which
+ * hydro_block_tick tests (not published; the Python thread applies the policy). gen_stop
  * stops it between two steps; the state is then that of the last step it stepped to.
  *
  * Plain C, loaded with ctypes by hydroelastic_ros/ros/native_step.py (no Python headers). It
@@ -509,8 +510,9 @@ static void gen_free_topics(gen_t *g) {
  * Start stepping (the thread must be stopped) as the hydro_arm_args `a` say (see
  * core/block_layout.py): the hydro_block (its state buffers hold the state at step a->k, the
  * last one published), hydro_block_tick, the output matrices, the flat row buffer, the clock,
- * the step limit and the topics. The thread keeps the pointers of the block, the wrench, the
- * matrices, the flat buffer and the publishers (the caller keeps them alive while it runs);
+ * the step limit, the divergence bounds and the topics. The thread keeps the pointers of the
+ * block, the wrench, the matrices, the flat buffer, the modal bounds and the publishers (the
+ * caller keeps them alive while it runs);
  * it copies the templates and the field triples. 0, or -1 if running, -2 out of memory, -3
  * bad arguments.
  */
@@ -577,6 +579,8 @@ NL_EXPORT int gen_arm(void *p, const hydro_arm_args *a) {
   g->args.rows = a->rows;
   g->args.state = a->flat;
   g->args.out = a->flat + a->width;
+  g->args.speed_sq_limit = a->speed_sq_limit;
+  g->args.eta_limit = a->eta_limit;
   g->flat = a->flat;
   g->k = g->state_step = a->k;
   g->spp = a->spp;
@@ -594,7 +598,8 @@ NL_EXPORT int gen_arm(void *p, const hydro_arm_args *a) {
 }
 
 /* Stop stepping (after the step in progress) and wait for it. out[0]: the last step published,
- * out[1]: the step the state is at, out[2]: 1 if that state is not finite (not published). */
+ * out[1]: the step the state is at, out[2]: 1 if that state is diverged (not finite or beyond
+ * the divergence bounds: not published). */
 NL_EXPORT void gen_stop(void *p, int64_t *out) {
   gen_t *g = (gen_t *)p;
   pthread_mutex_lock(&g->mu);

@@ -31,7 +31,6 @@ from rclpy.qos import QoSProfile
 
 from .loop import PythonLoop
 from .native_step import open_native_loop
-from ..core.runner import state_is_finite
 from ..io.cdr_fast import decode_wrench
 from ..io.structural_msgs import TF_TOPIC
 
@@ -138,7 +137,8 @@ class NativeLoop(PythonLoop):
         After a Python tick: hand the steps to the next event to the C thread if it can.
 
         It can when the current step's output is emitted, no command is pending, the state
-        is finite and only the output topics are taken; it stops before the publish step
+        is not diverged (:meth:`~hydroelastic_ros.core.runner.Runner.diverged`) and only
+        the output topics are taken; it stops before the publish step
         at or after the command timeout, which the Python thread then takes at its time.
         Returns when the Python thread wakes next.
         """
@@ -146,7 +146,7 @@ class NativeLoop(PythonLoop):
         if self._unbooked is not None:    # with the wrenches they were stepped with
             self._book()
         if r is None or r.state.step != r.emitted_step or r.has_pending or \
-                not state_is_finite(r.state):
+                r.diverged(r.state):
             return deadline
         topics = self._topics()
         if topics is None:
@@ -166,7 +166,8 @@ class NativeLoop(PythonLoop):
             g.policy(pol.body_frame, pol.max_force_n, pol.max_torque_nm,
                      pol.command_timeout_s, self.publish_on_command)
         g.arm(r.state, w, t0_ns=r.t0_ns, dt_ns=r.dt_ns, spp=r.spp, k_limit=k_to,
-              plan=plan, pubs=[g.publishers[n] for n in topics])
+              limits=r.divergence_limits(), plan=plan,
+              pubs=[g.publishers[n] for n in topics])
         self._wrenches = [(r.state.step, w)]
         self._limit = k_to
         return self._next_wake()

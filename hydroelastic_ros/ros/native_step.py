@@ -14,12 +14,13 @@ buffers (:class:`~hydroelastic_ros.core.fast.OwnBlock`) with the compiled steppe
 The Python thread arms it from the runner's state at an emitted step, and takes over again
 at the next event: a command, a parameter change, ``~/reset``, the diagnostics snapshot, the
 command timeout (``k_limit``: the thread stops before a publish step at or past it), a
-non-finite state (not published), or its ring of rows filling up. :meth:`stop` stops it
-between two steps; the state it reached becomes the runner's. The rows it published
-(:meth:`drain`: step, wall time, state and outputs) are the Python thread's bookkeeping:
-statistics, stress, the recording. The same stepper, the same coefficients and a split of
-the steps that does not matter give the same bits as the Python path
-(``test/ros/test_native_step.py``).
+diverged state (not finite or beyond the runner's divergence bounds; not published: the
+Python thread resets it at that step, as the replay does), or its ring of rows filling up.
+:meth:`stop` stops it between two steps; the state it reached becomes the runner's. The
+rows it published (:meth:`drain`: step, wall time, state and outputs) are the Python
+thread's bookkeeping: statistics, stress, the recording. The same stepper, the same
+coefficients and a split of the steps that does not matter give the same bits as the Python
+path (``test/ros/test_native_step.py``).
 
 Its contract with rcl and rclpy (:func:`open_native_loop`, the only place that touches
 rclpy's private API):
@@ -171,7 +172,7 @@ class NativeStepper:
         self._msg_w = (ctypes.c_double * 6)()
 
     def arm(self, state, wrench, *, t0_ns: int, dt_ns: int, spp: int, k_limit: int | None,
-            plan, pubs=None, fast: bool = False) -> None:
+            limits: tuple[float, np.ndarray], plan, pubs=None, fast: bool = False) -> None:
         """
         Start stepping from ``state`` (at an emitted step) with ``wrench`` held.
 
@@ -179,7 +180,10 @@ class NativeStepper:
         topics to publish. They are published on the publishers held since
         :func:`open_native_loop`; ``pubs`` gives other addresses instead (any value when
         dry). ``k_limit``: the thread stops before a publish step at or past it (None:
-        never).
+        never). ``limits``: the runner's divergence bounds
+        (:meth:`~hydroelastic_ros.core.runner.Runner.divergence_limits`, read again at every
+        arming, so a new tip station applies): the thread stops at a publish step whose
+        state is beyond them, as at a non-finite one, and does not publish it.
         """
         if self.armed:
             raise RuntimeError('native stepper: already running')
@@ -201,18 +205,24 @@ class NativeStepper:
             (ctypes.c_longlong * max(n, 1))(*[len(p[4]) for p in plan]),
             (ctypes.c_longlong * max(len(fields), 1))(*fields))
         rows = self.stepper.output_matrix
+        speed_sq, eta_limit = limits
+        eta_limit = np.ascontiguousarray(eta_limit, dtype=np.float64)
+        if eta_limit.shape != (self.k,):
+            raise ValueError(f'native stepper: {eta_limit.size} modal amplitude limits for '
+                             f'{self.k} modes')
         args = _ArmArgs(
             block=self.own.address, tick=self.own.tick_address, wrench=self.own.w.ctypes.data,
             rows=rows.ctypes.data, flat=self._flat.ctypes.data, width=self.width,
             n_flat=self.n_flat, k=int(state.step), spp=int(spp), t0=int(t0_ns),
             dt=int(dt_ns), k_limit=-1 if k_limit is None else int(k_limit),
-            fast=1 if fast else 0, n_topics=n,
+            fast=1 if fast else 0, speed_sq_limit=float(speed_sq),
+            eta_limit=eta_limit.ctypes.data if self.k else None, n_topics=n,
             **{name: ctypes.addressof(arr) for name, arr in zip(
                 ('pubs', 'templates', 'lens', 'o_sec', 'o_nsec', 'nf', 'fields'), keep)})
         rc = self._lib.gen_arm(self._live(), ctypes.byref(args))
         if rc != 0:
             raise RuntimeError(f'native stepper: arm refused ({rc})')
-        self._keep = (keep, templates, rows)      # alive while the thread reads them
+        self._keep = (keep, templates, rows, eta_limit)   # alive while the thread reads them
         self.topics = tuple(p[0] for p in plan)
         self.armed = True
 

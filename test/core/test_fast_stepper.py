@@ -334,6 +334,66 @@ def test_nan_state_handled_like_python(basis, case):
     assert np.all(np.isfinite(good.nu))
 
 
+def _tick_diverged(st: Stepper, s: State, limits) -> bool:
+    """Tell whether hydro_block_tick (no step) finds ``s`` diverged under ``limits``."""
+    import ctypes
+    from hydroelastic_ros.core.block_layout import ctypes_struct
+    own = fast.OwnBlock(st._fast)
+    own.load(s, np.zeros(6), np.zeros(3))
+    state, out = np.empty(own.buf.size), np.empty(st.n_modes + 3)
+    eta_limit = np.ascontiguousarray(limits[1], dtype=np.float64)
+    args = ctypes_struct('hydro_tick_args')(0, st.output_matrix.ctypes.data, state.ctypes.data,
+                                            out.ctypes.data, limits[0], eta_limit.ctypes.data)
+    tick = ctypes.CFUNCTYPE(ctypes.c_longlong, ctypes.c_void_p, ctypes.c_void_p)(
+        own.tick_address)
+    ok = tick(own.address, ctypes.addressof(args))
+    assert np.array_equal(state, own.buf, equal_nan=True)    # n = 0: the state loaded
+    return not ok
+
+
+def test_the_tick_tests_the_runners_divergence_bounds_bit_for_bit(basis):
+    """
+    hydro_block_tick's divergence test is Runner.diverged's, at the bounds' last bits.
+
+    A speed whose square is the bound exactly is not diverged, the next float up is; the
+    sum is (u u + v v) + w w, so a state whose other order of summation falls on the other
+    side of the bound is judged as the runner judges it; a modal amplitude at its bound is
+    not diverged, the next float up (either sign) is; a non-finite number is.
+    """
+    st = Stepper(basis, validate(MANOEUVRE))
+    r = Runner(st)
+    limits = r.divergence_limits()
+    assert limits[0] == 1500.0 * 1500.0
+    assert np.array_equal(limits[1], r.modal_amplitude_limits())
+    s0 = st.advance(st.initial_state(), np.array([500.0, 0, 0, 0, 10.0, 0]), 20)
+    lim = limits[1]
+    j = int(np.argmin(lim))
+    up = np.nextafter(1500.0, np.inf)
+    cases = [_with(s0, nu=np.array([1500.0, 0, 0, 0.3, 0, 0])),
+             _with(s0, nu=np.array([0, up, 0, 0, 0, 0])),
+             _with(s0, nu=np.array([0, 0, -up, 0, 0, 0]))]
+    rng = np.random.default_rng(11)
+    orders = 0
+    while orders < 20:        # states where the two summation orders disagree at the bound
+        u, v, w = rng.uniform(800.0, 900.0, 3)
+        w = np.sqrt(limits[0] - (u * u + v * v)) + rng.integers(-3, 4) * 1e-13
+        a, b = (u * u + v * v) + w * w, u * u + (v * v + w * w)
+        if (a > limits[0]) != (b > limits[0]):
+            cases.append(_with(s0, nu=np.array([u, v, w, 0, 0, 0])))
+            orders += 1
+    for sign in (1.0, -1.0):
+        for x in (lim[j], np.nextafter(lim[j], np.inf)):
+            eta = s0.eta.copy()
+            eta[j] = sign * x
+            cases.append(_with(s0, eta=eta))
+    cases.append(_with(s0, p=np.array([np.nan, 0.0, 0.0])))
+    got = [_tick_diverged(st, c, limits) for c in cases]
+    want = [r.diverged(c) for c in cases]
+    assert got == want
+    assert want[:3] == [False, True, True] and want[-5:] == [False, True, False, True, True]
+    assert 0 < sum(want[3:23]) < 20              # both sides of the bound among them
+
+
 def test_core_fast_does_not_import_rclpy():
     code = ('import sys, hydroelastic_ros.core.fast as f, hydroelastic_ros.core.stepper; '
             'assert f.load_library() is not None; '

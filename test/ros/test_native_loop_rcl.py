@@ -58,7 +58,7 @@ def run_to_limit(gen, stepper, limit):
     enc = output_encoder(stepper.mode_names, world=cfg.world_frame, body=cfg.body_frame)
     r = Runner(stepper, t0_ns=T0)
     gen.arm(r.state, np.zeros(6), t0_ns=T0, dt_ns=r.dt_ns, spp=r.spp, k_limit=limit,
-            plan=enc.native_plan(('modal_state',)), fast=True)
+            limits=r.divergence_limits(), plan=enc.native_plan(('modal_state',)), fast=True)
     assert gen.wait(None) & 4 == 4            # it stopped by itself, before the limit
     gen.stop()
     steps = gen.drain()[0]

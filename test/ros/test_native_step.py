@@ -60,8 +60,8 @@ def test_native_steps_publish_the_python_bytes_and_hand_back_the_state(stepper):
             r.submit(cfg.body_frame, rng.normal(0.0, 400.0, 6), r.t_of(r.state.step))
             r.emit_current(emit)
             state0, w = r.state, r.current_wrench()
-            gen.arm(state0, w, t0_ns=T0, dt_ns=r.dt_ns, spp=r.spp, k_limit=limit, plan=plan,
-                    pubs=[0] * len(plan), fast=True)
+            gen.arm(state0, w, t0_ns=T0, dt_ns=r.dt_ns, spp=r.spp, k_limit=limit,
+                    limits=r.divergence_limits(), plan=plan, pubs=[0] * len(plan), fast=True)
             wait_idle(gen)
             last, at, bad = gen.stop()
             assert not bad and last == at == (limit - 1) // r.spp * r.spp
@@ -96,11 +96,73 @@ def test_a_non_finite_state_is_not_published(stepper):
     gen = NativeStepper(stepper, dry=True)
     try:
         gen.arm(st, np.zeros(6), t0_ns=T0, dt_ns=r.dt_ns, spp=r.spp, k_limit=None,
-                plan=enc.native_plan(('modal_state',)), pubs=[0], fast=True)
+                limits=r.divergence_limits(), plan=enc.native_plan(('modal_state',)),
+                pubs=[0], fast=True)
         wait_idle(gen)
         assert gen.stop() == (0, r.spp, True)     # stepped to the first publish step
         assert gen.capture() == b'' and gen.drain()[0].size == 0
         assert not np.isfinite(gen.state(r.spp).nu).all()
+    finally:
+        gen.close()
+
+
+def test_a_diverged_state_stops_it_where_the_runner_resets(stepper):
+    """
+    A finite state beyond the runner's divergence bounds stops the thread, unpublished.
+
+    The demo vehicle's clamped roll torque (80.5 kN m) drives the integration unstable: the
+    thread stops at the publish step where Runner's bounds reset, with a finite state there
+    (the finiteness test alone would publish it). The Python thread then adopts that state
+    and resets at that step (emit_current), as a run of the runner alone does (the replay):
+    the same events, then the same outputs. (The comparisons themselves, at the bounds'
+    last bits: test/core/test_fast_stepper.py.)
+    """
+    cfg = stepper.config
+    enc = output_encoder(stepper.mode_names, world=cfg.world_frame, body=cfg.body_frame)
+    plan = enc.native_plan(NAMES)
+
+    def start():
+        r = Runner(stepper, t0_ns=T0)
+        r.submit(cfg.body_frame, np.array([0.0, 0.0, 0.0, 1e5, 0.0, 0.0]), T0)
+        return r
+
+    expected = []
+
+    def emit(k, t_ns, out):
+        data = enc.encode(t_ns, out)
+        expected.append((k, b''.join(data[n] for n in NAMES)))
+
+    ref = start()                        # the runner alone: the replay's policy
+    ref.advance_to(4000, emit)
+    assert ref.nonfinite_resets >= 1
+    k_bad = (ref.events[0].t_ns - T0) // ref.dt_ns
+    assert k_bad > ref.spp              # (188: after 46 steps published)
+    before = [e for e in expected if e[0] < k_bad]
+    r = start()
+    r.emit_current(emit)                 # the thread steps from an emitted step
+    gen = NativeStepper(stepper, dry=True)
+    try:
+        gen.arm(r.state, r.current_wrench(), t0_ns=T0, dt_ns=r.dt_ns, spp=r.spp,
+                k_limit=None, limits=r.divergence_limits(), plan=plan,
+                pubs=[0] * len(plan), fast=True)
+        wait_idle(gen)
+        last, at, bad = gen.stop()
+        assert bad and at == k_bad and last == k_bad - r.spp
+        s = gen.state(at)
+        assert all(np.isfinite(getattr(s, f)).all() for f in ('p', 'q', 'nu', 'eta', 'eta_dot'))
+        assert ref.diverged(s)
+        # what it published: the runner's output steps before the reset, bit for bit
+        published = gen.capture()
+        assert gen.drain()[0].tolist() == [k for k, _ in before if k > r.state.step]
+        assert published == b''.join(b for k, b in before if k > r.state.step)
+        # the Python thread takes over: the reset at the same step, then the same outputs
+        expected.clear()
+        r.adopt(s, last)
+        r.advance_to(4000, emit)
+        assert r.events and list(r.events) == list(ref.events)[:len(r.events)]
+        assert r.nonfinite_resets == ref.nonfinite_resets
+        for f in ('p', 'q', 'nu', 'eta', 'eta_dot'):
+            assert np.array_equal(getattr(r.state, f), getattr(ref.state, f)), f
     finally:
         gen.close()
 
@@ -111,7 +173,8 @@ def test_arm_refusals_and_close(stepper):
     plan = enc.native_plan(('modal_state',))
     r = Runner(stepper, t0_ns=T0)
     gen = NativeStepper(stepper, dry=True)
-    kw = dict(t0_ns=T0, dt_ns=r.dt_ns, spp=r.spp, k_limit=None, plan=plan, pubs=[0])
+    kw = dict(t0_ns=T0, dt_ns=r.dt_ns, spp=r.spp, k_limit=None,
+              limits=r.divergence_limits(), plan=plan, pubs=[0])
     gen.arm(r.state, np.zeros(6), **kw)           # real time: nothing due for a while
     with pytest.raises(RuntimeError, match='already running'):
         gen.arm(r.state, np.zeros(6), **kw)
@@ -167,7 +230,8 @@ def test_a_command_takes_effect_as_on_the_python_path_and_its_timeout_stops_it(s
     gen = NativeStepper(stepper, dry=True)
     try:
         gen.arm(r.state, r.current_wrench(), t0_ns=t0, dt_ns=r.dt_ns, spp=r.spp,
-                k_limit=None, plan=plan, pubs=[0] * len(plan))
+                k_limit=None, limits=r.divergence_limits(), plan=plan,
+                pubs=[0] * len(plan))
         time.sleep(0.05)                         # the thread publishes on real time
         w = np.array([120.0, -40.0, 300.0, 2.0, -15.0, 7.0])
         if via == 'command':
@@ -217,7 +281,8 @@ def test_the_timeout_step_in_c_is_the_runners(stepper):
             r = Runner(stepper, t0_ns=t0)
             r.policy.command_timeout_s = float(timeout)
             gen.arm(r.state, np.zeros(6), t0_ns=t0, dt_ns=r.dt_ns, spp=r.spp, k_limit=None,
-                    plan=enc.native_plan(('modal_state',)), pubs=[0], fast=False)
+                    limits=r.divergence_limits(), plan=enc.native_plan(('modal_state',)),
+                    pubs=[0], fast=False)
             got = gen.command(time.time_ns() + 10 ** 9, np.ones(6), False, timeout)
             assert got is not None
             assert gen.status()['k_limit'] == r.timeout_step_after((got[0] * r.dt_ns) * 1e-9)
@@ -263,7 +328,8 @@ def test_the_intake_takes_what_the_policy_accepts_and_passes_on_the_rest(stepper
                           pol.command_timeout_s, True)
         for raw, (status, w) in zip(raws, expect):
             gen.arm(r.state, np.zeros(6), t0_ns=t0, dt_ns=r.dt_ns, spp=r.spp, k_limit=None,
-                    plan=enc.native_plan(('modal_state',)), pubs=[0])
+                    limits=r.divergence_limits(), plan=enc.native_plan(('modal_state',)),
+                    pubs=[0])
             t = time.time_ns()
             gen.offer(raw, t)
             taken, fwd = gen.taken(), gen.forwarded()
