@@ -38,7 +38,7 @@ from typing import Callable
 
 import numpy as np
 
-from .commands import CommandPolicy
+from .commands import CommandPolicy, timed_out
 from .config import step_ns
 from .fast import advance_record, BlockStepper, record_rows
 from .state import Outputs, State, state_row_width
@@ -601,13 +601,13 @@ class Runner:
 
     def timeout_step_after(self, held_time: float) -> int:
         """First step whose start time is past the timeout of a command held from ``held_time``."""
-        pol = self.policy
-        # smallest k with k*dt - t_held > timeout (same float test as CommandPolicy.effective)
-        k = int((held_time + pol.command_timeout_s) * 1e9 // self.dt_ns)
-        while (k * self.dt_ns) * 1e-9 - held_time <= pol.command_timeout_s + 1e-12:
+        timeout = self.policy.command_timeout_s
+        # the smallest k whose step time is past the timeout: the float test of
+        # CommandPolicy.effective (commands.timed_out), from an estimate
+        k = int((held_time + timeout) * 1e9 // self.dt_ns)
+        while not timed_out((k * self.dt_ns) * 1e-9 - held_time, timeout):
             k += 1
-        while k > 0 and ((k - 1) * self.dt_ns) * 1e-9 - held_time > \
-                pol.command_timeout_s + 1e-12:
+        while k > 0 and timed_out(((k - 1) * self.dt_ns) * 1e-9 - held_time, timeout):
             k -= 1
         return k
 

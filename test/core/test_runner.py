@@ -212,3 +212,33 @@ def test_a_deferred_window_beyond_the_bounds_is_not_settled(basis):
             r2.submit('base_link', [200.0, 0.0, 0.0, 0.0, 0.0, 0.0], 0)
             c = r2.collect_outputs(r2.advance_states(400))
             assert r2.nonfinite_resets == 1 and np.all(np.abs(c.nu[:, 0]) <= 1e-3)
+
+
+@pytest.mark.parametrize('rate', [1000.0, 250.0, 4000.0])
+def test_the_timeout_step_is_where_the_policy_times_out(basis, rate):
+    """
+    Runner.timeout_step_after: the first step over which CommandPolicy.effective gives zero.
+
+    Held times on and off the step grid and timeouts that are a whole number of steps (where
+    the 1e-12 s tolerance of commands.timed_out decides) or not; the brute-force answer is
+    the policy's own test, step by step from the held time.
+    """
+    from hydroelastic_ros.core.commands import timed_out
+    r = Runner(Stepper(basis, validate({'integration_rate_hz': rate})), t0_ns=0)
+    rng = np.random.default_rng(5)
+    dt = r.dt_ns
+    for _ in range(60):
+        k_held = int(rng.integers(0, 10 ** 6))
+        held = (k_held * dt) * 1e-9 if rng.random() < 0.7 else float(rng.uniform(0, 1e3))
+        timeout = (int(rng.integers(0, 3000)) * dt * 1e-9 if rng.random() < 0.5
+                   else float(rng.uniform(0.0, 3.0)))
+        r.policy.command_timeout_s = timeout
+        k = r.timeout_step_after(held)
+        k0 = max(int(held * 1e9 // dt) - 2, 0)
+        first = next(j for j in range(k0, k0 + 10 ** 7)
+                     if timed_out((j * dt) * 1e-9 - held, timeout))
+        assert k == first, (held, timeout)
+        r.policy.hold(np.ones(6), held)
+        assert not r.policy.effective((k * dt) * 1e-9).any()
+        if (k - 1) * dt * 1e-9 >= held:
+            assert r.policy.effective(((k - 1) * dt) * 1e-9).all()
