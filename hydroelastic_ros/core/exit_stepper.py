@@ -65,7 +65,7 @@ from .rigid import _qmul_exp
 from .runner import Runner
 from .state import Outputs, State
 from .stepper import quaternion_from_rpy, rotation_matrix, select_modes, Stepper
-from .vehicle_loads import body_current, VehicleLoads
+from .vehicle_loads import VehicleLoads
 
 FORCE_MODELS = ('lagrange', 'momentum')
 #: The default force model (doc/exit.md §3 gives the reasons).
@@ -347,25 +347,8 @@ class ExitStepper:
         hydro = getattr(f, 'hydrodynamics', None)
         self.loads = None
         if viscous and hydro is not None:
-            L = VehicleLoads(hydro, x, f.beam_model, f.props, Pe)
-            m = L.m
-            xp = np.concatenate([L.strip_x, [L.xh], [fn[0] for fn in L.fins]])
-            ix = np.concatenate([np.arange(m), [3 * m], 3 * m + 3 + 3 * np.arange(L.n_fins)])
-            iy = np.concatenate([m + np.arange(m), [3 * m + 1],
-                                 3 * m + 4 + 3 * np.arange(L.n_fins)])
-            iz = np.concatenate([2 * m + np.arange(m), [3 * m + 2],
-                                 3 * m + 5 + 3 * np.arange(L.n_fins)])
-            lens = np.concatenate([np.asarray(hydro.strip_length_m, dtype=float),
-                                   np.zeros(1 + L.n_fins)])
-            self.loads = L
-            self._load_points = (xp, ix.astype(int), iy.astype(int), iz.astype(int), lens)
-            # wetted share of a strip: (x_w − its tail end) / its length, clipped; the
-            # hull-lift station and fins (no length) are wetted when below the waterline
-            self._points = lens == 0
-            self._strip_lo = xp - 0.5 * lens
-            safe = np.where(self._points, 1.0, lens)
-            self._strip_inv = np.where(self._points, 0.0, 1.0 / safe)
-            self._init_hull_matrices(L, xp, ix, iy, iz)
+            self.loads = VehicleLoads(hydro, x, f.beam_model, f.props, Pe)
+            self._init_hull_matrices(self.loads)
         self._fast = None
         self._twin = None                # (fixed State, end index, end State)
         self.last_rate_work = 0.0        # −½ v₀ᵀ ΔB v₁ of the last midpoint step (J)
@@ -455,146 +438,62 @@ class ExitStepper:
         return self.table_w.value(s)
 
     # ------------------------------------------------------------------ loads
-    def _init_hull_matrices(self, L: VehicleLoads, xp, ix, iy, iz) -> None:
+    def _init_hull_matrices(self, L: VehicleLoads) -> None:
         """
-        Constant matrices of the hull loads: load-point velocities and resultants as products.
+        Derive the hull loads' linear maps on v = [ν, η̇] from :class:`.VehicleLoads`.
 
-        The velocity of every load point relative to the water (:mod:`.vehicle_loads`) is
-        linear in [η̇, a_x, a_y, a_z, r, q] (a = v + ω × (0, 0, z_a) − Rᵀv_c):
-        ``V = self._hull_V @ that``; the rigid resultant about the origin [Σf, Σ r × f] and
-        the generalized force rowsᵀ f are linear in the point forces f: one product
-        ``self._hull_W @ f`` (6 + n_e).
+        ``_hull_W`` (6 + n_e, n_rows): the rigid resultant about the origin and the
+        generalized force of the load-point forces, :meth:`.VehicleLoads.resultant` and
+        ``rowsᵀ`` of unit forces (both are linear in f). ``_hull_H`` (n_rows, n): ∂V/∂v of the
+        relative velocities, :meth:`.VehicleLoads.relative_velocity` of unit velocities
+        (affine in v, the current only offsets it). By virtual work W = Hᵀ on every row that
+        carries a force.
         """
-        ne = self._ne
         nr = L.n_rows
-        R5 = np.zeros((nr, 5))
-        R5[ix, 0] = 1.0
-        R5[iy, 1] = 1.0
-        R5[iz, 2] = 1.0
-        R5[iy, 3] = xp
-        R5[iz, 4] = -xp
-        self._hull_V = np.ascontiguousarray(np.hstack([L.rows, R5]))
-        W = np.zeros((6 + ne, nr))
-        za = L.za
-        W[0, ix] = 1.0
-        W[1, iy] = 1.0
-        W[2, iz] = 1.0
-        W[3, iy] = -za
-        W[4, ix] = za
-        W[4, iz] = -xp
-        W[5, iy] = xp
-        W[6:] = L.rows_t
-        self._hull_W = np.ascontiguousarray(W)
-        m = L.m
-        self._slo = np.ascontiguousarray(self._strip_lo[:m])
-        self._sinv = np.ascontiguousarray(self._strip_inv[:m])
-        # strip coefficients per row of the (3, m) strip block: −½ρC_dA share (axial),
-        # −½ρC_dc D ℓ (the two normal directions)
-        kc = -np.asarray(L.kc, dtype=float)
-        self._neg_k3 = np.ascontiguousarray(np.stack([-np.asarray(L.ka, dtype=float), kc, kc]))
-        self._fins_x = tuple((float(xp[m + 1 + j]), fn) for j, fn in enumerate(L.fins))
-        # ∂V/∂v on v = [ν, η̇] (n_rows, n): the transpose of _hull_W (virtual work)
-        n = 6 + ne
-        Tk = np.zeros((ne + 5, n))
-        Tk[:ne, 6:] = np.eye(ne)
-        Tk[ne, 0], Tk[ne, 4] = 1.0, za
-        Tk[ne + 1, 1], Tk[ne + 1, 3] = 1.0, -za
-        Tk[ne + 2, 2] = 1.0
-        Tk[ne + 3, 5] = 1.0
-        Tk[ne + 4, 4] = 1.0
-        Hv = self._hull_V @ Tk
-        self._hull_Hv = Hv
-        # Σ_i D_i h_i h_iᵀ over the strip rows as one product: the outer products h_i h_iᵀ
-        # (3m, n²); and the hull lift's (constant) W_yz H_yz
-        m3 = 3 * m
-        self._hull_P = np.ascontiguousarray(np.einsum('ij,ik->ijk', Hv[:m3], Hv[:m3])
-                                            .reshape(m3, n * n))
-        self._hull_JL = (self._hull_W[:, m3 + 1:m3 + 3] @ Hv[m3 + 1:m3 + 3]).copy()
+        self._hull_W = np.ascontiguousarray(np.vstack([L.resultant(np.eye(nr)).T, L.rows_t]))
+        rest = np.tile([0.0, 0.0, 0.0, 1.0], (6, 1))
+        rigid = L.relative_velocity(rest, np.eye(6), np.zeros((6, nr)), (0.0, 0.0, 0.0))
+        self._hull_H = np.ascontiguousarray(np.hstack([rigid.T, L.rows]))
         self._hull_last = None
 
     def _hull_jacobian(self) -> np.ndarray:
         """
         Return an approximate ∂[τ; gen]/∂v (n, n) of the hull loads at the last evaluation.
 
-        W D H, with H = ∂V/∂v, W = Hᵀ and D the diagonal of the per-point ∂f/∂V of the strip
-        drag (axial 2k|v_x|, normal k(|v_n| + v_y²/|v_n|)) and of the hull lift; the
-        normal-drag coupling v_y v_z k/|v_n| and the fins are left out. The iteration's
-        matrix only has to be close to the Jacobian: the fixed point does not depend on it.
+        W D H, with D the diagonal ∂f/∂V of :meth:`.VehicleLoads.force_slopes` (the strip
+        drag, the hull lift; the normal-drag coupling and the fins left out). The
+        iteration's matrix only has to be close to the Jacobian: the fixed point does not
+        depend on it.
         """
-        V, kw, S, x_w = self._hull_last
-        L = self.loads
-        m3 = 3 * L.m
-        V3 = V[:m3].reshape(3, -1)
-        D = kw * (S + V3 * V3 / np.where(S > 0.0, S, 1.0))
-        J = (D.reshape(-1) @ self._hull_P).reshape(self.n, self.n)
-        if L.xh <= x_w and L.kh != 0.0:
-            J -= (L.kh * float(V[m3])) * self._hull_JL
-        return J
+        V, wet = self._hull_last
+        D = self.loads.force_slopes(V, wet)[0]
+        return (self._hull_W * D) @ self._hull_H
 
     def _hull_loads(self, q, v, x_w: float) -> np.ndarray:
-        """
-        Hull loads of :mod:`.vehicle_loads` on the wetted load points: [τ (6), gen (n_e)].
+        """[τ (6), gen (n_e)] of the hull loads (:meth:`hull_loads`), kept for the Jacobian."""
+        F, _ = self.hull_loads(q, v, x_w, keep=True)
+        return F
 
-        The same loads as :meth:`.VehicleLoads.forces` (cross-flow and axial drag per strip,
-        hull lift, fins), each strip weighted by its wetted length, the hull-lift station and
-        fins when below x_w; evaluated through the constant matrices of
-        :meth:`_init_hull_matrices` (sums in BLAS order, not the compiled stepper's). Keeps
-        what :meth:`_hull_jacobian` needs.
+    def hull_loads(self, q, v, x_w: float, *, keep: bool = False) -> tuple:
         """
-        f, self._hull_last = self.hull_point_forces(q, v, x_w)
-        return self._hull_W @ f
+        Hull loads of :mod:`.vehicle_loads` on the wetted load points: ([τ; gen], f).
 
-    def hull_point_forces(self, q, v, x_w: float) -> tuple:
-        """
-        Return (f, what the Jacobian needs): the wetted load-point forces (n_rows, body axes).
-
-        In the order of :attr:`.VehicleLoads.rows` (strips x, y, z, the hull-lift station,
-        the fins), at attitude ``q`` (4 floats), velocity ``v`` = [ν, η̇], waterline ``x_w``.
+        The loads of :meth:`.VehicleLoads.point_forces` (cross-flow and axial drag per strip,
+        hull lift, fins) at attitude ``q`` (4 floats), velocity ``v`` = [ν, η̇], each point's
+        coefficient weighted by its share below the waterline station ``x_w``
+        (:meth:`.VehicleLoads.wetted_share`): the rigid resultant τ and the generalized force
+        on the elastic coordinates (n = 6 + n_e, ``_hull_W @ f``), and the load-point forces
+        f (n_rows,) in the order of :attr:`.VehicleLoads.rows`.
         """
         L = self.loads
-        m = L.m
-        m3 = 3 * m
-        ne = self._ne
-        za = L.za
-        u, vv, w, p, qr, r = v[:6].tolist()
-        cbx, cby, cbz = body_current(q, self._vc)
-        k = np.empty(ne + 5)                     # no shared scratch: callers may be threads
-        k[:ne] = v[6:]
-        k[ne:] = (u + qr * za - cbx, vv - p * za - cby, w - cbz, r, qr)
-        V = self._hull_V @ k
-        V3 = V[:m3].reshape(3, m)
-        wt = (x_w - self._slo) * self._sinv
-        np.maximum(wt, 0.0, out=wt)
-        np.minimum(wt, 1.0, out=wt)
-        kw = self._neg_k3 * wt                  # (3, m): the strips' coefficients, wetted
-        S = np.empty((3, m))                     # |v_x|, |v_n|, |v_n|
-        np.abs(V3[0], out=S[0])
-        np.hypot(V3[1], V3[2], out=S[1])
-        S[2] = S[1]
-        f = np.empty(L.n_rows)
-        np.multiply(kw * S, V3, out=f[:m3].reshape(3, m))
-        hx, hy, hz = V[m3:m3 + 3].tolist()
-        if L.xh <= x_w:
-            kk = L.kh * hx
-            f[m3:m3 + 3] = (0.0, -(kk * hy), -(kk * hz))
-        else:
-            f[m3:m3 + 3] = 0.0
-        j = m3 + 3
-        for xf, (_, ny, nz, kf, a, stall, cd0, ind) in self._fins_x:
-            if xf > x_w:
-                f[j:j + 3] = 0.0
-                j += 3
-                continue
-            fux, fuy, fuz = V[j:j + 3].tolist()
-            wf = fuy * ny + fuz * nz
-            V2 = fux * fux + wf * wf
-            alpha = min(max(math.atan2(wf, abs(fux)), -stall), stall)
-            cl = a * alpha
-            kd = kf * math.sqrt(V2) * (cd0 + cl * cl * ind)
-            Fn = -(kf * V2 * cl) - kd * wf
-            f[j:j + 3] = (-(kd * fux), Fn * ny, Fn * nz)
-            j += 3
-        return f, (V, kw, S, x_w)
+        v = np.asarray(v, dtype=float)
+        e = L.rows @ v[6:]
+        wet = L.wetted_share(x_w)
+        V = L.relative_velocity(np.asarray(q, dtype=float), v[:6], e, self._vc)
+        f = L.forces_of_velocity(V, wet)[0]
+        if keep:
+            self._hull_last = (V, wet)
+        return self._hull_W @ f, f
 
     def _external(self, q, r2, s: float, x_w: float, v, wrench_gen) -> np.ndarray:
         """

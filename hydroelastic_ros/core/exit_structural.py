@@ -184,8 +184,8 @@ class FamilyStructuralModel:
         wg = ex.G_cmd @ np.asarray(wrench, dtype=float)
         hull = None
         if ex.loads is not None and s > 0.0:
-            hull, _ = ex.hull_point_forces(qf, v, x_w)
-            F = wg + ex._hull_W @ hull
+            F_hull, hull = ex.hull_loads(qf, v, x_w)
+            F = wg + F_hull
         else:
             F = wg.copy()
         g = ex.config.gravity_mps2

@@ -329,14 +329,14 @@ class Stepper:
         """
         L = self.loads
         vc = tuple(float(c) for c in self.config.current_velocity)
-        e = L.elastic_velocity(state.eta_dot)
+        e = L.elastic_velocity(state.eta_dot)[None, :]
         stage = []
 
         def load(q, nu):
             f, tau = L.wrench(q, nu, e, vc)
             if not stage:
-                stage.append(f)
-            return tau
+                stage.append(f[0])
+            return tau[0].tolist()
 
         y = state.p.tolist() + state.q.tolist() + state.nu.tolist()
         y = _rkmk4(self.rigid._fast, y, self.body_wrench(wrench).tolist(), self.dt, load)
@@ -382,12 +382,11 @@ class Stepper:
             out['gravity'] = np.concatenate([-W * k, -W * np.cross(self.rigid.r_g, k)])
         out['command'] = self.body_wrench(np.asarray(wrench, dtype=float))
         if self.loads is not None:
-            vc = tuple(float(c) for c in self.config.current_velocity)
-            e = self.loads.elastic_velocity(state.eta_dot)
-            _, (a, c, h, fi) = self.loads.forces(qn.tolist(), np.asarray(state.nu).tolist(),
-                                                 e, vc)
-            for name, t in (('drag', a), ('cross_flow', c), ('hull_lift', h), ('fins', fi)):
-                out[name] = np.array(t)
+            L = self.loads
+            f = L.point_forces(qn, state.nu, L.elastic_velocity(state.eta_dot),
+                               self.config.current_velocity)
+            for name, t in zip(('drag', 'cross_flow', 'hull_lift', 'fins'), L.resultants(f)[0]):
+                out[name] = t
         return out
 
     def advance(self, state: State, wrench: np.ndarray, n: int) -> State:

@@ -49,7 +49,6 @@ from .blas import built_with_one_blas_thread
 from .config import check_station
 from .dofs import NDOF_NODE, rigid_shapes
 from .fast import BlockStepper
-from .vehicle_loads import body_current
 
 __all__ = ['Station', 'StructuralModel', 'StructuralOutputs', 'tributary_weights',
            'cut_operator', 'rotation_vector_quaternion', 'check_stations',
@@ -247,9 +246,6 @@ class StructuralModel:
             dirs = np.vstack([np.tile([1.0, 0.0, 0.0], (m, 1)), np.tile([0.0, 1.0, 0.0], (m, 1)),
                               np.tile([0.0, 0.0, 1.0], (m, 1))]
                              + [np.eye(3)] * (1 + L.n_fins))
-            # the fins side by side: (x, n_y, n_z, ½ρA, a, α_stall, c_d0, 1/(π e AR)) rows
-            self._fin_table = tuple(np.array([fn[i] for fn in L.fins], dtype=float)[None, :]
-                                    for i in range(8))
             G0 = _resultant_rows(px, L.za, dirs, 0.0)                      # (6, n_h)
         ends = (float(x[0]), float(x[-1]))
         blocks = []
@@ -312,62 +308,17 @@ class StructuralModel:
     def hydro_forces(self, q: np.ndarray, nu: np.ndarray, eta_dot: np.ndarray,
                      vc) -> np.ndarray:
         """
-        Load-point forces (m, n_rows) of :meth:`.vehicle_loads.VehicleLoads.forces`, vectorised.
+        Load-point forces (m, n_rows) of m states (rows of q, nu, η̇).
 
-        The same formulas, evaluated for m states at once (rows of q, nu, η̇): in C when the
-        compiled stepper runs (:meth:`.fast.BlockStepper.point_forces`, row by row), else in
-        numpy with the fins side by side (:meth:`hydro_forces_numpy`); either way a row
-        gives the same bits alone or among many, so the node and the replay agree.
+        :meth:`.vehicle_loads.VehicleLoads.point_forces`, the elastic velocities summed left
+        to right; in C when the compiled stepper runs
+        (:meth:`.fast.BlockStepper.point_forces`, row by row, the same bits). A row gives
+        the same bits alone or among many, so the node and the replay agree.
         """
         if self._fast is not None:
             return self._fast.point_forces(q, nu, eta_dot, vc)
-        return self.hydro_forces_numpy(q, nu, eta_dot, vc)
-
-    def hydro_forces_numpy(self, q: np.ndarray, nu: np.ndarray, eta_dot: np.ndarray,
-                           vc) -> np.ndarray:
-        """:meth:`hydro_forces` in numpy (the pure-Python path)."""
         L = self.hydro
-        mrow = q.shape[0]
-        e = np.matmul(L.rows, eta_dot[:, :, None])[:, :, 0] if self.k else \
-            np.zeros((mrow, L.n_rows))
-        m, za = L.m, L.za
-        u, v, w, p, qr, r = (nu[:, i:i + 1] for i in range(6))
-        cb = np.array([body_current(qi, vc) for qi in q]) if any(vc) else np.zeros((mrow, 3))
-        ax = u + qr * za - cb[:, 0:1]
-        ay = v - p * za - cb[:, 1:2]
-        az = w - cb[:, 2:3]
-        out = np.zeros((mrow, L.n_rows))
-        xs = L.strip_x[None, :]
-        vx = e[:, :m] + ax
-        vy = xs * r + ay + e[:, m:2 * m]
-        vz = xs * (-qr) + az + e[:, 2 * m:3 * m]
-        out[:, :m] = -(L.ka * np.abs(vx) * vx)
-        s = np.sqrt(vy * vy + vz * vz) * L.kc
-        out[:, m:2 * m] = -(s * vy)
-        out[:, 2 * m:3 * m] = -(s * vz)
-        j = 3 * m
-        xh = L.xh
-        kk = L.kh * (ax[:, 0] + e[:, j])
-        out[:, j + 1] = -(kk * (ay[:, 0] + r[:, 0] * xh + e[:, j + 1]))
-        out[:, j + 2] = -(kk * (az[:, 0] - qr[:, 0] * xh + e[:, j + 2]))
-        j += 3
-        if L.n_fins:
-            xf, ny, nz, kf, a, stall, cd0, ind = self._fin_table
-            ef = e[:, j:].reshape(mrow, L.n_fins, 3)
-            fux = ax + ef[:, :, 0]
-            fuy = ay + r * xf + ef[:, :, 1]
-            fuz = az - qr * xf + ef[:, :, 2]
-            wf = fuy * ny + fuz * nz
-            V2 = fux * fux + wf * wf
-            alpha = np.minimum(np.maximum(np.arctan2(wf, np.abs(fux)), -stall), stall)
-            cl = a * alpha
-            kd = kf * np.sqrt(V2) * (cd0 + cl * cl * ind)
-            Fn = -(kf * V2 * cl) - kd * wf
-            of = out[:, j:].reshape(mrow, L.n_fins, 3)
-            of[:, :, 0] = -(kd * fux)
-            of[:, :, 1] = Fn * ny
-            of[:, :, 2] = Fn * nz
-        return out
+        return L.point_forces(q, nu, L.elastic_velocity(eta_dot), vc)
 
     def evaluate(self, q, nu, eta, eta_dot, wrench, *, gravity_mps2: float,
                  current=(0.0, 0.0, 0.0)) -> dict[str, np.ndarray]:

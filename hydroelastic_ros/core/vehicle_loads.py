@@ -37,9 +37,19 @@ nodal loads are those of a point force, :func:`.beam.point_load_matrix` P(x), an
   the same interpolation rows that give the elastic velocity (so the strip damping matrix
   Yᵀ diag(c) Y is symmetric and non-negative).
 
+One implementation. :meth:`VehicleLoads.point_forces` evaluates these formulas for m states
+at once, every strip and fin side by side: the Python stepper calls it for one state per
+RKMK4 stage (:meth:`.stepper.Stepper.load_terms` too), the structural outputs for many
+(:mod:`.structural`), and the water-exit stepper with each point's wetted share
+(:meth:`VehicleLoads.wetted_share`); its iteration matrix is assembled from this module's
+linear maps and :meth:`VehicleLoads.force_slopes`. The compiled stepper's ``hydro_loads``
+(``_blockstep.c``) is the only other copy, tested against this one bit for bit
+(test/core/test_vehicle_loads_c_kernel.py).
+
 Summation order. The rigid sums and the modal dot products are accumulated left to right
-(``np.cumsum`` is sequential), exactly as ``_blockstep.c`` loops, so the compiled stepper is
-bit-identical with the loads on. Core layer: numpy only.
+(``np.add.accumulate`` is sequential), exactly as ``_blockstep.c`` loops, and the fins'
+angle of attack is the C library's atan2, so the compiled stepper is bit-identical with the
+loads on. Core layer: numpy only.
 """
 from __future__ import annotations
 
@@ -68,16 +78,20 @@ def body_current(q, vc) -> tuple[float, float, float]:
             s * (xz + yw) * cx + s * (yz - xw) * cy + (1.0 - s * (xx + yy)) * cz)
 
 
+# atan2 of the C library, elementwise (numpy's own may differ in the last bit, e.g. its
+# AVX-512 kernels): the fins' angle of attack is then the compiled stepper's
+_ATAN2 = np.frompyfunc(math.atan2, 2, 1)
+
+
+# running sums, left to right (what np.cumsum calls, without its dispatch)
+_ACC = np.add.accumulate
+
+
 def _seqdot(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Return A @ b summed left to right along the rows (the order of the C loops)."""
     if A.shape[1] == 0:
         return np.zeros(A.shape[0])
-    return np.cumsum(A * b, axis=1)[:, -1]
-
-
-def _seqsum(a: np.ndarray) -> float:
-    """Return the left-to-right sum of ``a`` (0.0 if empty)."""
-    return float(np.cumsum(a)[-1]) if a.size else 0.0
+    return _ACC(A * b, axis=1)[:, -1]
 
 
 class VehicleLoads:
@@ -144,6 +158,14 @@ class VehicleLoads:
                          math.radians(f.stall_deg), float(f.cd0),
                          1.0 / (math.pi * f.efficiency * f.aspect_ratio)))
         self.fins = tuple(fins)
+        # the same, one array per quantity (n_f,), the fins side by side
+        self.fin_table = tuple(np.array([fn[i] for fn in fins], dtype=float) for i in range(8))
+        # every load point's station: the strips, the hull-lift station, the fins
+        self.point_x = np.concatenate([self.strip_x, [self.xh], self.fin_table[0]])
+        self.n_points = int(self.point_x.size)
+        # a strip's tail end and 1 / its length (its wetted share, :meth:`wetted_share`)
+        self.strip_lo = self.strip_x - 0.5 * ell
+        self.strip_inv = 1.0 / np.where(ell > 0, ell, 1.0)
         # modal interpolation rows of every load point
         pts = np.concatenate([self.strip_x, [self.xh], [fn[0] for fn in fins]])
         f = interpolate(x, pts, beam_model, props)
@@ -171,100 +193,223 @@ class VehicleLoads:
 
     # ------------------------------------------------------------------ evaluation
     def elastic_velocity(self, eta_dot: np.ndarray) -> np.ndarray:
-        """Elastic velocity of every load point, ``rows @ η̇`` (left-to-right sums)."""
-        return _seqdot(self.rows, np.asarray(eta_dot, dtype=float))
-
-    def forces(self, q, nu, e: np.ndarray, vc) -> tuple:
         """
-        Evaluate every load term at attitude ``q``, velocity ``nu``, elastic velocity ``e``.
+        Elastic velocity ``rows @ η̇`` of every load point, summed left to right.
 
-        Returns ``(f, terms)``: ``f`` (n_rows,) the load-point forces in the order of
-        :attr:`rows`, and ``terms`` the rigid resultants about the origin (6-tuples of
-        floats) ``(axial, cross, hull, fins)``.
+        ``eta_dot`` (k,) gives (n_rows,); (m, k), m states, gives (m, n_rows), each row the
+        same bits as alone.
         """
+        ed = np.asarray(eta_dot, dtype=float)
+        if ed.ndim == 1:
+            return _seqdot(self.rows, ed)
+        if self.k == 0:
+            return np.zeros((ed.shape[0], self.n_rows))
+        return _ACC(self.rows[None, :, :] * ed[:, None, :], axis=2)[:, :, -1]
+
+    def wetted_share(self, x_w: float) -> np.ndarray:
+        """
+        Wetted share of every load point (n_points,) below the waterline station ``x_w``.
+
+        A strip counts by the fraction of its length aft of x_w, (x_w − its tail end) / ℓ
+        clipped to [0, 1]; the hull-lift station and the fins (points) by 1 at or aft of x_w,
+        else 0. The weight multiplies the point's coefficient in :meth:`point_forces`.
+        """
+        wt = np.empty(self.n_points)
+        m = self.m
+        s = wt[:m]
+        np.multiply(x_w - self.strip_lo, self.strip_inv, out=s)
+        np.maximum(s, 0.0, out=s)
+        np.minimum(s, 1.0, out=s)
+        wt[m:] = self.point_x[m:] <= x_w
+        return wt
+
+    def relative_velocity(self, q, nu, e, vc) -> np.ndarray:
+        """
+        Velocity relative to the water (m, n_rows) of every load point, in the order of rows.
+
+        ``q`` (m, 4) attitudes, ``nu`` (m, 6) body velocities, ``e`` (m, n_rows) elastic
+        velocities of the load points, ``vc`` the world current (3,): v + ω × r + e − Rᵀv_c
+        at r = (x, 0, z_a) (module docstring). Affine in [ν, η̇]: its Jacobian is this
+        function of unit velocities (``ExitStepper`` assembles its iteration matrix so).
+        """
+        q = np.asarray(q, dtype=float).reshape(-1, 4)
+        ms = q.shape[0]
+        nu = np.asarray(nu, dtype=float).reshape(ms, 6)
+        e = np.asarray(e, dtype=float).reshape(ms, self.n_rows)
         m, za = self.m, self.za
-        u, v, w, p, qr, r = nu
-        cbx, cby, cbz = body_current(q, vc)
+        # the rigid part per state: floats for one state (the Python stepper's stages),
+        # columns (m, 1) for many; the same IEEE operations either way
+        if ms == 1:
+            qs, ns = q[0].tolist(), nu[0].tolist()
+        else:
+            qs, ns = q.T[:, :, None], nu.T[:, :, None]
+        cbx, cby, cbz = body_current(qs, vc)
+        u, v, w, p, qr, r = ns
         ax = u + qr * za - cbx
         ay = v - p * za - cby
         az = w - cbz
-        out = np.empty(self.n_rows)
+        V = np.empty((ms, self.n_rows))
         x = self.strip_x
-        # strips
-        vx = e[:m] + ax
-        vy = x * r
-        vy += ay
-        vy += e[m:2 * m]
-        vz = x * (-qr)
-        vz += az
-        vz += e[2 * m:3 * m]
-        fx = out[:m]
-        np.multiply(self.ka, np.abs(vx), out=fx)
-        fx *= vx
-        np.negative(fx, out=fx)
-        s = np.sqrt(vy * vy + vz * vz)
-        s *= self.kc
-        fy = out[m:2 * m]
-        fz = out[2 * m:3 * m]
-        np.multiply(s, vy, out=fy)
-        np.negative(fy, out=fy)
-        np.multiply(s, vz, out=fz)
-        np.negative(fz, out=fz)
-        sfx, sfy, sfz = _seqsum(fx), _seqsum(fy), _seqsum(fz)
-        sxfy, sxfz = _seqsum(x * fy), _seqsum(x * fz)
-        axial = (sfx, 0.0, 0.0, 0.0, za * sfx, 0.0)
-        cross = (0.0, sfy, sfz, -(za * sfy), -sxfz, sxfy)
-        # hull lift
+        np.add(e[:, :m], ax, out=V[:, :m])
+        V[:, m:2 * m] = x * r + ay + e[:, m:2 * m]
+        V[:, 2 * m:3 * m] = x * (-qr) + az + e[:, 2 * m:3 * m]
         j = 3 * m
-        xh = self.xh
-        hx = ax + e[j]
-        hy = ay + r * xh + e[j + 1]
-        hz = az - qr * xh + e[j + 2]
-        kk = self.kh * hx
-        Fy = -(kk * hy)
-        Fz = -(kk * hz)
-        out[j] = 0.0
-        out[j + 1] = Fy
-        out[j + 2] = Fz
-        hull = (0.0, Fy, Fz, -(za * Fy), -(xh * Fz), xh * Fy)
-        # fins
-        t0 = t1 = t2 = t3 = t4 = t5 = 0.0
-        j += 3
-        for xf, ny, nz, kf, a, stall, cd0, ind in self.fins:
-            fux = ax + e[j]
-            fuy = ay + r * xf + e[j + 1]
-            fuz = az - qr * xf + e[j + 2]
-            wf = fuy * ny + fuz * nz
-            V2 = fux * fux + wf * wf
-            alpha = math.atan2(wf, abs(fux))
-            if alpha > stall:
-                alpha = stall
-            elif alpha < -stall:
-                alpha = -stall
-            cl = a * alpha
-            cd = cd0 + cl * cl * ind
-            kd = kf * math.sqrt(V2) * cd
-            Fx = -(kd * fux)
-            Fn = -(kf * V2 * cl) - kd * wf
-            Fy = Fn * ny
-            Fz = Fn * nz
-            out[j] = Fx
-            out[j + 1] = Fy
-            out[j + 2] = Fz
-            t0 += Fx
-            t1 += Fy
-            t2 += Fz
-            t3 += -(za * Fy)
-            t4 += za * Fx - xf * Fz
-            t5 += xf * Fy
-            j += 3
-        return out, (axial, cross, hull, (t0, t1, t2, t3, t4, t5))
+        xp = self.point_x[m:]                  # the hull-lift station and the fins
+        V[:, j::3] = ax + e[:, j::3]
+        V[:, j + 1::3] = ay + r * xp + e[:, j + 1::3]
+        V[:, j + 2::3] = az - qr * xp + e[:, j + 2::3]
+        return V
 
-    def wrench(self, q, nu, e: np.ndarray, vc) -> tuple:
-        """Return ``(f, τ)``: the load-point forces and their total rigid resultant (6 floats)."""
-        f, (a, c, h, fi) = self.forces(q, nu, e, vc)
-        return f, tuple(((a[i] + c[i]) + h[i]) + fi[i] for i in range(6))
+    def _coefficients(self, wet) -> tuple:
+        """(½ρC_dA share, ½ρC_dc D ℓ, ½ρC_L,h A_h, ½ρA of the fins), weighted by ``wet``."""
+        if wet is None:
+            return self.ka, self.kc, self.kh, self.fin_table[3]
+        m = self.m
+        wet = np.asarray(wet, dtype=float)
+        return (self.ka * wet[:m], self.kc * wet[:m], self.kh * float(wet[m]),
+                self.fin_table[3] * wet[m + 1:])
+
+    def forces_of_velocity(self, V: np.ndarray, wet=None) -> np.ndarray:
+        """
+        Load-point forces (m, n_rows) of the relative velocities ``V`` (m, n_rows).
+
+        The formulas of the module docstring, every strip and fin side by side; ``wet``
+        (n_points,) weights each point's coefficient (:meth:`wetted_share`; None: all wet).
+        The fins' angle of attack is the C library's atan2 (:data:`math.atan2`), so the
+        forces are those of the compiled stepper bit for bit.
+        """
+        ka, kc, kh, kf = self._coefficients(wet)
+        m = self.m
+        ms = V.shape[0]
+        f = np.empty((ms, self.n_rows))
+        vx = V[:, :m]
+        vy = V[:, m:2 * m]
+        vz = V[:, 2 * m:3 * m]
+        f[:, :m] = -(ka * np.abs(vx) * vx)
+        s = np.sqrt(vy * vy + vz * vz) * kc
+        f[:, m:2 * m] = -(s * vy)
+        f[:, 2 * m:3 * m] = -(s * vz)
+        j = 3 * m
+        kk = kh * V[:, j]
+        f[:, j] = 0.0
+        f[:, j + 1] = -(kk * V[:, j + 1])
+        f[:, j + 2] = -(kk * V[:, j + 2])
+        j += 3
+        if self.n_fins:
+            _, ny, nz, _, a, stall, cd0, ind = self.fin_table
+            fux = V[:, j::3]
+            wf = V[:, j + 1::3] * ny + V[:, j + 2::3] * nz
+            V2 = fux * fux + wf * wf
+            alpha = _ATAN2(wf, np.abs(fux)).astype(float)
+            alpha = np.minimum(np.maximum(alpha, -stall), stall)
+            cl = a * alpha
+            kd = kf * np.sqrt(V2) * (cd0 + cl * cl * ind)
+            Fn = -(kf * V2 * cl) - kd * wf
+            f[:, j::3] = -(kd * fux)
+            f[:, j + 1::3] = Fn * ny
+            f[:, j + 2::3] = Fn * nz
+        return f
+
+    def force_slopes(self, V: np.ndarray, wet=None) -> np.ndarray:
+        """
+        Return the diagonal ∂f_r/∂V_r (m, n_rows) of :meth:`forces_of_velocity`, approximate.
+
+        Exact for the axial strip drag (−2k|v_x|) and for each normal component's own
+        direction (−k (|v_n| + v_y²/|v_n|)); the hull lift's ∂f/∂v_n = −k_h v_x (its v_x
+        dependence left out); the normal-drag coupling and the fins are left out (0). For
+        an iteration matrix, which only has to be close to the Jacobian.
+        """
+        ka, kc, kh, _ = self._coefficients(wet)
+        m = self.m
+        D = np.zeros(V.shape)
+        vx = V[:, :m]
+        vy = V[:, m:2 * m]
+        vz = V[:, 2 * m:3 * m]
+        sx = np.abs(vx)
+        sn = np.sqrt(vy * vy + vz * vz)
+        safe_x = np.where(sx > 0.0, sx, 1.0)
+        safe_n = np.where(sn > 0.0, sn, 1.0)
+        D[:, :m] = -ka * (sx + vx * vx / safe_x)
+        D[:, m:2 * m] = -kc * (sn + vy * vy / safe_n)
+        D[:, 2 * m:3 * m] = -kc * (sn + vz * vz / safe_n)
+        j = 3 * m
+        D[:, j + 1] = D[:, j + 2] = -(kh * V[:, j])
+        return D
+
+    def point_forces(self, q, nu, e, vc, wet=None) -> np.ndarray:
+        """
+        Load-point forces (m, n_rows) of m states, in the order of :attr:`rows`.
+
+        :meth:`relative_velocity` then :meth:`forces_of_velocity`: the one implementation of
+        the loads, for the Python stepper (one state per RKMK4 stage), the structural
+        outputs (many states) and the water-exit stepper (with ``wet``); the compiled
+        stepper's ``hydro_loads`` is tested against it.
+        """
+        return self.forces_of_velocity(self.relative_velocity(q, nu, e, vc), wet)
+
+    def resultants(self, f: np.ndarray) -> np.ndarray:
+        """
+        Rigid resultant about the origin of each term, (m, 4, 6): axial, cross, hull, fins.
+
+        [F, r × F] of the load-point forces ``f`` (m, n_rows), each sum left to right (the
+        fins' from 0.0), as the compiled stepper sums them.
+        """
+        f = np.asarray(f, dtype=float)
+        ms = f.shape[0]
+        m, za, x = self.m, self.za, self.strip_x
+        T = np.zeros((ms, 4, 6))
+        # the strips: Σf_x, Σf_y, Σf_z, then Σx f_y, Σx f_z, each left to right
+        if m:
+            fs = f[:, :3 * m].reshape(ms, 3, m)
+            s5 = _ACC(np.concatenate([fs, x * fs[:, 1:]], axis=1), axis=2)[:, :, -1]
+        else:
+            s5 = np.zeros((ms, 5))
+        T[:, 0, 0] = s5[:, 0]
+        T[:, 0, 4] = za * s5[:, 0]
+        T[:, 1, 1:3] = s5[:, 1:3]
+        T[:, 1, 3] = -(za * s5[:, 1])
+        T[:, 1, 4] = -s5[:, 4]
+        T[:, 1, 5] = s5[:, 3]
+        # the hull lift (no axial force)
+        j = 3 * m
+        h = f[:, j + 1:j + 3]
+        xh = self.xh
+        T[:, 2, 1:3] = h
+        T[:, 2, 3] = -(za * h[:, 0])
+        T[:, 2, 4] = -(xh * h[:, 1])
+        T[:, 2, 5] = xh * h[:, 0]
+        # the fins, summed from 0.0 (a leading zero row): t = 0.0; t += each fin's
+        nf = self.n_fins
+        if nf:
+            P = f[:, j + 3:].reshape(ms, nf, 3)
+            xf = self.fin_table[0]
+            per = np.zeros((ms, nf + 1, 6))
+            per[:, 1:, :3] = P
+            per[:, 1:, 3] = -(za * P[:, :, 1])
+            per[:, 1:, 4] = za * P[:, :, 0] - xf * P[:, :, 2]
+            per[:, 1:, 5] = xf * P[:, :, 1]
+            T[:, 3] = _ACC(per, axis=1)[:, -1]
+        return T
+
+    def resultant(self, f: np.ndarray) -> np.ndarray:
+        """Return the sum of the terms (m, 6): the total rigid resultant of the forces."""
+        T = self.resultants(f)
+        return ((T[:, 0] + T[:, 1]) + T[:, 2]) + T[:, 3]
+
+    def wrench(self, q, nu, e, vc) -> tuple[np.ndarray, np.ndarray]:
+        """Return ``(f, τ)`` of m states: the load-point forces and their resultant (m, 6)."""
+        f = self.point_forces(q, nu, e, vc)
+        return f, self.resultant(f)
 
     def generalized_force(self, f: np.ndarray) -> np.ndarray:
-        """Generalized force ``rowsᵀ f`` of the load-point forces (left-to-right sums)."""
-        return _seqdot(self.rows_t, f)
+        """
+        Generalized force ``rowsᵀ f`` of the load-point forces, summed left to right.
+
+        ``f`` (n_rows,) gives (k,); (m, n_rows) gives (m, k).
+        """
+        f = np.asarray(f, dtype=float)
+        if f.ndim == 1:
+            return _seqdot(self.rows_t, f)
+        if self.n_rows == 0:
+            return np.zeros((f.shape[0], self.k))
+        return _ACC(self.rows_t[None, :, :] * f[:, None, :], axis=2)[:, :, -1]

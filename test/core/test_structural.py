@@ -224,11 +224,8 @@ def test_the_whole_body_is_in_equilibrium_with_every_load_of_the_default_vehicle
     fh = model.hydro_forces(q, nu, eta_dot, vc)
     for i in range(m):
         e = st.loads.elastic_velocity(eta_dot[i])
-        f1, _ = st.loads.forces(q[i].tolist(), nu[i].tolist(), e, vc)
-        assert fh[i] == pytest.approx(f1, rel=1e-12, abs=1e-12)
-    # the compiled path (when it runs) and the numpy one: the same formulas
-    fh_numpy = model.hydro_forces_numpy(q, nu, eta_dot, vc)
-    assert fh_numpy == pytest.approx(fh, rel=1e-12, abs=1e-12)
+        f1 = st.loads.point_forces(q[i], nu[i], e, vc)[0]
+        assert np.array_equal(fh[i], f1)
     one_f = model.hydro_forces(q[2:3], nu[2:3], eta_dot[2:3], vc)
     assert np.array_equal(one_f[0], fh[2])
     out = model.evaluate(q, nu, eta, eta_dot, W, gravity_mps2=st.config.gravity_mps2,
