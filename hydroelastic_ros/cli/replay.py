@@ -385,7 +385,8 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
 def _check_finite(c, src: Path) -> None:
     """Refuse to write non-finite outputs (the run fails; no output is left)."""
     import numpy as np
-    for name in ('p', 'q', 'nu', 'eta', 'eta_dot', 'generalized_force', 'tip_deflection'):
+    from ..core.state import OUTPUT_FIELDS
+    for name in OUTPUT_FIELDS:
         a = getattr(c, name)
         if a.size and not np.all(np.isfinite(a)):
             row = int(np.flatnonzero(~np.all(np.isfinite(a.reshape(len(a), -1)), axis=1))[0])

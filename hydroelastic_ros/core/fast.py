@@ -36,7 +36,7 @@ import threading
 import numpy as np
 
 from .block_layout import ctypes_struct, LAYOUT, layout_values
-from .state import State, state_row_width
+from .state import row_layout, State
 
 __all__ = ['ENV_DISABLE', 'LayoutError', 'library_path', 'load_library', 'check_layout',
            'unavailable_reason', 'disabled', 'available', 'block_stepper', 'BlockStepper',
@@ -176,6 +176,12 @@ def block_stepper(stepper):
                         lib.hydro_block_tick)
 
 
+def _field_addresses(row: np.ndarray, layout) -> list[int]:
+    """Return the addresses of p, q, nu, eta and eta_dot in the state row ``row``."""
+    base, item = row.ctypes.data, row.itemsize
+    return [base + getattr(layout, f).start * item for f in ('p', 'q', 'nu', 'eta', 'eta_dot')]
+
+
 class BlockStepper:
     """
     Coefficients of one :class:`~.stepper.Stepper` packed once for the C stepper.
@@ -201,8 +207,9 @@ class BlockStepper:
         self.coef, self.flags = LAYOUT.pack(stepper)
         k = int(stepper.n_modes)
         self.k = k
-        width = state_row_width(k)
-        # work buffers with fixed addresses: [p 3, q 4, nu 6, eta k, eta_dot k] and wrench
+        self.layout = lay = row_layout(k)
+        width = lay.width
+        # work buffers with fixed addresses: a state row (RowLayout) and the wrench
         self._buf = np.zeros(width)
         self._w = np.zeros(6)
         # vehicle loads: the current (world, read from stepper.config at every call) and the
@@ -213,17 +220,14 @@ class BlockStepper:
         self._vc = np.zeros(3)
         self._work = np.zeros(2 * loads.n_rows + k + 3 * loads.m if loads is not None
                               else 1)
-        base = self._buf.ctypes.data
-        item = self._buf.itemsize
-        self._block = _Block(k, self.flags, self.coef.ctypes.data, self._w.ctypes.data, base,
-                             base + 3 * item, base + 7 * item, base + 13 * item,
-                             base + (13 + k) * item,
+        self._block = _Block(k, self.flags, self.coef.ctypes.data, self._w.ctypes.data,
+                             *_field_addresses(self._buf, lay),
                              loads.m if loads is not None else 0,
                              loads.n_fins if loads is not None else 0,
                              self._vc.ctypes.data, self._work.ctypes.data)
         self._ref = ctypes.c_void_p(ctypes.addressof(self._block))
         b = self._buf
-        self._views = (b[0:3], b[3:7], b[7:13], b[13:13 + k], b[13 + k:13 + 2 * k])
+        self._views = (b[lay.p], b[lay.q], b[lay.nu], b[lay.eta], b[lay.eta_dot])
         self._args = _RecordArgs(0, 0, 1, None)
         self._args_ref = ctypes.c_void_p(ctypes.addressof(self._args))
         self._recbuf = np.zeros((0, width))
@@ -254,9 +258,7 @@ class BlockStepper:
         self._vc[...] = self._stepper.config.current_velocity
 
     def _state(self, state, out, n):
-        k = self.k
-        return State(step=state.step + n, p=out[0:3], q=out[3:7], nu=out[7:13],
-                     eta=out[13:13 + k], eta_dot=out[13 + k:])
+        return self.layout.state(out, state.step + n)
 
     def __call__(self, state: State, wrench, n: int) -> State:
         """
@@ -325,9 +327,9 @@ class BlockStepper:
         """
         Advance as ``self(state, wrench, n)`` and record the states on the way.
 
-        Returns ``(State after n steps, rows)``; ``rows`` (m, 13 + 2k) holds [p, q, nu,
-        eta, eta_dot] of the states at steps ``first``, ``first + stride``, ... < n after
-        ``state`` (see :func:`record_rows`), in one C call.
+        Returns ``(State after n steps, rows)``; ``rows`` (m, 13 + 2k) holds the state rows
+        (:class:`~.state.RowLayout`) of the states at steps ``first``, ``first + stride``,
+        ... < n after ``state`` (see :func:`record_rows`), in one C call.
         """
         n, first, stride = int(n), int(first), int(stride)
         if stride < 1:
@@ -336,12 +338,12 @@ class BlockStepper:
             first = 0
         m = -(-(n - first) // stride) if n > first else 0      # record_rows(n, first, stride)
         if n <= 0:
-            return state, np.empty((0, state_row_width(self.k)))
+            return state, np.empty((0, self.layout.width))
         args = self._args
         with self._lock:
             if self._recbuf.shape[0] < m:
                 self._recbuf = np.zeros((max(m, 2 * self._recbuf.shape[0], 64),
-                                         state_row_width(self.k)))
+                                         self.layout.width))
                 args.rec = self._recbuf.__array_interface__['data'][0]
             self._load(state, wrench)
             args.n, args.first, args.stride = n, first, stride
@@ -370,7 +372,7 @@ class BlockStepper:
                              'stretch, and stride must be >= 1')
         if n_ops == 0:
             return 0
-        width = state_row_width(self.k)
+        width = self.layout.width
         n_arr = np.array(ns, dtype=np.int64)
         f_arr = np.array(firsts, dtype=np.int64)
         if (n_arr < 1).any() or (f_arr < 0).any():
@@ -405,11 +407,11 @@ class BlockStepper:
         if not self.has_point_forces:
             raise RuntimeError('the compiled stepper has no vehicle loads to evaluate')
         q = np.asarray(q, dtype=np.float64).reshape(-1, 4)
-        m, k = q.shape[0], self.k
-        st = np.zeros((m, state_row_width(k)))
-        st[:, 3:7] = q
-        st[:, 7:13] = np.asarray(nu, dtype=np.float64).reshape(m, 6)
-        st[:, 13 + k:] = np.asarray(eta_dot, dtype=np.float64).reshape(m, k)
+        m, lay = q.shape[0], self.layout
+        st = np.zeros((m, lay.width))
+        st[:, lay.q] = q
+        st[:, lay.nu] = np.asarray(nu, dtype=np.float64).reshape(m, 6)
+        st[:, lay.eta_dot] = np.asarray(eta_dot, dtype=np.float64).reshape(m, lay.k)
         n_rows = self._stepper.loads.n_rows
         out = np.empty((m, n_rows))
         args = _ForcesArgs(m, st.ctypes.data, out.ctypes.data)
@@ -431,45 +433,34 @@ class OwnBlock:
 
     def __init__(self, bs: BlockStepper) -> None:
         self.k = k = bs.k
+        self.layout = bs.layout
         self.coef = bs.coef
-        self.buf = np.zeros(state_row_width(k))
+        self.buf = np.zeros(self.layout.width)
         self.w = np.zeros(6)
         self.vc = np.zeros(3)
         self.work = np.zeros(bs._work.size)
         b0 = bs._block
-        base, item = self.buf.ctypes.data, self.buf.itemsize
-        self.block = _Block(k, bs.flags, self.coef.ctypes.data, self.w.ctypes.data, base,
-                            base + 3 * item, base + 7 * item, base + 13 * item,
-                            base + (13 + k) * item, b0.n_strips, b0.n_fins,
+        self.block = _Block(k, bs.flags, self.coef.ctypes.data, self.w.ctypes.data,
+                            *_field_addresses(self.buf, self.layout), b0.n_strips, b0.n_fins,
                             self.vc.ctypes.data, self.work.ctypes.data)
         self.address = ctypes.addressof(self.block)
         self.tick_address = ctypes.cast(bs._tick_fn, ctypes.c_void_p).value
 
     def load(self, state: State, wrench, current) -> None:
         """Put ``state``, the held ``wrench`` and the world ``current`` into the buffers."""
-        k = self.k
-        b = self.buf
-        b[0:3], b[3:7], b[7:13] = state.p, state.q, state.nu
-        b[13:13 + k], b[13 + k:] = state.eta, state.eta_dot
+        self.layout.store(self.buf, state)
         self.w[...] = np.asarray(wrench, dtype=np.float64)
         self.vc[...] = current
 
     def state(self, step: int) -> State:
         """Return the state in the buffers as a :class:`State` of its own arrays at ``step``."""
-        out = self.buf.copy()
-        k = self.k
-        return State(step=int(step), p=out[0:3], q=out[3:7], nu=out[7:13],
-                     eta=out[13:13 + k], eta_dot=out[13 + k:])
+        return self.layout.state(self.buf.copy(), int(step))
 
 
 def record_rows(n: int, first: int, stride: int) -> int:
     """Count the recorded states j = first, first + stride, ... < n."""
     first = max(int(first), 0)
     return max(0, -(-(int(n) - first) // int(stride))) if n > first else 0
-
-
-def _pack(state: State) -> np.ndarray:
-    return np.concatenate([state.p, state.q, state.nu, state.eta, state.eta_dot])
 
 
 def advance_record(stepper, state: State, wrench, n: int, first: int, stride: int
@@ -489,12 +480,13 @@ def advance_record(stepper, state: State, wrench, n: int, first: int, stride: in
     if isinstance(fastp, BlockStepper):
         return fastp.record(state, wrench, n, first, stride)
     rows = []
+    lay = row_layout(stepper.n_modes)
     j, nxt = 0, first
     while j < n:
         if j == nxt:
-            rows.append(_pack(state))
+            rows.append(lay.pack(state))
             nxt += stride
         to = min(nxt, n)
         state = stepper.advance(state, wrench, to - j)
         j = to
-    return state, np.array(rows).reshape(len(rows), state_row_width(stepper.n_modes))
+    return state, np.array(rows).reshape(len(rows), lay.width)

@@ -41,7 +41,7 @@ import numpy as np
 from .commands import CommandPolicy, timed_out
 from .config import step_ns
 from .fast import advance_record, BlockStepper, record_rows
-from .state import Outputs, State, state_row_width
+from .state import Outputs, row_layout, State, state_row_width
 from .stepper import Stepper
 
 
@@ -142,13 +142,14 @@ class DivergenceBounds:
             return np.where(reach > 0.0, self.deflection_m / reach, np.inf)
 
     def diverged_rows(self, rows: np.ndarray, limits: np.ndarray) -> np.ndarray:
-        """Tell, for each state row (13 + 2k numbers), whether it is diverged."""
+        """Tell, for each state row (:class:`~.state.RowLayout`), whether it is diverged."""
         rows = np.asarray(rows, dtype=float)
-        k = limits.size
+        lay = row_layout(limits.size)
+        i = lay.nu.start
         with np.errstate(over='ignore', invalid='ignore'):
-            u, v, w = rows[:, 7], rows[:, 8], rows[:, 9]
+            u, v, w = rows[:, i], rows[:, i + 1], rows[:, i + 2]
             fast = u * u + v * v + w * w > self.speed_m_s * self.speed_m_s
-            far = np.abs(rows[:, 13:13 + k]) > limits
+            far = np.abs(rows[:, lay.eta]) > limits
         if np.isfinite(rows).all() and not fast.any() and not far.any():
             return np.zeros(rows.shape[0], dtype=bool)     # the usual case, in three scans
         return ~np.isfinite(rows).all(axis=1) | fast | far.any(axis=1)
@@ -168,7 +169,7 @@ def state_is_finite(state: State) -> bool:
     base = state.p.base
     if (base is not None and state.eta_dot.base is base and state.q.base is base
             and state.nu.base is base and state.eta.base is base
-            and base.size == 13 + 2 * state.eta.size):
+            and base.size == state_row_width(state.eta.size)):
         # the views of one buffer of exactly these numbers (the compiled stepper's states)
         return bool(np.isfinite(base).all())
     return bool(np.isfinite(np.concatenate((state.p, state.q, state.nu, state.eta,
@@ -199,7 +200,8 @@ class _Deferred:
         self.fastp = fastp
         self.start = start
         self.diverged = diverged
-        self.width = state_row_width(fastp.k)
+        self.layout = row_layout(fastp.k)
+        self.width = self.layout.width
         self.ns: list[int] = []
         self.firsts: list[int] = []
         self.wrenches: list[np.ndarray] = []
@@ -214,9 +216,7 @@ class _Deferred:
         self.firsts.append(max(first, 0))
         self.wrenches.append(wrench)
         self.outs.append(buf)
-        k, end = self.fastp.k, buf[m]
-        return (State(step=state.step + n, p=end[0:3], q=end[3:7], nu=end[7:13],
-                      eta=end[13:13 + k], eta_dot=end[13 + k:]), buf[:m])
+        return self.layout.state(buf[m], state.step + n), buf[:m]
 
     def row(self, state: State) -> np.ndarray | None:
         """
@@ -462,7 +462,7 @@ class Runner:
                 s0 = self.state
                 row = defer.row(s0) if defer is not None else None
                 if row is None:
-                    row = np.concatenate([s0.p, s0.q, s0.nu, s0.eta, s0.eta_dot])[None]
+                    row = row_layout(s0.eta.size).pack(s0)[None]
                 out.append((k, row, np.asarray(w, dtype=float)))
                 self._emitted = k
             stop = k_end
@@ -579,9 +579,9 @@ class Runner:
             top = float(peaks.max())
             if top > self.peak_tip:
                 self.peak_tip = top
-        return Collected(steps, self.t0_ns + steps * self.dt_ns, rows[:, 0:3], rows[:, 3:7],
-                         rows[:, 7:13], rows[:, 13:13 + k_modes], rows[:, 13 + k_modes:],
-                         gen, tip, W)
+        lay = row_layout(k_modes)
+        return Collected(steps, self.t0_ns + steps * self.dt_ns, rows[:, lay.p], rows[:, lay.q],
+                         rows[:, lay.nu], rows[:, lay.eta], rows[:, lay.eta_dot], gen, tip, W)
 
     def _batch_outputs(self, rows: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """
@@ -589,8 +589,8 @@ class Runner:
 
         With the wrenches ``W`` held: the one formula of :meth:`Stepper.output_loads`.
         """
-        k = self.stepper.n_modes
-        return self.stepper.output_loads(rows[:, 3:7], rows[:, 13:13 + k], W)
+        lay = row_layout(self.stepper.n_modes)
+        return self.stepper.output_loads(rows[:, lay.q], rows[:, lay.eta], W)
 
     def _timeout_step(self) -> int | None:
         """First step whose start time is past the command timeout (None if not held)."""

@@ -27,6 +27,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .messages import Frames, OUTPUTS
+from ..core.state import OUTPUT_FIELDS, row_layout
 
 __all__ = ['Layout', 'OutputEncoder', 'WrenchEncoder', 'output_encoder', 'encode_wrench',
            'stamps']
@@ -202,14 +203,9 @@ class OutputEncoder:
         self.sizes = {name: fx.size for name, fx in self._fixed.items()}
         # encode(): the sources as one flat list, and per topic the stamp's offsets and
         # per field its packer and slices of that list
-        k = self.k
-        widths = {'p': 3, 'q': 4, 'nu': 6, 'eta': k, 'eta_dot': k, 'generalized_force': k,
-                  'tip_deflection': 3}
-        at, j = {}, 0
-        for src, w in widths.items():
-            at[src] = (j, j + w)
-            j += w
-        self._flat_width = j
+        self._row = lay = row_layout(self.k)       # the flat output row
+        at = {src: (getattr(lay, src).start, getattr(lay, src).stop) for src in OUTPUT_FIELDS}
+        self._flat_width = lay.output_width
         self._plan = []
         for name, fx in self._fixed.items():
             fields = []
@@ -229,8 +225,7 @@ class OutputEncoder:
         topics it does not want.
         """
         sec, nsec = _sec_nsec(t_ns)
-        flat = np.concatenate((out.p, out.q, out.nu, out.eta, out.eta_dot,
-                               out.generalized_force, out.tip_deflection)).tolist()
+        flat = self._row.pack_outputs(out).tolist()
         if len(flat) != self._flat_width:
             raise ValueError(f'outputs: expected {self._flat_width} values for {self.k} '
                              f'modes, got {len(flat)}')

@@ -143,9 +143,10 @@ class NativeStepper:
         self._lib = _library()
         self.stepper = stepper
         self.own = OwnBlock(fastp)
-        self.k = k = fastp.k
-        self.width = 13 + 2 * k
-        self.n_flat = self.width + k + 3
+        self.k = fastp.k
+        lay = fastp.layout                  # the flat row: the state row, then the outputs
+        self.width = lay.width
+        self.n_flat = lay.output_width
         self._flat = np.zeros(self.n_flat)
         self.ring = int(ring)
         self.dry = bool(dry)

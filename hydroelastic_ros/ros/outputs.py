@@ -21,7 +21,7 @@ from rclpy.event_handler import PublisherEventCallbacks, UnsupportedEventTypeErr
 from rclpy.qos import QoSProfile
 
 from .parameters import message_class
-from ..core.state import Outputs, State
+from ..core.state import row_layout, State
 from ..core.vehicle_loads import TERMS as LOAD_TERMS
 from ..io.cdr_fast import output_encoder, WrenchEncoder
 from ..io.errors import ParameterError
@@ -213,11 +213,7 @@ class OutputSink:
         if writer is None and not o.is_structural_step(step) and not (
                 o.is_marker_step(step) and self.subscribed.get(MARKER_TOPIC, False)):
             return
-        k = self.stepper.n_modes
-        width = 13 + 2 * k
-        out = Outputs(p=row[0:3], q=row[3:7], nu=row[7:13], eta=row[13:13 + k],
-                      eta_dot=row[13 + k:width], generalized_force=row[width:width + k],
-                      tip_deflection=row[width + k:])
+        out = row_layout(self.stepper.n_modes).outputs(row)
         if writer is not None:
             for name, b in self.encoder.encode(t_ns, out).items():
                 writer.write_raw(self.topic[name], b, t_ns, wall)
