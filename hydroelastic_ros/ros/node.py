@@ -63,9 +63,9 @@ from .diagnostics import Diagnostics
 from .loop import PythonLoop
 from .native_loop import COMMAND_QOS_DEPTH, open_native
 from .outputs import OutputSink, rcl_reason
-from ..cli import OneLineParser
 from .parameters import (check_changes, declare, message_class, read_config,
-                         station_refusal, STATION_PARAMETERS)
+                         STATION_PARAMETERS, station_refusal)
+from ..cli import OneLineParser
 from ..core.exit_stepper import ExitStepper
 from ..core.stepper import Stepper
 from ..io.errors import HydroelasticError, ParameterError
