@@ -104,7 +104,7 @@ class Diagnostics:
                 *((k, str(counts[k])) for k in (
                     'commands_received', 'commands_superseded', 'commands_accepted',
                     'commands_clamped', 'commands_rejected_nonfinite', 'commands_rejected_frame',
-                    'commands_malformed')),
+                    'commands_malformed', 'commands_dropped')),
                 ('command_timeouts', str(st.timeouts)),
                 # receipt to publish; 'none' before the first command's effect
                 ('latency_p99_ms', f'{np.percentile(lat, 99) * 1e3:.3f}' if lat else 'none'),

@@ -438,12 +438,18 @@ class PythonLoop:
                   'commands_accepted': st.accepted, 'commands_clamped': st.clamped,
                   'commands_rejected_nonfinite': st.rejected_nonfinite + sup['nonfinite'],
                   'commands_rejected_frame': st.rejected_frame + sup['frame'],
-                  'commands_malformed': self.commands_malformed + sup['malformed']}
+                  'commands_malformed': self.commands_malformed + sup['malformed'],
+                  'commands_dropped': self.commands_dropped()}
         # policy.stats.received counts what the policy classified: accepted, clamped and
         # rejected; the rest were never classified
         counts['commands_received'] = (st.received + self.commands_superseded
-                                       + self.commands_malformed + sum(sup.values()))
+                                       + self.commands_malformed + sum(sup.values())
+                                       + counts['commands_dropped'])
         return counts
+
+    def commands_dropped(self) -> int:
+        """Return the commands lost on the way to the stepping thread (here: none)."""
+        return 0
 
     def status_values(self) -> list[tuple[str, str]]:
         """Return the loop's own /diagnostics values (here: none beyond the common ones)."""

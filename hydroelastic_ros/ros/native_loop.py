@@ -97,6 +97,10 @@ class NativeLoop(PythonLoop):
         """Stop and free the C thread and release the rcl entities it held (idempotent)."""
         self.gen.close()
 
+    def commands_dropped(self) -> int:
+        """Return the messages the C thread could not pass on (its queue to Python full)."""
+        return self.gen.status()['dropped'] if self.intake else 0
+
     def status_values(self) -> list[tuple[str, str]]:
         st = self.gen.status()
         out = [('native_publishes', str(self.native_publishes)),

@@ -19,7 +19,8 @@ import pytest
 pytestmark = pytest.mark.ros
 
 COUNTED = ('commands_accepted', 'commands_clamped', 'commands_rejected_nonfinite',
-           'commands_rejected_frame', 'commands_malformed', 'commands_superseded')
+           'commands_rejected_frame', 'commands_malformed', 'commands_superseded',
+           'commands_dropped')
 
 
 @pytest.mark.parametrize('bad', ['raw', 'nan'])
