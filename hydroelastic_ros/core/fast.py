@@ -37,6 +37,7 @@ import numpy as np
 
 from .block_layout import ctypes_struct, LAYOUT, layout_values
 from .state import row_layout, State
+from .stepping import compiled_of
 
 __all__ = ['ENV_DISABLE', 'LayoutError', 'library_path', 'load_library', 'check_layout',
            'unavailable_reason', 'disabled', 'available', 'block_stepper', 'BlockStepper',
@@ -476,7 +477,7 @@ def advance_record(stepper, state: State, wrench, n: int, first: int, stride: in
     n, first, stride = int(n), max(int(first), 0), int(stride)
     if stride < 1:
         raise ValueError(f'stride must be >= 1, got {stride}')
-    fastp = getattr(stepper, '_fast', None)
+    fastp = compiled_of(stepper)
     if isinstance(fastp, BlockStepper):
         return fastp.record(state, wrench, n, first, stride)
     rows = []

@@ -43,6 +43,7 @@ from .config import step_ns
 from .fast import advance_record, BlockStepper, record_rows
 from .state import Outputs, row_layout, State, state_row_width
 from .stepper import Stepper
+from .stepping import compiled_of
 
 
 @dataclass(frozen=True)
@@ -499,7 +500,7 @@ class Runner:
     # ----------------------------------------------------------------- deferred stepping
     def can_defer(self) -> bool:
         """Tell whether :meth:`defer` is available (the compiled stepper runs)."""
-        return isinstance(getattr(self.stepper, '_fast', None), BlockStepper)
+        return isinstance(compiled_of(self.stepper), BlockStepper)
 
     @property
     def deferred(self) -> bool:
@@ -519,7 +520,7 @@ class Runner:
         """
         if not self.can_defer():
             raise RuntimeError('deferred stepping needs the compiled stepper')
-        self._deferred = _Deferred(self.stepper._fast, self.state, self._diverged_rows)
+        self._deferred = _Deferred(compiled_of(self.stepper), self.state, self._diverged_rows)
 
     def settle(self) -> bool:
         """

@@ -118,10 +118,17 @@ class Stepper:
     basis : hydroelastic_ros.io.basis.Basis (duck-typed: core does not import io)
     config : RunConfig
 
+    Attributes
+    ----------
+    compiled : fast.BlockStepper or None
+        The compiled path: the C stepper of these coefficients, or None when the Python
+        loop runs (the library missing or refused, or ``HYDROELASTIC_PURE_PYTHON=1``).
+
     """
 
     @built_with_one_blas_thread
     def __init__(self, basis, config: RunConfig):
+        self.compiled = None            # (until the coefficients are known: at the end)
         self.basis = basis
         self.config = config
         self.dt = self.config.dt
@@ -182,7 +189,17 @@ class Stepper:
         hydro = basis.hydrodynamics
         self.loads = (None if hydro is None else
                       VehicleLoads(hydro, x, basis.beam_model, basis.props, psi))
-        self._fast = fast.block_stepper(self)
+        #: The compiled path (:class:`.fast.BlockStepper`): the C stepper of this stepper's
+        #: coefficients, which :meth:`advance`, :meth:`output_loads` and :meth:`outputs` use,
+        #: as do the runner's deferred windows and the node's native loop. None when the
+        #: Python loop runs: the library is missing or refused, or ``HYDROELASTIC_PURE_PYTHON``
+        #: is set (:func:`.fast.block_stepper`).
+        self.compiled: fast.BlockStepper | None = fast.block_stepper(self)
+
+    @property
+    def _fast(self) -> 'fast.BlockStepper | None':
+        """Return :attr:`compiled` (the former private name, for callers not moved yet)."""
+        return self.compiled
 
     @property
     def config(self) -> RunConfig:
@@ -254,7 +271,7 @@ class Stepper:
         stacked matmul, so one row gives the same bits as many. With the compiled stepper,
         the same formula in C (``BlockStepper.output_loads``, every sum left to right).
         """
-        fastp = getattr(self, '_fast', None)
+        fastp = self.compiled
         if fastp is not None and fastp.has_outputs:
             return fastp.output_loads(q, eta, wrench)
         q = np.asarray(q, dtype=float).reshape(-1, 4)
@@ -392,8 +409,8 @@ class Stepper:
     def advance(self, state: State, wrench: np.ndarray, n: int) -> State:
         """``n`` steps with the same held ``wrench`` (the same numbers as n calls of step)."""
         wrench = np.asarray(wrench, dtype=float)
-        if self._fast is not None and n > 0:
-            return self._fast(state, wrench, n)
+        if self.compiled is not None and n > 0:
+            return self.compiled(state, wrench, n)
         for _ in range(n):
             state = self.step(state, wrench)
         return state
@@ -406,7 +423,7 @@ class Stepper:
         with the state, as the input that acts on it).
         """
         # computed with the step that gave the state, else now
-        got = self._fast.outputs_of(state, wrench) if self._fast is not None else None
+        got = self.compiled.outputs_of(state, wrench) if self.compiled is not None else None
         if got is None:
             gen, tip = self.output_loads(state.q, state.eta, wrench)
             got = gen[0], tip[0]

@@ -109,7 +109,7 @@ def test_mismatch_refuses_the_library_and_python_runs(basis, monkeypatch, fresh_
     assert any('Python stepper runs instead' in r.getMessage() for r in caplog.records)
     assert not fast.available()
     st = Stepper(basis, validate({}))
-    assert st._fast is None
+    assert st.compiled is None
     s = st.advance(st.initial_state(), np.array([100.0, 0, 0, 0, 0, 0]), 5)
     assert s.step == 5 and np.all(np.isfinite(s.nu))
 

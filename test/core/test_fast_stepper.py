@@ -105,7 +105,7 @@ def test_library_is_built_and_found():
 
 def test_ten_second_manoeuvre_matches_python(basis):
     st = Stepper(basis, validate(MANOEUVRE))
-    assert st._fast is not None and st.n_modes == 12
+    assert st.compiled is not None and st.n_modes == 12
     segs = schedule(10.0, 1000.0)
     a = run_compiled(st, segs)
     b = run_python(st, segs)
@@ -120,7 +120,7 @@ def test_ten_second_manoeuvre_matches_python(basis):
 @pytest.mark.parametrize('params', OTHER)
 def test_other_configurations_match_python(basis, params):
     st = Stepper(basis, validate(params))
-    assert st._fast is not None
+    assert st.compiled is not None
     segs = schedule(2.0, st.config.integration_rate_hz, seed=11)
     err = rel_err(run_compiled(st, segs), run_python(st, segs))
     assert max(err.values()) <= TOL, err
@@ -156,7 +156,7 @@ def test_runner_matches_python(basis, monkeypatch):
     a = outputs(Stepper(basis, validate(MANOEUVRE)))
     monkeypatch.setenv(fast.ENV_DISABLE, '1')
     st = Stepper(basis, validate(MANOEUVRE))
-    assert st._fast is None
+    assert st.compiled is None
     b = outputs(st)
     assert [x[0] for x in a] == [x[0] for x in b]
     for (_, pa, ea, ga), (_, pb, eb, gb) in zip(a, b):
@@ -233,7 +233,7 @@ def test_env_var_falls_back_to_python(basis, monkeypatch, value):
     monkeypatch.setenv(fast.ENV_DISABLE, value)
     assert not fast.available()
     st = Stepper(basis, validate(MANOEUVRE))
-    assert st._fast is None and fast.block_stepper(st) is None
+    assert st.compiled is None and fast.block_stepper(st) is None
     w = np.array([800.0, 10.0, 0.0, 0.0, 20.0, 0.0])
     a = st.advance(st.initial_state(), w, 50)
     b = run_python(st, [(w, 50)])
@@ -243,7 +243,7 @@ def test_env_var_falls_back_to_python(basis, monkeypatch, value):
 
 def test_env_var_zero_keeps_compiled(basis, monkeypatch):
     monkeypatch.setenv(fast.ENV_DISABLE, '0')
-    assert Stepper(basis, validate({}))._fast is not None
+    assert Stepper(basis, validate({})).compiled is not None
 
 
 def test_missing_library_falls_back(basis, monkeypatch):
@@ -251,7 +251,7 @@ def test_missing_library_falls_back(basis, monkeypatch):
     monkeypatch.setattr(fast, '_lib_error', None)
     monkeypatch.setattr(fast, 'library_path', lambda: None)
     st = Stepper(basis, validate({}))
-    assert st._fast is None and not fast.available()
+    assert st.compiled is None and not fast.available()
     s = st.advance(st.initial_state(), np.ones(6), 3)
     assert s.step == 3
 
@@ -261,9 +261,9 @@ def test_zero_and_negative_n(basis):
     s0 = st.initial_state()
     w = np.ones(6)
     assert st.advance(s0, w, 0) is s0
-    assert st._fast(s0, w, 0) is s0
-    assert st._fast(s0, w, -3) is s0
-    s1 = st._fast(s0, w, 1)
+    assert st.compiled(s0, w, 0) is s0
+    assert st.compiled(s0, w, -3) is s0
+    s1 = st.compiled(s0, w, 1)
     assert s1.step == 1
     assert max(rel_err(s1, st.step(s0, w)).values()) <= TOL
 
@@ -272,10 +272,10 @@ def test_bad_shapes_raise_not_crash(basis):
     st = Stepper(basis, validate(MANOEUVRE))
     s0 = st.initial_state()
     with pytest.raises(ValueError):
-        st._fast(s0, np.ones(5), 1)
+        st.compiled(s0, np.ones(5), 1)
     with pytest.raises(ValueError):
-        st._fast(State(0, s0.p, s0.q, s0.nu, np.zeros(st.n_modes + 1), s0.eta_dot),
-                 np.ones(6), 1)
+        st.compiled(State(0, s0.p, s0.q, s0.nu, np.zeros(st.n_modes + 1), s0.eta_dot),
+                    np.ones(6), 1)
 
 
 def _with(s: State, **kw) -> State:
@@ -338,7 +338,7 @@ def _tick_diverged(st: Stepper, s: State, limits) -> bool:
     """Tell whether hydro_block_tick (no step) finds ``s`` diverged under ``limits``."""
     import ctypes
     from hydroelastic_ros.core.block_layout import ctypes_struct
-    own = fast.OwnBlock(st._fast)
+    own = fast.OwnBlock(st.compiled)
     own.load(s, np.zeros(6), np.zeros(3))
     state, out = np.empty(own.buf.size), np.empty(st.n_modes + 3)
     eta_limit = np.ascontiguousarray(limits[1], dtype=np.float64)
@@ -437,7 +437,7 @@ def test_vehicle_loads_bit_identical_to_python(basis, params):
     At every segment end (the loads-on path sums left to right in both).
     """
     st = Stepper(_vehicle(basis), validate(params))
-    assert st._fast is not None and st.loads is not None
+    assert st.compiled is not None and st.loads is not None
     a = b = st.initial_state()
     for w, n in schedule(2.0, st.config.integration_rate_hz, seed=13)[:10]:
         a = st.advance(a, w, n)
@@ -472,10 +472,10 @@ def test_compiled_outputs_match_numpy_and_come_with_the_step(basis, params, monk
     the state it returned; a moved tip station reaches the C outputs.
     """
     st = Stepper(basis, validate(params))
-    assert st._fast is not None and st._fast.has_outputs
+    assert st.compiled is not None and st.compiled.has_outputs
     monkeypatch.setenv(fast.ENV_DISABLE, '1')
     ref = Stepper(basis, validate(params))
-    assert ref._fast is None
+    assert ref.compiled is None
     rng = np.random.default_rng(11)
     q = rng.normal(size=(40, 4))
     q /= np.linalg.norm(q, axis=1)[:, None]
@@ -494,8 +494,8 @@ def test_compiled_outputs_match_numpy_and_come_with_the_step(basis, params, monk
             assert np.array_equal(g1[0], gen[i]) and np.array_equal(t1[0], tip[i])
         # the outputs computed with a step are those of the state it returned, bit for bit
         s = st.advance(st.initial_state(), W[3], 9)
-        got = st._fast.outputs_of(s, W[3])
-        assert got is not None and st._fast.outputs_of(s, W[4]) is None
+        got = st.compiled.outputs_of(s, W[3])
+        assert got is not None and st.compiled.outputs_of(s, W[4]) is None
         g2, t2 = st.output_loads(s.q, s.eta, W[3])
         out = st.outputs(s, W[3])
         assert np.array_equal(out.generalized_force, g2[0])

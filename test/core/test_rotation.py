@@ -128,7 +128,7 @@ def test_roll_spin_up_closed_form_up_to_two_rad_per_step(basis):
     """
     st = Stepper(basis, validate({'max_force_n': 1e5, 'max_torque_nm': 1e5,
                                   'gravity_mps2': 0.0}))
-    assert st._fast is not None
+    assert st.compiled is not None
     I_roll = st.rigid.M[3, 3]
     assert np.all(st.rigid.M[3, :3] == 0.0) and np.all(st.rigid.M[3, 4:] == 0.0)
     tau, t = 1e5, 0.08

@@ -30,7 +30,7 @@ def stepper():
     """Return the default vehicle (66 strips, hull lift, 4 tail fins), compiled, a current."""
     st = Stepper(load_basis(default_basis_path()),
                  validate({'current_velocity': list(CURRENT)}))
-    assert st._fast is not None and st._fast.has_point_forces
+    assert st.compiled is not None and st.compiled.has_point_forces
     assert st.loads.n_fins == 4 and st.loads.kh > 0
     return st
 
@@ -65,7 +65,7 @@ def test_point_forces_of_random_states_are_the_c_kernel_bit_for_bit(stepper):
     st, L = stepper, stepper.loads
     q, nu, _, eta_dot = random_states(st, 200, seed=5)
     ref = L.point_forces(q, nu, L.elastic_velocity(eta_dot), CURRENT)
-    got = st._fast.point_forces(q, nu, eta_dot, CURRENT)
+    got = st.compiled.point_forces(q, nu, eta_dot, CURRENT)
     assert got.shape == ref.shape == (200, L.n_rows)
     assert np.all(np.isfinite(ref)) and np.max(np.abs(ref)) > 100.0
     assert got.tobytes() == ref.tobytes()
