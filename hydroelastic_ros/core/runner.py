@@ -42,8 +42,7 @@ from .commands import CommandPolicy, timed_out
 from .config import step_ns
 from .fast import advance_record, BlockStepper, record_rows
 from .state import Outputs, row_layout, State, state_row_width
-from .stepper import Stepper
-from .stepping import compiled_of
+from .stepping import compiled_of, SteppingModel
 
 
 @dataclass(frozen=True)
@@ -250,9 +249,15 @@ class _Deferred:
 
 
 class Runner:
-    """Steps a :class:`Stepper` through time with held commands and an output cadence."""
+    """
+    Steps a stepper through time with held commands and an output cadence.
 
-    def __init__(self, stepper: Stepper, *, t0_ns: int = 0, publish_on_command: bool = False):
+    The stepper is a :class:`~.stepping.SteppingModel` (a :class:`~.stepper.Stepper`; an
+    :class:`~.exit_stepper.ExitStepper` through :class:`~.exit_stepper.ExitRunner`).
+    """
+
+    def __init__(self, stepper: SteppingModel, *, t0_ns: int = 0,
+                 publish_on_command: bool = False):
         cfg = stepper.config
         self.publish_on_command = bool(publish_on_command)
         self._command_step = -1          # the last step at which a command took effect
@@ -588,7 +593,7 @@ class Runner:
         """
         Return (generalized_force, tip_deflection) of the recorded states ``rows``.
 
-        With the wrenches ``W`` held: the one formula of :meth:`Stepper.output_loads`.
+        With the wrenches ``W`` held: the one formula of :meth:`.stepper.Stepper.output_loads`.
         """
         lay = row_layout(self.stepper.n_modes)
         return self.stepper.output_loads(rows[:, lay.q], rows[:, lay.eta], W)
