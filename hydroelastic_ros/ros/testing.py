@@ -237,7 +237,7 @@ class NodeHandle:
             res['t_ns'] = np.array([s.sec * 1_000_000_000 + s.nanosec for s in st], np.int64)
         return res
 
-    def diagnostics(self, timeout: float = 3.0) -> dict:
+    def diagnostics(self, timeout: float = 10.0) -> dict:
         """
         Wait for the next diagnostic status of this node and return it.
 

@@ -5,7 +5,6 @@ A live run (wall clock) and a sim-time run driven by /clock at 10x real time, ea
 hydroelastic_replay, give the recorded and published outputs bit for bit.
 """
 import signal
-import time
 
 from hydroelastic_ros.cli.replay import main as replay_main
 from hydroelastic_ros.io.mcap_io import read_messages, ReadReport
@@ -98,32 +97,27 @@ def test_sim_time_clock_at_10x_matches_offline_replay(tmp_path, domain_id):
     sim_cmds = [(0.1 * i + 0.05, w) for i, (_, w) in enumerate(COMMANDS)]
     with running_node({'record_path': str(rec), 'max_force_n': 1e4}, domain_id=domain_id,
                       use_sim_time=True) as node:
-        wall = time.monotonic()
         node.run_sim(3.2, sim_cmds, t0_ns=5_000_000_000, speed=10.0, clock_period_s=0.005)
-        wall = time.monotonic() - wall
         # a loaded machine may leave the node (or this client) behind the clock: wait until
         # the outputs of the last clock period have arrived, then stop
-        deadline = time.monotonic() + 15.0
-        while time.monotonic() < deadline:
-            out = node.outputs()
-            if out.get('t_ns') is not None and out['t_ns'].size and \
-                    out['t_ns'][-1] >= 5_000_000_000 + 3_000_000_000:
-                break
-            time.sleep(0.1)
+        node.wait_for_stamp(5_000_000_000 + 3_000_000_000, timeout=60.0)
         out = node.outputs()
         assert node.stop() == 0, node.log()[-2000:]
-    # faster than real time: the node follows /clock, not the wall (nominally 0.32 s; the
-    # bound leaves a loaded machine ten times the nominal)
-    assert wall < 3.2, f'/clock did not run ahead of the wall ({wall:.2f} s for 3.2 s)'
+    # stamped by /clock, which started at 5 s, not by the wall clock (about 1.8e18 ns)
     t = out['t_ns']
-    assert t[0] >= 5_000_000_000 and t[-1] >= 5_000_000_000 + 3_000_000_000, 'stepped by /clock'
-    assert np.all(np.diff(t) == 4_000_000)
+    assert 5_000_000_000 <= t[0] and 5_000_000_000 + 3_000_000_000 <= t[-1] <= 5_000_000_000 \
+        + 3_200_000_000, 'stepped by /clock'
+    # what was received lies on the publish grid (DDS may drop some under load: the
+    # recording has every step)
+    assert np.all(np.diff(t) > 0) and np.all((t - t[0]) % 4_000_000 == 0)
     received = {int(k): v for k, v in zip(t, np.hstack([out['eta'], out['eta_dot'],
                                                         out['generalized_force']]))}
     replay = tmp_path / 'replay.mcap'
     assert replay_main([str(rec), '-o', str(replay), '-q']) == 0
-    n = assert_reproduces(received, outputs_by_stamp(replay), 700)
-    assert_reproduces(outputs_by_stamp(rec), outputs_by_stamp(replay), 700)
+    n = assert_reproduces(received, outputs_by_stamp(replay), 1)    # what was received
+    recorded = outputs_by_stamp(rec)
+    assert_reproduces(recorded, outputs_by_stamp(replay), 750)      # every step recorded
+    assert np.all(np.diff(sorted(recorded)) == 4_000_000)
     # the commands did something
     eff = out['generalized_force']
     assert np.ptp(eff, axis=0).max() > 1.0

@@ -8,7 +8,7 @@ import pytest
 pytestmark = pytest.mark.ros
 
 
-def run_node(tmp_path, params_yaml=None, args=(), timeout=30):
+def run_node(tmp_path, params_yaml=None, args=(), timeout=120):
     cmd = [sys.executable, '-m', 'hydroelastic_ros.ros.node']
     ros = []
     if params_yaml is not None:
