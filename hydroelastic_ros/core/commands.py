@@ -67,6 +67,34 @@ class CommandPolicy:
     _held_time: float | None = None
     _timed_out: bool = True
 
+    def set_limits(self, *, max_force_n: float | None = None,
+                   max_torque_nm: float | None = None,
+                   command_timeout_s: float | None = None) -> None:
+        """
+        Set the clamps and the timeout (a parameter change; None: unchanged).
+
+        They apply from the next command checked and the next step; the held command stays
+        and times out by the new timeout. Raises ValueError (nothing changed) for a clamp
+        that is not finite and > 0, or a timeout that is not finite and >= 0.
+        """
+        new = {'max_force_n': max_force_n, 'max_torque_nm': max_torque_nm,
+               'command_timeout_s': command_timeout_s}
+        for name, v in new.items():
+            if v is None:
+                continue
+            low_ok = v >= 0.0 if name == 'command_timeout_s' else v > 0.0
+            if not (isfinite(v) and low_ok):
+                raise ValueError(f'{name}: {v!r}, expected a finite value '
+                                 f'{">= 0" if name == "command_timeout_s" else "> 0"}')
+        for name, v in new.items():
+            if v is not None:
+                setattr(self, name, float(v))
+
+    @property
+    def held_since(self) -> float | None:
+        """Return the step time from which the held command is in force (None: none held)."""
+        return None if self._timed_out else self._held_time
+
     def copy(self) -> 'CommandPolicy':
         """Return an independent policy, as ``copy.deepcopy`` would, for a fraction of its cost."""
         c = copy.copy(self)

@@ -287,6 +287,18 @@ class Runner:
                              f'{self.bounds.speed_m_s:g} m/s, modal tip deflection '
                              f'{self.bounds.deflection_m:g} m)')
 
+    def set_command_limits(self, *, max_force_n: float | None = None,
+                           max_torque_nm: float | None = None,
+                           command_timeout_s: float | None = None) -> None:
+        """
+        Set the command clamps and timeout (the node's parameter change, between two steps).
+
+        :meth:`.commands.CommandPolicy.set_limits` (None: unchanged): from the next command
+        checked and the next step on; the held command stays, timing out by the new timeout.
+        """
+        self.policy.set_limits(max_force_n=max_force_n, max_torque_nm=max_torque_nm,
+                               command_timeout_s=command_timeout_s)
+
     def modal_amplitude_limits(self) -> np.ndarray:
         """
         Return |η_k| beyond which a state is diverged, at the stepper's current tip station.
@@ -600,10 +612,8 @@ class Runner:
 
     def _timeout_step(self) -> int | None:
         """First step whose start time is past the command timeout (None if not held)."""
-        pol = self.policy
-        if pol._held_time is None or pol._timed_out:
-            return None
-        return self.timeout_step_after(pol._held_time)
+        held = self.policy.held_since
+        return None if held is None else self.timeout_step_after(held)
 
     def timeout_step_after(self, held_time: float) -> int:
         """First step whose start time is past the timeout of a command held from ``held_time``."""

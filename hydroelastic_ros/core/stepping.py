@@ -26,7 +26,7 @@ import numpy as np
 from .config import RunConfig
 from .state import Outputs, State
 
-__all__ = ['SteppingModel', 'compiled_of']
+__all__ = ['SteppingModel', 'compiled_of', 'configure']
 
 
 @runtime_checkable
@@ -99,3 +99,16 @@ def compiled_of(stepper):
     attribute yet).
     """
     return getattr(stepper, 'compiled', None)
+
+
+def configure(stepper: SteppingModel, cfg: RunConfig) -> RunConfig:
+    """
+    Give ``stepper`` the run configuration ``cfg``; return it as the stepper resolved it.
+
+    The node's hook for a parameter change (between two steps) and for the stations it
+    resolves at start-up: the stepper resolves the body-derived defaults again (a
+    ``max_force_n`` / ``max_torque_nm`` of 0, :func:`.config.resolve_body_limits`), and the
+    configuration returned holds the clamps that apply.
+    """
+    stepper.config = cfg
+    return stepper.config

@@ -79,11 +79,11 @@ class StructuralTopics:
 
     @property
     def deflection_scale(self) -> float:
-        """Exaggeration of the deflection in ``body_markers`` (writable)."""
+        """Exaggeration of the deflection in ``body_markers`` (:meth:`set_deflection_scale`)."""
         return self.outputs.deflection_scale
 
-    @deflection_scale.setter
-    def deflection_scale(self, value: float) -> None:
+    def set_deflection_scale(self, value: float) -> None:
+        """Set the exaggeration of the deflection in ``body_markers`` (from the next marker)."""
         self.outputs.deflection_scale = float(value)
 
     @property

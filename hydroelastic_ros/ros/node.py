@@ -68,6 +68,7 @@ from .parameters import (check_changes, declare, message_class, read_config,
 from ..cli import OneLineParser
 from ..core.exit_stepper import ExitStepper
 from ..core.stepper import Stepper
+from ..core.stepping import configure
 from ..io.errors import HydroelasticError, ParameterError
 from ..io.exit_topics import ExitTopics, is_family, load_model
 from ..io.params import NODE_NAME
@@ -100,9 +101,9 @@ class HydroelasticNode(Node):
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
         # the stepper resolves the stations and the clamps derived from the body
-        self.cfg = replace(self.stepper.config, thrust_point_x=self.stepper.thrust_x,
-                           tip_station_x=self.stepper.tip_x)
-        self.stepper.config = self.cfg
+        self.cfg = configure(self.stepper, replace(
+            self.stepper.config, thrust_point_x=self.stepper.thrust_x,
+            tip_station_x=self.stepper.tip_x))
         try:
             self.structural = StructuralTopics(self.stepper, world=self.cfg.world_frame,
                                                body=self.cfg.body_frame)
@@ -248,15 +249,13 @@ class HydroelasticNode(Node):
         not reproduce them: they are logged.
         """
         self.structural.settle_stress()    # the stress of steps taken under the old values
-        self.stepper.config = replace(self.cfg, **changes)
-        cfg = self.cfg = self.stepper.config          # with the clamps resolved
+        cfg = self.cfg = configure(self.stepper, replace(self.cfg, **changes))  # clamps resolved
         if 'deflection_scale' in changes:
-            self.structural.deflection_scale = cfg.deflection_scale
+            self.structural.set_deflection_scale(cfg.deflection_scale)
         if self.runner is not None:
-            pol = self.runner.policy
-            pol.command_timeout_s = cfg.command_timeout_s
-            pol.max_force_n = cfg.max_force_n
-            pol.max_torque_nm = cfg.max_torque_nm
+            self.runner.set_command_limits(max_force_n=cfg.max_force_n,
+                                           max_torque_nm=cfg.max_torque_nm,
+                                           command_timeout_s=cfg.command_timeout_s)
         self.get_logger().info(f'parameters changed: {changes}')
 
     # ------------------------------------------------------------ clock, reset, diagnostics

@@ -232,7 +232,7 @@ def test_the_timeout_step_is_where_the_policy_times_out(basis, rate):
         held = (k_held * dt) * 1e-9 if rng.random() < 0.7 else float(rng.uniform(0, 1e3))
         timeout = (int(rng.integers(0, 3000)) * dt * 1e-9 if rng.random() < 0.5
                    else float(rng.uniform(0.0, 3.0)))
-        r.policy.command_timeout_s = timeout
+        r.set_command_limits(command_timeout_s=timeout)
         k = r.timeout_step_after(held)
         k0 = max(int(held * 1e9 // dt) - 2, 0)
         first = next(j for j in range(k0, k0 + 10 ** 7)
@@ -242,3 +242,32 @@ def test_the_timeout_step_is_where_the_policy_times_out(basis, rate):
         assert not r.policy.effective((k * dt) * 1e-9).any()
         if (k - 1) * dt * 1e-9 >= held:
             assert r.policy.effective(((k - 1) * dt) * 1e-9).all()
+
+
+def test_the_command_limits_hook_sets_the_clamps_and_the_timeout(basis):
+    """
+    Runner.set_command_limits: new clamps for the next command, a new timeout for the held.
+
+    None leaves a limit as it was, and a bad value changes nothing (ValueError naming it).
+    """
+    from hydroelastic_ros.core.stepping import configure
+    st = Stepper(basis, validate({'max_force_n': 100.0, 'max_torque_nm': 10.0,
+                                  'command_timeout_s': 1.0}))
+    r = Runner(st, t0_ns=0)
+    r.submit('', [50.0, 0, 0, 0, 0, 5.0], 0)
+    assert r.current_wrench().tolist() == [50.0, 0, 0, 0, 0, 5.0]
+    assert r.timeout_step() == r.timeout_step_after(0.0) > 1000
+    r.set_command_limits(max_force_n=20.0, command_timeout_s=0.01)
+    assert (r.policy.max_force_n, r.policy.max_torque_nm) == (20.0, 10.0)
+    assert r.timeout_step() == r.timeout_step_after(0.0) == 11      # 1 kHz: 10 ms + a step
+    applied = r.submit('', [50.0, -50.0, 0, 0, 0, 50.0], r.t_of(1))
+    assert applied.status == 'clamped' and applied.wrench.tolist() == [20.0, -20.0, 0, 0, 0,
+                                                                       10.0]
+    for bad in ({'max_force_n': 0.0}, {'max_torque_nm': float('nan')},
+                {'command_timeout_s': -1.0}, {'command_timeout_s': float('inf')}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            r.set_command_limits(**{'max_force_n': 5.0, **bad})
+        assert (r.policy.max_force_n, r.policy.command_timeout_s) == (20.0, 0.01)
+    # the stepper's hook: the clamps of 0 resolved from the body again
+    cfg = configure(st, validate({'max_force_n': 0.0, 'max_torque_nm': 0.0}))
+    assert cfg is st.config and cfg.max_force_n > 0.0 and cfg.max_torque_nm > 0.0

@@ -219,7 +219,7 @@ def test_a_command_takes_effect_as_on_the_python_path_and_its_timeout_stops_it(s
     plan = enc.native_plan(NAMES)
     t0 = time.time_ns() - 10_000_000
     r = Runner(stepper, t0_ns=t0, publish_on_command=publish)
-    r.policy.command_timeout_s = 0.0317
+    r.set_command_limits(command_timeout_s=0.0317)
     expected = []
 
     def emit(k, t_ns, out):
@@ -279,7 +279,7 @@ def test_the_timeout_step_in_c_is_the_runners(stepper):
         for timeout in [0.0, 1e-3, 0.0317, 0.5, 0.123456789, 2.5] + list(rng.uniform(0, 3, 6)):
             t0 = time.time_ns() - int(rng.integers(0, 10 ** 10))
             r = Runner(stepper, t0_ns=t0)
-            r.policy.command_timeout_s = float(timeout)
+            r.set_command_limits(command_timeout_s=float(timeout))
             gen.arm(r.state, np.zeros(6), t0_ns=t0, dt_ns=r.dt_ns, spp=r.spp, k_limit=None,
                     limits=r.divergence_limits(), plan=enc.native_plan(('modal_state',)),
                     pubs=[0], fast=False)
