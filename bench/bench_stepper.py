@@ -77,7 +77,7 @@ def pure_python(on: bool):
 def make_stepper(basis, params, python: bool) -> Stepper:
     with pure_python(python):
         st = Stepper(basis, validate(params))
-    assert (st._fast is None) == python, 'compiled stepper unavailable' if not python else ''
+    assert (st.compiled is None) == python, 'compiled stepper unavailable' if not python else ''
     return st
 
 

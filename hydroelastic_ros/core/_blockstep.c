@@ -633,7 +633,7 @@ HYDRO_EXPORT long long hydro_block_ops(const hydro_block *b, const hydro_ops_arg
 }
 
 /*
- * hydro_point_forces: the load-point forces (vehicle_loads.VehicleLoads.forces) of a->m
+ * hydro_point_forces: the load-point forces (vehicle_loads.VehicleLoads.point_forces) of a->m
  * states, given as rows of 13 + 2k doubles [p, q, nu, eta, eta_dot] at a->states, into the
  * rows of 3 n_strips + 3 + 3 n_fins doubles at a->out, with the current at b->current: the
  * forces the first stage of a step from that state stores, for the structural outputs.

@@ -63,7 +63,7 @@ from .dofs import rigid_shapes
 from .immersion import fraction_of_axis, Immersion, PchipTable
 from .rigid import _qmul_exp
 from .runner import Runner
-from .state import Outputs, State
+from .state import Outputs, row_layout, State
 from .stepper import quaternion_from_rpy, rotation_matrix, select_modes, Stepper
 from .vehicle_loads import VehicleLoads
 
@@ -349,7 +349,8 @@ class ExitStepper:
         if viscous and hydro is not None:
             self.loads = VehicleLoads(hydro, x, f.beam_model, f.props, Pe)
             self._init_hull_matrices(self.loads)
-        self._fast = None
+        #: No compiled path: the water-exit stepper runs in Python (core/stepping.py)
+        self.compiled = None
         self._twin = None                # (fixed State, end index, end State)
         self.last_rate_work = 0.0        # −½ v₀ᵀ ΔB v₁ of the last midpoint step (J)
         self.last_path = 'midpoint'
@@ -825,10 +826,9 @@ class ExitStepper:
         k = self._ne
         gen = np.empty((rows.shape[0], k))
         tip = np.empty((rows.shape[0], 3))
+        lay = row_layout(k)
         for i, (r, w) in enumerate(zip(rows, W)):
-            st = State(step=0, p=r[0:3], q=r[3:7], nu=r[7:13], eta=r[13:13 + k],
-                       eta_dot=r[13 + k:])
-            o = self.outputs(st, w)
+            o = self.outputs(lay.state(r, 0), w)
             gen[i], tip[i] = o.generalized_force, o.tip_deflection
         return gen, tip
 

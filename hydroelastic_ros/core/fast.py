@@ -37,7 +37,6 @@ import numpy as np
 
 from .block_layout import ctypes_struct, LAYOUT, layout_values
 from .state import row_layout, State
-from .stepping import compiled_of
 
 __all__ = ['ENV_DISABLE', 'LayoutError', 'library_path', 'load_library', 'check_layout',
            'unavailable_reason', 'disabled', 'available', 'block_stepper', 'BlockStepper',
@@ -399,7 +398,7 @@ class BlockStepper:
 
     def point_forces(self, q, nu, eta_dot, current) -> np.ndarray:
         """
-        Load-point forces (m, n_rows) of m states, in C: ``VehicleLoads.forces`` per state.
+        Load-point forces (m, n_rows) of m states, in C: ``VehicleLoads.point_forces``.
 
         ``q`` (m, 4), ``nu`` (m, 6), ``eta_dot`` (m, k), ``current`` the world current
         (3,). The forces the compiled stepper applies at the first stage of a step from each
@@ -477,7 +476,7 @@ def advance_record(stepper, state: State, wrench, n: int, first: int, stride: in
     n, first, stride = int(n), max(int(first), 0), int(stride)
     if stride < 1:
         raise ValueError(f'stride must be >= 1, got {stride}')
-    fastp = compiled_of(stepper)
+    fastp = stepper.compiled
     if isinstance(fastp, BlockStepper):
         return fastp.record(state, wrench, n, first, stride)
     rows = []

@@ -42,7 +42,7 @@ from .commands import CommandPolicy, timed_out
 from .config import step_ns
 from .fast import advance_record, BlockStepper, record_rows
 from .state import Outputs, row_layout, State, state_row_width
-from .stepping import compiled_of, SteppingModel
+from .stepping import SteppingModel
 
 
 @dataclass(frozen=True)
@@ -517,7 +517,7 @@ class Runner:
     # ----------------------------------------------------------------- deferred stepping
     def can_defer(self) -> bool:
         """Tell whether :meth:`defer` is available (the compiled stepper runs)."""
-        return isinstance(compiled_of(self.stepper), BlockStepper)
+        return isinstance(self.stepper.compiled, BlockStepper)
 
     @property
     def deferred(self) -> bool:
@@ -537,7 +537,7 @@ class Runner:
         """
         if not self.can_defer():
             raise RuntimeError('deferred stepping needs the compiled stepper')
-        self._deferred = _Deferred(compiled_of(self.stepper), self.state, self._diverged_rows)
+        self._deferred = _Deferred(self.stepper.compiled, self.state, self._diverged_rows)
 
     def settle(self) -> bool:
         """

@@ -197,11 +197,6 @@ class Stepper:
         self.compiled: fast.BlockStepper | None = fast.block_stepper(self)
 
     @property
-    def _fast(self) -> 'fast.BlockStepper | None':
-        """Return :attr:`compiled` (the former private name, for callers not moved yet)."""
-        return self.compiled
-
-    @property
     def config(self) -> RunConfig:
         """
         Return the run configuration, with the body-derived defaults resolved.

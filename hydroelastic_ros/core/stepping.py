@@ -26,7 +26,7 @@ import numpy as np
 from .config import RunConfig
 from .state import Outputs, State
 
-__all__ = ['SteppingModel', 'compiled_of', 'configure']
+__all__ = ['SteppingModel', 'configure']
 
 
 @runtime_checkable
@@ -57,7 +57,7 @@ class SteppingModel(Protocol):
     basis : object
         The basis (or basis family) the stepper was built from.
     compiled : fast.BlockStepper or None
-        The compiled path, None when the Python loop runs (:func:`compiled_of`).
+        The compiled path, None when the Python loop runs (always for the water-exit stepper).
 
     """
 
@@ -87,18 +87,6 @@ class SteppingModel(Protocol):
 
     def set_tip_station(self, x_tip: float) -> None:
         """Move the tip-deflection station (body x, m); the state is unaffected."""
-
-
-def compiled_of(stepper):
-    """
-    Return the compiled path of ``stepper`` (its ``compiled`` attribute), or None.
-
-    :attr:`.stepper.Stepper.compiled` is the :class:`.fast.BlockStepper` of a stepper whose
-    coefficients the C stepper runs, None when the Python loop runs. A stepper that declares
-    no compiled path has none (:class:`.exit_stepper.ExitStepper` does not declare the
-    attribute yet).
-    """
-    return getattr(stepper, 'compiled', None)
 
 
 def configure(stepper: SteppingModel, cfg: RunConfig) -> RunConfig:

@@ -222,7 +222,7 @@ class StructuralModel:
         self.k = k
         self.gravity = st.config.gravity_mps2 > 0
         self.hydro = st.loads
-        fastp = getattr(st, '_fast', None)
+        fastp = st.compiled
         # the compiled load-point forces when the compiled stepper runs (pure Python: numpy)
         self._fast = fastp if isinstance(fastp, BlockStepper) and fastp.has_point_forces \
             else None

@@ -31,6 +31,7 @@ import numpy as np
 
 from .cdr_fast import _Fixed, _rows, _sec_nsec, Layout, stamps
 from .messages import header
+from ..core.state import row_layout
 
 __all__ = ['LOAD_TYPE', 'SENSOR_TYPE', 'MARKER_TYPE', 'TF_TYPE', 'MARKER_TOPIC', 'TF_TOPIC',
            'load_topic', 'sensor_topic', 'PoseEncoder', 'MarkerEncoder', 'TfEncoder',
@@ -202,8 +203,9 @@ class TfEncoder:
         the first seven float64 of the flat row, p then q (ros/native_step.py).
         """
         f = self._f.fields
+        lay = row_layout(0)        # p then q: the first seven float64 of every row
         return (TF_TOPIC, self._f.template, f['sec'][0], f['nanosec'][0],
-                [(f['transform'][0], 0, 7)])
+                [(f['transform'][0], lay.p.start, lay.q.stop)])
 
     def encode(self, t_ns: int, p, q) -> bytes:
         """One message (the bytes of a row of :meth:`encode_many`)."""

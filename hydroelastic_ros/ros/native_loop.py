@@ -31,6 +31,7 @@ from rclpy.qos import QoSProfile
 
 from .loop import PythonLoop
 from .native_step import open_native_loop
+from ..core.state import row_layout
 from ..io.cdr_fast import decode_wrench
 from ..io.structural_msgs import TF_TOPIC
 
@@ -71,6 +72,7 @@ class NativeLoop(PythonLoop):
         self._commands: list = []       # (step, wrench) given to it, not adopted yet
         self._limit: int | None = None  # the step it stops before (timeout)
         self.native_publishes = 0       # output steps it published
+        self._layout = row_layout(stepper.n_modes)     # of its flat rows
         sink.before_count = self._before_count
 
     # ------------------------------------------------------------ the loop interface
@@ -274,7 +276,7 @@ class NativeLoop(PythonLoop):
             while len(ws) > 1 and ws[1][0] <= step:      # the wrench held over the step
                 ws.pop(0)
             book_row(step, r.t_of(step), int(walls[i]), rows[i], ws[0][1])
-        r.note_peak(float(np.abs(rows[:, -3:]).max()))
+        r.note_peak(float(np.abs(rows[:, self._layout.tip_deflection]).max()))
         work = g.status()['max_work_ns'] * 1e-9
         if work > self.tick_work_max_s:
             self.tick_work_max_s = work

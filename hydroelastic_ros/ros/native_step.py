@@ -57,7 +57,6 @@ import numpy as np
 from ..core.block_layout import ctypes_struct
 from ..core.commands import COMMAND_STATUSES
 from ..core.fast import check_layout, LayoutError, OwnBlock
-from ..core.stepping import compiled_of
 
 __all__ = ['NativeStepper', 'open_native_loop', 'RING_ROWS']
 
@@ -138,7 +137,7 @@ class NativeStepper:
     _intake_handles: tuple = ()
 
     def __init__(self, stepper, *, ring: int = RING_ROWS, dry: bool = False) -> None:
-        fastp = compiled_of(stepper)
+        fastp = stepper.compiled
         if fastp is None or not fastp.has_outputs:
             raise OSError('the compiled stepper with outputs is not available')
         self._lib = _library()

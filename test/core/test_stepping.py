@@ -7,13 +7,13 @@ from hydroelastic_ros.core import fast
 from hydroelastic_ros.core.config import RunConfig, validate
 from hydroelastic_ros.core.exit_stepper import ExitStepper
 from hydroelastic_ros.core.stepper import Stepper
-from hydroelastic_ros.core.stepping import compiled_of, SteppingModel
+from hydroelastic_ros.core.stepping import SteppingModel
 from hydroelastic_ros.io.basis import load_basis
 from hydroelastic_ros.io.paths import CASE_A, shipped
 import pytest
 
-# members ExitStepper does not have yet (core/exit_stepper.py sets ``_fast = None`` instead)
-EXIT_MISSING = {'compiled'}
+# members ExitStepper does not have (none: it declares every member, compiled = None)
+EXIT_MISSING: set = set()
 
 
 def members() -> set[str]:
@@ -50,20 +50,17 @@ def test_stepper_satisfies_it(stepper):
 def test_exit_stepper_has_every_member_but_the_known_missing(exit_stepper):
     missing = {m for m in members() if not hasattr(exit_stepper, m)}
     assert missing == EXIT_MISSING, missing       # a member gained or lost shows here
-    assert compiled_of(exit_stepper) is None
+    assert exit_stepper.compiled is None             # it runs in Python
     for name in ('initial_state', 'step', 'advance', 'outputs', 'set_tip_station'):
         assert callable(getattr(exit_stepper, name))
 
 
-@pytest.mark.xfail(strict=True, reason='ExitStepper does not declare compiled (EXIT_MISSING)')
 def test_exit_stepper_satisfies_it(exit_stepper):
     assert isinstance(exit_stepper, SteppingModel)
 
 
 def test_compiled_is_the_block_stepper_or_none(stepper, monkeypatch):
     assert isinstance(stepper.compiled, fast.BlockStepper) == fast.available()
-    assert compiled_of(stepper) is stepper.compiled
     monkeypatch.setenv(fast.ENV_DISABLE, '1')
     st = Stepper(stepper.basis, validate({}))
-    assert st.compiled is None and compiled_of(st) is None
-    assert compiled_of(object()) is None
+    assert st.compiled is None
