@@ -86,8 +86,8 @@ def native_loop_extension() -> list[Extension]:
     # failed compile leaves the Python loop, not a failed install
     return [Extension('hydroelastic_ros.ros._native_loop',
                       sources=['hydroelastic_ros/ros/_native_loop.c'],
-                      depends=['hydroelastic_ros/core/_blockstep_layout.h'],
-                      include_dirs=['hydroelastic_ros/core'] + include,
+                      depends=['hydroelastic_ros/core/dynamics/_blockstep_layout.h'],
+                      include_dirs=['hydroelastic_ros/core/dynamics'] + include,
                       library_dirs=lib, runtime_library_dirs=lib,
                       libraries=list(ROS_LIBRARIES) + ['pthread', 'm'],
                       extra_compile_args=['-O2', '-ffp-contract=off', '-std=gnu11'],
@@ -105,7 +105,7 @@ setup(
     ],
     package_data={package_name: ['data/*.npz']},
     include_package_data=True,
-    # threadpoolctl: one BLAS thread while a model is built (core/blas.py, determinism)
+    # threadpoolctl: one BLAS thread while a model is built (core/dynamics/blas.py, determinism)
     install_requires=['setuptools', 'numpy>=1.24', 'scipy>=1.10', 'pyyaml>=6',
                       'threadpoolctl>=3'],
     extras_require={
@@ -122,13 +122,13 @@ setup(
                  'flake8-import-order>=0.18', 'flake8-quotes>=3.3', 'pydocstyle>=6.3'],
         'bench': ['capytaine'],
     },
-    # plain-C block stepper loaded with ctypes by hydroelastic_ros/core/fast.py (no PyInit:
-    # never imported as a Python module); -ffp-contract=off keeps a*b+c unfused on every
+    # plain-C block stepper loaded with ctypes by hydroelastic_ros/core/dynamics/fast.py (no
+    # PyInit: never imported as a Python module); -ffp-contract=off keeps a*b+c unfused on every
     # target (GCC fuses by default on aarch64), so the rigid part matches Python's floats.
-    # _blockstep_layout.h is generated from core/block_layout.py (a test compares them)
-    ext_modules=[Extension('hydroelastic_ros.core._blockstep',
-                           sources=['hydroelastic_ros/core/_blockstep.c'],
-                           depends=['hydroelastic_ros/core/_blockstep_layout.h'],
+    # _blockstep_layout.h is generated from core/dynamics/block_layout.py (a test compares them)
+    ext_modules=[Extension('hydroelastic_ros.core.dynamics._blockstep',
+                           sources=['hydroelastic_ros/core/dynamics/_blockstep.c'],
+                           depends=['hydroelastic_ros/core/dynamics/_blockstep_layout.h'],
                            extra_compile_args=['-O2', '-ffp-contract=off'])]
     # the live node's native loop (ros/native_step.py), where the rcl headers are found
     + native_loop_extension(),

@@ -14,9 +14,9 @@ from __future__ import annotations
 import argparse
 import time
 
-from hydroelastic_ros.core.bem import _rigid_from_bem, AxisymmetricBEM, richardson
-from hydroelastic_ros.core.dofs import RIGID_DOFS
-from hydroelastic_ros.core.geometry import Meridian
+from hydroelastic_ros.core.modal.bem import _rigid_from_bem, AxisymmetricBEM, richardson
+from hydroelastic_ros.core.modal.dofs import RIGID_DOFS
+from hydroelastic_ros.core.modal.geometry import Meridian
 import numpy as np
 
 RHO = 1000.0

@@ -1,5 +1,5 @@
 """
-Cost per step of the water-exit stepper (core/exit_stepper.py) against the fixed-basis path.
+Cost per step of the water-exit stepper (core/exit/exit_stepper.py) against the fixed-basis path.
 
     .venv/bin/python bench/bench_exit.py [--family FILE] [--steps N]
 
@@ -24,12 +24,12 @@ import sys
 import tempfile
 import time
 
-from hydroelastic_ros.core.config import RunConfig
-from hydroelastic_ros.core.exit_stepper import ExitStepper
-from hydroelastic_ros.core.stepper import Stepper
-from hydroelastic_ros.io.basis import load_basis
-from hydroelastic_ros.io.family import load_family
-from hydroelastic_ros.io.paths import default_basis_path
+from hydroelastic_ros.core.dynamics.config import RunConfig
+from hydroelastic_ros.core.dynamics.stepper import Stepper
+from hydroelastic_ros.core.exit.exit_stepper import ExitStepper
+from hydroelastic_ros.io.files.basis import load_basis
+from hydroelastic_ros.io.files.family import load_family
+from hydroelastic_ros.io.files.paths import default_basis_path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -20,10 +20,10 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from hydroelastic_ros.core.wet_modes import solve_modes  # noqa: E402
-from hydroelastic_ros.io.basis import basis_from_result, save_basis  # noqa: E402
-from hydroelastic_ros.io.body import load_body  # noqa: E402
-from hydroelastic_ros.io.build import beam_model, fluid_problem  # noqa: E402
+from hydroelastic_ros.core.modal.wet_modes import solve_modes  # noqa: E402
+from hydroelastic_ros.io.files.basis import basis_from_result, save_basis  # noqa: E402
+from hydroelastic_ros.io.files.body import load_body  # noqa: E402
+from hydroelastic_ros.io.files.build import beam_model, fluid_problem  # noqa: E402
 
 CASES = {'A (submerged)': (1.0, 'none'), 'B (half, none)': (0.5, 'none')}
 

@@ -218,7 +218,7 @@ def echo_main() -> int:
     from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import JointState
 
-    from hydroelastic_ros.io.cdr_fast import decode_wrench
+    from hydroelastic_ros.io.encoding.cdr_fast import decode_wrench
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     stop = []
     signal.signal(signal.SIGINT, lambda *_: stop.append(1))

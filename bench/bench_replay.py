@@ -13,8 +13,8 @@ stepper and with the pure-Python loop (HYDROELASTIC_PURE_PYTHON=1). Printed:
   collect_outputs), CDR encoding
   (cdr_fast.OutputEncoder.encode_many) and writing (McapWriter.write_raw_rows), each timed
   alone on the same data;
-* per message: the dict path (io.messages.output_messages + mcap_ros2's encoder + McapWriter
-  .write), McapWriter.write_raw of pre-encoded bytes, and the batched encode / write;
+* per message: the dict path (io.encoding.messages.output_messages + mcap_ros2's encoder +
+  McapWriter .write), McapWriter.write_raw of pre-encoded bytes, and the batched encode / write;
 * own framing against the ``mcap`` library (``--compare-seconds``, default 120 s of input):
   the whole ``hydroelastic_replay`` call with McapWriter and with a writer that hands every
   message to ``mcap.writer.Writer.add_message`` (same chunk size, no compression, all
@@ -38,15 +38,15 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from hydroelastic_ros.cli.replay import replay  # noqa: E402
-from hydroelastic_ros.core.runner import Collected, Runner  # noqa: E402
-from hydroelastic_ros.core.stepper import Stepper  # noqa: E402
-from hydroelastic_ros.io.basis import load_basis  # noqa: E402
-from hydroelastic_ros.io.cdr_fast import encode_wrench, output_encoder  # noqa: E402
-from hydroelastic_ros.io.mcap_io import McapWriter  # noqa: E402
-from hydroelastic_ros.io.messages import (  # noqa: E402
-    COMMAND_TYPE, output_messages, OUTPUT_TYPES)
-from hydroelastic_ros.io.params import load_params  # noqa: E402
-from hydroelastic_ros.io.paths import default_basis_path  # noqa: E402
+from hydroelastic_ros.core.dynamics.runner import Collected, Runner  # noqa: E402
+from hydroelastic_ros.core.dynamics.stepper import Stepper  # noqa: E402
+from hydroelastic_ros.io.encoding.cdr_fast import encode_wrench, output_encoder  # noqa: E402
+from hydroelastic_ros.io.encoding.messages import (COMMAND_TYPE, output_messages,  # noqa: E402
+                                                   OUTPUT_TYPES)
+from hydroelastic_ros.io.files.basis import load_basis  # noqa: E402
+from hydroelastic_ros.io.files.params import load_params  # noqa: E402
+from hydroelastic_ros.io.files.paths import default_basis_path  # noqa: E402
+from hydroelastic_ros.io.recording.mcap_io import McapWriter  # noqa: E402
 import numpy as np  # noqa: E402
 
 T0 = 1_700_000_000_000_000_000
@@ -184,7 +184,7 @@ class LibraryRowsWriter:
             raise ValueError('LibraryRowsWriter writes uncompressed chunks only')
         from mcap.writer import CompressionType, IndexType, Writer
 
-        from hydroelastic_ros.io.mcap_io import DEFAULT_QOS, qos_yaml
+        from hydroelastic_ros.io.recording.mcap_io import DEFAULT_QOS, qos_yaml
         self._file = open(path, 'wb' if overwrite else 'xb')
         self._w = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.NONE,
                          index_types=IndexType.ALL, enable_crcs=True)
@@ -201,7 +201,7 @@ class LibraryRowsWriter:
         self.finish()
 
     def add_topic(self, topic: str, msg_type: str) -> None:
-        from hydroelastic_ros.io.msgdefs import SCHEMAS, TYPE_HASHES
+        from hydroelastic_ros.io.encoding.msgdefs import SCHEMAS, TYPE_HASHES
         if msg_type not in self._schemas:
             self._schemas[msg_type] = self._w.register_schema(msg_type, 'ros2msg',
                                                               SCHEMAS[msg_type].encode())
@@ -260,7 +260,7 @@ class LibraryRowsWriter:
 
 def compare_writers(seconds: float, repeat: int, tmp: Path) -> dict:
     """Own framing vs the mcap library: whole replay call and writing alone, min of N."""
-    import hydroelastic_ros.io.mcap_io as mcap_io
+    import hydroelastic_ros.io.recording.mcap_io as mcap_io
     from mcap.writer import CompressionType
     from mcap_ros2.writer import Writer as Ros2Writer
 
@@ -304,7 +304,7 @@ def compare_writers(seconds: float, repeat: int, tmp: Path) -> dict:
         t = time.perf_counter()
         with open(tmp / 'r2.mcap', 'wb') as f, Ros2Writer(
                 f, chunk_size=768 * 1024, compression=CompressionType.NONE) as w2:
-            from hydroelastic_ros.io.msgdefs import SCHEMAS
+            from hydroelastic_ros.io.encoding.msgdefs import SCHEMAS
             schemas = {k: w2.register_msgdef(typ, SCHEMAS[typ]) for k, typ in OUTPUT_TYPES.items()}
             for i, d in enumerate(dicts):
                 tn = int(c.t_ns[i])

@@ -8,7 +8,7 @@ Stepper throughput and accuracy: compiled vs pure Python, and against scipy's DO
     generated command MCAP, each with the compiled block stepper and the pure-Python loop
     (``HYDROELASTIC_PURE_PYTHON=1``), in multiples of real time.
 
-(c) Cost per step with the distributed vehicle loads (core/vehicle_loads.py: 66 strips, four
+(c) Cost per step with the distributed vehicle loads (core/loads/vehicle_loads.py: 66 strips, four
     fins, hull lift, a current), compiled and pure Python, side by side with the loads off.
 
 (b) The same coupled equations integrated by ``scipy.integrate.solve_ivp(method='DOP853')``,
@@ -41,12 +41,12 @@ import sys
 import tempfile
 import time
 
-from hydroelastic_ros.core import fast, rigid
-from hydroelastic_ros.core.config import validate
-from hydroelastic_ros.core.runner import Runner
-from hydroelastic_ros.core.stepper import rotation_matrix, Stepper
-from hydroelastic_ros.io.basis import load_basis
-from hydroelastic_ros.io.paths import default_basis_path
+from hydroelastic_ros.core.dynamics import fast, rigid
+from hydroelastic_ros.core.dynamics.config import validate
+from hydroelastic_ros.core.dynamics.runner import Runner
+from hydroelastic_ros.core.dynamics.stepper import rotation_matrix, Stepper
+from hydroelastic_ros.io.files.basis import load_basis
+from hydroelastic_ros.io.files.paths import default_basis_path
 import numpy as np
 from scipy.integrate import solve_ivp
 
@@ -112,11 +112,11 @@ def vehicle_basis(basis):
     Return the shipped basis with manoeuvring loads.
 
     One strip per element (66) of its own radius, hull lift and four tail fins (the tables of
-    core/vehicle_loads.py).
+    core/loads/vehicle_loads.py).
     """
     import copy
 
-    from hydroelastic_ros.core.hydrodynamics import Fin, HullHydrodynamics
+    from hydroelastic_ros.core.loads.hydrodynamics import Fin, HullHydrodynamics
     x = np.asarray(basis.nodes_x, dtype=float)
     D = 2 * np.sqrt(np.asarray(basis.displaced_line_density) / (np.pi * basis.density_kg_m3))
     hyd = HullHydrodynamics(
@@ -213,8 +213,8 @@ def bench_replay(seconds: float, cmds, repeat: int) -> None:
     import argparse as ap
 
     from hydroelastic_ros.cli.replay import replay
-    from hydroelastic_ros.io.mcap_io import McapWriter
-    from hydroelastic_ros.io.messages import COMMAND_TYPE, wrench_message
+    from hydroelastic_ros.io.encoding.messages import COMMAND_TYPE, wrench_message
+    from hydroelastic_ros.io.recording.mcap_io import McapWriter
 
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / 'cmd.mcap'

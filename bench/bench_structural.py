@@ -43,11 +43,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     ap.add_argument('--quick', action='store_true')
     args = ap.parse_args(argv)
-    from hydroelastic_ros.core.config import validate
-    from hydroelastic_ros.core.stepper import Stepper
-    from hydroelastic_ros.io.basis import load_basis
-    from hydroelastic_ros.io.paths import default_basis_path
-    from hydroelastic_ros.io.structural_topics import StructuralTopics
+    from hydroelastic_ros.core.dynamics.config import validate
+    from hydroelastic_ros.core.dynamics.stepper import Stepper
+    from hydroelastic_ros.io.encoding.structural_topics import StructuralTopics
+    from hydroelastic_ros.io.files.basis import load_basis
+    from hydroelastic_ros.io.files.paths import default_basis_path
     reps = 3 if args.quick else 20
     rng = np.random.default_rng(0)
     st = Stepper(load_basis(default_basis_path()), validate({}))

@@ -14,7 +14,7 @@ geometry:
   # nose a = 0.191 m, mid-body b = 0.654 m, tail c = 0.541 m, n = 2, tail half-angle
   # theta = 0.436 rad (25 deg), diameter d = 0.191 m, nose and tail truncated by
   # a_offset = 0.0165 m and c_offset = 0.0368 m: length 1.3327 m (P2001: 1.33 m). The
-  # closed form is tabulated by the geometry (core.geometry.MyringProfile): the panels of a
+  # closed form is tabulated by the geometry (core.modal.geometry.MyringProfile): the panels of a
   # smooth tabulated run follow its arc length, so a dedicated curved segment would add
   # code, not accuracy. Displaced volume 0.031659 m3 (32.609 kg at 1030 kg/m3).
   myring: {nose_length_m: 0.191, midbody_length_m: 0.654, tail_length_m: 0.541,

@@ -31,7 +31,7 @@ on the geometry only and is reported, not searched.
 Speed: the fluid enters through the panel operator G = −ρ c_m (S D⁻¹)ᵀ diag(r ds), built once
 per immersion; the beam-DOF added mass is Bᵀ G B with B the surface normal velocity of the
 beam shape functions (rebuilt per design, since the Timoshenko shape functions depend on the
-section), exactly what :func:`hydroelastic_ros.core.added_mass.beam_added_mass` computes. The
+section), exactly what :func:`hydroelastic_ros.core.modal.added_mass.beam_added_mass` computes. The
 final design is re-run through the package's own ``solve_modes`` as a check.
 """
 from __future__ import annotations
@@ -50,10 +50,11 @@ for _v in ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS'):
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hydroelastic_ros.core.added_mass import FluidProblem, plane_dofs  # noqa: E402
-from hydroelastic_ros.core.beam import _GAUSS_W, _GAUSS_XI, _bending_shapes, interpolate  # noqa
-from hydroelastic_ros.core.sections import tube_properties  # noqa: E402
-from hydroelastic_ros.io.body import parse_body  # noqa: E402
+from hydroelastic_ros.core.modal.added_mass import FluidProblem, plane_dofs  # noqa: E402
+from hydroelastic_ros.core.modal.beam import (_GAUSS_W, _GAUSS_XI, _bending_shapes,  # noqa
+                                              interpolate)
+from hydroelastic_ros.core.modal.sections import tube_properties  # noqa: E402
+from hydroelastic_ros.io.files.body import parse_body  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy.linalg as sla  # noqa: E402
 from scipy.optimize import differential_evolution, minimize  # noqa: E402
@@ -134,7 +135,7 @@ BOUNDS = ([(1.5, 20.0)] * 3 + [(0.0, 1.0)] * len(EQ_STATIONS)
 
 
 def _element_mean(f, nodes):
-    """4-point Gauss mean over each element (as hydroelastic_ros.io.build does)."""
+    """4-point Gauss mean over each element (as hydroelastic_ros.io.files.build does)."""
     g, wts = np.polynomial.legendre.leggauss(4)
     a, b = nodes[:-1], nodes[1:]
     xs = 0.5 * (a + b)[:, None] + 0.5 * (b - a)[:, None] * g[None, :]
@@ -662,8 +663,8 @@ def structure_yaml(model: str, z, *, elements: int = 66, panels: int = 320,
 
 def verify(model: str, z, *, elements: int = 66, panels: int = 320):
     """Run the package's own pipeline on the YAML of a design (all three cases)."""
-    from hydroelastic_ros.core.wet_modes import solve_modes
-    from hydroelastic_ros.io.build import beam_model, fluid_problem
+    from hydroelastic_ros.core.modal.wet_modes import solve_modes
+    from hydroelastic_ros.io.files.build import beam_model, fluid_problem
     body = parse_body(structure_yaml(model, z, elements=elements, panels=panels))
     out = {}
     for case, frac, fs in (('A', 1.0, 'none'), ('B_none', 0.5, 'none'),

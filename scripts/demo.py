@@ -68,8 +68,8 @@ def read_run(path: Path) -> dict:
     """Return the output arrays of a recording and its commands (time, wrench)."""
     import numpy as np
 
-    from hydroelastic_ros.io.mcap_io import read_messages
-    from hydroelastic_ros.io.messages import output_arrays, wrench_from_decoded
+    from hydroelastic_ros.io.encoding.messages import output_arrays, wrench_from_decoded
+    from hydroelastic_ros.io.recording.mcap_io import read_messages
 
     by, cmd_t, cmd_w = {}, [], []
     for r in read_messages(path):
@@ -199,8 +199,8 @@ def check_replay(rec: Path, out: Path, live: dict) -> None:
 def summarise(rec: Path, out: Path, basis_path: Path, maneuver: Path) -> None:
     import numpy as np
 
-    from hydroelastic_ros.io.basis import load_basis
-    from hydroelastic_ros.io.maneuver import load_maneuver
+    from hydroelastic_ros.io.files.basis import load_basis
+    from hydroelastic_ros.io.files.maneuver import load_maneuver
 
     live = read_run(rec)
     basis = load_basis(basis_path)
@@ -348,7 +348,7 @@ def main() -> int:
         import paper_tables
         print('== wet modal bases of the paper body (config/paper_body.yaml)', flush=True)
         paper_tables.main(['--out', str(out / 'paper')])
-    from hydroelastic_ros.io.paths import default_basis_path
+    from hydroelastic_ros.io.files.paths import default_basis_path
     rec = run_node_demo(out / 'demo', Path(args.maneuver), None)
     summarise(rec, out / 'demo', default_basis_path(), Path(args.maneuver))
     print(f'demo wall time: {time.perf_counter() - wall0:.1f} s')

@@ -38,8 +38,8 @@ def read_run(path: Path) -> dict:
     """Time series of one replay output (numpy arrays, t in s from the first output)."""
     import numpy as np
 
-    from hydroelastic_ros.core.stepper import rotation_matrix
-    from hydroelastic_ros.io.mcap_io import read_messages
+    from hydroelastic_ros.core.dynamics.stepper import rotation_matrix
+    from hydroelastic_ros.io.recording.mcap_io import read_messages
     rows = {'odom': {}, 'tip': {}, 'imm': {}, 'freq': {}}
     label = ''
     for rec in read_messages(path):
@@ -79,8 +79,8 @@ def main(argv=None) -> int:
 
     from hydroelastic_ros.cli.modes import main as modes_main
     from hydroelastic_ros.cli.replay import main as replay_main
-    from hydroelastic_ros.io.mcap_io import McapWriter
-    from hydroelastic_ros.io.messages import COMMAND_TYPE, wrench_message
+    from hydroelastic_ros.io.encoding.messages import COMMAND_TYPE, wrench_message
+    from hydroelastic_ros.io.recording.mcap_io import McapWriter
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

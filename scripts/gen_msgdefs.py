@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 r"""
-Generate ``hydroelastic_ros/io/msgdefs.py`` from an installed ROS 2 share directory.
+Generate ``hydroelastic_ros/io/encoding/msgdefs.py`` from an installed ROS 2 share directory.
 
 For each message type the package records, the generated module holds
 
@@ -228,7 +228,8 @@ def render(share_dirs, types=TYPES) -> str:
 
 
 def default_output() -> Path:
-    return Path(__file__).resolve().parent.parent / 'hydroelastic_ros' / 'io' / 'msgdefs.py'
+    return (Path(__file__).resolve().parent.parent / 'hydroelastic_ros' / 'io' / 'encoding'
+            / 'msgdefs.py')
 
 
 def main(argv=None) -> int:

@@ -30,8 +30,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from hydroelastic_ros.cli.modes import main as modes_main  # noqa: E402, I100
-from hydroelastic_ros.io.basis import load_basis  # noqa: E402
-from hydroelastic_ros.io.paths import CASE_A, CASE_B, shipped  # noqa: E402
+from hydroelastic_ros.io.files.basis import load_basis  # noqa: E402
+from hydroelastic_ros.io.files.paths import CASE_A, CASE_B, shipped  # noqa: E402
 
 DEMO = 'demo_vehicle.npz'
 #: Shipped file -> (body file, or None for --body; the hydroelastic_modes options).

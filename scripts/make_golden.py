@@ -20,8 +20,8 @@ HERE = Path(__file__).resolve().parent.parent / 'test' / 'data'
 sys.path.insert(0, str(HERE.parent.parent))
 
 from hydroelastic_ros.cli.modes import main as modes_main  # noqa: E402
-from hydroelastic_ros.io.mcap_io import McapWriter, read_messages  # noqa: E402
-from hydroelastic_ros.io.messages import output_arrays, wrench_message  # noqa: E402
+from hydroelastic_ros.io.encoding.messages import output_arrays, wrench_message  # noqa: E402
+from hydroelastic_ros.io.recording.mcap_io import McapWriter, read_messages  # noqa: E402
 import numpy as np  # noqa: E402
 
 T0 = 1_700_000_000_000_000_000

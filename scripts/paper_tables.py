@@ -21,7 +21,7 @@ sys.path.insert(0, str(ROOT))
 
 from hydroelastic_ros.cli.modes import main as modes_main  # noqa: E402
 from hydroelastic_ros.cli.paper import side_by_side  # noqa: E402
-from hydroelastic_ros.io.paths import shipped  # noqa: E402
+from hydroelastic_ros.io.files.paths import shipped  # noqa: E402
 
 # Case B's documented free-surface assumption (see doc/paper_body.md)
 CASE_B_SURFACE = 'none'

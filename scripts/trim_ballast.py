@@ -20,9 +20,9 @@ import sys
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from hydroelastic_ros.core.beam import assemble, mass_properties  # noqa: E402, I100
-from hydroelastic_ros.io.body import load_body  # noqa: E402
-from hydroelastic_ros.io.build import beam_model, fluid_problem  # noqa: E402
+from hydroelastic_ros.core.modal.beam import assemble, mass_properties  # noqa: E402, I100
+from hydroelastic_ros.io.files.body import load_body  # noqa: E402
+from hydroelastic_ros.io.files.build import beam_model, fluid_problem  # noqa: E402
 
 
 def trim_state(body):

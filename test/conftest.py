@@ -32,5 +32,5 @@ def paper_family_file(tmp_path_factory) -> Path:
 @pytest.fixture(scope='session')
 def paper_family(paper_family_file):
     """Load :func:`paper_family_file`."""
-    from hydroelastic_ros.io.family import load_family
+    from hydroelastic_ros.io.files.family import load_family
     return load_family(paper_family_file)

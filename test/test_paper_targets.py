@@ -11,10 +11,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from hydroelastic_ros.cli.paper import FIG8_PLATEAU, plateau, TABLE1, TABLE2
-from hydroelastic_ros.core.wet_modes import solve_modes
-from hydroelastic_ros.io.body import load_body
-from hydroelastic_ros.io.build import beam_model, fluid_problem
-from hydroelastic_ros.io.report import build_report
+from hydroelastic_ros.core.modal.wet_modes import solve_modes
+from hydroelastic_ros.io.files.body import load_body
+from hydroelastic_ros.io.files.build import beam_model, fluid_problem
+from hydroelastic_ros.io.files.report import build_report
 import pytest
 
 BODY = Path(__file__).resolve().parent.parent / 'config' / 'paper_body.yaml'

@@ -1,22 +1,10 @@
 """Command-line programs."""
 from __future__ import annotations
 
-import argparse
 import sys
 from typing import Any, Callable
 
-#: Longest error line a program prints (characters, the program name included).
-MAX_ERROR_LINE = 200
-
-
-def one_line(text: str, limit: int = MAX_ERROR_LINE) -> str:
-    """
-    Return ``text`` as a single line of at most ``limit`` characters.
-
-    Line breaks and tabs become spaces; a longer text is cut and ends in an ellipsis.
-    """
-    flat = ' '.join(str(text)[:8 * limit].split())
-    return flat if len(flat) <= limit else flat[:limit - 3] + '...'
+from ..io.command_line import one_line
 
 
 def run_program(prog: str, fn: Callable[[Any], Any], args: Any) -> int:
@@ -40,10 +28,3 @@ def run_program(prog: str, fn: Callable[[Any], Any], args: Any) -> int:
     except KeyboardInterrupt:
         return 130
     return 0
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """ArgumentParser whose usage errors are one line and status 2, as every input error."""
-
-    def error(self, message: str) -> None:  # noqa: D102 - argparse hook
-        self.exit(2, one_line(f'{self.prog}: {message} (see --help)') + '\n')

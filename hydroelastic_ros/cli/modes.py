@@ -8,7 +8,7 @@
                        [--coordinate-modes N] [same options]
 
 ``--wetted-fractions`` (``a:b:n`` or a comma list, from 0 to 1) writes a basis family over
-the wetted fraction of an axial crossing (io/family.py) instead of one basis.
+the wetted fraction of an axial crossing (io/files/family.py) instead of one basis.
 
 Bad input prints one line naming the problem and exits with status 2; an existing output is
 never replaced by a partial one.
@@ -25,7 +25,8 @@ from pathlib import Path  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 
-from . import OneLineParser, run_program  # noqa: E402
+from . import run_program  # noqa: E402
+from ..io.command_line import OneLineParser  # noqa: E402
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -67,8 +68,8 @@ def _body(args: argparse.Namespace):
     """Load the body and apply the mesh and beam overrides (not the immersion)."""
     import dataclasses
 
-    from ..io.body import load_body
     from ..io.errors import BodyError
+    from ..io.files.body import load_body
     body = load_body(args.body)
     if args.beam is not None:
         body = body.with_beam_model(args.beam)
@@ -85,11 +86,11 @@ def _body(args: argparse.Namespace):
 
 def run_family(args: argparse.Namespace, say) -> dict:
     """Compute and write a basis family over the wetted fraction; return its report."""
-    from ..core.family import DEFAULT_COORDINATE_MODES, DEFAULT_WET_MODES, solve_family
-    from ..io.build import check_family_solvable
+    from ..core.modal.family import DEFAULT_COORDINATE_MODES, DEFAULT_WET_MODES, solve_family
     from ..io.errors import BodyError
-    from ..io.family import family_from_result, parse_fractions, save_family
-    from ..io.report import build_family_report, family_table, write_report
+    from ..io.files.build import check_family_solvable
+    from ..io.files.family import family_from_result, parse_fractions, save_family
+    from ..io.files.report import build_family_report, family_table, write_report
 
     if args.wetted_fractions is None:
         raise BodyError('--coordinate-modes: only with --wetted-fractions')
@@ -142,11 +143,11 @@ def run_family(args: argparse.Namespace, say) -> dict:
 
 def run(args: argparse.Namespace) -> dict:
     """Compute, write and return the report (raises HydroelasticError on bad input)."""
-    from ..core.wet_modes import solve_modes
-    from ..io.basis import basis_from_result, save_basis
-    from ..io.build import check_solvable
+    from ..core.modal.wet_modes import solve_modes
     from ..io.errors import BodyError
-    from ..io.report import build_report, table1, table2, write_report
+    from ..io.files.basis import basis_from_result, save_basis
+    from ..io.files.build import check_solvable
+    from ..io.files.report import build_report, table1, table2, write_report
 
     say = _Progress(args.quiet)
     if args.wetted_fractions is not None or args.coordinate_modes is not None:
@@ -163,7 +164,7 @@ def run(args: argparse.Namespace) -> dict:
     say(f'body {body.name!r}: L = {body.meridian.length:g} m, wetted fraction '
         f'{body.wetted_fraction:g}, free surface {body.free_surface}')
     if beam is None:
-        from ..core.added_mass import rigid_added_mass
+        from ..core.modal.added_mass import rigid_added_mass
         x0 = problem.wetted_centroid_x
         say(f'fluid only: {body.panels} panels')
         rigid = rigid_added_mass(problem, n_panels=body.panels, origin_x=x0)

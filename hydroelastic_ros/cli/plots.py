@@ -5,8 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.dofs import NDOF_NODE, W
-from ..core.wet_modes import ModalResult
+from ..core.modal.dofs import NDOF_NODE, W
+from ..core.modal.wet_modes import ModalResult
 
 
 def _figure():

@@ -13,8 +13,8 @@ it step for step. The time origin t0 and the run configuration come from the rec
 first command's log time and the configuration comes from ``--params`` (or defaults).
 The run ends at the last log time in the input (or t0 + ``--duration``).
 
-Bad commands follow :mod:`..core.commands`: NaN/Inf or a foreign frame_id are rejected (the
-previous command stays held), components beyond max_force_n / max_torque_nm are clamped;
+Bad commands follow :mod:`..core.dynamics.commands`: NaN/Inf or a foreign frame_id are rejected
+(the previous command stays held), components beyond max_force_n / max_torque_nm are clamped;
 both are counted in the summary. A state that goes non-finite, or beyond the divergence
 bounds (a speed above that of sound in water, or a modal tip deflection above the body
 length), is reset to the initial state at a publish step (the shared policy of
@@ -42,9 +42,10 @@ from pathlib import Path
 import sys
 import time
 
-from . import OneLineParser, run_program
+from . import run_program
+from ..io.command_line import OneLineParser
 from ..io.errors import ParameterError, RecordingError
-from ..io.recording import METADATA_NAME, parse_run_metadata, run_metadata
+from ..io.recording.metadata import METADATA_NAME, parse_run_metadata, run_metadata
 
 __all__ = ['METADATA_NAME', 'main', 'replay']
 
@@ -84,19 +85,19 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
     """Run a replay; returns the summary dict (raises HydroelasticError on bad input)."""
     import numpy as np
 
-    from ..core.config import validate
-    from ..core.exit_stepper import ExitStepper, make_runner
-    from ..core.runner import Collected
-    from ..core.stepper import Stepper
-    from ..io.background import OrderedProcess, OrderedWorker
-    from ..io.exit_topics import ExitTopics, is_family, load_model
-    from ..io.cdr_fast import decode_wrench
-    from ..io.mcap_io import McapWriter, ReadReport, list_topics, read_messages
-    from ..io.cdr_fast import output_encoder
-    from ..io.messages import COMMAND_TYPE, OUTPUT_TYPES, wrench_from_decoded
-    from ..io.params import load_params
-    from ..io.paths import default_basis_path
-    from ..io.structural_topics import StructuralTopics
+    from ..core.dynamics.config import validate
+    from ..core.dynamics.runner import Collected
+    from ..core.dynamics.stepper import Stepper
+    from ..core.exit.exit_stepper import ExitStepper, make_runner
+    from ..io.encoding.cdr_fast import decode_wrench
+    from ..io.encoding.cdr_fast import output_encoder
+    from ..io.encoding.exit_topics import ExitTopics, is_family, load_model
+    from ..io.encoding.messages import COMMAND_TYPE, OUTPUT_TYPES, wrench_from_decoded
+    from ..io.encoding.structural_topics import StructuralTopics
+    from ..io.files.params import load_params
+    from ..io.files.paths import default_basis_path
+    from ..io.recording.background import OrderedProcess, OrderedWorker
+    from ..io.recording.mcap_io import McapWriter, ReadReport, list_topics, read_messages
 
     src, dst = Path(args.input), Path(args.output)
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
@@ -223,8 +224,8 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
                 w.write_raw_rows(['/' + t for t in blk.topics], list(blk.datas), blk.t_ns)
 
         # window i is encoded and written while window i + 1 is planned and stepped
-        # (io.background; the same bytes as one thread): in a forked process, whose GIL is
-        # its own, or else in a thread (the compiled stepper releases the GIL)
+        # (io.recording.background; the same bytes as one thread): in a forked process, whose GIL
+        # is its own, or else in a thread (the compiled stepper releases the GIL)
         if _WRITER_PROCESS and hasattr(os, 'fork'):
             w.flush_file()
             writer = stack.enter_context(OrderedProcess(write_window, finish=w.finish,
@@ -363,7 +364,7 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
         steps = runner.state.step
     wall = time.perf_counter() - wall0
     stats = runner.policy.stats
-    # the shared divergence policy (core/runner.py): resets to the initial state, counted
+    # the shared divergence policy (core/dynamics/runner.py): resets to the initial state, counted
     resets = int(getattr(runner, 'nonfinite_resets', 0))
     duration = steps * runner.dt_ns * 1e-9
     summary = {'duration_s': duration, 'steps': steps, 'commands': stats.received,
@@ -385,7 +386,7 @@ def replay(args: argparse.Namespace, warn=lambda m: print(m, file=sys.stderr)) -
 def _check_finite(c, src: Path) -> None:
     """Refuse to write non-finite outputs (the run fails; no output is left)."""
     import numpy as np
-    from ..core.state import OUTPUT_FIELDS
+    from ..core.dynamics.state import OUTPUT_FIELDS
     for name in OUTPUT_FIELDS:
         a = getattr(c, name)
         if a.size and not np.all(np.isfinite(a)):

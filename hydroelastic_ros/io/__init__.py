@@ -1,1 +1,1 @@
-"""File formats: body YAML, basis files, reports, parameters, MCAP."""
+"""Input and output: file formats, MCAP recordings, message encoding; typed errors."""

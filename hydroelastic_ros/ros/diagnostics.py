@@ -55,7 +55,7 @@ class Diagnostics:
                 problems.append('state went non-finite: reset')
             if r.policy.timed_out:
                 problems.append('command timed out: zero wrench')
-            if n.exit_topics is not None:        # the wetted fraction (io/exit_topics.py)
+            if n.exit_topics is not None:        # the wetted fraction (io/encoding/exit_topics.py)
                 exit_kv, exit_problems = n.exit_topics.diagnostic_values(r.state)
                 kv += exit_kv
                 problems += exit_problems

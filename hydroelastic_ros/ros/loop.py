@@ -3,8 +3,8 @@ The node's stepping loop: the Python loop, and the interface the native loop ext
 
 Step k is due at t_k on the node clock (wall time, or /clock with ``use_sim_time``). A
 dedicated stepping thread (:class:`PythonLoop`) sleeps to absolute deadlines: the time of the
-next output step (:meth:`~..core.runner.Runner.next_output_step`), or, with sim time, until
-the next /clock message, which drives each step. At each wake-up it takes the command in the
+next output step (:meth:`~..core.dynamics.runner.Runner.next_output_step`), or, with sim time,
+until the next /clock message, which drives each step. At each wake-up it takes the command in the
 slot, advances the runner to ``steps_due(now)`` (a late wake-up catches up: nothing drifts)
 and hands each output step to the :class:`~.outputs.OutputSink`.
 
@@ -16,7 +16,7 @@ for every event it handles itself. Here those three do nothing.
 Commands. The executor's callback (:meth:`PythonLoop.on_command`) puts a command with its
 receipt time into a single latest-wins slot, and the stepping thread takes it before
 stepping: it takes effect at the first step boundary at or after its receipt (after the
-last step published: :meth:`~..core.runner.Runner.effect_time`), and is recorded with log
+last step published: :meth:`~..core.dynamics.runner.Runner.effect_time`), and is recorded with log
 time = that step's time and publish time = receipt time, so that ``hydroelastic_replay``
 reproduces the live run step for step. With ``publish_on_command`` the output of that step
 is published at once. Every command is counted once, under the reason it got.
@@ -34,12 +34,12 @@ import time
 from geometry_msgs.msg import WrenchStamped
 from rclpy.serialization import deserialize_message
 
-from ..core.exit_stepper import make_runner
-from ..core.runner import Runner
-from ..io.cdr_fast import decode_wrench
+from ..core.dynamics.runner import Runner
+from ..core.exit.exit_stepper import make_runner
+from ..io.encoding.cdr_fast import decode_wrench
 from ..io.errors import HydroelasticError
-from ..io.params import NODE_NAME
-from ..io.recording import run_metadata
+from ..io.files.params import NODE_NAME
+from ..io.recording.metadata import run_metadata
 
 __all__ = ['decode_command', 'PythonLoop']
 

@@ -31,9 +31,9 @@ from rclpy.qos import QoSProfile
 
 from .loop import PythonLoop
 from .native_step import open_native_loop
-from ..core.state import row_layout
-from ..io.cdr_fast import decode_wrench
-from ..io.structural_msgs import TF_TOPIC
+from ..core.dynamics.state import row_layout
+from ..io.encoding.cdr_fast import decode_wrench
+from ..io.encoding.structural_msgs import TF_TOPIC
 
 __all__ = ['NativeLoop', 'open_native']
 
@@ -143,7 +143,7 @@ class NativeLoop(PythonLoop):
         After a Python tick: hand the steps to the next event to the C thread if it can.
 
         It can when the current step's output is emitted, no command is pending, the state
-        is not diverged (:meth:`~hydroelastic_ros.core.runner.Runner.diverged`) and only
+        is not diverged (:meth:`~hydroelastic_ros.core.dynamics.runner.Runner.diverged`) and only
         the output topics are taken; it stops before the publish step
         at or after the command timeout, which the Python thread then takes at its time.
         Returns when the Python thread wakes next.

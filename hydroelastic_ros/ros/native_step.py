@@ -6,9 +6,9 @@ The live node's Python loop spends most of a tick's CPU on waking the interprete
 the same thing: step to the publish step with the held wrench, compute the outputs, fill the
 CDR templates of the subscribed topics and publish them. :class:`NativeStepper` hands that
 to a C thread (``gen_*`` in ``_native_loop.c``): it steps a ``hydro_block`` of its own
-buffers (:class:`~hydroelastic_ros.core.fast.OwnBlock`) with the compiled stepper's
+buffers (:class:`~hydroelastic_ros.core.dynamics.fast.OwnBlock`) with the compiled stepper's
 ``hydro_block_tick``, copies the stamp and the float64 fields into each topic's template
-(:meth:`~hydroelastic_ros.io.cdr_fast.OutputEncoder.native_plan`) and publishes with
+(:meth:`~hydroelastic_ros.io.encoding.cdr_fast.OutputEncoder.native_plan`) and publishes with
 ``rcl_publish_serialized_message``.
 
 The Python thread arms it from the runner's state at an emitted step, and takes over again
@@ -27,8 +27,8 @@ rclpy's private API):
 
 * ``_native_loop`` is compiled against the rcl headers and linked to rcl (setup.py). Its
   argument structs, the command status codes and the timeout test come from the generated
-  ``core/_blockstep_layout.h``; the values it was compiled with (``native_layout``) are
-  checked against :mod:`~hydroelastic_ros.core.block_layout` when it loads, and a library
+  ``core/dynamics/_blockstep_layout.h``; the values it was compiled with (``native_layout``) are
+  checked against :mod:`~hydroelastic_ros.core.dynamics.block_layout` when it loads, and a library
   that differs is refused (the node runs the Python loop).
 * Each rcl entity the thread uses (the node, its context, the publishers it publishes on and
   the intake's subscription and guard condition) is held through rclpy's in-use guard
@@ -54,9 +54,9 @@ import threading
 
 import numpy as np
 
-from ..core.block_layout import ctypes_struct
-from ..core.commands import COMMAND_STATUSES
-from ..core.fast import check_layout, LayoutError, OwnBlock
+from ..core.dynamics.block_layout import ctypes_struct
+from ..core.dynamics.commands import COMMAND_STATUSES
+from ..core.dynamics.fast import check_layout, LayoutError, OwnBlock
 
 __all__ = ['NativeStepper', 'open_native_loop', 'RING_ROWS']
 
@@ -177,13 +177,13 @@ class NativeStepper:
         """
         Start stepping from ``state`` (at an emitted step) with ``wrench`` held.
 
-        ``plan``: :meth:`~hydroelastic_ros.io.cdr_fast.OutputEncoder.native_plan` of the
+        ``plan``: :meth:`~hydroelastic_ros.io.encoding.cdr_fast.OutputEncoder.native_plan` of the
         topics to publish. They are published on the publishers held since
         :func:`open_native_loop`; ``pubs`` gives other addresses instead (any value when
         dry). ``k_limit``: the thread stops before a publish step at or past it (None:
         never). ``limits``: the runner's divergence bounds
-        (:meth:`~hydroelastic_ros.core.runner.Runner.divergence_limits`, read again at every
-        arming, so a new tip station applies): the thread stops at a publish step whose
+        (:meth:`~hydroelastic_ros.core.dynamics.runner.Runner.divergence_limits`, read again at
+        every arming, so a new tip station applies): the thread stops at a publish step whose
         state is beyond them, as at a non-finite one, and does not publish it.
         """
         if self.armed:
@@ -236,7 +236,7 @@ class NativeStepper:
         cannot take it (not running, a command still to apply, or past the held command's
         timeout): the Python thread then takes over. With ``publish`` its step is published
         at once. The step limit becomes its timeout step, computed in C with the timeout
-        test of :func:`~hydroelastic_ros.core.commands.timed_out` (from the generated
+        test of :func:`~hydroelastic_ros.core.dynamics.commands.timed_out` (from the generated
         header), as ``Runner.timeout_step_after`` does.
         """
         self._cmd_w[:] = wrench.tolist() if hasattr(wrench, 'tolist') else wrench
@@ -308,8 +308,8 @@ class NativeStepper:
         Take the log of the commands the thread took, in order.
 
         Each: (bytes, receipt ns, step, last step published before it, its status code
-        (an index into :data:`~hydroelastic_ros.core.commands.COMMAND_STATUSES`: 0 accepted,
-        1 clamped), the wrench applied).
+        (an index into :data:`~hydroelastic_ros.core.dynamics.commands.COMMAND_STATUSES`: 0
+        accepted, 1 clamped), the wrench applied).
         """
         out = []
         while (m := self._next(0)) is not None:
@@ -352,7 +352,7 @@ class NativeStepper:
         Return armed, idle (stopped by itself), rows waiting, failed publishes, max work, limit.
 
         And of the intake: commands taken in all, messages passed on and dropped (its queue
-        full), rcl errors, on (1) or off (``hydro_loop_status`` of core/block_layout.py).
+        full), rcl errors, on (1) or off (``hydro_loop_status`` of core/dynamics/block_layout.py).
         """
         st = _Status()
         self._lib.gen_status(self._live(), ctypes.byref(st))

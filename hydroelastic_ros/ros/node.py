@@ -4,20 +4,20 @@
     hydroelastic_node [--publish-on-command auto|on|off] [--native-publish auto|off]
                       --ros-args [--params-file node.yaml] [-p name:=value] [-r __ns:=/veh1]
 
-The node wires; :class:`~hydroelastic_ros.core.runner.Runner` computes (doc/design.md §5).
+The node wires; :class:`~hydroelastic_ros.core.dynamics.runner.Runner` computes (doc/design.md §5).
 Topics (relative, so a namespace works): subscribes ``cmd_wrench`` (geometry_msgs/WrenchStamped,
-body frame, at the thrust point); publishes the outputs of :data:`..io.messages.OUTPUTS`
+body frame, at the thrust point); publishes the outputs of :data:`..io.encoding.messages.OUTPUTS`
 (``odom``, ``pose``, ``modal_state``, ``tip_deflection``) at ``publish_rate_hz`` (the output of
-step k stamped t_k = t0 + k dt), the structural topics of :mod:`..io.structural_topics`
+step k stamped t_k = t0 + k dt), the structural topics of :mod:`..io.encoding.structural_topics`
 (``loads/<station>``, ``sensor/<station>``, ``body_markers``, and ``/tf`` when tf2_msgs is
 importable) and ``/diagnostics`` at 1 Hz; service ``~/reset`` (std_srvs/Trigger).
 
 What the node holds, each in its own module:
 
-* :mod:`.parameters`: the parameters, declared from :data:`..core.config.SPECS` and validated
-  through rclpy's public API;
+* :mod:`.parameters`: the parameters, declared from :data:`..core.dynamics.config.SPECS` and
+  validated through rclpy's public API;
 * :mod:`.outputs`: the one output sink that publishes, records and counts every output step,
-  as CDR bytes from the fixed-layout encoders of :mod:`..io.cdr_fast` (the bytes the
+  as CDR bytes from the fixed-layout encoders of :mod:`..io.encoding.cdr_fast` (the bytes the
   recording and the replay write);
 * :mod:`.loop`: the stepping loop, in Python, or :mod:`.native_loop` with a C thread that
   steps and publishes between two events (``--native-publish auto``, the default with the
@@ -26,11 +26,11 @@ What the node holds, each in its own module:
 * :mod:`.diagnostics`: the 1 Hz status.
 
 Parameter changes, ``~/reset`` and the diagnostics snapshot land between two steps
-(:meth:`~.loop.PythonLoop.paused`). ``~/reset`` starts a new epoch (see :mod:`..core.runner`):
-its reply, /diagnostics (``reset_epoch``, ``epoch_start_ns``) and the recording (a
-``hydroelastic_ros.reset`` metadata record) give the epoch's start time; every output stamped
-at or after it is from the initial state on. A state that goes non-finite, or beyond the
-runner's divergence bound, is reset by the runner's policy, the same in a replay.
+(:meth:`~.loop.PythonLoop.paused`). ``~/reset`` starts a new epoch (see
+:mod:`..core.dynamics.runner`): its reply, /diagnostics (``reset_epoch``, ``epoch_start_ns``) and
+the recording (a ``hydroelastic_ros.reset`` metadata record) give the epoch's start time; every
+output stamped at or after it is from the initial state on. A state that goes non-finite, or beyond
+the runner's divergence bound, is reset by the runner's policy, the same in a replay.
 
 Start-up errors (unknown or out-of-range parameters, bad basis, existing recording, arguments
 rcl refuses) print one line on stderr and exit with status 2.
@@ -65,15 +65,15 @@ from .native_loop import COMMAND_QOS_DEPTH, open_native
 from .outputs import OutputSink, rcl_reason
 from .parameters import (check_changes, declare, message_class, read_config,
                          STATION_PARAMETERS, station_refusal)
-from ..cli import OneLineParser
-from ..core.exit_stepper import ExitStepper
-from ..core.stepper import Stepper
-from ..core.stepping import configure
+from ..core.dynamics.stepper import Stepper
+from ..core.dynamics.stepping import configure
+from ..core.exit.exit_stepper import ExitStepper
+from ..io.command_line import OneLineParser
+from ..io.encoding.exit_topics import ExitTopics, is_family, load_model
+from ..io.encoding.structural_topics import StructuralTopics
 from ..io.errors import HydroelasticError, ParameterError
-from ..io.exit_topics import ExitTopics, is_family, load_model
-from ..io.params import NODE_NAME
-from ..io.paths import default_basis_path
-from ..io.structural_topics import StructuralTopics
+from ..io.files.params import NODE_NAME
+from ..io.files.paths import default_basis_path
 
 __all__ = ['HydroelasticNode', 'main', 'message_class']
 

@@ -21,14 +21,14 @@ from rclpy.event_handler import PublisherEventCallbacks, UnsupportedEventTypeErr
 from rclpy.qos import QoSProfile
 
 from .parameters import message_class
-from ..core.state import row_layout, State
-from ..core.vehicle_loads import TERMS as LOAD_TERMS
-from ..io.cdr_fast import output_encoder, WrenchEncoder
+from ..core.dynamics.state import row_layout, State
+from ..core.loads.vehicle_loads import TERMS as LOAD_TERMS
+from ..io.encoding.cdr_fast import output_encoder, WrenchEncoder
+from ..io.encoding.messages import COMMAND_TYPE, OUTPUTS
+from ..io.encoding.structural_msgs import MARKER_TOPIC, TF_TOPIC
 from ..io.errors import ParameterError
-from ..io.mcap_io import McapWriter
-from ..io.messages import COMMAND_TYPE, OUTPUTS
-from ..io.recording import METADATA_NAME, RESET_METADATA_NAME
-from ..io.structural_msgs import MARKER_TOPIC, TF_TOPIC
+from ..io.recording.mcap_io import McapWriter
+from ..io.recording.metadata import METADATA_NAME, RESET_METADATA_NAME
 
 __all__ = ['OutputSink', 'rcl_reason']
 
@@ -48,8 +48,9 @@ class OutputSink:
     The publishers, the recording and the output statistics of one node.
 
     ``node``: the rclpy node that owns the publishers; ``stepper``, ``structural``
-    (:class:`~..io.structural_topics.StructuralTopics`) and ``exit_topics`` (a basis family's
-    :class:`~..io.exit_topics.ExitTopics`, or None) encode the outputs.
+    (:class:`~..io.encoding.structural_topics.StructuralTopics`) and ``exit_topics`` (a basis
+    family's
+    :class:`~..io.encoding.exit_topics.ExitTopics`, or None) encode the outputs.
     """
 
     def __init__(self, node, stepper, cfg, structural, exit_topics, *, sim_time: bool):
@@ -97,7 +98,7 @@ class OutputSink:
             for name, typ in exit_names:
                 self.writer.add_topic(self.exit_topic[name], typ)
             self.writer.add_topic('/diagnostics', DIAGNOSTICS_TYPE)
-        # the structural topics (io/structural_topics.py); /tf needs tf2_msgs to publish
+        # the structural topics (io/encoding/structural_topics.py); /tf needs tf2_msgs to publish
         tf_class = None
         try:
             tf_class = message_class('tf2_msgs/msg/TFMessage')

@@ -1,12 +1,12 @@
 """
 The node's parameters through rclpy's public API (doc/design.md §5).
 
-:data:`..core.config.SPECS` is the one table of parameters: each becomes a declared ROS
+:data:`..core.dynamics.config.SPECS` is the one table of parameters: each becomes a declared ROS
 parameter with a ``ParameterDescriptor`` (description, ``read_only``, ``FloatingPointRange`` /
 ``IntegerRange``). The node is created with ``automatically_declare_parameters_from_overrides``,
 so the values given on the command line or in a params file are declared parameters that
 :func:`read_config` reads (``get_parameters_by_prefix``) and validates into a frozen
-:class:`~..core.config.RunConfig`; they are then declared again with their descriptors and
+:class:`~..core.dynamics.config.RunConfig`; they are then declared again with their descriptors and
 the validated values (an int given for a double in a YAML file becomes the double). Run-time
 changes are checked here (:func:`check_changes`) and applied by the node between two steps.
 """
@@ -18,10 +18,10 @@ import importlib
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.parameter import Parameter
 
-from ..core.config import check_value, RunConfig, SPEC_BY_NAME, SPECS, validate
-from ..core.structural import check_stations
+from ..core.dynamics.config import check_value, RunConfig, SPEC_BY_NAME, SPECS, validate
+from ..core.loads.structural import check_stations
 from ..io.errors import ParameterError
-from ..io.params import ROS_OWN
+from ..io.files.params import ROS_OWN
 
 __all__ = ['check_changes', 'declare', 'descriptor', 'message_class', 'parameter_value',
            'read_config', 'station_refusal', 'STATION_PARAMETERS']
@@ -43,7 +43,7 @@ def message_class(msg_type: str):
 
 
 def descriptor(spec, read_only: bool | None = None) -> ParameterDescriptor:
-    """Return the ParameterDescriptor of one :data:`..core.config.SPECS` entry."""
+    """Return the ParameterDescriptor of one :data:`..core.dynamics.config.SPECS` entry."""
     d = ParameterDescriptor(name=spec.name, type=_PTYPE[spec.kind].value,
                             description=spec.description,
                             read_only=spec.read_only if read_only is None else read_only)
@@ -137,7 +137,8 @@ def station_refusal(p, structural, nodes_x) -> str:
     Return why a run-time change of station parameter ``p`` is refused (it is read-only).
 
     With what is wrong with the value itself, if anything (``structural``: the node's
-    :class:`~..io.structural_topics.StructuralTopics`; ``nodes_x``: the basis' beam nodes).
+    :class:`~..io.encoding.structural_topics.StructuralTopics`; ``nodes_x``: the basis' beam
+    nodes).
     """
     spec = SPEC_BY_NAME[p.name]
     why = 'read-only: stations are set at start-up'

@@ -22,7 +22,7 @@ def main(argv: list[str] | None = None) -> int:
     args, ros_args = ap.parse_known_args(argv)
 
     from ..io.errors import HydroelasticError
-    from ..io.maneuver import load_maneuver
+    from ..io.files.maneuver import load_maneuver
     try:
         man = load_maneuver(args.maneuver)
     except HydroelasticError as exc:

@@ -40,7 +40,7 @@ from typing import Iterable, Iterator, Sequence
 
 import numpy as np
 
-from ..io.messages import OUTPUT_NAMES, OUTPUT_TYPES, stamp_ns
+from ..io.encoding.messages import OUTPUT_NAMES, OUTPUT_TYPES, stamp_ns
 
 OUTPUTS = OUTPUT_NAMES
 
@@ -226,7 +226,7 @@ class NodeHandle:
         ``orientation`` [x, y, z, w], ``twist`` (odom); ``recv_ns`` (monotonic receipt times
         of modal_state).
         """
-        from ..io.messages import output_arrays
+        from ..io.encoding.messages import output_arrays
         with self._lock:
             dec = {k: list(v) for k, v in self.received.items()}
             recv = np.array(self.recv_ns['modal_state'], dtype=np.int64)
@@ -310,7 +310,7 @@ class NodeHandle:
 
     def play_mcap(self, path, topic: str = 'cmd_wrench') -> int:
         """Publish the commands of an MCAP at their log-time spacing; returns the count."""
-        from ..io.mcap_io import list_topics, read_messages
+        from ..io.recording.mcap_io import list_topics, read_messages
         names = [t for t in list_topics(path) if t.strip('/').endswith(topic.strip('/'))]
         if not names:
             raise ValueError(f'{path}: no topic {topic}')

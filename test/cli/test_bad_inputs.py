@@ -11,8 +11,8 @@ import math
 import subprocess
 import sys
 
-from hydroelastic_ros.cli import MAX_ERROR_LINE, one_line
 from hydroelastic_ros.cli.modes import main
+from hydroelastic_ros.io.command_line import MAX_ERROR_LINE, one_line
 import pytest
 
 STRUCTURE = {

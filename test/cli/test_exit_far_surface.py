@@ -10,9 +10,9 @@ are counted where the replay's stepper takes them (not timed).
 from __future__ import annotations
 
 from hydroelastic_ros.cli.replay import main as replay_main
-from hydroelastic_ros.core import exit_stepper
-from hydroelastic_ros.io.mcap_io import McapWriter, read_messages
-from hydroelastic_ros.io.messages import COMMAND_TYPE, wrench_message
+from hydroelastic_ros.core.exit import exit_stepper
+from hydroelastic_ros.io.encoding.messages import COMMAND_TYPE, wrench_message
+from hydroelastic_ros.io.recording.mcap_io import McapWriter, read_messages
 import pytest
 
 DURATION_S = 0.2

@@ -7,8 +7,8 @@ A family whose fractions do not increase, or do not start at 0 and end at 1, and
 from __future__ import annotations
 
 from hydroelastic_ros.cli.replay import main as replay_main
-from hydroelastic_ros.io.mcap_io import McapWriter
-from hydroelastic_ros.io.messages import COMMAND_TYPE, wrench_message
+from hydroelastic_ros.io.encoding.messages import COMMAND_TYPE, wrench_message
+from hydroelastic_ros.io.recording.mcap_io import McapWriter
 import numpy as np
 import pytest
 

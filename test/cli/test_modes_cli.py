@@ -9,7 +9,7 @@ import subprocess
 import sys
 
 from hydroelastic_ros.cli.modes import main
-from hydroelastic_ros.io.basis import load_basis
+from hydroelastic_ros.io.files.basis import load_basis
 import pytest
 
 DATA = Path(__file__).resolve().parent.parent / 'data'

@@ -6,8 +6,8 @@ import subprocess
 import sys
 
 from hydroelastic_ros.cli.replay import main as replay_main
-from hydroelastic_ros.io.mcap_io import McapWriter, read_messages
-from hydroelastic_ros.io.messages import output_arrays, wrench_message
+from hydroelastic_ros.io.encoding.messages import output_arrays, wrench_message
+from hydroelastic_ros.io.recording.mcap_io import McapWriter, read_messages
 import numpy as np
 import pytest
 
@@ -45,7 +45,7 @@ def test_golden_regression(tmp_path, capsys):
 def test_output_topics_types_and_commands(tmp_path):
     out = tmp_path / 'out.mcap'
     assert replay_main([str(DATA / 'golden_input.mcap'), '-o', str(out), '-q', *GOLDEN]) == 0
-    from hydroelastic_ros.io.mcap_io import list_topics
+    from hydroelastic_ros.io.recording.mcap_io import list_topics
     topics = list_topics(out)
     # the outputs and the command, plus the structural topics (issue 10)
     structural = {t: topics[t] for t in topics
@@ -164,7 +164,7 @@ def test_a_diverging_roll_writes_no_huge_outputs(tmp_path, capsys, monkeypatch):
     non-finite reset; the states beyond the divergence bounds are reset now, batched or not.
     """
     from hydroelastic_ros.cli import replay as replay_cli
-    from hydroelastic_ros.io.paths import default_basis_path
+    from hydroelastic_ros.io.files.paths import default_basis_path
     src = tmp_path / 'roll.mcap'
     times = [i * 100_000_000 for i in range(6)]
     with McapWriter(src) as w:

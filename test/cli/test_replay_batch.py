@@ -12,11 +12,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from hydroelastic_ros.cli import replay as replay_cli
-from hydroelastic_ros.core import fast
-from hydroelastic_ros.core.runner import Runner
-from hydroelastic_ros.io.mcap_io import McapWriter
-from hydroelastic_ros.io.messages import wrench_message
-from hydroelastic_ros.io.recording import METADATA_NAME, run_metadata
+from hydroelastic_ros.core.dynamics import fast
+from hydroelastic_ros.core.dynamics.runner import Runner
+from hydroelastic_ros.io.encoding.messages import wrench_message
+from hydroelastic_ros.io.recording.mcap_io import McapWriter
+from hydroelastic_ros.io.recording.metadata import METADATA_NAME, run_metadata
 import pytest
 
 DATA = Path(__file__).resolve().parent.parent / 'data'
@@ -108,7 +108,7 @@ def test_a_diverging_run_resets_at_the_same_steps(monkeypatch, tmp_path):
 
 @pytest.mark.parametrize('compression', ['lz4', 'zstd'])
 def test_compressed_output_holds_the_same_messages(tmp_path, compression):
-    from hydroelastic_ros.io.mcap_io import read_messages
+    from hydroelastic_ros.io.recording.mcap_io import read_messages
     outs = {}
     for c in ('none', compression):
         (tmp_path / c).mkdir()

@@ -7,10 +7,10 @@ import subprocess
 import sys
 
 from hydroelastic_ros.cli import replay as replay_cli
-from hydroelastic_ros.io.mcap_io import McapWriter, read_messages
-from hydroelastic_ros.io.messages import wrench_message
-from hydroelastic_ros.io.msgdefs import SCHEMAS
-from hydroelastic_ros.io.recording import METADATA_NAME
+from hydroelastic_ros.io.encoding.messages import wrench_message
+from hydroelastic_ros.io.encoding.msgdefs import SCHEMAS
+from hydroelastic_ros.io.recording.mcap_io import McapWriter, read_messages
+from hydroelastic_ros.io.recording.metadata import METADATA_NAME
 import numpy as np
 import pytest
 
@@ -48,7 +48,7 @@ def compressed(path, compression, n=400):
         w.start(profile='ros2', library='test')
         sid = w.register_schema(WRENCH, 'ros2msg', SCHEMAS[WRENCH].encode())
         cid = w.register_channel('/cmd_wrench', 'cdr', sid)
-        from hydroelastic_ros.io.cdr_fast import encode_wrench
+        from hydroelastic_ros.io.encoding.cdr_fast import encode_wrench
         for i in range(n):
             t = i * 10_000_000
             w.add_message(cid, t, encode_wrench(t, np.array([10.0, 0, 0, 0, 0, 0]),
@@ -163,7 +163,7 @@ def test_summary_counts_nonfinite_resets(tmp_path, capsys):
 def test_import_has_no_environment_side_effect():
     code = ('import os, sys; os.environ.pop("OPENBLAS_NUM_THREADS", None); '
             'import hydroelastic_ros.cli.replay as r; '
-            'from hydroelastic_ros.io.recording import METADATA_NAME; '
+            'from hydroelastic_ros.io.recording.metadata import METADATA_NAME; '
             'assert r.METADATA_NAME == METADATA_NAME == "hydroelastic_ros"; '
             'sys.exit(1 if "OPENBLAS_NUM_THREADS" in os.environ else 0)')
     env = {k: v for k, v in os.environ.items() if k != 'OPENBLAS_NUM_THREADS'}

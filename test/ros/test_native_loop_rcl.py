@@ -13,13 +13,13 @@ import random
 import time
 import types
 
-from hydroelastic_ros.core.block_layout import layout_values
-from hydroelastic_ros.core.runner import Runner
-from hydroelastic_ros.core.stepper import Stepper
-from hydroelastic_ros.io.cdr_fast import output_encoder
-from hydroelastic_ros.io.exit_topics import load_model
-from hydroelastic_ros.io.params import load_params
-from hydroelastic_ros.io.paths import default_basis_path
+from hydroelastic_ros.core.dynamics.block_layout import layout_values
+from hydroelastic_ros.core.dynamics.runner import Runner
+from hydroelastic_ros.core.dynamics.stepper import Stepper
+from hydroelastic_ros.io.encoding.cdr_fast import output_encoder
+from hydroelastic_ros.io.encoding.exit_topics import load_model
+from hydroelastic_ros.io.files.params import load_params
+from hydroelastic_ros.io.files.paths import default_basis_path
 from hydroelastic_ros.ros import native_step
 import numpy as np
 import pytest

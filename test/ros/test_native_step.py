@@ -10,14 +10,14 @@ on a non-finite state, which it does not publish.
 from dataclasses import replace
 import time
 
-from hydroelastic_ros.core.runner import Runner
-from hydroelastic_ros.core.stepper import Stepper
-from hydroelastic_ros.io.cdr_fast import output_encoder
-from hydroelastic_ros.io.exit_topics import load_model
-from hydroelastic_ros.io.messages import OUTPUTS
-from hydroelastic_ros.io.params import load_params
-from hydroelastic_ros.io.paths import default_basis_path
-from hydroelastic_ros.io.structural_msgs import TfEncoder
+from hydroelastic_ros.core.dynamics.runner import Runner
+from hydroelastic_ros.core.dynamics.stepper import Stepper
+from hydroelastic_ros.io.encoding.cdr_fast import output_encoder
+from hydroelastic_ros.io.encoding.exit_topics import load_model
+from hydroelastic_ros.io.encoding.messages import OUTPUTS
+from hydroelastic_ros.io.encoding.structural_msgs import TfEncoder
+from hydroelastic_ros.io.files.params import load_params
+from hydroelastic_ros.io.files.paths import default_basis_path
 from hydroelastic_ros.ros.native_step import NativeStepper
 import numpy as np
 import pytest
@@ -115,7 +115,7 @@ def test_a_diverged_state_stops_it_where_the_runner_resets(stepper):
     (the finiteness test alone would publish it). The Python thread then adopts that state
     and resets at that step (emit_current), as a run of the runner alone does (the replay):
     the same events, then the same outputs. (The comparisons themselves, at the bounds'
-    last bits: test/core/test_fast_stepper.py.)
+    last bits: test/core/dynamics/test_fast_stepper.py.)
     """
     cfg = stepper.config
     enc = output_encoder(stepper.mode_names, world=cfg.world_frame, body=cfg.body_frame)
@@ -303,7 +303,7 @@ def test_the_intake_takes_what_the_policy_accepts_and_passes_on_the_rest(stepper
     every message without a policy set; a message passed on while it steps stops it
     (the Python thread takes over) and wakes :meth:`NativeStepper.wait`.
     """
-    from hydroelastic_ros.core.commands import CommandPolicy
+    from hydroelastic_ros.core.dynamics.commands import CommandPolicy
     cfg = stepper.config
     enc = output_encoder(stepper.mode_names, world=cfg.world_frame, body=cfg.body_frame)
     pol = CommandPolicy(max_force_n=1000.0, max_torque_nm=50.0, body_frame='hull_x',

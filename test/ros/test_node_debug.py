@@ -1,5 +1,5 @@
 """The node's ~/debug/<term> wrenches: one per load term, off by default, equal to the core."""
-from hydroelastic_ros.core.vehicle_loads import TERMS
+from hydroelastic_ros.core.loads.vehicle_loads import TERMS
 from hydroelastic_ros.ros.testing import running_node
 import numpy as np
 import pytest

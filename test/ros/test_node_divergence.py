@@ -10,7 +10,7 @@ the same step and gives the same numbers.
 import signal
 
 from hydroelastic_ros.cli.replay import main as replay_main
-from hydroelastic_ros.io.mcap_io import read_messages
+from hydroelastic_ros.io.recording.mcap_io import read_messages
 from hydroelastic_ros.ros.testing import running_node
 import numpy as np
 import pytest

@@ -7,7 +7,7 @@ them. The last test stops it with SIGINT and reads the recording.
 import math
 import time
 
-from hydroelastic_ros.io.messages import stamp_ns
+from hydroelastic_ros.io.encoding.messages import stamp_ns
 from hydroelastic_ros.ros.testing import running_node
 import numpy as np
 import pytest
@@ -87,7 +87,7 @@ def recorded_stamps(node, topic, t_ns):
     closes at the latest ``max_chunk_age_s`` after its first message). An output's log time
     is its stamp (the recording rule).
     """
-    from hydroelastic_ros.io.mcap_io import read_messages
+    from hydroelastic_ros.io.recording.mcap_io import read_messages
     seen = {'size': -1}
 
     def read():
@@ -348,7 +348,7 @@ def test_diagnostics_content(node):
 
 
 def test_sigint_finishes_recording_and_exits_0(node):
-    from hydroelastic_ros.io.mcap_io import ReadReport, list_topics, read_messages
+    from hydroelastic_ros.io.recording.mcap_io import ReadReport, list_topics, read_messages
     rc = node.stop()
     assert rc == 0, node.log()[-2000:]
     topics = list_topics(node.record_path)

@@ -5,7 +5,7 @@ Also the recording, SIGKILL recovery, and the non-finite state guard (on the sec
 """
 import signal
 
-from hydroelastic_ros.io.messages import stamp_ns
+from hydroelastic_ros.io.encoding.messages import stamp_ns
 from hydroelastic_ros.ros.testing import running_node
 import numpy as np
 import pytest

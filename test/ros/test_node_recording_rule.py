@@ -6,8 +6,8 @@ at which the recorded commands took effect (their log times), and the metadata s
 """
 import signal
 
-from hydroelastic_ros.io.mcap_io import read_messages, ReadReport
-from hydroelastic_ros.io.recording import parse_run_metadata
+from hydroelastic_ros.io.recording.mcap_io import read_messages, ReadReport
+from hydroelastic_ros.io.recording.metadata import parse_run_metadata
 from hydroelastic_ros.ros.testing import running_node
 import numpy as np
 import pytest

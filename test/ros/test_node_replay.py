@@ -7,7 +7,7 @@ hydroelastic_replay, give the recorded and published outputs bit for bit.
 import signal
 
 from hydroelastic_ros.cli.replay import main as replay_main
-from hydroelastic_ros.io.mcap_io import read_messages, ReadReport
+from hydroelastic_ros.io.recording.mcap_io import read_messages, ReadReport
 from hydroelastic_ros.ros.testing import running_node
 import numpy as np
 import pytest

@@ -61,12 +61,12 @@ def test_refuses_to_overwrite_recording(tmp_path):
 
 
 def test_node_yaml_documents_every_parameter_and_starts(tmp_path):
-    """config/node.yaml lists every parameter of core/config.SPECS, and the node accepts it."""
+    """config/node.yaml lists every parameter of core/dynamics/config.SPECS, and the node accepts it."""  # noqa: E501
     from pathlib import Path
 
     import yaml
 
-    from hydroelastic_ros.core.config import SPECS
+    from hydroelastic_ros.core.dynamics.config import SPECS
     path = Path(__file__).resolve().parents[2] / 'config' / 'node.yaml'
     text = path.read_text()
     doc = yaml.safe_load(text)
@@ -74,7 +74,7 @@ def test_node_yaml_documents_every_parameter_and_starts(tmp_path):
     for spec in SPECS:
         assert spec.name in params or f'# {spec.name}:' in text, spec.name
         assert f'{spec.name}' in text
-    from hydroelastic_ros.io.params import load_params
+    from hydroelastic_ros.io.files.params import load_params
     load_params(path)   # raises on anything the node would refuse
 
 

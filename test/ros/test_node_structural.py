@@ -11,7 +11,7 @@ import sys
 import threading
 
 from hydroelastic_ros.cli.replay import main as replay_main
-from hydroelastic_ros.io.mcap_io import list_topics, read_messages
+from hydroelastic_ros.io.recording.mcap_io import list_topics, read_messages
 from hydroelastic_ros.ros.testing import running_node
 import pytest
 

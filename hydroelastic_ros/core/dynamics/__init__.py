@@ -1,0 +1,1 @@
+"""Dynamics: rigid body, ZOH, stepper (Python and C), runner, state, commands, config."""

@@ -1,0 +1,1 @@
+"""Water exit and entry: immersion, the stepper on a family, its internal loads."""

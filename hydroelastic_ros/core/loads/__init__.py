@@ -1,0 +1,1 @@
+"""Loads: the vehicle loads and their coefficients, and the internal loads."""

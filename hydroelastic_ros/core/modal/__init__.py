@@ -1,0 +1,1 @@
+"""Modal analysis: geometry, sections, beam, BEM, added mass, wet modes, families."""

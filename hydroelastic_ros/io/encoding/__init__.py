@@ -1,0 +1,1 @@
+"""Message encoding: the output table, message definitions, CDR encoders, topics."""

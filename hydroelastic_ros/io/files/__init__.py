@@ -1,0 +1,1 @@
+"""File formats: body YAML, basis and family files, reports, parameters, manoeuvres."""

@@ -1,0 +1,1 @@
+"""MCAP recordings: writer, reader, rosbag2 conventions, run metadata, writer thread."""
