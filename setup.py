@@ -85,8 +85,10 @@ def native_loop_extension() -> list[Extension]:
     # command-timeout test is Python's float test operation by operation. optional: a
     # failed compile leaves the Python loop, not a failed install
     return [Extension('hydroelastic_ros.ros._native_loop',
-                      sources=['hydroelastic_ros/ros/_native_loop.c'],
-                      depends=['hydroelastic_ros/core/dynamics/_blockstep_layout.h'],
+                      sources=['hydroelastic_ros/ros/_native_loop.c',
+                               'hydroelastic_ros/ros/_native_intake.c'],
+                      depends=['hydroelastic_ros/core/dynamics/_blockstep_layout.h',
+                               'hydroelastic_ros/ros/_native_loop.h'],
                       include_dirs=['hydroelastic_ros/core/dynamics'] + include,
                       library_dirs=lib, runtime_library_dirs=lib,
                       libraries=list(ROS_LIBRARIES) + ['pthread', 'm'],

@@ -31,101 +31,12 @@
  * defers their destruction until then.
  *
  * "dry" loops publish nothing and keep the messages (gen_capture: the tests).
+ *
+ * This file holds the stepping and publishing thread and its interface to Python;
+ * _native_intake.c the command intake; _native_loop.h their shared declarations.
  */
 #define _GNU_SOURCE
-#include <errno.h>
-#include <math.h>
-#include <pthread.h>
-#include <stdint.h>
-#include <stdlib.h>
-#include <string.h>
-#include <time.h>
-
-#include <rcl/error_handling.h>
-#include <rcl/guard_condition.h>
-#include <rcl/publisher.h>
-#include <rcl/subscription.h>
-#include <rcl/types.h>
-#include <rcl/wait.h>
-#include <rcutils/allocator.h>
-#include <rmw/serialized_message.h>
-#include <rmw/types.h>
-
-#include "_blockstep_layout.h"
-
-#define NL_EXPORT __attribute__((visibility("default")))
-
-typedef long long (*gen_tick_fn)(const hydro_block *block, const hydro_tick_args *args);
-
-typedef struct {
-  const rcl_publisher_t *pub;
-  uint8_t *msg;
-  size_t len;
-  int64_t o_sec, o_nsec;
-  int nf;
-  int64_t *fields;     /* nf triples: byte offset, index into the flat row, count */
-} gen_topic;
-
-#define GEN_TOPICS 16
-#define GEN_FRAME 256        /* the longest body frame the thread compares itself */
-#define GEN_LOG 1024         /* commands the thread took and not booked yet */
-#define GEN_FWD 256          /* messages passed on to the Python thread, not taken yet */
-#define GEN_MSG 4096         /* the intake's first buffer (rmw grows it as needed) */
-
-typedef struct {       /* a command message the thread took, or one it passes on */
-  uint8_t *data;
-  size_t len;
-  int64_t t_ns, k, k_pub;
-  int status;          /* taken: HYDRO_CMD_ACCEPTED or HYDRO_CMD_CLAMPED */
-  double w[6];         /* taken: the wrench applied */
-} gen_msg;
-
-typedef struct {
-  gen_msg *m;
-  int cap, head, count;
-} gen_queue;
-
-typedef struct {
-  pthread_mutex_t mu;
-  pthread_cond_t cv;
-  pthread_t th;
-  int started, quit, dry;
-  int armed, stop_req, inflight, idle, nonfinite, fast;
-  const hydro_block *block;
-  gen_tick_fn tick;
-  hydro_tick_args args;
-  double *flat;
-  int64_t n_flat;
-  int64_t k, state_step, spp, t0, dt, k_limit;
-  double *wrench;      /* the held wrench of the hydro_block (6 doubles) */
-  int cmd_pending, cmd_publish;
-  int64_t cmd_k;
-  double cmd_w[6];
-  gen_topic topics[GEN_TOPICS];
-  int n_topics;
-  int64_t *r_step, *r_wall;
-  double *r_rows;
-  int r_cap, r_head, r_count;
-  uint8_t *cap;        /* dry: the messages "published", back to back */
-  size_t cap_len, cap_size;
-  int64_t errors, max_work_ns;
-  /* the command intake (gen_intake): the thread waits on the cmd_wrench subscription */
-  int intake;
-  const rcl_subscription_t *sub;
-  rcl_guard_condition_t *gc;
-  rcl_wait_set_t ws;
-  rcl_serialized_message_t in;
-  rmw_message_info_t info;   /* unread */
-  int64_t intake_errors, taken_total;
-  /* the policy of the commands it takes (gen_policy); others go to the Python thread */
-  int pol_set, pol_publish;
-  uint8_t frame[GEN_FRAME];
-  size_t frame_len;
-  double max_force, max_torque, timeout;
-  gen_queue took, fwd;
-  int64_t fwd_dropped;
-  int rung, idle_note; /* for gen_wait: the Python thread's bell, the thread stopped itself */
-} gen_t;
+#include "_native_loop.h"
 
 /* The layout this library was compiled with (block_layout.layout_values order): writes at
  * most n values to out and returns how many there are. */
@@ -137,7 +48,7 @@ NL_EXPORT long long native_layout(long long *out, long long n) {
   return HYDRO_LAYOUT_COUNT;
 }
 
-static int64_t now_ns(void) {
+NL_INTERNAL int64_t now_ns(void) {
   struct timespec ts;
   clock_gettime(CLOCK_REALTIME, &ts);
   return (int64_t)ts.tv_sec * 1000000000LL + ts.tv_nsec;
@@ -173,14 +84,14 @@ static int64_t gen_timeout_step(int64_t kc, int64_t dt, double timeout) {
 
 /* Wake the stepping thread (under the lock): it waits on the condition or, with the intake,
  * in rcl_wait on the guard condition too. */
-static void gen_wake(gen_t *g) {
+NL_INTERNAL void gen_wake(gen_t *g) {
   pthread_cond_broadcast(&g->cv);
   if (g->intake && rcl_trigger_guard_condition(g->gc) != RCL_RET_OK)
     rcl_reset_error();
 }
 
 /* The thread stops by itself (under the lock): the Python thread takes over (gen_wait). */
-static void gen_go_idle(gen_t *g) {
+NL_INTERNAL void gen_go_idle(gen_t *g) {
   g->idle = 1;
   g->idle_note = 1;
   pthread_cond_broadcast(&g->cv);
@@ -188,7 +99,7 @@ static void gen_go_idle(gen_t *g) {
 
 /* gen_command under the lock, without waiting for the step in progress and without waking
  * the thread (see gen_command). */
-static int64_t gen_take_command(gen_t *g, int64_t t_ns, const double *w, int publish,
+NL_INTERNAL int64_t gen_take_command(gen_t *g, int64_t t_ns, const double *w, int publish,
                                 double timeout, int64_t *k_pub) {
   if (!g->armed || g->idle || g->stop_req || g->cmd_pending || g->inflight)
     return -1;
@@ -204,142 +115,6 @@ static int64_t gen_take_command(gen_t *g, int64_t t_ns, const double *w, int pub
   g->k_limit = gen_timeout_step(k, g->dt, timeout);
   *k_pub = g->k;
   return k;
-}
-
-static int gen_push(gen_queue *q, const uint8_t *d, size_t len, int64_t t_ns) {
-  if (q->count >= q->cap)
-    return -1;
-  gen_msg *m = &q->m[(q->head + q->count) % q->cap];
-  m->data = malloc(len > 0 ? len : 1);
-  if (m->data == NULL)
-    return -1;
-  memcpy(m->data, d, len);
-  m->len = len;
-  m->t_ns = t_ns;
-  q->count++;
-  return 0;
-}
-
-/*
- * A cmd_wrench message the thread may take itself: a little-endian CDR WrenchStamped of
- * consistent length (io/encoding/cdr_fast.decode_wrench), in the body frame or none, with finite
- * components (CommandPolicy.classify). Returns HYDRO_CMD_ACCEPTED or HYDRO_CMD_CLAMPED (to
- * the limits, as np.clip) with the wrench in w, or -1: the Python thread decides (a rejected or a
- * malformed message, or one it decodes otherwise).
- */
-static int gen_classify(const gen_t *g, const uint8_t *d, size_t len, double *w) {
-  if (!g->pol_set || len < 16 || d[0] != 0 || (d[1] != 1 && d[1] != 3))
-    return -1;
-  uint32_t n;
-  memcpy(&n, d + 12, 4);
-  if (n < 1 || (size_t)n > len - 16)
-    return -1;
-  size_t body = 12 + (size_t)n, off = body + (8 - body % 8) % 8;
-  if (4 + off + 48 != len || d[16 + n - 1] != 0)
-    return -1;
-  if (n > 1 && ((size_t)n - 1 != g->frame_len || memcmp(d + 16, g->frame, g->frame_len) != 0))
-    return -1;
-  memcpy(w, d + 4 + off, 48);
-  double mf = 0.0, mt = 0.0;
-  for (int i = 0; i < 6; i++) {
-    if (!isfinite(w[i]))
-      return -1;
-    double a = fabs(w[i]);
-    if (i < 3 && a > mf)
-      mf = a;
-    if (i >= 3 && a > mt)
-      mt = a;
-  }
-  if (mf <= g->max_force && mt <= g->max_torque)
-    return HYDRO_CMD_ACCEPTED;
-  for (int i = 0; i < 6; i++) {
-    double lim = i < 3 ? g->max_force : g->max_torque;
-    w[i] = w[i] < -lim ? -lim : (w[i] > lim ? lim : w[i]);
-  }
-  return HYDRO_CMD_CLAMPED;
-}
-
-/* One message received at t_ns (under the lock): taken as gen_command would, and logged for
- * the Python thread's books, or passed on to it (it takes over). */
-static void gen_offer(gen_t *g, const uint8_t *d, size_t len, int64_t t_ns) {
-  double w[6];
-  int64_t k = -1, k_pub = 0;
-  int status = gen_classify(g, d, len, w);
-  if (status >= 0 && g->took.count < g->took.cap)
-    k = gen_take_command(g, t_ns, w, g->pol_publish, g->timeout, &k_pub);
-  if (k >= 0 && gen_push(&g->took, d, len, t_ns) == 0) {
-    gen_msg *m = &g->took.m[(g->took.head + g->took.count - 1) % g->took.cap];
-    m->k = k;
-    m->k_pub = k_pub;
-    m->status = status;
-    memcpy(m->w, w, sizeof w);
-    g->taken_total++;
-    return;
-  }
-  if (k >= 0) {          /* taken but not logged (no memory): the Python thread takes over */
-    g->cmd_pending = 0;
-    gen_go_idle(g);
-  }
-  if (g->fwd.count >= g->fwd.cap) {       /* the oldest goes: the latest wins anyway */
-    free(g->fwd.m[g->fwd.head].data);
-    g->fwd.head = (g->fwd.head + 1) % g->fwd.cap;
-    g->fwd.count--;
-    g->fwd_dropped++;
-  }
-  if (gen_push(&g->fwd, d, len, t_ns) != 0)
-    g->fwd_dropped++;
-  /* the Python thread takes over (gen_wait) and takes this one first: a later command the
-   * thread took itself would otherwise apply before it */
-  if (g->armed && !g->idle)
-    gen_go_idle(g);
-  pthread_cond_broadcast(&g->cv);
-}
-
-/* The intake's wait (called and returning under the lock): until the time `until` (ns,
- * CLOCK_REALTIME; -1: until woken) or a message, which it takes and offers. */
-static void gen_intake_wait(gen_t *g, int64_t until) {
-  int64_t timeout = -1;
-  if (until >= 0) {
-    timeout = until - now_ns();
-    if (timeout < 0)
-      timeout = 0;
-  }
-  pthread_mutex_unlock(&g->mu);
-  int ready = 0;
-  rcl_ret_t rc = rcl_wait_set_clear(&g->ws);
-  if (rc == RCL_RET_OK)
-    rc = rcl_wait_set_add_subscription(&g->ws, g->sub, NULL);
-  if (rc == RCL_RET_OK)
-    rc = rcl_wait_set_add_guard_condition(&g->ws, g->gc, NULL);
-  if (rc == RCL_RET_OK) {
-    rc = rcl_wait(&g->ws, timeout);
-    if (rc == RCL_RET_OK)
-      ready = g->ws.subscriptions[0] != NULL;
-    else if (rc == RCL_RET_TIMEOUT)
-      rc = RCL_RET_OK;
-  }
-  if (rc != RCL_RET_OK) {      /* e.g. the context shut down: not a busy loop */
-    rcl_reset_error();
-    struct timespec ts = {0, 2000000};
-    nanosleep(&ts, NULL);
-  }
-  while (ready) {
-    g->in.buffer_length = 0;
-    rcl_ret_t taken = rcl_take_serialized_message(g->sub, &g->in, &g->info, NULL);
-    if (taken != RCL_RET_OK) {
-      if (taken != RCL_RET_SUBSCRIPTION_TAKE_FAILED)     /* that one: none left */
-        rc = taken;
-      rcl_reset_error();
-      break;
-    }
-    int64_t t = now_ns();
-    pthread_mutex_lock(&g->mu);
-    gen_offer(g, g->in.buffer, g->in.buffer_length, t);
-    pthread_mutex_unlock(&g->mu);
-  }
-  pthread_mutex_lock(&g->mu);
-  if (rc != RCL_RET_OK)
-    g->intake_errors++;
 }
 
 /* one output step P (called without the lock): step (the wrench w from step kc, if w), encode,
@@ -671,144 +446,6 @@ NL_EXPORT void gen_status(void *p, hydro_loop_status *out) {
   pthread_mutex_unlock(&g->mu);
 }
 
-/*
- * The intake: the thread itself waits on the rcl subscription `sub` (cmd_wrench, of a
- * subscription no executor waits on) and the guard condition `gc` (of the rcl context
- * `ctx`), takes each message as it arrives and hands a command it can take (gen_classify,
- * gen_take_command) to the step at once; the others go to the Python thread (gen_wait,
- * gen_next). A command then costs no interpreter wake-up before its step is published.
- * 0, or -1 if dry or an argument is NULL, -2 if already on, -3 if rcl refused.
- */
-NL_EXPORT int gen_intake(void *p, const rcl_subscription_t *sub, rcl_guard_condition_t *gc,
-               rcl_context_t *ctx) {
-  gen_t *g = (gen_t *)p;
-  if (g->dry || sub == NULL || gc == NULL || ctx == NULL)
-    return -1;
-  pthread_mutex_lock(&g->mu);
-  if (g->intake) {
-    pthread_mutex_unlock(&g->mu);
-    return -2;
-  }
-  rcl_allocator_t alloc = rcl_get_default_allocator();
-  g->ws = rcl_get_zero_initialized_wait_set();
-  if (rcl_wait_set_init(&g->ws, 1, 1, 0, 0, 0, 0, ctx, alloc) != RCL_RET_OK) {
-    rcl_reset_error();
-    pthread_mutex_unlock(&g->mu);
-    return -3;
-  }
-  g->in = rmw_get_zero_initialized_serialized_message();
-  if (rmw_serialized_message_init(&g->in, GEN_MSG, &alloc) != RMW_RET_OK) {
-    rcutils_reset_error();
-    if (rcl_wait_set_fini(&g->ws) != RCL_RET_OK)
-      rcl_reset_error();
-    pthread_mutex_unlock(&g->mu);
-    return -3;
-  }
-  g->info = rmw_get_zero_initialized_message_info();
-  g->sub = sub;
-  g->gc = gc;
-  g->intake = 1;
-  gen_wake(g);
-  pthread_mutex_unlock(&g->mu);
-  return 0;
-}
-
-/* The policy of the commands the thread takes itself (CommandPolicy: the body frame, the
- * limits, the timeout; publish_on_command). 0, or -3 if the frame is too long. */
-NL_EXPORT int gen_policy(void *p, const uint8_t *frame, size_t frame_len, double max_force,
-               double max_torque, double timeout, int publish) {
-  gen_t *g = (gen_t *)p;
-  pthread_mutex_lock(&g->mu);
-  int ok = frame_len <= GEN_FRAME;
-  if (ok) {
-    memcpy(g->frame, frame, frame_len);
-    g->frame_len = frame_len;
-    g->max_force = max_force;
-    g->max_torque = max_torque;
-    g->timeout = timeout;
-    g->pol_publish = publish;
-  }
-  g->pol_set = ok;
-  pthread_mutex_unlock(&g->mu);
-  return ok ? 0 : -3;
-}
-
-/* Offer one message received at t_ns, as the intake does (the tests). */
-NL_EXPORT void gen_offer_message(void *p, const uint8_t *d, size_t len, int64_t t_ns) {
-  gen_t *g = (gen_t *)p;
-  pthread_mutex_lock(&g->mu);
-  while (g->inflight)
-    pthread_cond_wait(&g->cv, &g->mu);
-  gen_offer(g, d, len, t_ns);
-  gen_wake(g);             /* from another thread than the stepping one */
-  pthread_mutex_unlock(&g->mu);
-}
-
-/* The Python thread's sleep: until `until` (CLOCK_REALTIME ns; -1: none), gen_ring, a message
- * passed on or the thread stopped by itself. Returns 1 (rung) | 2 (messages) | 4 (stopped). */
-NL_EXPORT int gen_wait(void *p, int64_t until) {
-  gen_t *g = (gen_t *)p;
-  pthread_mutex_lock(&g->mu);
-  while (!g->rung && !g->fwd.count && !g->idle_note) {
-    if (until < 0) {
-      pthread_cond_wait(&g->cv, &g->mu);
-    } else {
-      if (now_ns() >= until)
-        break;
-      struct timespec ts = {(time_t)(until / 1000000000LL), (long)(until % 1000000000LL)};
-      pthread_cond_timedwait(&g->cv, &g->mu, &ts);
-    }
-  }
-  int r = (g->rung ? 1 : 0) | (g->fwd.count ? 2 : 0) | (g->idle_note ? 4 : 0);
-  g->rung = g->idle_note = 0;
-  pthread_mutex_unlock(&g->mu);
-  return r;
-}
-
-/* Wake gen_wait (any thread). */
-NL_EXPORT void gen_ring(void *p) {
-  gen_t *g = (gen_t *)p;
-  pthread_mutex_lock(&g->mu);
-  g->rung = 1;
-  pthread_cond_broadcast(&g->cv);
-  pthread_mutex_unlock(&g->mu);
-}
-
-/*
- * The oldest message of the commands taken (which 0) or passed on (1): its bytes into buf
- * (cap bytes), meta = [receipt ns, step, last step published before it, status] and the
- * wrench applied in w (taken). Returns its length, -1 if none, or -(length) - 2 if buf is too
- * small (the message stays).
- */
-NL_EXPORT int64_t gen_next(void *p, int which, uint8_t *buf, size_t cap, int64_t *meta,
-                           double *w) {
-  gen_t *g = (gen_t *)p;
-  gen_queue *q = which ? &g->fwd : &g->took;
-  pthread_mutex_lock(&g->mu);
-  if (q->count == 0) {
-    pthread_mutex_unlock(&g->mu);
-    return -1;
-  }
-  gen_msg *m = &q->m[q->head];
-  int64_t len = (int64_t)m->len;
-  if (m->len > cap) {
-    pthread_mutex_unlock(&g->mu);
-    return -len - 2;
-  }
-  memcpy(buf, m->data, m->len);
-  meta[0] = m->t_ns;
-  meta[1] = m->k;
-  meta[2] = m->k_pub;
-  meta[3] = m->status;
-  memcpy(w, m->w, sizeof m->w);
-  free(m->data);
-  memset(m, 0, sizeof *m);
-  q->head = (q->head + 1) % q->cap;
-  q->count--;
-  pthread_mutex_unlock(&g->mu);
-  return len;
-}
-
 /* Dry: copy out up to `max` bytes of the messages "published" so far and forget them. */
 NL_EXPORT size_t gen_capture(void *p, uint8_t *buf, size_t max) {
   gen_t *g = (gen_t *)p;
@@ -833,18 +470,7 @@ NL_EXPORT void gen_destroy(void *p) {
   pthread_mutex_unlock(&g->mu);
   if (g->started)
     pthread_join(g->th, NULL);
-  if (g->intake) {         /* the thread is gone: nothing waits on the wait set now */
-    if (rcl_wait_set_fini(&g->ws) != RCL_RET_OK)
-      rcl_reset_error();
-    if (rmw_serialized_message_fini(&g->in) != RMW_RET_OK)
-      rcutils_reset_error();
-  }
-  gen_queue *qs[2] = {&g->took, &g->fwd};
-  for (int i = 0; i < 2; i++) {
-    for (int j = 0; j < qs[i]->count; j++)
-      free(qs[i]->m[(qs[i]->head + j) % qs[i]->cap].data);
-    free(qs[i]->m);
-  }
+  gen_intake_fini(g);      /* the thread is gone: nothing waits on the wait set now */
   gen_free_topics(g);
   pthread_mutex_destroy(&g->mu);
   pthread_cond_destroy(&g->cv);
