@@ -350,12 +350,18 @@ class NodeHandle:
             if time.monotonic() > deadline:
                 raise TimeoutError('the node did not subscribe to /clock and cmd_wrench')
             time.sleep(0.01)
-        # and hold the clock at t0 until the node has started there (its first output is
-        # stamped t0), so that a slow start does not move its time origin
+        # and hold the clock at t0 until the node has started there, so that a slow start
+        # does not move its time origin: its first output is stamped t0 (a message that may
+        # go out before this client's subscription has matched, and is then lost), or its
+        # diagnostics (1 Hz, each repeated) name an epoch starting at t0
+        start_key = ('epoch_start_ns', str(int(t0_ns)))
 
         def started():
             with self._lock:
-                return any(stamp_ns(m) == t0_ns for m in self.received['modal_state'])
+                return any(stamp_ns(m) == t0_ns for m in self.received['modal_state']) or \
+                    any(start_key in ((kv.key, kv.value) for kv in d.values)
+                        for d in self.received['diagnostics'])
+        deadline = time.monotonic() + 60.0        # a safety net: it ends with the effect
         while not started():
             if time.monotonic() > deadline:
                 raise TimeoutError(f'the node did not start at the first /clock ({t0_ns} ns)')
