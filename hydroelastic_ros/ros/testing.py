@@ -533,3 +533,17 @@ def running_node(parameters: dict | None = None, *, namespace: str = '',
                 proc.kill()
         logf.close()
         tmp.cleanup()
+
+
+def odom_by_stamp(path) -> dict:
+    """Return the odom states of a recording by stamp: p, q, linear and angular velocity."""
+    from ..io.recording.mcap_io import read_messages
+    res = {}
+    for rec in read_messages(path):
+        if rec.topic.endswith('/odom'):
+            m = rec.decode()
+            t = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+            p, q = m.pose.pose.position, m.pose.pose.orientation
+            v, w = m.twist.twist.linear, m.twist.twist.angular
+            res[t] = np.array([p.x, p.y, p.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z, w.x, w.y, w.z])
+    return res

@@ -11,25 +11,13 @@ import signal
 
 from hydroelastic_ros.cli.replay import main as replay_main
 from hydroelastic_ros.io.recording.mcap_io import read_messages
-from hydroelastic_ros.ros.testing import running_node
+from hydroelastic_ros.ros.testing import odom_by_stamp, running_node
 import numpy as np
 import pytest
 
 pytestmark = pytest.mark.ros
 
 ROLL = [0.0, 0.0, 0.0, 1e5, 0.0, 0.0]
-
-
-def odom_by_stamp(path):
-    res = {}
-    for rec in read_messages(path):
-        if rec.topic.endswith('/odom'):
-            m = rec.decode()
-            t = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-            p, q = m.pose.pose.position, m.pose.pose.orientation
-            v, w = m.twist.twist.linear, m.twist.twist.angular
-            res[t] = np.array([p.x, p.y, p.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z, w.x, w.y, w.z])
-    return res
 
 
 def modal_by_stamp(path):
